@@ -1,0 +1,6 @@
+# rt: the fixed-rate executive and what it stands on (logging, clocks, hand-over buffers).
+scooter_add_library(rt
+  SOURCES
+    log.cpp
+  DEPS
+    spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)
