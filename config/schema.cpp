@@ -1,0 +1,385 @@
+// The schema table: every configuration key in one place (like PX4's parameter
+// definitions). To add a key, add one entry to kSchema in its section; the loader, the
+// docs (docs/configuration.md) and the shipped config/scooterd.toml follow from it.
+#include "config/schema.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <charconv>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "config/value.hpp"
+
+namespace scooter::config {
+namespace {
+
+constexpr Reload kRestart = Reload::kRestart;
+constexpr Reload kHup = Reload::kSighup;
+constexpr std::string_view kGpioForm = R"("CHIP:OFFSET" (e.g. "gpiochip0:17") or "none")";
+
+// clang-format off
+constexpr KeySpec kSchema[] = {
+  // key, default, [min, max,] unit / allowed forms, reload, description
+  text("log.level", "info", "trace|debug|info|warn|error|critical|off", kHup, "Lowest severity that is logged (stderr, or the journal under systemd)"),
+
+  real("rt.period_ms", 50.0, 0.1, 1000.0, "ms", kRestart, "Period of the fixed-rate loop (50 ms = 20 Hz)"),
+  integer("rt.priority", 80, 0, 99, "", kRestart, "SCHED_FIFO priority of the loop thread; 0 = normal scheduling"),
+  integer("rt.cpu", -1, -1, 1023, "", kRestart, "CPU the loop thread is pinned to; -1 = no affinity"),
+  boolean("rt.mlockall", true, kRestart, "Lock all current and future memory pages (mlockall) so the loop never page-faults"),
+  integer("rt.prefault_stack_kb", 256, 0, 65536, "KiB", kRestart, "Stack touched at start-up so the loop thread never faults on it"),
+  boolean("rt.require", false, kRestart, "Fail at start-up instead of warning once when an RT setting is not permitted"),
+
+  real("stages.sense_ms", 1.0, 0.01, 1000.0, "ms", kRestart, "Budget of the sense stage: drain CAN, read GPIO, take the newest stereo pair"),
+  real("stages.predict_ms", 0.2, 0.01, 1000.0, "ms", kRestart, "Budget of the predict stage: motion-model prediction from odometry"),
+  real("stages.stereo_ms", 15.0, 0.01, 1000.0, "ms", kRestart, "Budget of the stereo stage: rectify, match, object points, range profile"),
+  real("stages.localize_ms", 5.0, 0.01, 1000.0, "ms", kRestart, "Budget of the localize stage: range-profile search and EKF update"),
+  real("stages.map_ms", 5.0, 0.01, 1000.0, "ms", kRestart, "Budget of the map stage: integrate the observation (teach)"),
+  real("stages.gaze_ms", 3.0, 0.01, 1000.0, "ms", kRestart, "Budget of the gaze stage: choose the next pan direction (anytime)"),
+  real("stages.control_ms", 0.5, 0.01, 1000.0, "ms", kRestart, "Budget of the control stage: path following, speed and steering, safety checks"),
+  real("stages.actuate_ms", 1.0, 0.01, 1000.0, "ms", kRestart, "Budget of the actuate stage (critical: always runs): commands, heartbeat, LED"),
+
+  text("can.uri", "socketcan:can0", "socketcan:IF|unix:PATH|sim|replay:DIR", kRestart, "CAN backend: SocketCAN interface, mock bus socket, in-process simulation or a recording"),
+  integer("can.max_frames_per_cycle", 64, 1, 4096, "frames", kRestart, "Most frames the sense stage drains from the bus in one cycle"),
+  integer("can.id_odometry", 0x110, 0, 0x7FF, "", kRestart, "CAN ID of ODOMETRY (ECU -> daemon)").as_hex(),
+  integer("can.id_head_state", 0x111, 0, 0x7FF, "", kRestart, "CAN ID of HEAD_STATE (head -> daemon)").as_hex(),
+  integer("can.id_drive_command", 0x210, 0, 0x7FF, "", kRestart, "CAN ID of DRIVE_COMMAND (daemon -> ECU)").as_hex(),
+  integer("can.id_head_command", 0x211, 0, 0x7FF, "", kRestart, "CAN ID of HEAD_COMMAND (daemon -> head)").as_hex(),
+  integer("can.id_heartbeat", 0x700, 0, 0x7FF, "", kRestart, "CAN ID of HEARTBEAT (daemon -> all)").as_hex(),
+  real("can.heartbeat_hz", 10.0, 0.1, 100.0, "Hz", kRestart, "Rate of the HEARTBEAT frame"),
+
+  text("camera.uri", "v4l2", "v4l2|shm:NAME|sim|replay:DIR", kRestart, "Camera backend: V4L2 devices, simulator shared memory, in-process renderer or a recording"),
+  text("camera.left_device", "/dev/video0", "", kRestart, "V4L2 device of the left camera (ideally /dev/v4l/by-path/...)"),
+  text("camera.right_device", "/dev/video1", "", kRestart, "V4L2 device of the right camera; empty = left_device is one side-by-side stereo device"),
+  text("camera.format", "GREY", "GREY|YUYV|MJPG", kRestart, "Pixel format asked of the cameras (YUYV: the Y plane is used; MJPG is decoded)"),
+  integer("camera.width_px", 640, 16, 8192, "px", kRestart, "Width of one camera image"),
+  integer("camera.height_px", 480, 16, 8192, "px", kRestart, "Height of one camera image"),
+  real("camera.fps", 20.0, 1.0, 240.0, "Hz", kRestart, "Frame rate asked of the cameras"),
+  integer("camera.buffers", 4, 2, 32, "", kRestart, "mmap streaming buffers per device"),
+  real("camera.pair_tolerance_ms", 10.0, 0.0, 1000.0, "ms", kRestart, "Largest difference of left and right buffer time stamps for a stereo pair"),
+  real("camera.stall_timeout_ms", 500.0, 10.0, 60000.0, "ms", kRestart, "No frame for this long means the camera has stalled"),
+  real("camera.reopen_backoff_ms", 1000.0, 10.0, 60000.0, "ms", kRestart, "Wait between attempts to reopen a lost camera (ENODEV)"),
+
+  real("stereo.focal_px", 400.0, 1.0, 100000.0, "px", kRestart, "Focal length of the rectified images"),
+  real("stereo.cx_px", 320.0, 0.0, 8192.0, "px", kRestart, "Principal point x of the rectified images"),
+  real("stereo.cy_px", 240.0, 0.0, 8192.0, "px", kRestart, "Principal point y of the rectified images"),
+  real("stereo.baseline_m", 0.12, 0.01, 2.0, "m", kRestart, "Distance between the left and right optical centres"),
+  text("stereo.calibration_file", "", "", kRestart, "OpenCV stereo calibration (YAML/XML); empty = the images are rectified and the keys above are the intrinsics"),
+  real("stereo.head_offset_x_m", -0.2, -5.0, 5.0, "m", kRestart, "Pan axis ahead of the front wheel's contact point (negative = behind)"),
+  real("stereo.head_offset_y_m", 0.0, -2.0, 2.0, "m", kRestart, "Pan axis to the left of the front wheel's contact point"),
+  real("stereo.camera_height_m", 1.0, 0.05, 3.0, "m", kRestart, "Height of the optical centres above the floor"),
+  real("stereo.sigma_disparity_px", 0.5, 0.01, 10.0, "px", kRestart, "Standard deviation of a disparity measurement"),
+  integer("stereo.max_disparity_px", 64, 1, 1024, "px", kRestart, "Largest disparity searched"),
+  real("stereo.max_range_m", 6.0, 0.1, 100.0, "m", kRestart, "Object points farther than this are not used"),
+
+  text("gpio.backend", "gpiod", "gpiod|mock", kRestart, "GPIO backend: libgpiod character device or the in-process mock"),
+  text("gpio.estop", "gpiochip0:17", "", kRestart, "E-stop input, active low, edge events, debounced").checked(&is_gpio_line, kGpioForm),
+  text("gpio.teach_button", "gpiochip0:27", "", kRestart, "Teach button input: starts and stops a teach run").checked(&is_gpio_line, kGpioForm),
+  text("gpio.status_led", "gpiochip0:22", "", kRestart, "Status LED output: one blink pattern per mode").checked(&is_gpio_line, kGpioForm),
+  text("gpio.camera_trigger", "none", "", kRestart, "Camera trigger output: one pulse per frame for hardware-synchronized stereo").checked(&is_gpio_line, kGpioForm),
+  real("gpio.debounce_ms", 20.0, 0.0, 1000.0, "ms", kRestart, "An input must hold its new level this long to count"),
+
+  real("robot.wheelbase_m", 1.0, 0.1, 5.0, "m", kRestart, "Distance from the front wheel's contact point to the rear axle"),
+  real("robot.width_m", 0.6, 0.1, 3.0, "m", kRestart, "Overall width, for obstacle inflation"),
+  real("robot.max_steer_deg", 40.0, 1.0, 89.0, "deg", kRestart, "Largest steering angle either way"),
+  real("robot.steer_rate_deg_s", 60.0, 1.0, 1000.0, "deg/s", kRestart, "Largest steering rate"),
+  real("robot.max_speed_m_s", 1.0, 0.01, 5.0, "m/s", kHup, "Largest speed commanded in repeat and explore"),
+  real("robot.accel_m_s2", 0.5, 0.01, 10.0, "m/s^2", kHup, "Largest acceleration and deceleration commanded"),
+
+  real("head.pan_min_deg", -90.0, -180.0, 180.0, "deg", kRestart, "Right-most pan angle (+ = left)"),
+  real("head.pan_max_deg", 90.0, -180.0, 180.0, "deg", kRestart, "Left-most pan angle (+ = left)"),
+  real("head.max_rate_deg_s", 90.0, 1.0, 1000.0, "deg/s", kHup, "Largest pan rate commanded"),
+
+  real("safety.odometry_stale_ms", 50.0, 1.0, 10000.0, "ms", kHup, "No valid ODOMETRY for this long is a fault"),
+  real("safety.head_stale_ms", 100.0, 1.0, 10000.0, "ms", kHup, "No valid HEAD_STATE for this long is a fault"),
+  real("safety.camera_stale_ms", 1000.0, 1.0, 60000.0, "ms", kHup, "No stereo pair for this long while driving is a fault"),
+  integer("safety.deadline_miss_limit", 5, 1, 10000, "cycles", kHup, "This many deadline misses in a row is a fault"),
+
+  text("control.socket", "/run/scooterd/control.sock", "", kRestart, "UNIX socket of the control interface (JSON lines, scooterctl)").checked(&is_socket_path, "a socket path of 1 to 107 bytes"),
+  text("paths.state_dir", "/var/lib/scooterd", "", kRestart, "Directory of maps and recordings").checked(&is_not_empty, "a directory path"),
+};
+
+constexpr SectionSpec kSections[] = {
+  {"log", "Logging (stderr, or the journal when running under systemd)."},
+  {"rt", "The fixed-rate executive and its real-time set-up. A setting that is not permitted (no CAP_SYS_NICE, RLIMIT_MEMLOCK) logs one warning and is skipped, unless `rt.require` is true."},
+  {"stages", "Time budget of each stage of one cycle (DESIGN.md section 3). Anytime stages stop when their budget expires; when a cycle runs late, non-critical stages past the cycle budget are skipped."},
+  {"can", "The CAN bus (DESIGN.md section 4). IDs are 11-bit."},
+  {"camera", "The stereo cameras (DESIGN.md section 6)."},
+  {"stereo", "Stereo geometry: intrinsics of the rectified pair and where it sits on the scooter (DESIGN.md section 7)."},
+  {"gpio", "GPIO lines (DESIGN.md section 5), each \"CHIP:OFFSET\" or \"none\"."},
+  {"robot", "The scooter's geometry and motion limits."},
+  {"head", "The pan head."},
+  {"safety", "Thresholds of the health checks that raise faults (DESIGN.md section 10)."},
+  {"control", "The control interface used by scooterctl."},
+  {"paths", "Where the daemon keeps its files."},
+};
+
+constexpr KeyOrder kKeyOrders[] = {
+  {"head.pan_min_deg", "head.pan_max_deg"},
+};
+
+constexpr std::string_view kDistinctKeys[] = {
+  "can.id_odometry", "can.id_head_state", "can.id_drive_command", "can.id_head_command",
+  "can.id_heartbeat",
+};
+// clang-format on
+
+const std::unordered_map<std::string_view, size_t>& key_map() {
+  static const auto* const map = [] {
+    auto* built = new std::unordered_map<std::string_view, size_t>();
+    for (size_t i = 0; i < std::size(kSchema); ++i) {
+      if (!built->emplace(kSchema[i].key, i).second) {
+        throw std::logic_error("config schema: key '" + std::string(kSchema[i].key) +
+                               "' is defined twice");
+      }
+    }
+    return built;
+  }();
+  return *map;
+}
+
+std::string lower(std::string_view text) {
+  std::string out(text);
+  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
+
+// Optimal string alignment distance (Levenshtein with adjacent transpositions).
+size_t edit_distance(std::string_view a, std::string_view b) {
+  const size_t n = a.size();
+  const size_t m = b.size();
+  std::vector<size_t> prev2(m + 1);
+  std::vector<size_t> prev(m + 1);
+  std::vector<size_t> cur(m + 1);
+  for (size_t j = 0; j <= m; ++j) prev[j] = j;
+  for (size_t i = 1; i <= n; ++i) {
+    cur[0] = i;
+    for (size_t j = 1; j <= m; ++j) {
+      const size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) {
+        cur[j] = std::min(cur[j], prev2[j - 2] + 1);
+      }
+    }
+    prev2.swap(prev);
+    prev.swap(cur);
+  }
+  return prev[m];
+}
+
+// "socketcan:IF" -> accepts "socketcan:" followed by anything non-empty.
+bool matches_form(std::string_view form, std::string_view value) {
+  const size_t colon = form.find(':');
+  if (colon != std::string_view::npos) {
+    const std::string_view placeholder = form.substr(colon + 1);
+    const bool is_placeholder =
+        !placeholder.empty() && std::all_of(placeholder.begin(), placeholder.end(), [](char c) {
+          return std::isupper(static_cast<unsigned char>(c)) != 0 || c == '_';
+        });
+    if (is_placeholder) {
+      const std::string_view prefix = form.substr(0, colon + 1);
+      return value.size() > prefix.size() && value.substr(0, prefix.size()) == prefix;
+    }
+  }
+  return form == value;
+}
+
+std::vector<std::string_view> split_forms(std::string_view allowed) {
+  std::vector<std::string_view> forms;
+  while (!allowed.empty()) {
+    const size_t bar = allowed.find('|');
+    forms.push_back(allowed.substr(0, bar));
+    if (bar == std::string_view::npos) break;
+    allowed.remove_prefix(bar + 1);
+  }
+  return forms;
+}
+
+std::string join_forms(std::string_view allowed, std::string_view separator) {
+  std::string out;
+  for (std::string_view form : split_forms(allowed)) {
+    if (!out.empty()) out += separator;
+    out += form;
+  }
+  return out;
+}
+
+}  // namespace
+
+const char* to_string(ValueType type) {
+  switch (type) {
+    case ValueType::kBool:
+      return "bool";
+    case ValueType::kInt:
+      return "int";
+    case ValueType::kDouble:
+      return "double";
+    case ValueType::kString:
+      return "string";
+  }
+  return "?";
+}
+
+std::span<const KeySpec> schema() {
+  return kSchema;
+}
+std::span<const SectionSpec> sections() {
+  return kSections;
+}
+std::span<const KeyOrder> key_orders() {
+  return kKeyOrders;
+}
+std::span<const std::string_view> distinct_keys() {
+  return kDistinctKeys;
+}
+
+std::optional<size_t> key_index(std::string_view key) {
+  const auto& map = key_map();
+  const auto it = map.find(key);
+  if (it == map.end()) return std::nullopt;
+  return it->second;
+}
+
+const KeySpec* find_key(std::string_view key) {
+  const auto index = key_index(key);
+  return index ? &kSchema[*index] : nullptr;
+}
+
+std::string_view suggest_key(std::string_view unknown) {
+  const std::string typed = lower(unknown);
+  const size_t dot = typed.find('.');
+  const std::string_view typed_name =
+      dot == std::string::npos ? std::string_view(typed) : std::string_view(typed).substr(dot + 1);
+  std::string_view best;
+  size_t best_score = SIZE_MAX;
+  for (const KeySpec& spec : kSchema) {
+    // A typo anywhere in the key, or the right name in the wrong section.
+    size_t score = edit_distance(typed, spec.key);
+    score = std::min(score, edit_distance(typed_name, spec.name()) + 2);
+    const size_t allowed = std::max<size_t>(2, spec.key.size() / 4);
+    // An abbreviation of the name ("rt.prio" for "rt.priority") counts as close.
+    const bool abbreviation = typed_name.size() >= 3 && spec.key.substr(0, typed.size()) == typed;
+    if (abbreviation) score = std::min(score, allowed);
+    if (score <= allowed && score < best_score) {
+      best_score = score;
+      best = spec.key;
+    }
+  }
+  return best;
+}
+
+std::string_view suggest_section(std::string_view unknown) {
+  const std::string typed = lower(unknown);
+  std::string_view best;
+  size_t best_score = SIZE_MAX;
+  for (const SectionSpec& section : kSections) {
+    const size_t score = edit_distance(typed, section.name);
+    if (score <= std::max<size_t>(1, section.name.size() / 3) && score < best_score) {
+      best_score = score;
+      best = section.name;
+    }
+  }
+  return best;
+}
+
+bool string_acceptable(const KeySpec& spec, std::string_view value) {
+  if (!spec.allowed.empty()) {
+    const auto forms = split_forms(spec.allowed);
+    if (std::none_of(forms.begin(), forms.end(),
+                     [&](std::string_view form) { return matches_form(form, value); })) {
+      return false;
+    }
+  }
+  return spec.check == nullptr || spec.check(value);
+}
+
+std::string expectation(const KeySpec& spec) {
+  switch (spec.type) {
+    case ValueType::kBool:
+      return "true or false";
+    case ValueType::kInt:
+      return "an integer in " + range_text(spec);
+    case ValueType::kDouble:
+      return "a number in " + range_text(spec);
+    case ValueType::kString:
+      if (spec.check != nullptr) return std::string(spec.check_expects);
+      if (!spec.allowed.empty()) return "one of " + join_forms(spec.allowed, ", ");
+      return "a string";
+  }
+  return {};
+}
+
+std::string typed_expectation(const KeySpec& spec) {
+  switch (spec.type) {
+    case ValueType::kBool:
+      return "a bool (true or false)";
+    case ValueType::kString:
+      return spec.allowed.empty() && spec.check == nullptr ? "a string"
+                                                           : "a string, " + expectation(spec);
+    default:
+      return expectation(spec);
+  }
+}
+
+std::string range_text(const KeySpec& spec) {
+  switch (spec.type) {
+    case ValueType::kBool:
+      return "true, false";
+    case ValueType::kInt:
+      return "[" + format_int(spec.int_min, spec.hex) + ", " + format_int(spec.int_max, spec.hex) +
+             "]";
+    case ValueType::kDouble:
+      return "[" + format_number(spec.double_min) + ", " + format_number(spec.double_max) + "]";
+    case ValueType::kString:
+      if (spec.check != nullptr) return std::string(spec.check_expects);
+      if (!spec.allowed.empty()) return join_forms(spec.allowed, " | ");
+      return "any";
+  }
+  return {};
+}
+
+std::optional<GpioLineSpec> parse_gpio_line(std::string_view value) {
+  if (value == "none") return std::nullopt;
+  const size_t colon = value.rfind(':');
+  if (colon == std::string_view::npos || colon == 0 || colon + 1 == value.size()) {
+    throw std::invalid_argument("GPIO line '" + std::string(value) + "': expected " +
+                                std::string(kGpioForm));
+  }
+  const std::string_view chip = value.substr(0, colon);
+  const std::string_view offset_text = value.substr(colon + 1);
+  const bool chip_ok = std::none_of(chip.begin(), chip.end(), [](char c) {
+    return c == ':' || std::isspace(static_cast<unsigned char>(c)) != 0;
+  });
+  unsigned offset = 0;
+  const auto [end, ec] =
+      std::from_chars(offset_text.data(), offset_text.data() + offset_text.size(), offset);
+  if (!chip_ok || ec != std::errc() || end != offset_text.data() + offset_text.size() ||
+      offset > 65535) {
+    throw std::invalid_argument("GPIO line '" + std::string(value) + "': expected " +
+                                std::string(kGpioForm));
+  }
+  return GpioLineSpec{std::string(chip), offset};
+}
+
+bool is_gpio_line(std::string_view value) {
+  try {
+    (void)parse_gpio_line(value);
+    return true;
+  } catch (const std::invalid_argument&) {
+    return false;
+  }
+}
+
+bool is_socket_path(std::string_view value) {
+  // sockaddr_un::sun_path holds 108 bytes including the terminating NUL.
+  return !value.empty() && value.size() <= 107;
+}
+
+bool is_not_empty(std::string_view value) {
+  return !value.empty();
+}
+
+}  // namespace scooter::config
