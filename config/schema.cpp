@@ -170,6 +170,18 @@ size_t edit_distance(std::string_view a, std::string_view b) {
   return prev[m];
 }
 
+// "fmt" abbreviates "format": the same first letter, then the rest in order.
+bool is_abbreviation(std::string_view typed, std::string_view name) {
+  if (typed.empty() || name.empty() || typed.front() != name.front()) return false;
+  size_t at = 0;
+  for (const char c : typed) {
+    at = name.find(c, at);
+    if (at == std::string_view::npos) return false;
+    ++at;
+  }
+  return true;
+}
+
 // "socketcan:IF" -> accepts "socketcan:" followed by anything non-empty.
 bool matches_form(std::string_view form, std::string_view value) {
   const size_t colon = form.find(':');
@@ -253,17 +265,20 @@ std::string_view suggest_key(std::string_view unknown) {
   const size_t dot = typed.find('.');
   const std::string_view typed_name =
       dot == std::string::npos ? std::string_view(typed) : std::string_view(typed).substr(dot + 1);
+  // Scores are in half edits so that an abbreviation can rank between one and two edits.
   std::string_view best;
   size_t best_score = SIZE_MAX;
   for (const KeySpec& spec : kSchema) {
     // A typo anywhere in the key, or the right name in the wrong section.
-    size_t score = edit_distance(typed, spec.key);
-    score = std::min(score, edit_distance(typed_name, spec.name()) + 2);
-    const size_t allowed = std::max<size_t>(2, spec.key.size() / 4);
-    // An abbreviation of the name ("rt.prio" for "rt.priority") counts as close.
-    const bool abbreviation = typed_name.size() >= 3 && spec.key.substr(0, typed.size()) == typed;
-    if (abbreviation) score = std::min(score, allowed);
-    if (score <= allowed && score < best_score) {
+    size_t score = 2 * edit_distance(typed, spec.key);
+    score = std::min(score, 2 * (edit_distance(typed_name, spec.name()) + 2));
+    if (typed_name.size() >= 3 && spec.key.starts_with(typed)) {
+      score = std::min<size_t>(score, 2);  // "rt.prio" for "rt.priority"
+    } else if (typed_name.size() >= 3 && spec.section() == typed.substr(0, dot) &&
+               is_abbreviation(typed_name, spec.name())) {
+      score = std::min<size_t>(score, 3);  // "camera.fmt" for "camera.format"
+    }
+    if (score <= 2 * std::max<size_t>(2, spec.key.size() / 4) && score < best_score) {
       best_score = score;
       best = spec.key;
     }

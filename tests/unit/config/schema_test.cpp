@@ -93,6 +93,9 @@ TEST(ConfigSchema, SuggestsTheKeyAMisspeltOneMeant) {
   EXPECT_EQ(suggest_key("stereo.baseline"), "stereo.baseline_m");
   EXPECT_EQ(suggest_key("camera.baseline_m"), "stereo.baseline_m");  // wrong section
   EXPECT_EQ(suggest_key("RT.Priority"), "rt.priority");
+  EXPECT_EQ(suggest_key("camera.fmt"), "camera.format");  // abbreviation beats two edits
+  EXPECT_EQ(suggest_key("stage.gaze_ms"), "stages.gaze_ms");
+  EXPECT_EQ(suggest_key("level"), "log.level");
   EXPECT_EQ(suggest_key("stero.focal_px"), "stereo.focal_px");
   EXPECT_EQ(suggest_key("weather.forecast"), "");
   EXPECT_EQ(suggest_section("stero"), "stereo");
