@@ -9,6 +9,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace scooter::drivers {
 
@@ -27,11 +28,11 @@ const char* to_string(BusState state);
 struct CanStats {
   uint64_t rx_frames = 0;
   uint64_t tx_frames = 0;
-  uint64_t rx_dropped = 0;   // frames lost before we read them (kernel overflow, broker)
-  uint64_t tx_dropped = 0;   // writes that could not be queued (ENOBUFS, EAGAIN)
-  uint64_t tx_errors = 0;    // writes that failed for another reason
-  uint64_t bus_errors = 0;   // error frames / controller problems reported by the bus
-  uint64_t malformed = 0;    // messages of the wrong size or shape, discarded
+  uint64_t rx_dropped = 0;  // frames lost before we read them (kernel overflow, broker)
+  uint64_t tx_dropped = 0;  // writes that could not be queued (ENOBUFS, EAGAIN)
+  uint64_t tx_errors = 0;   // writes that failed for another reason
+  uint64_t bus_errors = 0;  // error frames / controller problems reported by the bus
+  uint64_t malformed = 0;   // messages of the wrong size or shape, discarded
   uint64_t reconnects = 0;
 };
 
@@ -49,5 +50,22 @@ class CanBus {
   // Called once per cycle outside read/write: reconnects, state polling. Never blocks.
   virtual void service(int64_t now_ns) { (void)now_ns; }
 };
+
+// What every backend may need; each takes what applies to it.
+struct CanBusOptions {
+  // IDs to receive (socketcan: kernel filters); empty receives every ID.
+  std::vector<uint32_t> rx_ids;
+  // Upper bound of messages taken from the OS per read() call, error frames included, so
+  // a flooding peer cannot stretch a cycle.
+  size_t max_messages_per_read = 64;
+  // Reconnect/reopen backoff after the bus or broker went away: doubles from min to max.
+  int64_t reconnect_min_ns = 100'000'000;
+  int64_t reconnect_max_ns = 2'000'000'000;
+};
+
+// Opens a backend by URI: "socketcan:IF" or "unix:PATH". Start-up only: throws
+// std::runtime_error naming the URI and what was expected for an unknown scheme, an
+// empty or invalid argument, or a device that cannot be opened.
+std::unique_ptr<CanBus> open_can_bus(std::string_view uri, const CanBusOptions& options = {});
 
 }  // namespace scooter::drivers
