@@ -1,0 +1,5 @@
+# Driver tests: the CAN codec and DBC, the SocketCAN backend behind its fake kernel socket,
+# the mock CAN bus in-process; the real backend on vcan0 where the kernel has CAN.
+scooter_add_gtest(drivers_can_protocol_test
+  SOURCES can_protocol_test.cpp can_dbc_test.cpp
+  LIBS scooter::drivers)
