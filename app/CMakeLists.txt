@@ -2,7 +2,16 @@
 # scooterctl. scooter-sim links this same core with the sim library.
 scooter_add_library(app
   SOURCES
+    daemon.cpp
+    daemon_options.cpp
+    event_log.cpp
     health.cpp
     mode_machine.cpp
+    vehicle_link.cpp
   DEPS
-    scooter::rt)
+    scooter::config scooter::drivers scooter::rt fmt::fmt)
+
+scooter_add_executable(scooterd
+  SOURCES scooterd_main.cpp
+  DEPS scooter::app CLI11::CLI11
+  INSTALL)

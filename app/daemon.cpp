@@ -1,0 +1,205 @@
+// The daemon's core stages (see daemon.hpp). Everything called from a stage is
+// allocation-free and non-blocking; events go to the log through a lock-free queue.
+#include "app/daemon.hpp"
+
+#include <stdexcept>
+
+namespace scooter::app {
+namespace {
+
+constexpr size_t kEventQueueCapacity = 256;
+
+drivers::HeartbeatMode heartbeat_mode(Mode mode) {
+  return static_cast<drivers::HeartbeatMode>(static_cast<uint8_t>(mode));
+}
+
+// One blink pattern per mode, from the time alone (no state to keep).
+bool led_on(Mode mode, int64_t now_ns) {
+  const int64_t ms = now_ns / 1'000'000;
+  switch (mode) {
+    case Mode::kBoot: return true;
+    case Mode::kIdle: return ms % 2000 < 100;                      // short flash every 2 s
+    case Mode::kTeach: return ms % 1000 < 500;                     // 1 Hz
+    case Mode::kRepeat:
+    case Mode::kExplore: return true;                              // steady
+    case Mode::kFault: return ms % 250 < 125;                      // 4 Hz
+    case Mode::kEstop: return ms % 1000 < 100 || (ms % 1000 >= 200 && ms % 1000 < 300);
+  }
+  return false;
+}
+
+}  // namespace
+
+Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt::Clock& clock)
+    : options_(options),
+      backends_(backends),
+      clock_(clock),
+      executive_(clock, options.executive),
+      vehicle_(backends.can != nullptr ? *backends.can
+                                       : throw std::invalid_argument("daemon needs a CAN bus"),
+               options.vehicle),
+      events_(kEventQueueCapacity),
+      status_(DaemonStatus{}),
+      reload_(options.reloadable) {
+  executive_.add_stage({"sense", options.budgets.sense_ns, false},
+                       [this](const rt::Deadline& d) { sense(d); });
+  executive_.add_stage({"control", options.budgets.control_ns, false},
+                       [this](const rt::Deadline& d) { control(d); });
+  executive_.add_stage({"actuate", options.budgets.actuate_ns, true},
+                       [this](const rt::Deadline& d) { actuate(d); });
+}
+
+void Daemon::emit(const DaemonEvent& event) {
+  if (events_dropped_ > 0) {
+    DaemonEvent dropped;
+    dropped.kind = DaemonEvent::Kind::kEventsDropped;
+    dropped.time_ns = event.time_ns;
+    dropped.count = events_dropped_;
+    if (!events_.try_push(dropped)) {
+      ++events_dropped_;
+      return;
+    }
+    events_dropped_ = 0;
+  }
+  if (!events_.try_push(event)) ++events_dropped_;
+}
+
+void Daemon::raise(Health health, bool raised, int64_t now_ns) {
+  if (!health_.set(health, raised)) return;
+  DaemonEvent event;
+  event.kind = raised ? DaemonEvent::Kind::kHealthLost : DaemonEvent::Kind::kHealthRegained;
+  event.time_ns = now_ns;
+  event.health = health;
+  event.mode = modes_.mode();
+  event.action = action_for(health, modes_.mode());
+  emit(event);
+}
+
+void Daemon::set_mode_events(Mode before, int64_t now_ns) {
+  if (modes_.mode() == before) return;
+  DaemonEvent event;
+  event.kind = DaemonEvent::Kind::kModeChanged;
+  event.time_ns = now_ns;
+  event.mode = modes_.mode();
+  event.health = decision_.cause;
+  event.action = decision_.action;
+  emit(event);
+}
+
+void Daemon::update_health(int64_t now_ns) {
+  raise(Health::kOdometryStale, vehicle_.odometry_stale(now_ns), now_ns);
+  raise(Health::kHeadStale, vehicle_.head_stale(now_ns), now_ns);
+  raise(Health::kCanFault, vehicle_.bus_fault(), now_ns);
+  raise(Health::kEcuFault, vehicle_.state().have_odometry && vehicle_.state().odometry.ecu_fault,
+        now_ns);
+  raise(Health::kDeadlineMisses,
+        executive_.consecutive_deadline_misses() >= options_.reloadable.deadline_miss_limit,
+        now_ns);
+}
+
+void Daemon::sense(const rt::Deadline&) {
+  const int64_t now = clock_.now_ns();
+  const Mode before = modes_.mode();
+  if (reload_.update()) {
+    options_.reloadable = reload_.read();
+    vehicle_.set_stale_limits(options_.reloadable.odometry_stale_ns,
+                              options_.reloadable.head_stale_ns);
+  }
+  if (executive_.last_cycle().deadline_missed) ++deadline_misses_;
+  vehicle_.sense(now);
+  travel_m_ += vehicle_.state().travel_since_last_sense_m;
+
+  if (backends_.gpio != nullptr) {
+    const size_t n = backends_.gpio->poll_events(gpio_events_, now);
+    for (size_t i = 0; i < n; ++i) {
+      const drivers::GpioEvent& e = gpio_events_[i];
+      if (e.line == drivers::GpioLine::kEstop) {
+        modes_.estop(e.active);
+      } else if (e.line == drivers::GpioLine::kTeachButton && e.active) {
+        if (modes_.mode() == Mode::kTeach) {
+          modes_.teach_stop();
+        } else {
+          modes_.teach_start();
+        }
+      }
+    }
+  }
+
+  if (boot_requested_.load(std::memory_order_acquire) && modes_.mode() == Mode::kBoot) {
+    modes_.booted();
+  }
+
+  // A person taking the handlebar (ODOMETRY manual bit) starts a teach run; letting go ends it.
+  if (vehicle_.state().have_odometry) {
+    const bool manual = vehicle_.state().odometry.manual;
+    if (manual && !manual_ && modes_.mode() == Mode::kIdle) modes_.teach_start();
+    if (!manual && manual_ && modes_.mode() == Mode::kTeach) modes_.teach_stop();
+    manual_ = manual;
+  }
+
+  update_health(now);
+  set_mode_events(before, now);
+}
+
+void Daemon::control(const rt::Deadline&) {
+  const int64_t now = clock_.now_ns();
+  const Mode before = modes_.mode();
+  decision_ = decide(health_, modes_.mode());
+  if (decision_.action == Action::kBrakeAndLatch) modes_.latch_fault(decision_.cause);
+  set_mode_events(before, now);
+
+  // Until a path follower drives (REPEAT/EXPLORE), the safe command: zero speed, brake.
+  drive_ = drivers::DriveCommand{};
+  drive_.brake = true;
+  drive_.enable = false;
+  head_.target_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
+  head_.max_rate_rad_s = options_.reloadable.head_max_rate_rad_s;
+}
+
+void Daemon::actuate(const rt::Deadline&) {
+  const int64_t now = clock_.now_ns();
+  const Mode mode = modes_.mode();
+  if (mode == Mode::kFault || mode == Mode::kEstop || mode == Mode::kBoot) {
+    drive_ = drivers::DriveCommand{};
+    drive_.brake = true;
+  }
+  drivers::Heartbeat heartbeat;
+  heartbeat.mode = heartbeat_mode(mode);
+  heartbeat.fault_bits = health_.heartbeat_bits();
+  heartbeat.deadline_misses = static_cast<uint32_t>(std::min<uint64_t>(deadline_misses_, 0xffff));
+  vehicle_.actuate(now, drive_, head_, heartbeat);
+  if (backends_.gpio != nullptr) backends_.gpio->set(drivers::GpioLine::kStatusLed, led_on(mode, now));
+  if (backends_.watchdog != nullptr) {
+    const bool healthy = mode != Mode::kFault || decision_.action < Action::kBrakeAndLatch;
+    backends_.watchdog->on_cycle(now, healthy);
+  }
+  publish_status(now);
+}
+
+void Daemon::publish_status(int64_t now_ns) {
+  DaemonStatus& s = status_.write_buffer();
+  s.mode = modes_.mode();
+  s.health_bits = health_.bits();
+  s.action = decision_.action;
+  s.cause = decision_.cause;
+  s.cycles = executive_.last_cycle().index + 1;
+  s.odometry_age_ns =
+      vehicle_.state().have_odometry ? now_ns - vehicle_.state().odometry_ns : -1;
+  s.travel_m = travel_m_;
+  s.manual = manual_;
+  status_.publish();
+}
+
+void Daemon::send_safe_outputs() {
+  drivers::DriveCommand stop;
+  stop.brake = true;
+  drivers::HeadCommand hold;
+  hold.target_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
+  hold.max_rate_rad_s = options_.reloadable.head_max_rate_rad_s;
+  drivers::Heartbeat heartbeat;
+  heartbeat.mode = heartbeat_mode(modes_.mode());
+  heartbeat.fault_bits = health_.heartbeat_bits();
+  vehicle_.actuate(clock_.now_ns(), stop, hold, heartbeat);
+}
+
+}  // namespace scooter::app

@@ -1,0 +1,123 @@
+// The daemon's core: the executive's stages wired to the vehicle, the mode state machine and
+// the safety policy. The same core runs in scooterd (real clock, real or mock drivers) and in
+// scooter-sim (virtual clock, in-process backends), so simulation runs the vehicle's code.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+
+#include "app/daemon_options.hpp"
+#include "app/health.hpp"
+#include "app/mode_machine.hpp"
+#include "app/vehicle_link.hpp"
+#include "drivers/can_bus.hpp"
+#include "drivers/gpio_lines.hpp"
+#include "rt/clock.hpp"
+#include "rt/executive.hpp"
+#include "rt/sd_notify.hpp"
+#include "rt/spsc_queue.hpp"
+#include "rt/triple_buffer.hpp"
+
+namespace scooter::app {
+
+// Something the loop wants said in the log; handed to an ordinary thread, which writes it
+// (the loop does no I/O).
+struct DaemonEvent {
+  enum class Kind : uint8_t { kHealthLost, kHealthRegained, kModeChanged, kEventsDropped };
+  Kind kind = Kind::kModeChanged;
+  int64_t time_ns = 0;
+  Health health = Health::kOdometryStale;
+  Mode mode = Mode::kBoot;       // the new mode (kModeChanged) or the mode at the time
+  Action action = Action::kNone;  // what the policy demands for the flag
+  uint64_t count = 0;            // kEventsDropped: how many
+};
+
+// What other threads may read about the loop (sd_notify STATUS, scooterctl status).
+struct DaemonStatus {
+  Mode mode = Mode::kBoot;
+  uint32_t health_bits = 0;
+  Action action = Action::kNone;
+  Health cause = Health::kOdometryStale;
+  uint64_t cycles = 0;
+  int64_t odometry_age_ns = -1;  // -1: never received
+  double travel_m = 0.0;         // front wheel travel since start (odometry)
+  bool manual = false;
+};
+
+// The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
+// line, no LED). The caller owns them; they outlive the daemon.
+struct DaemonBackends {
+  drivers::CanBus* can = nullptr;
+  drivers::GpioLines* gpio = nullptr;
+  rt::WatchdogPinger* watchdog = nullptr;
+};
+
+class Daemon {
+ public:
+  // Builds the stages; start-up only (allocates). Throws std::invalid_argument for a missing
+  // bus.
+  Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt::Clock& clock);
+
+  rt::Executive& executive() { return executive_; }
+  const rt::Executive& executive() const { return executive_; }
+
+  // Runs one cycle (lockstep simulation, tests).
+  void step() { executive_.run_once(); }
+  // Runs until stop is set.
+  uint64_t run(const std::atomic<bool>& stop) { return executive_.run(stop); }
+
+  // Start-up is done: BOOT -> IDLE at the next cycle. Safe outputs were sent by then.
+  void request_booted() { boot_requested_.store(true, std::memory_order_release); }
+
+  // Sends zero speed and brake once, now (before READY, on SIGTERM, at exit).
+  void send_safe_outputs();
+
+  // The loop's thread: mode and health.
+  Mode mode() const { return modes_.mode(); }
+  const HealthFlags& health() const { return health_; }
+  const VehicleLink& vehicle() const { return vehicle_; }
+  ModeMachine& modes() { return modes_; }
+
+  // Any one other thread (SIGHUP): new values for the reloadable keys; the loop takes them
+  // at the start of its next cycle.
+  void offer_reload(const ReloadableOptions& options) { reload_.write(options); }
+  const ReloadableOptions& reloadable() const { return options_.reloadable; }
+
+  // Any one other thread: the newest status; false when nothing new since the last call.
+  bool read_status(DaemonStatus& out) { return status_.try_read(out); }
+  // Any one other thread: the next event for the log.
+  bool next_event(DaemonEvent& out) { return events_.try_pop(out); }
+
+ private:
+  void sense(const rt::Deadline& deadline);
+  void control(const rt::Deadline& deadline);
+  void actuate(const rt::Deadline& deadline);
+  void update_health(int64_t now_ns);
+  void raise(Health health, bool raised, int64_t now_ns);
+  void set_mode_events(Mode before, int64_t now_ns);
+  void emit(const DaemonEvent& event);
+  void publish_status(int64_t now_ns);
+
+  DaemonOptions options_;
+  DaemonBackends backends_;
+  rt::Clock& clock_;
+  rt::Executive executive_;
+  VehicleLink vehicle_;
+  ModeMachine modes_;
+  HealthFlags health_;
+  PolicyDecision decision_;
+  drivers::DriveCommand drive_{};
+  drivers::HeadCommand head_{};
+  double travel_m_ = 0.0;
+  bool manual_ = false;
+  std::atomic<bool> boot_requested_{false};
+  rt::SpscQueue<DaemonEvent> events_;
+  uint64_t events_dropped_ = 0;
+  rt::TripleBuffer<DaemonStatus> status_;
+  rt::TripleBuffer<ReloadableOptions> reload_;
+  uint64_t deadline_misses_ = 0;
+  std::array<drivers::GpioEvent, 16> gpio_events_{};
+};
+
+}  // namespace scooter::app

@@ -1,0 +1,59 @@
+// Maps configuration keys onto the daemon's option structs (see daemon_options.hpp).
+#include "app/daemon_options.hpp"
+
+#include <cmath>
+#include <numbers>
+
+namespace scooter::app {
+namespace {
+
+int64_t ms_to_ns(double ms) { return static_cast<int64_t>(std::llround(ms * 1e6)); }
+
+}  // namespace
+
+DaemonOptions daemon_options(const config::Config& c) {
+  DaemonOptions o;
+  o.log_level = c.get_string("log.level");
+  o.executive.period_ns = ms_to_ns(c.get_double("rt.period_ms"));
+  o.rt.priority = static_cast<int>(c.get_int("rt.priority"));
+  o.rt.cpu = static_cast<int>(c.get_int("rt.cpu"));
+  o.rt.lock_memory = c.get_bool("rt.mlockall");
+  o.rt.prefault_stack_kb = static_cast<int>(c.get_int("rt.prefault_stack_kb"));
+  o.rt.require = c.get_bool("rt.require");
+
+  o.budgets.sense_ns = ms_to_ns(c.get_double("stages.sense_ms"));
+  o.budgets.predict_ns = ms_to_ns(c.get_double("stages.predict_ms"));
+  o.budgets.stereo_ns = ms_to_ns(c.get_double("stages.stereo_ms"));
+  o.budgets.localize_ns = ms_to_ns(c.get_double("stages.localize_ms"));
+  o.budgets.map_ns = ms_to_ns(c.get_double("stages.map_ms"));
+  o.budgets.gaze_ns = ms_to_ns(c.get_double("stages.gaze_ms"));
+  o.budgets.control_ns = ms_to_ns(c.get_double("stages.control_ms"));
+  o.budgets.actuate_ns = ms_to_ns(c.get_double("stages.actuate_ms"));
+
+  o.can_uri = c.get_string("can.uri");
+  o.camera_uri = c.get_string("camera.uri");
+  o.gpio_backend = c.get_string("gpio.backend");
+  o.vehicle.ids.odometry = static_cast<uint32_t>(c.get_int("can.id_odometry"));
+  o.vehicle.ids.head_state = static_cast<uint32_t>(c.get_int("can.id_head_state"));
+  o.vehicle.ids.drive_command = static_cast<uint32_t>(c.get_int("can.id_drive_command"));
+  o.vehicle.ids.head_command = static_cast<uint32_t>(c.get_int("can.id_head_command"));
+  o.vehicle.ids.heartbeat = static_cast<uint32_t>(c.get_int("can.id_heartbeat"));
+  o.vehicle.max_frames_per_cycle = static_cast<size_t>(c.get_int("can.max_frames_per_cycle"));
+  o.vehicle.heartbeat_period_ns =
+      static_cast<int64_t>(std::llround(1e9 / c.get_double("can.heartbeat_hz")));
+  ReloadableOptions& r = o.reloadable;
+  r.odometry_stale_ns = ms_to_ns(c.get_double("safety.odometry_stale_ms"));
+  r.head_stale_ns = ms_to_ns(c.get_double("safety.head_stale_ms"));
+  r.camera_stale_ns = ms_to_ns(c.get_double("safety.camera_stale_ms"));
+  r.deadline_miss_limit = static_cast<uint32_t>(c.get_int("safety.deadline_miss_limit"));
+  r.head_max_rate_rad_s = c.get_double("head.max_rate_deg_s") * std::numbers::pi / 180.0;
+  r.max_speed_m_s = c.get_double("robot.max_speed_m_s");
+  r.accel_m_s2 = c.get_double("robot.accel_m_s2");
+  o.vehicle.odometry_stale_ns = r.odometry_stale_ns;
+  o.vehicle.head_stale_ns = r.head_stale_ns;
+  o.control_socket = c.get_string("control.socket");
+  o.state_dir = c.get_string("paths.state_dir");
+  return o;
+}
+
+}  // namespace scooter::app

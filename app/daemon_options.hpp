@@ -1,0 +1,53 @@
+// Everything the daemon's core reads from the configuration, gathered once at start-up into
+// plain values (the loop never looks a key up by name).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "app/vehicle_link.hpp"
+#include "config/config.hpp"
+#include "rt/executive.hpp"
+#include "rt/rt_setup.hpp"
+
+namespace scooter::app {
+
+struct StageBudgets {
+  int64_t sense_ns = 1'000'000;
+  int64_t predict_ns = 200'000;
+  int64_t stereo_ns = 15'000'000;
+  int64_t localize_ns = 5'000'000;
+  int64_t map_ns = 5'000'000;
+  int64_t gaze_ns = 3'000'000;
+  int64_t control_ns = 500'000;
+  int64_t actuate_ns = 1'000'000;
+};
+
+// The keys SIGHUP may change while the loop runs (schema: reloadable).
+struct ReloadableOptions {
+  int64_t odometry_stale_ns = 50'000'000;
+  int64_t head_stale_ns = 100'000'000;
+  int64_t camera_stale_ns = 1'000'000'000;
+  uint32_t deadline_miss_limit = 5;
+  double head_max_rate_rad_s = 1.0;
+  double max_speed_m_s = 1.0;
+  double accel_m_s2 = 0.5;
+};
+
+struct DaemonOptions {
+  rt::ExecutiveOptions executive;
+  rt::RtOptions rt;
+  StageBudgets budgets;
+  std::string log_level = "info";
+  std::string can_uri;
+  std::string camera_uri;
+  std::string gpio_backend;
+  VehicleLinkOptions vehicle;
+  ReloadableOptions reloadable;
+  std::string control_socket;
+  std::string state_dir;
+};
+
+DaemonOptions daemon_options(const config::Config& config);
+
+}  // namespace scooter::app

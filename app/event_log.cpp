@@ -1,0 +1,75 @@
+// Log lines for the loop's events and figures (see event_log.hpp).
+#include "app/event_log.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+namespace scooter::app {
+
+std::string describe(const DaemonEvent& e) {
+  switch (e.kind) {
+    case DaemonEvent::Kind::kHealthLost:
+      return fmt::format("health lost: {} ({} in {})", to_string(e.health), to_string(e.action),
+                         to_string(e.mode));
+    case DaemonEvent::Kind::kHealthRegained:
+      return fmt::format("health regained: {}", to_string(e.health));
+    case DaemonEvent::Kind::kModeChanged:
+      if (e.mode == Mode::kFault) {
+        return fmt::format("mode -> FAULT ({})", to_string(e.health));
+      }
+      return fmt::format("mode -> {}", to_string(e.mode));
+    case DaemonEvent::Kind::kEventsDropped:
+      return fmt::format("{} log events dropped (queue full)", e.count);
+  }
+  return "unknown event";
+}
+
+void log_event(const DaemonEvent& e) {
+  const std::string text = describe(e);
+  const bool bad = e.kind == DaemonEvent::Kind::kHealthLost ||
+                   e.kind == DaemonEvent::Kind::kEventsDropped ||
+                   (e.kind == DaemonEvent::Kind::kModeChanged &&
+                    (e.mode == Mode::kFault || e.mode == Mode::kEstop));
+  if (bad) {
+    spdlog::warn("{}", text);
+  } else {
+    spdlog::info("{}", text);
+  }
+}
+
+std::string status_line(const DaemonStatus& s) {
+  std::string line(to_string(s.mode));
+  if (s.mode == Mode::kFault) line += fmt::format(": {}", to_string(s.cause));
+  line += fmt::format(", {} cycles", s.cycles);
+  if (s.odometry_age_ns >= 0) {
+    line += fmt::format(", odometry {:.0f} ms old", static_cast<double>(s.odometry_age_ns) * 1e-6);
+  } else {
+    line += ", no odometry yet";
+  }
+  line += fmt::format(", travel {:.2f} m", s.travel_m);
+  return line;
+}
+
+std::string format_stats(const rt::ExecutiveStats& s) {
+  std::string out = fmt::format("{:<10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>7}\n", "stage",
+                                "budget_ms", "p50_ms", "p99_ms", "max_ms", "overruns", "skips");
+  for (size_t i = 0; i < s.stage_count; ++i) {
+    const rt::StageStats& st = s.stages[i];
+    out += fmt::format("{:<10} {:>9.3f} {:>9.3f} {:>9.3f} {:>9.3f} {:>9} {:>7}\n", st.name(),
+                       rt::ns_to_ms(st.budget_ns), rt::ns_to_ms(st.duration.p50_ns),
+                       rt::ns_to_ms(st.duration.p99_ns), rt::ns_to_ms(st.duration.max_ns),
+                       st.overruns, st.skips);
+  }
+  out += fmt::format(
+      "cycles {}, deadline misses {}, skipped periods {}, wake-up latency p50 {:.3f} ms "
+      "p99 {:.3f} ms max {:.3f} ms",
+      s.cycles, s.deadline_misses, s.skipped_periods, rt::ns_to_ms(s.wake_latency.p50_ns),
+      rt::ns_to_ms(s.wake_latency.p99_ns), rt::ns_to_ms(s.wake_latency.max_ns));
+  return out;
+}
+
+void log_stats(const rt::ExecutiveStats& stats) {
+  spdlog::info("loop statistics:\n{}", format_stats(stats));
+}
+
+}  // namespace scooter::app

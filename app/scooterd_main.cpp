@@ -1,0 +1,233 @@
+// scooterd: the navigation daemon (DESIGN.md section 12). Loads and checks the
+// configuration, opens the drivers, sets up real time, and runs the fixed-rate loop until
+// SIGTERM/SIGINT, as a systemd Type=notify service with a watchdog.
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "app/daemon.hpp"
+#include "app/daemon_options.hpp"
+#include "app/event_log.hpp"
+#include "config/config_error.hpp"
+#include "config/loader.hpp"
+#include "drivers/can_bus.hpp"
+#include "rt/clock.hpp"
+#include "rt/log.hpp"
+#include "rt/rt_setup.hpp"
+#include "rt/sd_notify.hpp"
+#include "rt/signals.hpp"
+#include "scooter_version.hpp"
+
+namespace {
+
+using scooter::config::ConfigError;
+using scooter::config::kExitConfig;
+
+constexpr int kExitSoftware = 70;  // EX_SOFTWARE: a device or set-up step failed
+
+struct Arguments {
+  std::string config_file = std::string(scooter::config::kDefaultConfigFile);
+  std::vector<std::string> overrides;
+  std::optional<std::string> check_config;
+  bool print_config = false;
+  double duration_s = 0.0;
+};
+
+scooter::config::Config load(const std::string& file, const std::vector<std::string>& overrides) {
+  scooter::config::ConfigSources sources;
+  sources.file = file;
+  sources.overrides = overrides;
+  return scooter::config::load_config(sources);
+}
+
+// The non-real-time side of the daemon: writes the loop's events to the log, keeps the
+// systemd status line current and applies SIGHUP reloads.
+class Supervisor {
+ public:
+  Supervisor(scooter::app::Daemon& daemon, scooter::rt::SystemdNotifier& notifier,
+             const Arguments& args, scooter::config::Config config)
+      : daemon_(daemon), notifier_(notifier), args_(args), config_(std::move(config)) {}
+
+  void run(const std::atomic<bool>& stop) {
+    auto next_status = std::chrono::steady_clock::now();
+    while (!stop.load(std::memory_order_acquire)) {
+      drain();
+      if (scooter::rt::take_reload_request()) reload();
+      if (std::chrono::steady_clock::now() >= next_status) {
+        update_status();
+        next_status += std::chrono::seconds(1);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    drain();
+  }
+
+  void drain() {
+    scooter::app::DaemonEvent event;
+    while (daemon_.next_event(event)) scooter::app::log_event(event);
+  }
+
+ private:
+  void update_status() {
+    if (daemon_.read_status(status_)) {
+      notifier_.status(scooter::app::status_line(status_));
+    }
+  }
+
+  void reload() {
+    notifier_.reloading();
+    try {
+      scooter::config::Config next = load(args_.config_file, args_.overrides);
+      const scooter::config::ConfigDiff diff = scooter::config::diff(config_, next);
+      if (diff.empty()) {
+        spdlog::info("SIGHUP: configuration unchanged");
+      } else if (!diff.reloadable()) {
+        spdlog::error("SIGHUP: refused, keeping the running configuration: {}", diff.describe());
+      } else {
+        const auto options = scooter::app::daemon_options(next);
+        if (auto level = scooter::rt::parse_log_level(options.log_level)) spdlog::set_level(*level);
+        daemon_.offer_reload(options.reloadable);
+        spdlog::info("SIGHUP: applied {} (config {})", diff.describe(), next.hash_hex());
+        config_ = std::move(next);
+      }
+    } catch (const ConfigError& e) {
+      spdlog::error("SIGHUP: refused, keeping the running configuration: {}", e.what());
+    }
+    notifier_.ready();
+  }
+
+  scooter::app::Daemon& daemon_;
+  scooter::rt::SystemdNotifier& notifier_;
+  const Arguments& args_;
+  scooter::config::Config config_;
+  scooter::app::DaemonStatus status_;
+};
+
+int run_daemon(const Arguments& args) {
+  scooter::config::Config config = load(args.config_file, args.overrides);
+  const scooter::app::DaemonOptions options = scooter::app::daemon_options(config);
+  scooter::rt::setup_logging(
+      scooter::rt::parse_log_level(options.log_level).value_or(spdlog::level::info));
+  spdlog::info("scooterd {} starting, config {} (hash {})", scooter::kVersion, args.config_file,
+               config.hash_hex());
+
+  if (options.can_uri == "sim") {
+    spdlog::error("can.uri 'sim' is the in-process simulator's bus: run scooter-sim, or use "
+                  "unix:PATH (mock bus) or socketcan:IF");
+    return kExitConfig;
+  }
+  std::unique_ptr<scooter::drivers::CanBus> can;
+  try {
+    scooter::drivers::CanBusOptions can_options;
+    const auto& ids = options.vehicle.ids;
+    can_options.rx_ids = {ids.odometry, ids.head_state};
+    can = scooter::drivers::open_can_bus(options.can_uri, can_options);
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return kExitSoftware;
+  }
+
+  auto& signals = scooter::rt::install_signal_handlers();
+  scooter::rt::SystemdNotifier notifier;
+  scooter::rt::WatchdogPinger watchdog(notifier);
+  scooter::rt::MonotonicClock clock;
+  scooter::app::DaemonBackends backends;
+  backends.can = can.get();
+  backends.watchdog = &watchdog;
+  scooter::app::Daemon daemon(options, backends, clock);
+
+  // The supervisor thread starts before the real-time set-up, so it keeps normal scheduling.
+  std::atomic<bool> supervisor_stop{false};
+  Supervisor supervisor(daemon, notifier, args, config);
+  std::thread supervisor_thread([&] { supervisor.run(supervisor_stop); });
+
+  const scooter::rt::RtSetupResult rt = scooter::rt::apply_rt_setup(options.rt);
+  for (const auto& step : rt.applied) spdlog::info("real time: {}", step);
+  if (!rt.ok()) {
+    spdlog::error("real-time set-up failed (rt.require = true): {}", rt.error);
+    supervisor_stop = true;
+    supervisor_thread.join();
+    return kExitSoftware;
+  }
+
+  daemon.send_safe_outputs();
+  daemon.request_booted();
+  notifier.ready();
+  spdlog::info("ready: {:.0f} Hz loop, CAN {}", 1e9 / static_cast<double>(options.executive.period_ns),
+               options.can_uri);
+
+  std::atomic<bool> stop_after{false};
+  std::thread timer;
+  if (args.duration_s > 0) {
+    timer = std::thread([&] {
+      const auto end = std::chrono::steady_clock::now() +
+                       std::chrono::duration<double>(args.duration_s);
+      while (!signals.stop.load() && std::chrono::steady_clock::now() < end) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
+      signals.stop.store(true);
+    });
+  }
+  daemon.run(signals.stop);
+  notifier.stopping();
+  daemon.send_safe_outputs();
+  if (timer.joinable()) timer.join();
+  supervisor_stop = true;
+  supervisor_thread.join();
+
+  scooter::rt::ExecutiveStats stats;
+  daemon.executive().stats(stats);
+  scooter::app::log_stats(stats);
+  spdlog::info("stopped after {} cycles", stats.cycles);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Arguments args;
+  CLI::App app{"scooterd: stereo teach-and-repeat navigation daemon"};
+  app.set_version_flag("--version", std::string("scooterd ") + scooter::kVersion);
+  app.add_option("-c,--config", args.config_file, "Configuration file (drop-ins from FILE.d/)")
+      ->capture_default_str();
+  app.add_option("--set", args.overrides, "Override a key: --set rt.period_ms=20 (repeatable)")
+      ->type_name("KEY=VALUE");
+  auto* check = app.add_option("--check-config", args.check_config,
+                               "Validate FILE (with its drop-ins and --set) and exit: 0 valid, 78 not")
+                    ->type_name("FILE");
+  app.add_flag("--print-config", args.print_config,
+               "Print the effective configuration (with where each value came from) and exit");
+  app.add_option("--duration", args.duration_s, "Stop after this many seconds (0: run until signalled)")
+      ->check(CLI::NonNegativeNumber);
+  (void)check;
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    if (args.check_config) {
+      const auto config = load(*args.check_config, args.overrides);
+      std::printf("%s: valid (hash %s)\n", args.check_config->c_str(), config.hash_hex().c_str());
+      return 0;
+    }
+    if (args.print_config) {
+      std::fputs(load(args.config_file, args.overrides).to_toml().c_str(), stdout);
+      return 0;
+    }
+    return run_daemon(args);
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "scooterd: %s\n", e.what());
+    return kExitConfig;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "scooterd: %s\n", e.what());
+    return kExitSoftware;
+  }
+}
