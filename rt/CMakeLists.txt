@@ -6,5 +6,8 @@ scooter_add_library(rt
     executive.cpp
     histogram.cpp
     log.cpp
+    rt_setup.cpp
+    sd_notify.cpp
+    signals.cpp
   DEPS
     spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)
