@@ -23,7 +23,9 @@ int set_fifo_priority(int priority) {
   return pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
 }
 
-int lock_all_memory() { return mlockall(MCL_CURRENT | MCL_FUTURE) == 0 ? 0 : errno; }
+int lock_all_memory() {
+  return mlockall(MCL_CURRENT | MCL_FUTURE) == 0 ? 0 : errno;
+}
 
 int pin_to_cpu(int cpu) {
   if (cpu < 0 || cpu >= CPU_SETSIZE) return EINVAL;
@@ -59,6 +61,12 @@ std::string errno_text(int error) {
   return std::string(std::strerror(error)) + " (" + (name != nullptr ? name : "?") + ")";
 }
 
+std::string stack_limit_text() {
+  rlimit limit{};
+  if (getrlimit(RLIMIT_STACK, &limit) != 0 || limit.rlim_cur == RLIM_INFINITY) return "";
+  return " (stack limit " + std::to_string(limit.rlim_cur / 1024) + " KiB)";
+}
+
 }  // namespace
 
 RtSystemCalls real_rt_system_calls() {
@@ -68,18 +76,18 @@ RtSystemCalls real_rt_system_calls() {
 RtSetupResult apply_rt_setup(const RtOptions& options, const RtSystemCalls& calls) {
   RtSetupResult result;
   if (options.priority < 0 || options.priority > 99) {
-    result.error = "rt.priority must be 0..99 (0: no SCHED_FIFO), got " +
-                   std::to_string(options.priority);
+    result.error =
+        "rt.priority must be 0..99 (0: no SCHED_FIFO), got " + std::to_string(options.priority);
     return result;
   }
   if (options.cpu < -1) {
-    result.error = "rt.cpu must be -1 (no pinning) or a CPU number, got " +
-                   std::to_string(options.cpu);
+    result.error =
+        "rt.cpu must be -1 (no pinning) or a CPU number, got " + std::to_string(options.cpu);
     return result;
   }
   if (options.prefault_stack_kb < 0) {
-    result.error = "rt.prefault_stack_kb must be >= 0, got " +
-                   std::to_string(options.prefault_stack_kb);
+    result.error =
+        "rt.prefault_stack_kb must be >= 0, got " + std::to_string(options.prefault_stack_kb);
     return result;
   }
 
@@ -101,12 +109,12 @@ RtSetupResult apply_rt_setup(const RtOptions& options, const RtSystemCalls& call
     return true;
   };
 
-  if (options.lock_memory &&
-      !step("mlockall(MCL_CURRENT|MCL_FUTURE)", calls.lock_all_memory())) {
+  if (options.lock_memory && !step("mlockall(MCL_CURRENT|MCL_FUTURE)", calls.lock_all_memory())) {
     return result;
   }
   if (options.prefault_stack_kb > 0 &&
-      !step("stack prefault " + std::to_string(options.prefault_stack_kb) + " KiB",
+      !step("stack prefault " + std::to_string(options.prefault_stack_kb) + " KiB" +
+                stack_limit_text(),
             calls.prefault_stack(options.prefault_stack_kb))) {
     return result;
   }
@@ -114,9 +122,8 @@ RtSetupResult apply_rt_setup(const RtOptions& options, const RtSystemCalls& call
       !step("CPU affinity to CPU " + std::to_string(options.cpu), calls.pin_to_cpu(options.cpu))) {
     return result;
   }
-  if (options.priority > 0 &&
-      !step("SCHED_FIFO priority " + std::to_string(options.priority),
-            calls.set_fifo_priority(options.priority))) {
+  if (options.priority > 0 && !step("SCHED_FIFO priority " + std::to_string(options.priority),
+                                    calls.set_fifo_priority(options.priority))) {
     return result;
   }
   return result;

@@ -3,6 +3,9 @@
 // loop calls each cycle, which sends WATCHDOG=1 every half interval while it is healthy.
 #pragma once
 
+#include <sys/socket.h>
+#include <sys/un.h>
+
 #include <cstdint>
 #include <string_view>
 
@@ -10,16 +13,20 @@ namespace scooter::rt {
 
 // Reads NOTIFY_SOCKET and the watchdog interval (sd_watchdog_enabled: WATCHDOG_USEC,
 // and WATCHDOG_PID when set) at construction. Without NOTIFY_SOCKET every call is a
-// no-op returning 0. Calls return what sd_notify returns: > 0 sent, 0 not under
-// systemd, < 0 -errno.
+// no-op returning 0. Calls return > 0 sent, 0 not under systemd, < 0 -errno.
 //
-// Blocking: sd_notify opens a datagram socket, sends one message and closes it; it does
-// not allocate. A send to an AF_UNIX datagram socket waits only when the receiver's
-// queue is full, which systemd (the receiver) does not let happen in practice; that is
-// why the watchdog ping from the loop is acceptable.
+// Blocking: sd_notify (used for READY, STATUS, STOPPING, RELOADING: start-up and
+// shutdown) opens a datagram socket, sends and closes it; the send waits when the
+// receiver's queue is full (net.unix.max_dgram_qlen, 10 by default). The loop must never
+// wait, so watchdog() sends WATCHDOG=1 itself, in the same notify protocol, from a socket
+// opened at construction with MSG_DONTWAIT: a full queue costs that ping (-EAGAIN,
+// counted by the pinger), not the cycle. It neither allocates nor blocks.
 class SystemdNotifier {
  public:
   SystemdNotifier();
+  ~SystemdNotifier();
+  SystemdNotifier(const SystemdNotifier&) = delete;
+  SystemdNotifier& operator=(const SystemdNotifier&) = delete;
 
   bool enabled() const { return enabled_; }
   int64_t watchdog_interval_ns() const { return watchdog_interval_ns_; }
@@ -34,6 +41,9 @@ class SystemdNotifier {
  private:
   bool enabled_ = false;
   int64_t watchdog_interval_ns_ = 0;
+  int watchdog_fd_ = -1;
+  sockaddr_un address_{};
+  socklen_t address_length_ = 0;
 };
 
 // The loop's side of the watchdog. on_cycle() is called every cycle (from the actuate

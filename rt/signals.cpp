@@ -50,8 +50,12 @@ SignalFlags& install_signal_handlers() {
   return g_flags;
 }
 
-SignalFlags& signal_flags() { return g_flags; }
+SignalFlags& signal_flags() {
+  return g_flags;
+}
 
-bool take_reload_request() { return g_flags.reload.exchange(false, std::memory_order_acq_rel); }
+bool take_reload_request() {
+  return g_flags.reload.exchange(false, std::memory_order_acq_rel);
+}
 
 }  // namespace scooter::rt

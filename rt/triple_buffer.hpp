@@ -15,7 +15,7 @@ template <typename T>
 class TripleBuffer {
  public:
   TripleBuffer() = default;
-  explicit TripleBuffer(const T& initial) : slots_{{{initial}, {initial}, {initial}}} {}
+  explicit TripleBuffer(const T& initial) : slots_{{initial}, {initial}, {initial}} {}
 
   // Producer: fill write_buffer() (it keeps whatever was there two publishes ago),
   // then publish() to hand it over.

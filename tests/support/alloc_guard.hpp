@@ -27,7 +27,8 @@ class AllocCounter {
 // Counts the calling thread's allocations from construction on.
 class AllocationScope {
  public:
-  AllocationScope() : count0_(AllocCounter::thread_count()), bytes0_(AllocCounter::thread_bytes()) {}
+  AllocationScope()
+      : count0_(AllocCounter::thread_count()), bytes0_(AllocCounter::thread_bytes()) {}
   uint64_t count() const { return AllocCounter::thread_count() - count0_; }
   uint64_t bytes() const { return AllocCounter::thread_bytes() - bytes0_; }
 
