@@ -12,5 +12,4 @@ scooter_add_library(config
 
 scooter_add_executable(scooter-config-doc
   SOURCES scooter_config_doc.cpp
-  DEPS scooter::config
-  INSTALL)
+  DEPS scooter::config)

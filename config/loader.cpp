@@ -243,6 +243,34 @@ Config load_config(const ConfigSources& sources) {
   return config;
 }
 
+ReloadDecision decide_reload(const Config& running, const ConfigSources& sources) {
+  ReloadDecision decision;
+  decision.config = running;
+  Config loaded;
+  try {
+    loaded = load_config(sources);
+  } catch (const ConfigError& error) {
+    decision.reason =
+        std::string("new configuration refused, keeping the running one: ") + error.what();
+    return decision;
+  }
+  decision.diff = diff(running, loaded);
+  if (!decision.diff.reloadable()) {
+    std::string keys;
+    for (const std::string_view key : decision.diff.restart_keys()) {
+      keys += (keys.empty() ? "" : ", ") + std::string(key);
+    }
+    decision.reason = "new configuration refused, keeping the running one: it changes " + keys +
+                      ", which need a restart (" + decision.diff.describe() + ")";
+    return decision;
+  }
+  decision.accepted = true;
+  decision.config = std::move(loaded);
+  decision.reason = decision.diff.empty() ? "configuration unchanged"
+                                          : "configuration reloaded: " + decision.diff.describe();
+  return decision;
+}
+
 Config load_config(const fs::path& file, const std::vector<std::string>& overrides) {
   return load_config(ConfigSources{file, true, overrides});
 }

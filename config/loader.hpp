@@ -27,6 +27,17 @@ Config load_config(const ConfigSources& sources);
 Config load_config(const std::filesystem::path& file,
                    const std::vector<std::string>& overrides = {});
 
+// SIGHUP: loads the sources again and decides whether the running daemon may switch.
+// A new config that does not validate, or that changes a key marked Reload::kRestart,
+// is refused and `config` stays the running one; `reason` says why, for the log.
+struct ReloadDecision {
+  bool accepted = false;
+  Config config;    // the config to run with from now on
+  ConfigDiff diff;  // running -> loaded (empty when the load failed)
+  std::string reason;
+};
+ReloadDecision decide_reload(const Config& running, const ConfigSources& sources);
+
 // The drop-ins of a file: regular files <file>.d/*.toml (not hidden), sorted by name.
 // None when the directory does not exist; ConfigError when it cannot be read.
 std::vector<std::filesystem::path> drop_in_files(const std::filesystem::path& file);

@@ -130,24 +130,28 @@ std::optional<double> parse_double(std::string_view text) {
 }  // namespace
 
 std::optional<Value> parse_value_text(const KeySpec& spec, std::string_view text) {
+  // Built in place: moving a temporary Value into the optional trips GCC 12's
+  // -Wmaybe-uninitialized under ASan (a false positive about the string alternative).
+  std::optional<Value> out;
   switch (spec.type) {
     case ValueType::kBool:
-      if (text == "true" || text == "1") return Value(true);
-      if (text == "false" || text == "0") return Value(false);
-      return std::nullopt;
+      if (text == "true" || text == "1") out.emplace(std::in_place_type<bool>, true);
+      if (text == "false" || text == "0") out.emplace(std::in_place_type<bool>, false);
+      break;
     case ValueType::kInt:
-      if (auto v = parse_int(text)) return Value(*v);
-      return std::nullopt;
+      if (auto v = parse_int(text)) out.emplace(std::in_place_type<int64_t>, *v);
+      break;
     case ValueType::kDouble:
-      if (auto v = parse_double(text)) return Value(*v);
-      return std::nullopt;
+      if (auto v = parse_double(text)) out.emplace(std::in_place_type<double>, *v);
+      break;
     case ValueType::kString:
       if (text.size() >= 2 && text.front() == '"' && text.back() == '"') {
         text = text.substr(1, text.size() - 2);
       }
-      return Value(std::string(text));
+      out.emplace(std::in_place_type<std::string>, text);
+      break;
   }
-  return std::nullopt;
+  return out;
 }
 
 bool in_range(const KeySpec& spec, const Value& value) {

@@ -118,5 +118,43 @@ TEST(ConfigObject, ReloadDiffSplitsReloadableFromRestartKeys) {
   EXPECT_THAT(refused.describe(), HasSubstr("log.level \"info\" -> \"debug\""));
 }
 
+TEST(ConfigReload, AcceptsAFileThatChangesOnlyReloadableKeys) {
+  TempDir dir;
+  const auto file = dir.write("scooterd.toml", "[log]\nlevel = \"info\"\n");
+  const Config running = load_config(file);
+  dir.write("scooterd.toml", "[log]\nlevel = \"debug\"\n[robot]\nmax_speed_m_s = 0.5\n");
+  const ReloadDecision decision = decide_reload(running, ConfigSources{file, true, {}});
+  EXPECT_TRUE(decision.accepted) << decision.reason;
+  EXPECT_EQ(decision.config.get_string("log.level"), "debug");
+  EXPECT_EQ(decision.config.get_double("robot.max_speed_m_s"), 0.5);
+  EXPECT_EQ(decision.diff.changes.size(), 2U);
+  EXPECT_THAT(decision.reason, HasSubstr("configuration reloaded: log.level"));
+}
+
+TEST(ConfigReload, RefusesARestartKeyChangeAndKeepsTheRunningConfig) {
+  TempDir dir;
+  const auto file = dir.write("scooterd.toml", "[rt]\npriority = 80\n");
+  const Config running = load_config(file);
+  dir.write("scooterd.toml", "[rt]\npriority = 10\n[log]\nlevel = \"debug\"\n");
+  const ReloadDecision decision = decide_reload(running, ConfigSources{file, true, {}});
+  EXPECT_FALSE(decision.accepted);
+  EXPECT_EQ(decision.config.get_int("rt.priority"), 80);
+  EXPECT_EQ(decision.config.get_string("log.level"), "info");  // all or nothing
+  EXPECT_EQ(decision.config.hash(), running.hash());
+  EXPECT_THAT(decision.reason, HasSubstr("it changes rt.priority, which need a restart"));
+}
+
+TEST(ConfigReload, RefusesAFileThatDoesNotValidateSayingWhere) {
+  TempDir dir;
+  const auto file = dir.write("scooterd.toml", "[log]\nlevel = \"info\"\n");
+  const Config running = load_config(file);
+  dir.write("scooterd.toml", "[log]\nlevel = \"loud\"\n");
+  const ReloadDecision decision = decide_reload(running, ConfigSources{file, true, {}});
+  EXPECT_FALSE(decision.accepted);
+  EXPECT_TRUE(decision.diff.empty());
+  EXPECT_EQ(decision.config.get_string("log.level"), "info");
+  EXPECT_THAT(decision.reason, HasSubstr(file.string() + ":2: key 'log.level' = \"loud\""));
+}
+
 }  // namespace
 }  // namespace scooter::config
