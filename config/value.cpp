@@ -28,7 +28,11 @@ std::string format_double(double value) {
   if (std::isnan(value)) return "nan";
   if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
   char buffer[64];
-  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, value);
+  // Whole numbers in plain notation (100000.0, not 1e+05); anything else shortest.
+  const bool whole = value == std::trunc(value) && std::fabs(value) < 1e15;
+  const auto [end, ec] =
+      whole ? std::to_chars(buffer, buffer + sizeof buffer, value, std::chars_format::fixed, 0)
+            : std::to_chars(buffer, buffer + sizeof buffer, value);
   std::string text(buffer, ec == std::errc() ? end : buffer);
   if (text.find_first_of(".e") == std::string::npos) text += ".0";
   return text;

@@ -136,6 +136,10 @@ TEST(ConfigValue, FormatsCanonicallyAndParsesSetTextByType) {
   EXPECT_EQ(format_double(50.0), "50.0");
   EXPECT_EQ(format_double(0.2), "0.2");
   EXPECT_EQ(format_double(-1e-7), "-1e-07");
+  EXPECT_EQ(format_double(100000.0), "100000.0");
+  EXPECT_EQ(format_double(-0.0), "-0.0");
+  EXPECT_EQ(format_number(100000.0), "100000");
+  EXPECT_EQ(format_number(0.25), "0.25");
   EXPECT_EQ(format_int(0x110, true), "0x110");
   EXPECT_EQ(format_int(0x7, true), "0x007");
   EXPECT_EQ(format_int(-1, false), "-1");
