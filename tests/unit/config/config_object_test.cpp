@@ -37,6 +37,10 @@ TEST(ConfigObject, GettersAreTypedAndRejectKeysNotInTheSchema) {
   }
 }
 
+TEST(ConfigObject, DefaultsSatisfyTheRelationsBetweenKeys) {
+  EXPECT_NO_THROW(Config().validate());
+}
+
 TEST(ConfigObject, SetValidatesLikeTheLoader) {
   Config config;
   config.set("rt.period_ms", int64_t{25}, kTest);

@@ -21,7 +21,7 @@ using ::testing::HasSubstr;
 using testing::TempDir;
 
 std::filesystem::path source_dir() {
-  const char* dir = std::getenv("SCOOTER_SOURCE_DIR");
+  const char* dir = std::getenv("SCOOTER_SOURCE_DIR");  // NOLINT(concurrency-mt-unsafe)
   if (dir == nullptr) throw std::runtime_error("SCOOTER_SOURCE_DIR is not set (run via ctest)");
   return dir;
 }
