@@ -175,15 +175,17 @@ void Config::validate() const {
                               entries_[hi].origin.describe() + ")");
     }
   }
-  const auto distinct = distinct_keys();
-  for (size_t i = 0; i < distinct.size(); ++i) {
-    for (size_t j = i + 1; j < distinct.size(); ++j) {
-      const size_t a = *key_index(distinct[i]);
-      const size_t b = *key_index(distinct[j]);
-      if (entries_[a].value == entries_[b].value) {
-        fail(blame(b, a), "keys '" + std::string(distinct[i]) + "' and '" +
-                              std::string(distinct[j]) + "' are both " +
-                              format_toml(keys[a], entries_[a].value) + " (" +
+  for (const DistinctKeys& group : distinct_keys()) {
+    const auto names = group.keys;
+    for (size_t i = 0; i < names.size(); ++i) {
+      const size_t a = *key_index(names[i]);
+      const auto* text = std::get_if<std::string>(&entries_[a].value);
+      if (text != nullptr && !group.unused.empty() && *text == group.unused) continue;
+      for (size_t j = i + 1; j < names.size(); ++j) {
+        const size_t b = *key_index(names[j]);
+        if (entries_[a].value != entries_[b].value) continue;
+        fail(blame(b, a), "keys '" + std::string(names[i]) + "' and '" + std::string(names[j]) +
+                              "' are both " + format_toml(keys[a], entries_[a].value) + " (" +
                               entries_[a].origin.describe() + " and " +
                               entries_[b].origin.describe() + "): expected different values");
       }

@@ -97,6 +97,20 @@ std::string generate_markdown() {
       "as separate\n";
   out += "processes: mock CAN bus over `unix:`, cameras over `shm:`).\n";
 
+  out += "\nBesides each key's own range, these must hold between keys:\n\n";
+  for (const KeyOrder& order : key_orders()) {
+    out += "- `" + std::string(order.lower) + "` < `" + std::string(order.upper) + "`\n";
+  }
+  for (const DistinctKeys& group : distinct_keys()) {
+    out += "- ";
+    for (size_t i = 0; i < group.keys.size(); ++i) {
+      out += (i == 0 ? "`" : ", `") + std::string(group.keys[i]) + "`";
+    }
+    out += " all differ";
+    if (!group.unused.empty()) out += " (except `" + std::string(group.unused) + "`)";
+    out += "\n";
+  }
+
   std::string_view section;
   for (const KeySpec& spec : schema()) {
     if (spec.section() != section) {

@@ -121,9 +121,16 @@ constexpr KeyOrder kKeyOrders[] = {
   {"head.pan_min_deg", "head.pan_max_deg"},
 };
 
-constexpr std::string_view kDistinctKeys[] = {
+constexpr std::string_view kCanIds[] = {
   "can.id_odometry", "can.id_head_state", "can.id_drive_command", "can.id_head_command",
   "can.id_heartbeat",
+};
+constexpr std::string_view kGpioLines[] = {
+  "gpio.estop", "gpio.teach_button", "gpio.status_led", "gpio.camera_trigger",
+};
+constexpr DistinctKeys kDistinctKeys[] = {
+  {kCanIds, ""},
+  {kGpioLines, "none"},
 };
 // clang-format on
 
@@ -244,7 +251,7 @@ std::span<const SectionSpec> sections() {
 std::span<const KeyOrder> key_orders() {
   return kKeyOrders;
 }
-std::span<const std::string_view> distinct_keys() {
+std::span<const DistinctKeys> distinct_keys() {
   return kDistinctKeys;
 }
 

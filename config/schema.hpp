@@ -152,8 +152,13 @@ struct KeyOrder {
   std::string_view upper;
 };
 std::span<const KeyOrder> key_orders();
-// Integer keys that must all differ (the CAN IDs).
-std::span<const std::string_view> distinct_keys();
+// Keys of one type whose values must all differ (the CAN IDs, the GPIO lines), except
+// for a value that means "not used" ("none").
+struct DistinctKeys {
+  std::span<const std::string_view> keys;
+  std::string_view unused;  // a string value exempt from the rule; empty for none
+};
+std::span<const DistinctKeys> distinct_keys();
 
 // A GPIO line as the config names it: "CHIP:OFFSET" (e.g. "gpiochip0:17") or "none".
 struct GpioLineSpec {

@@ -228,6 +228,18 @@ TEST(ConfigLoaderErrors, RelationsBetweenKeysBlameTheValueThatWasSet) {
   EXPECT_EQ(ids.key(), "can.id_heartbeat");
   EXPECT_THAT(ids.what(), HasSubstr("--set can.id_heartbeat=0x110: keys 'can.id_odometry' and "
                                     "'can.id_heartbeat' are both 0x110"));
+  TempDir other;
+  const auto gpio = other.write(
+      "scooterd.toml", "[gpio]\ncamera_trigger = \"none\"\nstatus_led = \"gpiochip0:17\"\n");
+  const ConfigError lines = config_error_of([&] { load_config(gpio); });
+  EXPECT_EQ(lines.line(), 3);
+  EXPECT_EQ(lines.key(), "gpio.status_led");
+  EXPECT_THAT(lines.what(), HasSubstr("keys 'gpio.estop' and 'gpio.status_led' are both "
+                                      "\"gpiochip0:17\" (default and " +
+                                      gpio.string() + ":3)"));
+  // "none" may stand for several unused lines.
+  EXPECT_NO_THROW(
+      load_config(ConfigSources{{}, true, {"gpio.estop=none", "gpio.status_led=none"}}));
 }
 
 TEST(ConfigLoader, DefaultsFillEveryKeyTheFileLeavesOut) {
