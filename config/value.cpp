@@ -28,7 +28,11 @@ std::string format_double(double value) {
   if (std::isnan(value)) return "nan";
   if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
   char buffer[64];
-  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, value);
+  // Whole numbers in plain notation (100000.0, not 1e+05); anything else shortest.
+  const bool whole = value == std::trunc(value) && std::fabs(value) < 1e15;
+  const auto [end, ec] =
+      whole ? std::to_chars(buffer, buffer + sizeof buffer, value, std::chars_format::fixed, 0)
+            : std::to_chars(buffer, buffer + sizeof buffer, value);
   std::string text(buffer, ec == std::errc() ? end : buffer);
   if (text.find_first_of(".e") == std::string::npos) text += ".0";
   return text;
@@ -130,24 +134,28 @@ std::optional<double> parse_double(std::string_view text) {
 }  // namespace
 
 std::optional<Value> parse_value_text(const KeySpec& spec, std::string_view text) {
+  // Built in place: moving a temporary Value into the optional trips GCC 12's
+  // -Wmaybe-uninitialized under ASan (a false positive about the string alternative).
+  std::optional<Value> out;
   switch (spec.type) {
     case ValueType::kBool:
-      if (text == "true" || text == "1") return Value(true);
-      if (text == "false" || text == "0") return Value(false);
-      return std::nullopt;
+      if (text == "true" || text == "1") out.emplace(std::in_place_type<bool>, true);
+      if (text == "false" || text == "0") out.emplace(std::in_place_type<bool>, false);
+      break;
     case ValueType::kInt:
-      if (auto v = parse_int(text)) return Value(*v);
-      return std::nullopt;
+      if (auto v = parse_int(text)) out.emplace(std::in_place_type<int64_t>, *v);
+      break;
     case ValueType::kDouble:
-      if (auto v = parse_double(text)) return Value(*v);
-      return std::nullopt;
+      if (auto v = parse_double(text)) out.emplace(std::in_place_type<double>, *v);
+      break;
     case ValueType::kString:
       if (text.size() >= 2 && text.front() == '"' && text.back() == '"') {
         text = text.substr(1, text.size() - 2);
       }
-      return Value(std::string(text));
+      out.emplace(std::in_place_type<std::string>, text);
+      break;
   }
-  return std::nullopt;
+  return out;
 }
 
 bool in_range(const KeySpec& spec, const Value& value) {
