@@ -2,12 +2,15 @@
 // allocation-free and non-blocking; events go to the log through a lock-free queue.
 #include "app/daemon.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace scooter::app {
 namespace {
 
 constexpr size_t kEventQueueCapacity = 256;
+constexpr size_t kCommandQueueCapacity = 64;
+constexpr int64_t kBootGraceNs = 1'000'000'000;
 
 drivers::HeartbeatMode heartbeat_mode(Mode mode) {
   return static_cast<drivers::HeartbeatMode>(static_cast<uint8_t>(mode));
@@ -39,6 +42,8 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
                                        : throw std::invalid_argument("daemon needs a CAN bus"),
                options.vehicle),
       events_(kEventQueueCapacity),
+      commands_(kCommandQueueCapacity),
+      results_(kCommandQueueCapacity),
       status_(DaemonStatus{}),
       reload_(options.reloadable) {
   executive_.add_stage({"sense", options.budgets.sense_ns, false},
@@ -125,8 +130,15 @@ void Daemon::sense(const rt::Deadline&) {
     }
   }
 
+  handle_commands(now);
+
+  // BOOT ends when start-up is done and the ECU has been heard (or it stayed silent for the
+  // boot grace time, which the odometry check then reports as a fault).
   if (boot_requested_.load(std::memory_order_acquire) && modes_.mode() == Mode::kBoot) {
-    modes_.booted();
+    if (boot_requested_ns_ == 0) boot_requested_ns_ = now;
+    if (vehicle_.state().have_odometry || now - boot_requested_ns_ >= kBootGraceNs) {
+      modes_.booted();
+    }
   }
 
   // A person taking the handlebar (ODOMETRY manual bit) starts a teach run; letting go ends it.
@@ -141,6 +153,41 @@ void Daemon::sense(const rt::Deadline&) {
   set_mode_events(before, now);
 }
 
+Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
+  using Kind = DaemonCommand::Kind;
+  ArmingState arming;
+  arming.sensors_healthy = !health_.any();
+  arming.map_valid = false;  // no map can be loaded yet: repeat arrives with the map
+  switch (c.kind) {
+    case Kind::kTeachStart: return modes_.teach_start();
+    case Kind::kTeachStop: return modes_.teach_stop();
+    case Kind::kRepeat:
+    case Kind::kGoto: return modes_.repeat_start(arming);
+    case Kind::kStop: return modes_.stop();
+    case Kind::kReset: {
+      const bool estop = backends_.gpio != nullptr &&
+                         backends_.gpio->active(drivers::GpioLine::kEstop);
+      return modes_.reset(health_, estop);
+    }
+    case Kind::kTeleop:
+      if (modes_.mode() != Mode::kIdle) return {false, "teleop only in IDLE"};
+      if (!modes_.estop_released_since_stop()) return {false, "e-stop not released"};
+      teleop_ = c;
+      teleop_until_ns_ = now_ns + c.timeout_ns;
+      return {true, {}};
+  }
+  return {false, "unknown command"};
+}
+
+void Daemon::handle_commands(int64_t now_ns) {
+  DaemonCommand command;
+  // Bounded: at most the queue's capacity per cycle.
+  for (size_t i = 0; i < kCommandQueueCapacity && commands_.try_pop(command); ++i) {
+    const Transition t = handle(command, now_ns);
+    results_.try_push(CommandResult{command.id, t.accepted, t.reason});
+  }
+}
+
 void Daemon::control(const rt::Deadline&) {
   const int64_t now = clock_.now_ns();
   const Mode before = modes_.mode();
@@ -152,6 +199,15 @@ void Daemon::control(const rt::Deadline&) {
   drive_ = drivers::DriveCommand{};
   drive_.brake = true;
   drive_.enable = false;
+  // Teleop (IDLE only): the operator's request until it expires (dead man).
+  if (modes_.mode() == Mode::kIdle && now < teleop_until_ns_ && decision_.action < Action::kStop) {
+    drive_.enable = true;
+    drive_.brake = false;
+    drive_.speed_m_s = std::clamp(teleop_.speed_m_s, -options_.reloadable.max_speed_m_s,
+                                  options_.reloadable.max_speed_m_s);
+    if (decision_.action == Action::kSlow) drive_.speed_m_s *= 0.5;
+    drive_.steering_rad = teleop_.steering_rad;
+  }
   head_.target_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   head_.max_rate_rad_s = options_.reloadable.head_max_rate_rad_s;
 }
@@ -200,6 +256,20 @@ void Daemon::send_safe_outputs() {
   heartbeat.mode = heartbeat_mode(modes_.mode());
   heartbeat.fault_bits = health_.heartbeat_bits();
   vehicle_.actuate(clock_.now_ns(), stop, hold, heartbeat);
+}
+
+std::string_view to_string(DaemonCommand::Kind kind) {
+  using Kind = DaemonCommand::Kind;
+  switch (kind) {
+    case Kind::kTeachStart: return "teach start";
+    case Kind::kTeachStop: return "teach stop";
+    case Kind::kRepeat: return "repeat";
+    case Kind::kGoto: return "goto";
+    case Kind::kStop: return "stop";
+    case Kind::kReset: return "reset";
+    case Kind::kTeleop: return "teleop";
+  }
+  return "unknown";
 }
 
 }  // namespace scooter::app

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "app/commands.hpp"
 #include "app/daemon_options.hpp"
 #include "app/health.hpp"
 #include "app/mode_machine.hpp"
@@ -86,6 +87,12 @@ class Daemon {
 
   // Any one other thread: the newest status; false when nothing new since the last call.
   bool read_status(DaemonStatus& out) { return status_.try_read(out); }
+  // Any one other thread: a request for the loop, handled at the start of the next cycle.
+  // False when the queue is full (the caller answers "busy").
+  bool submit(const DaemonCommand& command) { return commands_.try_push(command); }
+  // The same thread: the loop's answers, in order.
+  bool next_result(CommandResult& out) { return results_.try_pop(out); }
+
   // Any one other thread: the next event for the log.
   bool next_event(DaemonEvent& out) { return events_.try_pop(out); }
 
@@ -94,6 +101,8 @@ class Daemon {
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
+  void handle_commands(int64_t now_ns);
+  Transition handle(const DaemonCommand& command, int64_t now_ns);
   void raise(Health health, bool raised, int64_t now_ns);
   void set_mode_events(Mode before, int64_t now_ns);
   void emit(const DaemonEvent& event);
@@ -112,7 +121,12 @@ class Daemon {
   double travel_m_ = 0.0;
   bool manual_ = false;
   std::atomic<bool> boot_requested_{false};
+  int64_t boot_requested_ns_ = 0;
   rt::SpscQueue<DaemonEvent> events_;
+  rt::SpscQueue<DaemonCommand> commands_;
+  rt::SpscQueue<CommandResult> results_;
+  DaemonCommand teleop_{};
+  int64_t teleop_until_ns_ = 0;
   uint64_t events_dropped_ = 0;
   rt::TripleBuffer<DaemonStatus> status_;
   rt::TripleBuffer<ReloadableOptions> reload_;

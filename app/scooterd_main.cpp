@@ -152,7 +152,6 @@ int run_daemon(const Arguments& args) {
   std::thread supervisor_thread([&] { supervisor.run(supervisor_stop); });
 
   const scooter::rt::RtSetupResult rt = scooter::rt::apply_rt_setup(options.rt);
-  for (const auto& step : rt.applied) spdlog::info("real time: {}", step);
   if (!rt.ok()) {
     spdlog::error("real-time set-up failed (rt.require = true): {}", rt.error);
     supervisor_stop = true;

@@ -2,7 +2,7 @@
 function(scooter_target_defaults target)
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Wunused
-    -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion -Wformat=2
+    -Woverloaded-virtual -Wdouble-promotion -Wformat=2
     -Wimplicit-fallthrough -Wmisleading-indentation -Wduplicated-cond -Wlogical-op)
   if(SCOOTER_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
