@@ -20,13 +20,19 @@ drivers::HeartbeatMode heartbeat_mode(Mode mode) {
 bool led_on(Mode mode, int64_t now_ns) {
   const int64_t ms = now_ns / 1'000'000;
   switch (mode) {
-    case Mode::kBoot: return true;
-    case Mode::kIdle: return ms % 2000 < 100;                      // short flash every 2 s
-    case Mode::kTeach: return ms % 1000 < 500;                     // 1 Hz
+    case Mode::kBoot:
+      return true;
+    case Mode::kIdle:
+      return ms % 2000 < 100;  // short flash every 2 s
+    case Mode::kTeach:
+      return ms % 1000 < 500;  // 1 Hz
     case Mode::kRepeat:
-    case Mode::kExplore: return true;                              // steady
-    case Mode::kFault: return ms % 250 < 125;                      // 4 Hz
-    case Mode::kEstop: return ms % 1000 < 100 || (ms % 1000 >= 200 && ms % 1000 < 300);
+    case Mode::kExplore:
+      return true;  // steady
+    case Mode::kFault:
+      return ms % 250 < 125;  // 4 Hz
+    case Mode::kEstop:
+      return ms % 1000 < 100 || (ms % 1000 >= 200 && ms % 1000 < 300);
   }
   return false;
 }
@@ -130,8 +136,6 @@ void Daemon::sense(const rt::Deadline&) {
     }
   }
 
-  handle_commands(now);
-
   // BOOT ends when start-up is done and the ECU has been heard (or it stayed silent for the
   // boot grace time, which the odometry check then reports as a fault).
   if (boot_requested_.load(std::memory_order_acquire) && modes_.mode() == Mode::kBoot) {
@@ -150,6 +154,7 @@ void Daemon::sense(const rt::Deadline&) {
   }
 
   update_health(now);
+  handle_commands(now);
   set_mode_events(before, now);
 }
 
@@ -159,14 +164,18 @@ Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
   arming.sensors_healthy = !health_.any();
   arming.map_valid = false;  // no map can be loaded yet: repeat arrives with the map
   switch (c.kind) {
-    case Kind::kTeachStart: return modes_.teach_start();
-    case Kind::kTeachStop: return modes_.teach_stop();
+    case Kind::kTeachStart:
+      return modes_.teach_start();
+    case Kind::kTeachStop:
+      return modes_.teach_stop();
     case Kind::kRepeat:
-    case Kind::kGoto: return modes_.repeat_start(arming);
-    case Kind::kStop: return modes_.stop();
+    case Kind::kGoto:
+      return modes_.repeat_start(arming);
+    case Kind::kStop:
+      return modes_.stop();
     case Kind::kReset: {
-      const bool estop = backends_.gpio != nullptr &&
-                         backends_.gpio->active(drivers::GpioLine::kEstop);
+      const bool estop =
+          backends_.gpio != nullptr && backends_.gpio->active(drivers::GpioLine::kEstop);
       return modes_.reset(health_, estop);
     }
     case Kind::kTeleop:
@@ -224,7 +233,8 @@ void Daemon::actuate(const rt::Deadline&) {
   heartbeat.fault_bits = health_.heartbeat_bits();
   heartbeat.deadline_misses = static_cast<uint32_t>(std::min<uint64_t>(deadline_misses_, 0xffff));
   vehicle_.actuate(now, drive_, head_, heartbeat);
-  if (backends_.gpio != nullptr) backends_.gpio->set(drivers::GpioLine::kStatusLed, led_on(mode, now));
+  if (backends_.gpio != nullptr)
+    backends_.gpio->set(drivers::GpioLine::kStatusLed, led_on(mode, now));
   if (backends_.watchdog != nullptr) {
     const bool healthy = mode != Mode::kFault || decision_.action < Action::kBrakeAndLatch;
     backends_.watchdog->on_cycle(now, healthy);
@@ -239,8 +249,7 @@ void Daemon::publish_status(int64_t now_ns) {
   s.action = decision_.action;
   s.cause = decision_.cause;
   s.cycles = executive_.last_cycle().index + 1;
-  s.odometry_age_ns =
-      vehicle_.state().have_odometry ? now_ns - vehicle_.state().odometry_ns : -1;
+  s.odometry_age_ns = vehicle_.state().have_odometry ? now_ns - vehicle_.state().odometry_ns : -1;
   s.travel_m = travel_m_;
   s.manual = manual_;
   status_.publish();
@@ -261,13 +270,20 @@ void Daemon::send_safe_outputs() {
 std::string_view to_string(DaemonCommand::Kind kind) {
   using Kind = DaemonCommand::Kind;
   switch (kind) {
-    case Kind::kTeachStart: return "teach start";
-    case Kind::kTeachStop: return "teach stop";
-    case Kind::kRepeat: return "repeat";
-    case Kind::kGoto: return "goto";
-    case Kind::kStop: return "stop";
-    case Kind::kReset: return "reset";
-    case Kind::kTeleop: return "teleop";
+    case Kind::kTeachStart:
+      return "teach start";
+    case Kind::kTeachStop:
+      return "teach stop";
+    case Kind::kRepeat:
+      return "repeat";
+    case Kind::kGoto:
+      return "goto";
+    case Kind::kStop:
+      return "stop";
+    case Kind::kReset:
+      return "reset";
+    case Kind::kTeleop:
+      return "teleop";
   }
   return "unknown";
 }

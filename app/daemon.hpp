@@ -29,9 +29,9 @@ struct DaemonEvent {
   Kind kind = Kind::kModeChanged;
   int64_t time_ns = 0;
   Health health = Health::kOdometryStale;
-  Mode mode = Mode::kBoot;       // the new mode (kModeChanged) or the mode at the time
+  Mode mode = Mode::kBoot;        // the new mode (kModeChanged) or the mode at the time
   Action action = Action::kNone;  // what the policy demands for the flag
-  uint64_t count = 0;            // kEventsDropped: how many
+  uint64_t count = 0;             // kEventsDropped: how many
 };
 
 // What other threads may read about the loop (sd_notify STATUS, scooterctl status).

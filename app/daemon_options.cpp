@@ -7,7 +7,9 @@
 namespace scooter::app {
 namespace {
 
-int64_t ms_to_ns(double ms) { return static_cast<int64_t>(std::llround(ms * 1e6)); }
+int64_t ms_to_ns(double ms) {
+  return static_cast<int64_t>(std::llround(ms * 1e6));
+}
 
 }  // namespace
 

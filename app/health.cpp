@@ -5,40 +5,62 @@ namespace scooter::app {
 
 std::string_view to_string(Health health) {
   switch (health) {
-    case Health::kOdometryStale: return "odometry stale";
-    case Health::kHeadStale: return "head state stale";
-    case Health::kCanFault: return "CAN fault";
-    case Health::kCameraStale: return "camera stale";
-    case Health::kLocalization: return "localization uncertain";
-    case Health::kCrossTrack: return "cross-track error";
-    case Health::kDeadlineMisses: return "deadline misses";
-    case Health::kNoPath: return "no path";
-    case Health::kEcuFault: return "ECU fault";
-    case Health::kEncoderJump: return "odometry jump";
+    case Health::kOdometryStale:
+      return "odometry stale";
+    case Health::kHeadStale:
+      return "head state stale";
+    case Health::kCanFault:
+      return "CAN fault";
+    case Health::kCameraStale:
+      return "camera stale";
+    case Health::kLocalization:
+      return "localization uncertain";
+    case Health::kCrossTrack:
+      return "cross-track error";
+    case Health::kDeadlineMisses:
+      return "deadline misses";
+    case Health::kNoPath:
+      return "no path";
+    case Health::kEcuFault:
+      return "ECU fault";
+    case Health::kEncoderJump:
+      return "odometry jump";
   }
   return "unknown";
 }
 
 std::string_view to_string(Action action) {
   switch (action) {
-    case Action::kNone: return "none";
-    case Action::kWarn: return "warn";
-    case Action::kSlow: return "slow";
-    case Action::kStop: return "stop";
-    case Action::kBrakeAndLatch: return "brake-and-latch";
+    case Action::kNone:
+      return "none";
+    case Action::kWarn:
+      return "warn";
+    case Action::kSlow:
+      return "slow";
+    case Action::kStop:
+      return "stop";
+    case Action::kBrakeAndLatch:
+      return "brake-and-latch";
   }
   return "unknown";
 }
 
 std::string_view to_string(Mode mode) {
   switch (mode) {
-    case Mode::kBoot: return "BOOT";
-    case Mode::kIdle: return "IDLE";
-    case Mode::kTeach: return "TEACH";
-    case Mode::kRepeat: return "REPEAT";
-    case Mode::kExplore: return "EXPLORE";
-    case Mode::kFault: return "FAULT";
-    case Mode::kEstop: return "ESTOP";
+    case Mode::kBoot:
+      return "BOOT";
+    case Mode::kIdle:
+      return "IDLE";
+    case Mode::kTeach:
+      return "TEACH";
+    case Mode::kRepeat:
+      return "REPEAT";
+    case Mode::kExplore:
+      return "EXPLORE";
+    case Mode::kFault:
+      return "FAULT";
+    case Mode::kEstop:
+      return "ESTOP";
   }
   return "UNKNOWN";
 }

@@ -42,7 +42,9 @@ enum class Mode : uint8_t {
 
 std::string_view to_string(Mode mode);
 // True for the modes in which the daemon commands motion.
-constexpr bool is_autonomous(Mode mode) { return mode == Mode::kRepeat || mode == Mode::kExplore; }
+constexpr bool is_autonomous(Mode mode) {
+  return mode == Mode::kRepeat || mode == Mode::kExplore;
+}
 
 // The set of raised flags with their change events. No allocation; safe in the loop.
 class HealthFlags {

@@ -5,7 +5,9 @@ namespace scooter::app {
 namespace {
 
 constexpr Transition kOk{true, {}};
-constexpr Transition refuse(std::string_view reason) { return {false, reason}; }
+constexpr Transition refuse(std::string_view reason) {
+  return {false, reason};
+}
 
 }  // namespace
 
@@ -38,7 +40,9 @@ Transition ModeMachine::arm(Mode target, const ArmingState& arming) {
   return kOk;
 }
 
-Transition ModeMachine::repeat_start(const ArmingState& arming) { return arm(Mode::kRepeat, arming); }
+Transition ModeMachine::repeat_start(const ArmingState& arming) {
+  return arm(Mode::kRepeat, arming);
+}
 
 Transition ModeMachine::explore_start(const ArmingState& arming) {
   return arm(Mode::kExplore, arming);

@@ -1,9 +1,9 @@
 // scooterd: the navigation daemon (DESIGN.md section 12). Loads and checks the
 // configuration, opens the drivers, sets up real time, and runs the fixed-rate loop until
 // SIGTERM/SIGINT, as a systemd Type=notify service with a watchdog.
-#include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -122,8 +122,9 @@ int run_daemon(const Arguments& args) {
                config.hash_hex());
 
   if (options.can_uri == "sim") {
-    spdlog::error("can.uri 'sim' is the in-process simulator's bus: run scooter-sim, or use "
-                  "unix:PATH (mock bus) or socketcan:IF");
+    spdlog::error(
+        "can.uri 'sim' is the in-process simulator's bus: run scooter-sim, or use "
+        "unix:PATH (mock bus) or socketcan:IF");
     return kExitConfig;
   }
   std::unique_ptr<scooter::drivers::CanBus> can;
@@ -162,15 +163,15 @@ int run_daemon(const Arguments& args) {
   daemon.send_safe_outputs();
   daemon.request_booted();
   notifier.ready();
-  spdlog::info("ready: {:.0f} Hz loop, CAN {}", 1e9 / static_cast<double>(options.executive.period_ns),
-               options.can_uri);
+  spdlog::info("ready: {:.0f} Hz loop, CAN {}",
+               1e9 / static_cast<double>(options.executive.period_ns), options.can_uri);
 
   std::atomic<bool> stop_after{false};
   std::thread timer;
   if (args.duration_s > 0) {
     timer = std::thread([&] {
-      const auto end = std::chrono::steady_clock::now() +
-                       std::chrono::duration<double>(args.duration_s);
+      const auto end =
+          std::chrono::steady_clock::now() + std::chrono::duration<double>(args.duration_s);
       while (!signals.stop.load() && std::chrono::steady_clock::now() < end) {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
       }
@@ -201,12 +202,14 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--set", args.overrides, "Override a key: --set rt.period_ms=20 (repeatable)")
       ->type_name("KEY=VALUE");
-  auto* check = app.add_option("--check-config", args.check_config,
-                               "Validate FILE (with its drop-ins and --set) and exit: 0 valid, 78 not")
-                    ->type_name("FILE");
+  auto* check =
+      app.add_option("--check-config", args.check_config,
+                     "Validate FILE (with its drop-ins and --set) and exit: 0 valid, 78 not")
+          ->type_name("FILE");
   app.add_flag("--print-config", args.print_config,
                "Print the effective configuration (with where each value came from) and exit");
-  app.add_option("--duration", args.duration_s, "Stop after this many seconds (0: run until signalled)")
+  app.add_option("--duration", args.duration_s,
+                 "Stop after this many seconds (0: run until signalled)")
       ->check(CLI::NonNegativeNumber);
   (void)check;
   CLI11_PARSE(app, argc, argv);

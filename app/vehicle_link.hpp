@@ -29,7 +29,7 @@ struct VehicleState {
   int64_t odometry_ns = 0;  // receive time of the newest accepted ODOMETRY
   int64_t head_ns = 0;
   double travel_since_last_sense_m = 0.0;  // wrap-safe, summed over this cycle's frames
-  uint32_t odometry_frames = 0;             // accepted this cycle
+  uint32_t odometry_frames = 0;            // accepted this cycle
 };
 
 class VehicleLink {
@@ -51,8 +51,8 @@ class VehicleLink {
   bool bus_fault() const;
 
   // Sends this cycle's commands, and the heartbeat when it is due.
-  void actuate(int64_t now_ns, const drivers::DriveCommand& drive,
-               const drivers::HeadCommand& head, const drivers::Heartbeat& heartbeat);
+  void actuate(int64_t now_ns, const drivers::DriveCommand& drive, const drivers::HeadCommand& head,
+               const drivers::Heartbeat& heartbeat);
 
   drivers::CanReceiverCounts counts() const { return receiver_.counts(); }
   drivers::CanStats bus_stats() const { return bus_.stats(); }

@@ -5,7 +5,9 @@
 namespace scooter::app {
 namespace {
 
-ArmingState ready() { return {.sensors_healthy = true, .map_valid = true, .config_valid = true}; }
+ArmingState ready() {
+  return {.sensors_healthy = true, .map_valid = true, .config_valid = true};
+}
 
 ModeMachine idle() {
   ModeMachine m;
