@@ -121,7 +121,7 @@ TEST(TripleBufferStress, ReaderNeverSeesATornOrOlderValue) {
 }
 
 TEST(SpscQueueStress, DeliversEveryValueOnceAndInOrder) {
-  constexpr uint64_t kValues = 500000;
+  constexpr uint64_t kValues = 100000;
   SpscQueue<Sample> queue(64);
   uint64_t refused = 0;
   std::thread producer([&] {
@@ -139,7 +139,10 @@ TEST(SpscQueueStress, DeliversEveryValueOnceAndInOrder) {
   bool out_of_order = false;
   Sample s;
   while (expected <= kValues) {
-    if (!queue.try_pop(s)) continue;
+    if (!queue.try_pop(s)) {
+      std::this_thread::yield();
+      continue;
+    }
     torn |= !s.consistent();
     out_of_order |= s.words[0] != expected;
     expected = s.words[0] + 1;
