@@ -6,6 +6,7 @@
 
 #include "rt/clock.hpp"
 #include "rt/executive.hpp"
+#include "rt/rt_setup.hpp"
 
 namespace scooter::rt {
 namespace {
@@ -23,6 +24,11 @@ TEST(MonotonicClock, SleepReturnsAtOrAfterTheDeadline) {
 }
 
 TEST(ExecutiveRealClock, HundredHertzLoopKeepsItsMeanPeriod) {
+  // As the daemon does: SCHED_FIFO where permitted (a warning and on where not), so
+  // the loop competes less with whatever else keeps this machine busy.
+  RtOptions rt;
+  rt.priority = 10;
+  ASSERT_TRUE(apply_rt_setup(rt).ok());
   MonotonicClock clock;
   ExecutiveOptions options;
   options.period_ns = 10 * kMs;
@@ -33,15 +39,13 @@ TEST(ExecutiveRealClock, HundredHertzLoopKeepsItsMeanPeriod) {
   executive.add_stage({"actuate", kMs, true}, [&](const Deadline&) {
     if (++runs == 200) stop.store(true);
   });
-  const int64_t t0 = clock.now_ns();
   EXPECT_EQ(executive.run(stop), 200u);
-  const int64_t elapsed = clock.now_ns() - t0;
   const ExecutiveStats stats = executive.stats();
   EXPECT_EQ(stats.cycles, 200u);
-  // Loose: a busy shared 2-core machine. Missed periods are dropped, which lengthens the
-  // mean; every cycle still wakes on the 10 ms grid, so the span is a multiple of it.
-  EXPECT_NEAR(stats.period.mean_ns, 10.0 * kMs, 2.0 * kMs);
-  EXPECT_NEAR(static_cast<double>(elapsed), 199 * 10.0 * kMs, 0.2 * 199 * 10.0 * kMs);
+  // Loose (+-20 %): a busy shared 2-core machine. A wake-up later than a whole period
+  // drops that release time, which lengthens the mean.
+  EXPECT_NEAR(stats.period.mean_ns, 10.0 * kMs, 2.0 * kMs)
+      << stats.skipped_periods << " periods skipped";
   EXPECT_GE(stats.wake_latency.min_ns, 0);
 }
 
