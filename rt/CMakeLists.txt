@@ -6,6 +6,7 @@ scooter_add_library(rt
     executive.cpp
     histogram.cpp
     log.cpp
+    overrun_warner.cpp
     rt_setup.cpp
     sd_notify.cpp
     signals.cpp

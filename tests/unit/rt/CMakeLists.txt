@@ -1,4 +1,5 @@
 scooter_add_gtest(rt_log_test SOURCES log_test.cpp LIBS scooter::rt)
+scooter_add_gtest(rt_overrun_warner_test SOURCES overrun_warner_test.cpp LIBS scooter::rt)
 scooter_add_gtest(rt_histogram_test SOURCES histogram_test.cpp LIBS scooter::rt)
 scooter_add_gtest(rt_executive_test SOURCES executive_test.cpp LIBS scooter::rt)
 scooter_add_gtest(rt_real_clock_test SOURCES real_clock_test.cpp LIBS scooter::rt TIMEOUT 120)
