@@ -55,9 +55,16 @@ class LoopFixture {
       if (executive_.last_cycle().deadline_missed && overrun_log_.allow(clock_.now_ns())) {
         ++overrun_warnings_;  // the app would hand this to a logging thread
       }
-      ++cycle_;
+      if (++cycle_ == stop_at_cycle_ && stop_ != nullptr) stop_->store(true);
     });
   }
+
+  // The actuate stage sets `stop` once the loop has run `cycles` cycles in all.
+  void stop_after(uint64_t cycles, std::atomic<bool>& stop) {
+    stop_at_cycle_ = cycles;
+    stop_ = &stop;
+  }
+  uint64_t cycles() const { return cycle_; }
 
   Executive& executive() { return executive_; }
   WatchdogPinger& pinger() { return pinger_; }
@@ -80,6 +87,8 @@ class LoopFixture {
   Pose pose_;
   double best_ = -1;
   uint64_t cycle_ = 0;
+  uint64_t stop_at_cycle_ = 0;
+  std::atomic<bool>* stop_ = nullptr;
   int overrun_warnings_ = 0;
 };
 
@@ -114,21 +123,13 @@ TEST(LoopAllocation, RunOnTheRealClockAllocatesNothingAfterWarmUp) {
   options.period_ns = 1 * kMs;
   options.stats_publish_interval_ns = 0;
   LoopFixture loop(clock, options);
-  for (int i = 0; i < 10; ++i) loop.executive().run_once();
   std::atomic<bool> stop{false};
-  uint64_t runs = 0;
-  // A last stage that ends the run after 300 cycles: the stop flag path is covered too.
-  // (Stages are added before start, so this one lives in its own executive.)
-  Executive executive(clock, options);
-  executive.add_stage({"loop", 5 * kMs, true}, [&](const Deadline&) {
-    loop.executive().run_once();
-    if (++runs == 300) stop.store(true);
-  });
-  executive.run_once();
+  loop.stop_after(310, stop);
+  for (int i = 0; i < 10; ++i) loop.executive().run_once();  // warm-up
   AllocationScope scope;
-  executive.run(stop);
+  loop.executive().run(stop);  // until the actuate stage sets the flag: the stop path too
   EXPECT_EQ(scope.count(), 0u) << scope.bytes() << " bytes";
-  EXPECT_EQ(runs, 300u);
+  EXPECT_EQ(loop.cycles(), 310u);
   EXPECT_GT(loop.pinger().pings(), 0u);
   EXPECT_FALSE(socket.drain().empty());
 }
