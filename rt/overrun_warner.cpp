@@ -35,8 +35,8 @@ std::string OverrunWarner::check(const ExecutiveStats& stats, int64_t now_ns) {
   }
   if (parts.empty()) return {};
 
-  const std::string message = fmt::format(
-      "rt: in the last {:.1f} s: {}", static_cast<double>(now_ns - last_warning_ns_) * 1e-9, parts);
+  std::string message = fmt::format("rt: in the last {:.1f} s: {}",
+                                    static_cast<double>(now_ns - last_warning_ns_) * 1e-9, parts);
   spdlog::warn("{}", message);
   baseline_ = stats;
   last_warning_ns_ = now_ns;

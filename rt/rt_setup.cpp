@@ -50,7 +50,7 @@ int prefault_stack(int kilobytes) {
   rlimit limit{};
   if (getrlimit(RLIMIT_STACK, &limit) != 0) return errno;
   // Leave room for the frames already on the stack and those the loop adds.
-  constexpr size_t kMargin = 256 * 1024;
+  constexpr size_t kMargin = size_t{256} * 1024;
   if (limit.rlim_cur != RLIM_INFINITY && bytes + kMargin > limit.rlim_cur) return E2BIG;
   touch_stack(bytes);
   return 0;
@@ -58,7 +58,9 @@ int prefault_stack(int kilobytes) {
 
 std::string errno_text(int error) {
   const char* name = strerrorname_np(error);
-  return std::string(std::strerror(error)) + " (" + (name != nullptr ? name : "?") + ")";
+  // Start-up only, on the thread being set up.
+  return std::string(std::strerror(error)) +  // NOLINT(concurrency-mt-unsafe)
+         " (" + (name != nullptr ? name : "?") + ")";
 }
 
 std::string stack_limit_text() {

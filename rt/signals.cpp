@@ -33,8 +33,8 @@ void install(int signal_number, const char* name) {
   sigemptyset(&action.sa_mask);
   action.sa_flags = SA_RESTART;
   if (sigaction(signal_number, &action, nullptr) != 0) {
-    throw std::runtime_error(std::string("cannot install the ") + name +
-                             " handler: sigaction: " + std::strerror(errno));
+    throw std::runtime_error(std::string("cannot install the ") + name + " handler: sigaction: " +
+                             std::strerror(errno));  // NOLINT(concurrency-mt-unsafe): start-up
   }
 }
 
