@@ -3,3 +3,7 @@
 scooter_add_gtest(drivers_can_protocol_test
   SOURCES can_protocol_test.cpp can_dbc_test.cpp
   LIBS scooter::drivers)
+
+scooter_add_gtest(drivers_socketcan_test
+  SOURCES socketcan_test.cpp fake_socketcan_kernel.cpp
+  LIBS scooter::drivers)
