@@ -7,3 +7,9 @@ scooter_add_gtest(drivers_can_protocol_test
 scooter_add_gtest(drivers_socketcan_test
   SOURCES socketcan_test.cpp fake_socketcan_kernel.cpp
   LIBS scooter::drivers)
+
+scooter_add_gtest(drivers_can_mock_bus_test
+  SOURCES can_mock_bus_test.cpp
+  LIBS scooter::drivers
+  LABELS unit concurrency
+  TIMEOUT 120)
