@@ -1,0 +1,144 @@
+// One side of the two-process mock CAN bus test: "ecu" answers each DRIVE_COMMAND with
+// an ODOMETRY frame; "daemon" sends commands one at a time and checks every answer.
+// Both go through open_can_bus("unix:PATH"), the codec and the receive checks.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <exception>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "drivers/can_bus.hpp"
+#include "drivers/can_protocol.hpp"
+
+namespace {
+
+using namespace scooter::drivers;
+
+constexpr double kTravelPerCommandM = 0.001;
+constexpr int64_t kSecond = 1'000'000'000;
+
+int64_t now_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * kSecond + ts.tv_nsec;
+}
+
+void nap() {
+  std::this_thread::sleep_for(std::chrono::microseconds(200));
+}
+
+bool wait_connected(CanBus& bus) {
+  const int64_t end = now_ns() + 20 * kSecond;
+  while (bus.state() != BusState::kOk && now_ns() < end) {
+    bus.service(now_ns());
+    nap();
+  }
+  return bus.state() == BusState::kOk;
+}
+
+int run_ecu(CanBus& bus) {
+  CanEncoder encoder;
+  CanReceiver receiver;
+  std::vector<CanFrame> frames(32);
+  int commands = 0;
+  const int64_t end = now_ns() + 120 * kSecond;
+  while (now_ns() < end) {
+    bus.service(now_ns());
+    const size_t n = bus.read(frames);
+    for (size_t i = 0; i < n; ++i) {
+      const ReceivedMessage m = receiver.receive(frames[i]);
+      if (const auto* command = std::get_if<DriveCommand>(&m.message)) {
+        ++commands;
+        Odometry odometry;
+        odometry.travel_m = commands * kTravelPerCommandM;
+        odometry.steering_rad = command->steering_rad;
+        odometry.drive_enabled = command->enable;
+        while (!bus.write(encoder(odometry))) nap();
+      } else if (const auto* beat = std::get_if<Heartbeat>(&m.message)) {
+        if (beat->mode == HeartbeatMode::kEstop) {
+          std::printf("ecu: %d commands, %llu rejected frames\n", commands,
+                      static_cast<unsigned long long>(receiver.counts().rejected()));
+          return receiver.counts().rejected() == 0 ? 0 : 1;
+        }
+      }
+    }
+    if (n == 0) nap();
+  }
+  std::fprintf(stderr, "ecu: no stop heartbeat within 120 s\n");
+  return 1;
+}
+
+int run_daemon(CanBus& bus, int count) {
+  CanEncoder encoder;
+  CanReceiver receiver;
+  std::vector<CanFrame> frames(32);
+  for (int k = 1; k <= count; ++k) {
+    DriveCommand command;
+    command.speed_m_s = 0.5;
+    command.steering_rad = (k % 100) * 0.001;
+    command.enable = (k % 2) == 0;
+    while (!bus.write(encoder(command))) {
+      bus.service(now_ns());
+      nap();
+    }
+    bool answered = false;
+    const int64_t end = now_ns() + 10 * kSecond;
+    while (!answered && now_ns() < end) {
+      const size_t n = bus.read(frames);
+      for (size_t i = 0; i < n; ++i) {
+        const ReceivedMessage m = receiver.receive(frames[i]);
+        const auto* odometry = std::get_if<Odometry>(&m.message);
+        if (odometry == nullptr) continue;
+        if (std::abs(odometry->travel_m - k * kTravelPerCommandM) > 1e-6 ||
+            std::abs(odometry->steering_rad - command.steering_rad) > 1e-4 ||
+            odometry->drive_enabled != command.enable) {
+          std::fprintf(stderr, "daemon: command %d answered with travel %.4f steering %.5f\n", k,
+                       odometry->travel_m, odometry->steering_rad);
+          return 1;
+        }
+        answered = true;
+      }
+      if (n == 0) nap();
+    }
+    if (!answered) {
+      std::fprintf(stderr, "daemon: no answer to command %d within 10 s\n", k);
+      return 1;
+    }
+  }
+  Heartbeat stop;
+  stop.mode = HeartbeatMode::kEstop;
+  while (!bus.write(encoder(stop))) nap();
+  const CanReceiverCounts c = receiver.counts();
+  std::printf("daemon: %d round trips, %llu odometry frames, %llu lost, %llu rejected\n", count,
+              static_cast<unsigned long long>(c.odometry.accepted),
+              static_cast<unsigned long long>(c.odometry.lost),
+              static_cast<unsigned long long>(c.rejected()));
+  return c.rejected() == 0 && c.odometry.lost == 0 ? 0 : 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 3) {
+    std::fprintf(stderr, "usage: %s ecu|daemon SOCKET [COUNT]\n", argv[0]);
+    return 2;
+  }
+  const std::string role = argv[1];
+  try {
+    auto bus = open_can_bus(std::string("unix:") + argv[2]);
+    if (!wait_connected(*bus)) {
+      std::fprintf(stderr, "%s: no broker at %s within 20 s\n", role.c_str(), argv[2]);
+      return 1;
+    }
+    if (role == "ecu") return run_ecu(*bus);
+    if (role == "daemon") return run_daemon(*bus, argc > 3 ? std::atoi(argv[3]) : 200);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: %s\n", role.c_str(), e.what());
+    return 1;
+  }
+  std::fprintf(stderr, "unknown role '%s': expected ecu or daemon\n", role.c_str());
+  return 2;
+}
