@@ -15,15 +15,24 @@
 #include <array>
 #include <cerrno>
 #include <cstring>
+#include <ctime>
 #include <stdexcept>
 #include <utility>
 #include <vector>
+
+#include "rt/log.hpp"
 
 namespace scooter::drivers::mock {
 namespace {
 
 // Messages taken from one client per wake-up, so one flooding client cannot starve others.
 constexpr int kMessagesPerClientPerRound = 64;
+
+int64_t monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
 
 std::runtime_error broker_error(const std::string& path, const std::string& what) {
   return std::runtime_error("CAN broker at '" + path + "': " + what);
@@ -113,6 +122,7 @@ CanBrokerStats CanBroker::stats() const {
 }
 
 void CanBroker::run() {
+  rt::RateLimiter malformed_log;
   std::vector<int> clients;
   std::vector<pollfd> fds;
   std::vector<int> closing;
@@ -175,8 +185,10 @@ void CanBroker::run() {
         }
         if (n != static_cast<ssize_t>(sizeof(can_frame))) {
           malformed_.fetch_add(1);
-          spdlog::warn("CAN broker at '{}': dropped a {}-byte message (expected {})", path_, n,
-                       sizeof(can_frame));
+          if (auto count = malformed_log.allow(monotonic_ns())) {
+            spdlog::warn("CAN broker at '{}': dropped a {}-byte message (expected {}; {} such)",
+                         path_, n, sizeof(can_frame), *count);
+          }
           continue;
         }
         received_.fetch_add(1);

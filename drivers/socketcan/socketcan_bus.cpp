@@ -124,8 +124,10 @@ int SocketCanBus::open_socket(std::string& error) {
 
 void SocketCanBus::set_state(BusState state) {
   if (state == state_) return;
-  spdlog::warn("socketcan:{}: bus state {} -> {}", options_.interface, to_string(state_),
-               to_string(state));
+  if (auto count = state_log_.allow(now_ns())) {
+    spdlog::warn("socketcan:{}: bus state {} -> {} ({} changes since last report)",
+                 options_.interface, to_string(state_), to_string(state), *count);
+  }
   state_ = state;
 }
 

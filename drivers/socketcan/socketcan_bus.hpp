@@ -66,6 +66,7 @@ class SocketCanBus final : public CanBus {
   alignas(cmsghdr) std::array<char, 128> control_{};
   rt::RateLimiter tx_log_;
   rt::RateLimiter rx_log_;
+  rt::RateLimiter state_log_;  // a flapping bus must not flood the log
 };
 
 }  // namespace scooter::drivers::socketcan

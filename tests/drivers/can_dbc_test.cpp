@@ -4,14 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <map>
 #include <numbers>
-#include <regex>
 #include <set>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -45,36 +44,48 @@ std::map<std::string, DbcMessage> load_dbc() {
   const std::string path = std::string(root != nullptr ? root : ".") + "/config/scooter.dbc";
   std::ifstream in(path);
   if (!in) throw std::runtime_error("cannot open " + path);
-  const std::regex message_re(R"(^BO_\s+(\d+)\s+(\w+)\s*:\s*(\d+)\s+\w+\s*$)");
-  const std::regex signal_re(
-      R"(^\s+SG_\s+(\w+)\s*:\s*(\d+)\|(\d+)@([01])([+-])\s*\(([-+.\deE]+),([-+.\deE]+)\)\s*)"
-      R"(\[([-+.\deE]+)\|([-+.\deE]+)\]\s*"([^"]*)\"\s+[\w,]+\s*$)");
   std::map<std::string, DbcMessage> messages;
   DbcMessage* current = nullptr;
   std::string line;
   int number = 0;
   while (std::getline(in, line)) {
     ++number;
-    std::smatch m;
-    if (std::regex_match(line, m, message_re)) {
-      current = &messages[m[2]];
-      current->id = static_cast<uint32_t>(std::stoul(m[1]));
-      current->dlc = std::stoi(m[3]);
-    } else if (line.find("SG_ ") != std::string::npos && line.rfind(" SG_", 0) == 0) {
-      if (!std::regex_match(line, m, signal_re) || current == nullptr) {
-        throw std::runtime_error(path + ":" + std::to_string(number) + ": unparsable signal");
+    const std::string where = path + ":" + std::to_string(number);
+    unsigned id = 0;
+    int dlc = 0;
+    char name[64] = {};
+    char sender[64] = {};
+    if (line.rfind("BO_ ", 0) == 0) {
+      // BO_ <id> <name>: <dlc> <sender>
+      if (std::sscanf(line.c_str(), "BO_ %u %63[^:]: %d %63s", &id, name, &dlc, sender) != 4) {
+        throw std::runtime_error(where + ": unparsable message");
       }
+      current = &messages[name];
+      current->id = id;
+      current->dlc = dlc;
+    } else if (line.rfind(" SG_ ", 0) == 0) {
+      // SG_ <name> : <start>|<length>@<order><sign> (<factor>,<offset>) [<min>|<max>] "<unit>"
       DbcSignal s;
-      s.start = std::stoi(m[2]);
-      s.length = std::stoi(m[3]);
-      s.little_endian = m[4] == "1";
-      s.is_signed = m[5] == "-";
-      s.factor = std::stod(m[6]);
-      s.offset = std::stod(m[7]);
-      s.minimum = std::stod(m[8]);
-      s.maximum = std::stod(m[9]);
-      s.unit = m[10];
-      current->signals[m[1]] = s;
+      char order = 0;
+      char sign = 0;
+      int consumed = 0;
+      if (current == nullptr ||
+          std::sscanf(line.c_str(), " SG_ %63s : %d|%d@%c%c (%lf,%lf) [%lf|%lf] %n", name, &s.start,
+                      &s.length, &order, &sign, &s.factor, &s.offset, &s.minimum, &s.maximum,
+                      &consumed) != 9 ||
+          consumed == 0) {
+        throw std::runtime_error(where + ": unparsable signal");
+      }
+      const size_t open = line.find('"', static_cast<size_t>(consumed));
+      const size_t close = open == std::string::npos ? open : line.find('"', open + 1);
+      if (close == std::string::npos) throw std::runtime_error(where + ": signal without unit");
+      s.unit = line.substr(open + 1, close - open - 1);
+      if ((order != '0' && order != '1') || (sign != '+' && sign != '-')) {
+        throw std::runtime_error(where + ": bad byte order or sign");
+      }
+      s.little_endian = order == '1';
+      s.is_signed = sign == '-';
+      current->signals[name] = s;
     } else if (line.empty()) {
       current = nullptr;
     }
