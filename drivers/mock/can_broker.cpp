@@ -107,6 +107,8 @@ void CanBroker::stop() {
   const uint64_t one = 1;
   [[maybe_unused]] const ssize_t n = ::write(wake_fd_, &one, sizeof(one));
   thread_.join();
+  uint64_t count = 0;
+  [[maybe_unused]] const ssize_t r = ::read(wake_fd_, &count, sizeof(count));  // re-arm
 }
 
 CanBrokerStats CanBroker::stats() const {

@@ -78,10 +78,9 @@ void UnixCanBus::disconnect(const char* why) {
 void UnixCanBus::service(int64_t now_ns) {
   if (fd_ >= 0) {
     pollfd p{fd_, POLLIN, 0};
-    // POLLHUP without data pending: the broker is gone even if we only write.
-    if (poll(&p, 1, 0) > 0 && (p.revents & (POLLHUP | POLLERR)) != 0 && (p.revents & POLLIN) == 0) {
-      disconnect("hang-up");
-    }
+    // The broker is gone (noticed here even by a client that only writes); frames still
+    // queued from it are stale by now.
+    if (poll(&p, 1, 0) > 0 && (p.revents & (POLLHUP | POLLERR)) != 0) disconnect("hang-up");
     return;
   }
   if (now_ns < retry_at_ns_) return;

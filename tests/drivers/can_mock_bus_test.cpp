@@ -318,6 +318,34 @@ TEST_F(CanMockBus, ClientSeesBrokerLossAsDisconnectedAndReconnectsByItself) {
   EXPECT_EQ(got[0].data[0], 9);
 }
 
+TEST_F(CanMockBus, AWriteOnlyClientNoticesTheBrokerLossInService) {
+  auto broker = std::make_unique<CanBroker>(path_);
+  broker->start();
+  auto a = client();
+  ASSERT_TRUE(wait_clients(*broker, 1));
+  broker.reset();
+  ASSERT_TRUE(eventually([&] {
+    a->service(monotonic_ns());  // no read() at all
+    return a->state() == BusState::kDisconnected;
+  }));
+}
+
+TEST_F(CanMockBus, BrokerCanBeStoppedAndStartedAgain) {
+  CanBroker broker(path_);
+  broker.start();
+  broker.stop();
+  broker.start();
+  auto a = client();
+  auto b = client();
+  ASSERT_TRUE(wait_clients(broker, 2));
+  ASSERT_TRUE(a->write(frame(0x210, 5)));
+  std::vector<CanFrame> got;
+  ASSERT_TRUE(eventually([&] {
+    drain(*b, got);
+    return !got.empty();
+  }));
+}
+
 TEST_F(CanMockBus, ClientStartedBeforeTheBrokerConnectsWhenItAppears) {
   auto a = client();
   EXPECT_EQ(a->state(), BusState::kDisconnected);
