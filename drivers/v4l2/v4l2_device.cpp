@@ -59,6 +59,7 @@ std::string V4l2Device::offer() const {
 
 bool V4l2Device::open(std::string* error) {
   close();
+  card_.clear();
   const int fd = sys_.open(path_, O_RDWR | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {
     *error = fail("cannot open", fd);
@@ -203,6 +204,7 @@ bool V4l2Device::allocate_buffers(int count, int min_count, std::string* error) 
     *error = fail("VIDIOC_REQBUFS " + std::to_string(count) + " mmap buffers refused", ret);
     return false;
   }
+  buffers_requested_ = true;
   if (req.count < static_cast<uint32_t>(min_count)) {
     *error =
         fail("the driver granted " + std::to_string(req.count) + " of " + std::to_string(count) +
@@ -324,7 +326,7 @@ void V4l2Device::close() {
       mapped = true;
     }
   }
-  if (!buffers_.empty() || mapped) {
+  if (buffers_requested_ || mapped) {
     v4l2_requestbuffers req{};
     req.count = 0;
     req.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
@@ -332,6 +334,7 @@ void V4l2Device::close() {
     (void)xioctl(sys_, fd_, VIDIOC_REQBUFS, &req);
   }
   buffers_.clear();
+  buffers_requested_ = false;
   (void)sys_.close(fd_);
   fd_ = -1;
 }

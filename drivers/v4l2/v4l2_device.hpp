@@ -92,6 +92,7 @@ class V4l2Device {
   std::string card_;
   int fd_ = -1;
   bool streaming_ = false;
+  bool buffers_requested_ = false;
   DeviceFormat format_;
   double frame_rate_ = 0.0;
   std::vector<Mapping> buffers_;

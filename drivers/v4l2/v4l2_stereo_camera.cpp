@@ -220,7 +220,6 @@ void V4l2StereoCamera::accept(size_t device, const CapturedBuffer& buffer) {
   have_sequence_[device] = true;
   figures.last_sequence = buffer.sequence;
   ++figures.frames;
-  ++frames_seen_;
   views_[device][buffer.index] = BufferView{buffer.data, buffer.bytes_used};
   const HeldFrame frame{buffer.index, buffer.timestamp_ns, buffer.sequence};
   if (options_.side_by_side) {
@@ -237,38 +236,35 @@ void V4l2StereoCamera::accept(size_t device, const CapturedBuffer& buffer) {
   requeue_released();
 }
 
-void V4l2StereoCamera::drain_device(size_t device) {
-  // Bounded: at most every buffer once per call (and then some for error buffers).
-  const int bound = 2 * devices_[device]->buffer_count();
-  for (int n = 0; n < bound; ++n) {
-    CapturedBuffer buffer;
-    int err = 0;
-    switch (devices_[device]->dequeue(&buffer, &err)) {
-      case DequeueResult::kEmpty:
-        return;
-      case DequeueResult::kLost:
-        lose("camera " + devices_[device]->path() + ": VIDIOC_DQBUF: device gone (ENODEV)");
-        return;
-      case DequeueResult::kFailed:
-        if (auto count = buffer_error_log_.allow(log_now_ns_)) {
-          spdlog::warn("camera {}: VIDIOC_DQBUF failed: {} ({} since last report)",
-                       devices_[device]->path(), std::strerror(-err), *count);
-        }
-        return;
-      case DequeueResult::kBuffer:
-        break;
-    }
-    if (!buffer.monotonic_clock && device_stats_[device].frames == 0) {
-      spdlog::warn("camera {}: buffer timestamps are not CLOCK_MONOTONIC; pairing may suffer",
-                   devices_[device]->path());
-    }
-    if (valid(device, buffer)) {
-      accept(device, buffer);
-    } else {
-      requeue(device, buffer.index);
-    }
-    if (state_ == CameraState::kLost) return;
+// One buffer from a device: false when it has none ready (or is lost).
+bool V4l2StereoCamera::dequeue_one(size_t device) {
+  CapturedBuffer buffer;
+  int err = 0;
+  switch (devices_[device]->dequeue(&buffer, &err)) {
+    case DequeueResult::kEmpty:
+      return false;
+    case DequeueResult::kLost:
+      lose("camera " + devices_[device]->path() + ": VIDIOC_DQBUF: device gone (ENODEV)");
+      return false;
+    case DequeueResult::kFailed:
+      if (auto count = buffer_error_log_.allow(log_now_ns_)) {
+        spdlog::warn("camera {}: VIDIOC_DQBUF failed: {} ({} since last report)",
+                     devices_[device]->path(), std::strerror(-err), *count);
+      }
+      return false;
+    case DequeueResult::kBuffer:
+      break;
   }
+  if (!buffer.monotonic_clock && device_stats_[device].frames == 0) {
+    spdlog::warn("camera {}: buffer timestamps are not CLOCK_MONOTONIC; pairing may suffer",
+                 devices_[device]->path());
+  }
+  if (valid(device, buffer)) {
+    accept(device, buffer);
+  } else {
+    requeue(device, buffer.index);
+  }
+  return state_ != CameraState::kLost;
 }
 
 void V4l2StereoCamera::drain() {
@@ -282,11 +278,20 @@ void V4l2StereoCamera::drain() {
     ready = sys_.poll(fds.data(), count, 0);
   }
   if (ready <= 0) return;  // nothing ready, or a poll error the watchdog will notice
+  // POLLERR/POLLHUP too: DQBUF tells what happened (ENODEV after an unplug).
+  std::array<bool, 2> pending{};
   for (size_t i = 0; i < devices_.size(); ++i) {
-    // POLLERR/POLLHUP: DQBUF tells what happened (ENODEV after an unplug).
-    if ((fds[i].revents & (POLLIN | POLLERR | POLLHUP)) == 0) continue;
-    drain_device(i);
-    if (state_ == CameraState::kLost) return;
+    pending[i] = (fds[i].revents & (POLLIN | POLLERR | POLLHUP)) != 0;
+  }
+  // One buffer from each device in turn, so both cameras reach the pairer in time order.
+  // Bounded: every buffer at most twice per call.
+  const int bound = 2 * std::max(devices_.front()->buffer_count(), devices_.back()->buffer_count());
+  for (int round = 0; round < bound && (pending[0] || pending[1]); ++round) {
+    for (size_t i = 0; i < devices_.size(); ++i) {
+      if (!pending[i]) continue;
+      pending[i] = dequeue_one(i);
+      if (state_ == CameraState::kLost) return;
+    }
   }
 }
 
@@ -400,21 +405,27 @@ void V4l2StereoCamera::service(int64_t now_ns) {
   }
   drain();
   if (state_ == CameraState::kLost) return;
-  // Dequeue watchdog: no good frame from any device for stall_timeout_ms.
-  if (!have_progress_time_ || frames_seen_ != frames_seen_at_service_) {
-    frames_seen_at_service_ = frames_seen_;
-    last_progress_ns_ = now_ns;
-    have_progress_time_ = true;
-    if (state_ == CameraState::kStalled) {
-      state_ = CameraState::kStreaming;
-      spdlog::info("camera {}: frames again after a stall", options_.devices.front());
+  // Dequeue watchdog: a device without a good frame for stall_timeout_ms stalls the pair.
+  const int64_t timeout_ns = ms_to_ns(options_.stall_timeout_ms);
+  int stalled = -1;
+  for (size_t i = 0; i < devices_.size(); ++i) {
+    if (!have_progress_time_ || device_stats_[i].frames != frames_at_service_[i]) {
+      frames_at_service_[i] = device_stats_[i].frames;
+      last_progress_ns_[i] = now_ns;
+    } else if (now_ns - last_progress_ns_[i] > timeout_ns && stalled < 0) {
+      stalled = static_cast<int>(i);
     }
-  } else if (state_ == CameraState::kStreaming &&
-             now_ns - last_progress_ns_ > ms_to_ns(options_.stall_timeout_ms)) {
+  }
+  have_progress_time_ = true;
+  if (stalled >= 0 && state_ == CameraState::kStreaming) {
     state_ = CameraState::kStalled;
     ++stats_.stalls;
-    spdlog::warn("camera {}: no frame for {} ms (stall timeout {} ms)", options_.devices.front(),
-                 (now_ns - last_progress_ns_) / kNsPerMs, options_.stall_timeout_ms);
+    const auto device = static_cast<size_t>(stalled);
+    spdlog::warn("camera {}: no frame for {} ms (stall timeout {} ms)", devices_[device]->path(),
+                 (now_ns - last_progress_ns_[device]) / kNsPerMs, options_.stall_timeout_ms);
+  } else if (stalled < 0 && state_ == CameraState::kStalled) {
+    state_ = CameraState::kStreaming;
+    spdlog::info("camera {}: frames again after a stall", options_.devices.front());
   }
   pulse_trigger(now_ns);
 }

@@ -64,7 +64,7 @@ class V4l2StereoCamera final : public StereoCamera {
   void close_all();
   void lose(const std::string& reason);
   void drain();
-  void drain_device(size_t device);
+  bool dequeue_one(size_t device);
   void accept(size_t device, const CapturedBuffer& buffer);
   bool valid(size_t device, const CapturedBuffer& buffer);
   void requeue(size_t device, uint32_t index);
@@ -95,9 +95,8 @@ class V4l2StereoCamera final : public StereoCamera {
   std::array<DeviceStats, 2> device_stats_{};
   std::array<bool, 2> have_sequence_{};
   CameraStats stats_{};
-  uint64_t frames_seen_ = 0;
-  uint64_t frames_seen_at_service_ = 0;
-  int64_t last_progress_ns_ = 0;
+  std::array<uint64_t, 2> frames_at_service_{};  // watchdog: good frames per device
+  std::array<int64_t, 2> last_progress_ns_{};
   bool have_progress_time_ = false;
   int64_t backoff_ns_ = 0;
   int64_t next_reopen_ns_ = -1;

@@ -1,0 +1,32 @@
+# Driver tests: each driver runs against a fake behind its seam (no device needed).
+
+# The fake V4L2 device behind the V4l2System seam.
+add_library(v4l2_fake STATIC v4l2_fake_device.cpp)
+scooter_target_defaults(v4l2_fake)
+target_link_libraries(v4l2_fake PUBLIC scooter::drivers opencv_core opencv_imgcodecs)
+
+scooter_add_gtest(v4l2_camera_test
+  SOURCES v4l2_camera_lifecycle_test.cpp v4l2_camera_faults_test.cpp v4l2_camera_format_test.cpp
+  LIBS v4l2_fake LABELS drivers)
+scooter_add_gtest(v4l2_frame_pairer_test SOURCES v4l2_frame_pairer_test.cpp
+  LIBS scooter::drivers LABELS drivers)
+scooter_add_gtest(v4l2_device_list_test SOURCES v4l2_device_list_test.cpp
+  LIBS v4l2_fake LABELS drivers)
+
+# scooter-cameras itself: with no devices it says so and exits 0; --help explains it.
+add_test(NAME v4l2_scooter_cameras_no_devices
+  COMMAND scooter-cameras --dev ${CMAKE_CURRENT_BINARY_DIR}/no-such-dev)
+set_tests_properties(v4l2_scooter_cameras_no_devices PROPERTIES LABELS drivers
+  PASS_REGULAR_EXPRESSION "No V4L2 video devices under .*no-such-dev")
+add_test(NAME v4l2_scooter_cameras_help COMMAND scooter-cameras --help)
+set_tests_properties(v4l2_scooter_cameras_help PROPERTIES LABELS drivers
+  PASS_REGULAR_EXPRESSION "by-path")
+
+# A real camera, when one is there: SCOOTER_V4L2_DEVICES=LEFT,RIGHT (or one side-by-side
+# device) or /dev/video0. Skips (77) and says why elsewhere.
+add_executable(v4l2_hardware_test v4l2_hardware_test.cpp)
+scooter_target_defaults(v4l2_hardware_test)
+target_link_libraries(v4l2_hardware_test PRIVATE scooter::drivers)
+add_test(NAME v4l2_hardware_test COMMAND v4l2_hardware_test)
+set_tests_properties(v4l2_hardware_test PROPERTIES LABELS "drivers;hardware"
+  SKIP_RETURN_CODE 77 TIMEOUT 60)
