@@ -30,3 +30,7 @@ target_link_libraries(v4l2_hardware_test PRIVATE scooter::drivers)
 add_test(NAME v4l2_hardware_test COMMAND v4l2_hardware_test)
 set_tests_properties(v4l2_hardware_test PROPERTIES LABELS "drivers;hardware"
   SKIP_RETURN_CODE 77 TIMEOUT 60)
+
+# No allocation in the steady state (replaces operator new: a binary of its own).
+scooter_add_gtest(v4l2_camera_realtime_test SOURCES v4l2_camera_realtime_test.cpp
+  LIBS v4l2_fake LABELS drivers)
