@@ -23,7 +23,10 @@ struct FramePair {
   HeldFrame left;
   HeldFrame right;
   uint64_t number = 0;  // 1 for the first pair formed, counting dropped pairs too
-  int64_t timestamp_ns() const { return (left.timestamp_ns + right.timestamp_ns) / 2; }
+  // The pair's time: the middle of the two exposures' timestamps.
+  int64_t timestamp_ns() const {
+    return left.timestamp_ns + (right.timestamp_ns - left.timestamp_ns) / 2;
+  }
 };
 
 class FramePairer {

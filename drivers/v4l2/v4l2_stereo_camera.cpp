@@ -55,6 +55,9 @@ V4l2StereoCamera::V4l2StereoCamera(CameraOptions options, V4l2System& sys, GpioL
   for (const auto& device : options_.devices) {
     require(!device.empty(), "devices: an empty device path");
   }
+  require(expected == 1 || options_.devices[0] != options_.devices[1],
+          "devices: left and right are both " + options_.devices[0] +
+              " (for one side-by-side device set side_by_side)");
   require(options_.width > 0 && options_.width <= 8192,
           "width " + std::to_string(options_.width) + " px, expected 1..8192");
   require(options_.height > 0 && options_.height <= 8192,

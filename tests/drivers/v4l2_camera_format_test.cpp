@@ -177,6 +177,9 @@ TEST(CameraOptions, AreCheckedNamingTheOptionAndWhatWasExpected) {
     return "no error";
   };
   EXPECT_THAT(message(options), HasSubstr("devices: 1 given, expected 2 (left and right)"));
+  options.devices = {"/dev/video0", "/dev/video0"};
+  EXPECT_THAT(message(options), HasSubstr("left and right are both /dev/video0"));
+  options.devices = {"/dev/video0"};
   options.side_by_side = true;
   EXPECT_EQ(message(options), "no error");
   options.buffers = 1;
