@@ -208,5 +208,33 @@ TEST_F(FaultTest, MissingDeviceIsAnErrorNamingIt) {
   EXPECT_EQ(sys.open_fds(), 0u);
 }
 
+TEST_F(FaultTest, AFailedStreamOnLeavesNothingOpenOrMapped) {
+  right.injected[VIDIOC_STREAMON] = {EIO};
+  const std::string error = start_error();
+  EXPECT_THAT(error, HasSubstr("camera /dev/video2 (Right Camera): VIDIOC_STREAMON failed"));
+  EXPECT_THAT(error, HasSubstr("Input/output error"));
+  EXPECT_FALSE(left.streaming());
+  EXPECT_EQ(left.buffer_count(), 0u);
+  EXPECT_EQ(sys.open_fds(), 0u);
+  EXPECT_EQ(sys.mappings(), 0u);
+}
+
+TEST_F(FaultTest, AReopenThatFailsHalfwayRetriesWithBackoff) {
+  auto& cam = start();
+  left.unplug();
+  EXPECT_FALSE(cam.latest(frame));
+  left.replug();
+  left.injected[VIDIOC_REQBUFS] = {EBUSY};  // e.g. another process holds the camera
+  cam.service(0);
+  cam.service(100 * kMs);
+  EXPECT_EQ(cam.state(), CameraState::kLost);
+  EXPECT_THAT(cam.last_error(), HasSubstr("VIDIOC_REQBUFS 4 mmap buffers refused"));
+  EXPECT_EQ(sys.open_fds(), 0u);
+  cam.service(300 * kMs);
+  EXPECT_EQ(cam.state(), CameraState::kStreaming);
+  produce_pair(350 * kMs);
+  EXPECT_TRUE(cam.latest(frame));
+}
+
 }  // namespace
 }  // namespace scooter::drivers::v4l2::fake
