@@ -1,0 +1,3 @@
+# Driver tests: every backend through its seam, with fakes that keep real state.
+scooter_add_gtest(gpio_gpiod_test SOURCES gpio_gpiod_test.cpp gpio_fake_chip.cpp
+                  LIBS scooter::drivers LABELS drivers)
