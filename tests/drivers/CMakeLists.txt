@@ -1,3 +1,6 @@
 # Driver tests: every backend through its seam, with fakes that keep real state.
 scooter_add_gtest(gpio_gpiod_test SOURCES gpio_gpiod_test.cpp gpio_fake_chip.cpp
                   LIBS scooter::drivers LABELS drivers)
+scooter_add_gtest(gpio_mock_test SOURCES gpio_mock_test.cpp LIBS scooter::drivers LABELS drivers)
+scooter_add_gtest(gpio_backend_test SOURCES gpio_backend_test.cpp LIBS scooter::drivers
+                  LABELS drivers)
