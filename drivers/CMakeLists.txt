@@ -6,6 +6,9 @@ scooter_add_library(drivers
     gpiod/gpiod_api.cpp
     gpiod/gpiod_lines.cpp
     mock/gpio_mock.cpp
+    mock/shm_frame_ring.cpp
+    mock/shm_frame_writer.cpp
     mock/shm_object.cpp
+    mock/shm_stereo_camera.cpp
   DEPS
     scooter::rt PkgConfig::GPIOD opencv_core Threads::Threads)

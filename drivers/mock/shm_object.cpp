@@ -150,6 +150,15 @@ ShmMapping ShmMapping::open_or_create(const std::string& object, size_t size, mo
   return ShmMapping(object, data, size, st.st_ino);
 }
 
+ino_t ShmMapping::inode_of(const std::string& object) {
+  const int fd = ::shm_open(object.c_str(), O_RDONLY, 0);
+  if (fd < 0) return 0;
+  struct stat st {};
+  const bool ok = ::fstat(fd, &st) == 0;
+  ::close(fd);
+  return ok ? st.st_ino : 0;
+}
+
 bool ShmMapping::unlink(const std::string& object) {
   return ::shm_unlink(object.c_str()) == 0;
 }

@@ -33,6 +33,8 @@ class ShmMapping {
   // Opens the object, creating it with `size` bytes when it is absent or empty; throws
   // std::runtime_error naming the object when it exists with another size.
   static ShmMapping open_or_create(const std::string& object, size_t size, mode_t mode);
+  // Inode of the object now under that name, 0 when there is none.
+  static ino_t inode_of(const std::string& object);
   // Removes the name; existing mappings stay valid. False (errno) when it was not there.
   static bool unlink(const std::string& object);
 
