@@ -251,6 +251,7 @@ void ShmStereoCamera::service(int64_t now_ns) {
     next_reopen_ns_ = now_ns + options_.reopen_backoff_max_ns;
     if (ShmMapping::inode_of(object_) != mapping_.inode()) {
       lose(now_ns, "shm camera " + object_ + ": the ring was replaced");
+      service(now_ns);  // kLost now: re-open at once
     }
   }
 }

@@ -4,3 +4,4 @@ scooter_add_gtest(gpio_gpiod_test SOURCES gpio_gpiod_test.cpp gpio_fake_chip.cpp
 scooter_add_gtest(gpio_mock_test SOURCES gpio_mock_test.cpp LIBS scooter::drivers LABELS drivers)
 scooter_add_gtest(gpio_backend_test SOURCES gpio_backend_test.cpp LIBS scooter::drivers
                   LABELS drivers)
+scooter_add_gtest(shm_ring_test SOURCES shm_ring_test.cpp LIBS scooter::drivers LABELS drivers)
