@@ -31,7 +31,8 @@ size_t ShmRingGeometry::plane_bytes() const {
   return (bytes + 7) / 8 * 8;
 }
 size_t ShmRingGeometry::slot_bytes() const {
-  return sizeof(ShmSlotHeader) + 2 * plane_bytes();
+  const size_t bytes = sizeof(ShmSlotHeader) + 2 * plane_bytes();
+  return (bytes + alignof(ShmSlotHeader) - 1) / alignof(ShmSlotHeader) * alignof(ShmSlotHeader);
 }
 size_t ShmRingGeometry::total_bytes() const {
   return sizeof(ShmRingHeader) + static_cast<size_t>(slots) * slot_bytes();

@@ -28,7 +28,7 @@ struct ShmRingGeometry {
   int slots = 0;
 
   size_t plane_bytes() const;  // width * height rounded up to 8 (planes are 8-aligned)
-  size_t slot_bytes() const;
+  size_t slot_bytes() const;   // header and planes, rounded up to the header's alignment
   size_t total_bytes() const;
   std::string to_string() const;  // "640x480, 4 slots"
   bool operator==(const ShmRingGeometry&) const = default;
