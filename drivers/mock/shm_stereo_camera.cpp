@@ -96,8 +96,14 @@ ShmStereoCamera::OpenResult ShmStereoCamera::open_ring(std::string* error) {
   }
   generation_ = h->generation.load(std::memory_order_acquire);
   seen_published_ = h->published.load(std::memory_order_acquire);
+  // Frame indices go on across writers (a re-attached ring keeps them, a replacing one
+  // starts at the old count), so nothing delivered before is delivered again. Only a ring
+  // made anew from nothing starts over.
+  if (taken_any_ && m.inode() != (mapping_ ? mapping_.inode() : 0) &&
+      h->first_index <= last_index_) {
+    taken_any_ = false;
+  }
   mapping_ = std::move(m);
-  taken_any_ = false;
   reopen_pending_ = false;
   return OpenResult::kOpened;
 }
@@ -105,6 +111,7 @@ ShmStereoCamera::OpenResult ShmStereoCamera::open_ring(std::string* error) {
 bool ShmStereoCamera::start(std::string* error) {
   std::string message;
   opened_once_ = false;
+  taken_any_ = false;
   switch (open_ring(&message)) {
     case OpenResult::kOpened:
       state_ = CameraState::kStreaming;

@@ -62,7 +62,7 @@ class ShmStereoCamera final : public StereoCamera {
   CameraStats stats_;
   uint64_t generation_ = 0;
   bool taken_any_ = false;
-  uint64_t last_index_ = 0;  // newest frame index delivered or skipped as torn
+  uint64_t last_index_ = 0;  // newest frame index delivered or skipped as torn (if taken_any_)
   uint64_t torn_ = 0;
   bool reopen_pending_ = false;
   bool opened_once_ = false;

@@ -153,13 +153,14 @@ TEST_F(ShmRingTest, RestartedWriterReattachesAndTheReaderReopens) {
   writer = std::make_unique<ShmFrameWriter>(name_, geometry());  // and starts again
   EXPECT_TRUE(writer->reattached());
   EXPECT_EQ(writer->published(), 2U);
-  publish(*writer);
   EXPECT_FALSE(camera.latest(frame));  // the generation changed: re-open first
   EXPECT_EQ(camera.state(), CameraState::kLost);
   camera.service(110 * kMs);
   EXPECT_EQ(camera.state(), CameraState::kStreaming);
   EXPECT_EQ(camera.stats().reopens, 1U);
   EXPECT_NE(camera.generation(), first_generation);
+  EXPECT_FALSE(camera.latest(frame));  // frame 1 was delivered before: not again
+  publish(*writer);
   ASSERT_TRUE(camera.latest(frame));
   EXPECT_EQ(frame.sequence, 2U);  // sequence numbers continue across the restart
   EXPECT_TRUE(frame_is_whole(frame, 2));
@@ -335,16 +336,20 @@ TEST_F(ShmRingTest, RingRemovedAndMadeAnewBehindAStalledReaderIsReopened) {
   ShmStereoCamera camera(camera_options());
   ASSERT_TRUE(camera.start(nullptr));
   publish(*writer);
+  publish(*writer);
   camera.service(0);
+  StereoFrame frame;
+  ASSERT_TRUE(camera.latest(frame));
+  EXPECT_EQ(frame.sequence, 1U);
   writer.reset();
-  ShmFrameWriter::remove(name_);  // e.g. rm /dev/shm/scooter-frames-*
+  ShmFrameWriter::remove(name_);  // e.g. rm /dev/shm/scooter-frames-*: numbering restarts
   writer = std::make_unique<ShmFrameWriter>(name_, geometry());
   publish(*writer);
   camera.service(2000 * kMs);
   EXPECT_EQ(camera.state(), CameraState::kStreaming);
   EXPECT_EQ(camera.stats().reopens, 1U);
-  StereoFrame frame;
   ASSERT_TRUE(camera.latest(frame));
+  EXPECT_EQ(frame.sequence, 0U);
   EXPECT_TRUE(frame_is_whole(frame, 0));
 }
 
