@@ -9,3 +9,5 @@ scooter_add_gtest(shm_concurrency_test SOURCES shm_concurrency_test.cpp LIBS sco
                   LABELS drivers concurrency)
 scooter_add_gtest(shm_process_test SOURCES shm_process_test.cpp LIBS scooter::drivers
                   LABELS drivers)
+scooter_add_gtest(gpio_debounce_test SOURCES gpio_debounce_test.cpp LIBS scooter::drivers
+                  LABELS drivers)
