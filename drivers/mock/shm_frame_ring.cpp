@@ -18,10 +18,10 @@ uint64_t* words(const std::byte* plane) {
 }
 
 uint64_t load(uint64_t* word) {
-  return std::atomic_ref<uint64_t>(*word).load(std::memory_order_relaxed);
+  return std::atomic_ref<uint64_t>(*word).load(std::memory_order_acquire);
 }
 void store(uint64_t* word, uint64_t value) {
-  std::atomic_ref<uint64_t>(*word).store(value, std::memory_order_relaxed);
+  std::atomic_ref<uint64_t>(*word).store(value, std::memory_order_release);
 }
 
 }  // namespace

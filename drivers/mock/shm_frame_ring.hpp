@@ -78,9 +78,13 @@ inline std::byte* ring_plane(void* base, const ShmRingGeometry& g, uint64_t inde
          static_cast<size_t>(plane) * g.plane_bytes();
 }
 
-// Byte copies into and out of a shared plane made of relaxed 64-bit atomic accesses, so a
-// reader racing the writer is a detected torn read (seqlock) rather than a data race.
-// `offset` is in bytes from the plane's start; the plane must be 8-aligned and padded.
+// Byte copies into and out of a shared plane made of 64-bit atomic accesses (release stores,
+// acquire loads), so a reader racing the writer is a detected torn read rather than a data
+// race. A seqlock without fences (Boehm, "Can seqlocks get along with programming language
+// memory models?", MSPC 2012, discusses the variants): a reader that sees any word of a newer
+// frame synchronizes with that frame's writer, so its second read of the slot's sequence
+// sees the odd value or later and the copy is discarded. Plain moves on x86-64. `offset` is in
+// bytes from the plane's start; the plane is 8-aligned.
 void copy_to_shared(std::byte* plane, size_t offset, const uint8_t* src, size_t n);
 void copy_from_shared(uint8_t* dst, const std::byte* plane, size_t offset, size_t n);
 

@@ -117,10 +117,9 @@ void ShmFrameWriter::publish(const cv::Mat& left, const cv::Mat& right, int64_t 
   }
   const uint64_t k = published_;
   ShmSlotHeader* slot = ring_slot(mapping_.data(), geometry_, k);
-  // Seqlock write (Boehm 2012): odd, release fence, relaxed data, even with release.
+  // Seqlock write: odd, the data with release stores (see copy_to_shared), even.
   slot->seq.store(2 * k + 1, std::memory_order_relaxed);
-  std::atomic_thread_fence(std::memory_order_release);
-  slot->timestamp_ns.store(timestamp_ns, std::memory_order_relaxed);
+  slot->timestamp_ns.store(timestamp_ns, std::memory_order_release);
   write_plane(k, 0, left);
   write_plane(k, 1, right);
   slot->seq.store(2 * k + 2, std::memory_order_release);

@@ -158,13 +158,13 @@ void ShmStereoCamera::lose(int64_t now_ns, const std::string& why) {
 
 bool ShmStereoCamera::read_slot(uint64_t index, StereoFrame& out) {
   const ShmSlotHeader* slot = ring_slot(mapping_.data(), geometry_, index);
-  // Seqlock read (Boehm 2012): acquire, relaxed data, acquire fence, re-check.
+  // Seqlock read: the sequence, the data with acquire loads (see copy_from_shared), the
+  // sequence again; any change means the writer came by during the copy.
   const uint64_t before = slot->seq.load(std::memory_order_acquire);
   if (before != 2 * index + 2) return false;  // being written, or already overwritten
-  const int64_t timestamp_ns = slot->timestamp_ns.load(std::memory_order_relaxed);
+  const int64_t timestamp_ns = slot->timestamp_ns.load(std::memory_order_acquire);
   copy_plane(scratch_.left, ring_plane(mapping_.data(), geometry_, index, 0), geometry_);
   copy_plane(scratch_.right, ring_plane(mapping_.data(), geometry_, index, 1), geometry_);
-  std::atomic_thread_fence(std::memory_order_acquire);
   if (slot->seq.load(std::memory_order_relaxed) != before) return false;
   scratch_.left.copyTo(out.left);  // no allocation once out has the ring's size
   scratch_.right.copyTo(out.right);
