@@ -5,6 +5,8 @@ scooter_add_library(sim
     geometry.cpp
     world.cpp
     ground_truth.cpp
+    texture.cpp
+    renderer.cpp
   DEPS
     Eigen3::Eigen opencv_core opencv_imgproc fmt::fmt
   PRIVATE_DEPS
