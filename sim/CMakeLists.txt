@@ -7,6 +7,8 @@ scooter_add_library(sim
     ground_truth.cpp
     texture.cpp
     renderer.cpp
+    plant.cpp
+    person.cpp
   DEPS
     Eigen3::Eigen opencv_core opencv_imgproc fmt::fmt
   PRIVATE_DEPS
