@@ -47,6 +47,10 @@ StereoRenderer::StereoRenderer(const World& world, Phase phase, const CameraMode
     shade_.push_back(orientation_shade(s));
   }
   hits_.resize(surfaces_.size());
+  size_t texels = 0;
+  for (const SurfaceTexture& t : textures_)
+    texels = std::max(texels, static_cast<size_t>(t.level(0).cols));
+  column_.resize(texels + 4);
   background_.resize(static_cast<size_t>(camera_.height));
   background_right_.resize(static_cast<size_t>(camera_.height));
   transposed_.create(camera_.width, camera_.height, CV_8UC1);
@@ -207,44 +211,46 @@ void StereoRenderer::render_eye(const CameraPose& pose, double cy, const std::ve
       const double x = std::clamp(hit.u_m / texel, 0.0, m.rows - 1.0);
       const int i0 = std::min(static_cast<int>(x), std::max(m.rows - 2, 0));
       const int i1 = std::min(i0 + 1, m.rows - 1);
-      // Fixed point inner loop: 8-bit interpolation weights (1/256 texel, far below a
-      // pixel) keep it fast enough for a pair within the 5 ms budget.
+      // The texels this run reads are blended across u and lit once; each pixel then
+      // interpolates between two of them in fixed point (8-bit weights: 1/256 texel).
       const int wx = static_cast<int>(std::lround(256.0 * std::clamp(x - i0, 0.0, 1.0)));
       const uint8_t* r0 = m.ptr<uint8_t>(i0);
       const uint8_t* r1 = m.ptr<uint8_t>(i1);
-      const int jmax = std::max(m.cols - 2, 0);
       const int jlast = m.cols - 1;
       const double gain = light_ * static_cast<double>(shade_[static_cast<size_t>(hit.surface)]);
-      const auto gain_fx = static_cast<int64_t>(std::lround(gain * 65536.0));
+      const auto gain_q8 = static_cast<int32_t>(std::lround(gain * 256.0));
       const double dy = -z / (f * texel);
       const double y0 = (h + (cy - lo) * z / f) / texel;
-      const auto y_end = y0 + dy * (hi - lo);
-      // Rows whose sample falls outside the texture (rounding at the edges) are clamped.
-      const double y_min = std::min(y0, y_end);
-      const double y_max = std::max(y0, y_end);
-      if (y_min < 0.0 || y_max > jlast) {
-        for (int v = lo; v <= hi; ++v) {
-          const double yc = std::clamp(y0 + dy * (v - lo), 0.0, static_cast<double>(jlast));
-          const int j0 = std::min(static_cast<int>(yc), jmax);
-          const int j1 = std::min(j0 + 1, jlast);
-          const int wy = static_cast<int>(256.0 * (yc - j0));
-          const int a = r0[j0] * (256 - wy) + r0[j1] * wy;
-          const int b = r1[j0] * (256 - wy) + r1[j1] * wy;
-          const int64_t c = static_cast<int64_t>(a * (256 - wx) + b * wx) * gain_fx;
-          col[v] = static_cast<uint8_t>(std::min<int64_t>((c + (int64_t{1} << 31)) >> 32, 255));
-        }
-        continue;
+      const double y_end = y0 + dy * (hi - lo);
+      const double y_min = std::min(y0, y_end) - 0.02;  // margin for fixed-point drift
+      const double y_max = std::max(y0, y_end) + 0.02;
+      const int j_lo = std::clamp(static_cast<int>(std::floor(y_min)), 0, jlast);
+      const int j_hi = std::clamp(static_cast<int>(std::floor(y_max)) + 1, 0, jlast);
+      int32_t* t = column_.data();
+      for (int j = j_lo; j <= j_hi; ++j) {
+        t[j - j_lo] = ((r0[j] * (256 - wx) + r1[j] * wx) * gain_q8) >> 8;
       }
-      auto y_fx = static_cast<int64_t>(y0 * 65536.0);
-      const auto dy_fx = static_cast<int64_t>(dy * 65536.0);
-      for (int v = lo; v <= hi; ++v, y_fx += dy_fx) {
-        const int j0 = std::min(static_cast<int>(y_fx >> 16), jmax);
-        const int j1 = std::min(j0 + 1, jlast);
-        const int wy = static_cast<int>((y_fx >> 8) & 0xFF);
-        const int a = r0[j0] * (256 - wy) + r0[j1] * wy;
-        const int b = r1[j0] * (256 - wy) + r1[j1] * wy;
-        const int64_t c = static_cast<int64_t>(a * (256 - wx) + b * wx) * gain_fx;
-        col[v] = static_cast<uint8_t>(std::min<int64_t>((c + (int64_t{1} << 31)) >> 32, 255));
+      const int n_t = j_hi - j_lo;
+      t[n_t + 1] = t[n_t];
+      if (y_min >= 0.0 && y_max <= jlast) {
+        auto y_fx = static_cast<int64_t>((y0 - j_lo) * 65536.0);
+        const auto dy_fx = static_cast<int64_t>(dy * 65536.0);
+        for (int v = lo; v <= hi; ++v, y_fx += dy_fx) {
+          const auto ti = static_cast<int>(y_fx >> 16);
+          const auto wy = static_cast<int32_t>((y_fx >> 8) & 0xFF);
+          const int32_t c = t[ti] * 256 + (t[ti + 1] - t[ti]) * wy;
+          col[v] = static_cast<uint8_t>(std::min((c + 32768) >> 16, 255));
+        }
+      } else {
+        // Rows whose sample falls off the texture (rounding at its edges) are clamped.
+        for (int v = lo; v <= hi; ++v) {
+          const double yc =
+              std::clamp(y0 + dy * (v - lo), static_cast<double>(j_lo), static_cast<double>(j_hi));
+          const int ti = std::min(static_cast<int>(yc) - j_lo, n_t);
+          const auto wy = static_cast<int32_t>(256.0 * (yc - j_lo - ti));
+          const int32_t c = t[ti] * 256 + (t[ti + 1] - t[ti]) * wy;
+          col[v] = static_cast<uint8_t>(std::min((c + 32768) >> 16, 255));
+        }
       }
     }
   }

@@ -101,8 +101,9 @@ class StereoRenderer {
   std::vector<float> shade_;         // per surface: orientation shading
   std::vector<uint8_t> background_;  // per row: floor/ceiling grey with the light applied
   std::vector<uint8_t> background_right_;
-  std::vector<Hit> hits_;  // per-column scratch
-  cv::Mat transposed_;     // width x height scratch (one row per image column)
+  std::vector<Hit> hits_;        // per-column scratch
+  std::vector<int32_t> column_;  // one texture column blended and lit (scratch)
+  cv::Mat transposed_;           // width x height scratch (one row per image column)
   std::vector<int16_t> noise_table_;
   Rng noise_rng_;
 };

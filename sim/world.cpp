@@ -48,7 +48,10 @@ class Reader {
     throw WorldError(fmt::format("{}: {}: {}", where, key, what));
   }
 
-  [[noreturn]] void fail_geometry(const std::string& key, const std::string& what) const {
+  // A geometric error found after parsing; line is that of the key (0 when the key was
+  // not in the file, e.g. a defaulted start).
+  [[noreturn]] void fail_geometry(const std::string& key, int line, const std::string& what) const {
+    if (line > 0) throw WorldError(fmt::format("{}:{}: {}: {}", source_, line, key, what));
     throw WorldError(fmt::format("{}: {}: {}", source_, key, what));
   }
 
@@ -233,18 +236,32 @@ std::string surface_label(const Surface& s) {
   return fmt::format("box[{}] (face {})", s.box, s.face);
 }
 
-void validate_geometry(const Reader& r, const World& w, const WorldOptions& options) {
+// Source lines of the keys geometric validation refers to.
+struct KeyLines {
+  int start = 0;
+  int route = 0;
+  std::vector<int> route_points;
+  int goal = 0;
+};
+
+int line_of(const toml::node* n) {
+  return n != nullptr ? static_cast<int>(n->source().begin.line) : 0;
+}
+
+void validate_geometry(const Reader& r, const World& w, const WorldOptions& options,
+                       const KeyLines& lines) {
   const GroundTruth teach(w, Phase::kTeach);
   const GroundTruth repeat(w, Phase::kRepeat);
   const Eigen::Vector2d start(w.start.x, w.start.y);
 
   if (int box = teach.box_containing(start); box >= 0) {
-    r.fail_geometry("robot.start", fmt::format("start {} lies inside box[{}]", point(start), box));
+    r.fail_geometry("robot.start", lines.start,
+                    fmt::format("start {} lies inside box[{}]", point(start), box));
   }
   const double half_width = 0.5 * options.robot_width_m;
   if (auto near = teach.nearest_surface(start); near.index >= 0 && near.distance < half_width) {
     r.fail_geometry(
-        "robot.start",
+        "robot.start", lines.start,
         fmt::format("start {} is {:.3f} m from {}, closer than half the robot "
                     "width ({:.3f} m)",
                     point(start), near.distance,
@@ -257,22 +274,28 @@ void validate_geometry(const Reader& r, const World& w, const WorldOptions& opti
   for (size_t i = 0; i < w.route.size(); ++i) {
     if (int box = teach.box_containing(w.route[i]); box >= 0) {
       r.fail_geometry(fmt::format("teach.route[{}]", i),
+                      i < lines.route_points.size() ? lines.route_points[i] : lines.route,
                       fmt::format("route point {} lies inside box[{}]", point(w.route[i]), box));
     }
   }
   for (size_t i = 0; i + 1 < legs.size(); ++i) {
     for (const Surface& s : teach.surfaces()) {
       if (segments_intersect(legs[i], legs[i + 1], s.a, s.b)) {
-        r.fail_geometry("teach.route", fmt::format("the leg from {} to {} crosses {} from {} to {}",
-                                                   point(legs[i]), point(legs[i + 1]),
-                                                   surface_label(s), point(s.a), point(s.b)));
+        // legs[i + 1] is a route point; name the line of the leg's end.
+        const size_t end = legs.size() > w.route.size() ? i : i + 1;
+        r.fail_geometry(
+            fmt::format("teach.route[{}]", end),
+            end < lines.route_points.size() ? lines.route_points[end] : lines.route,
+            fmt::format("the leg from {} to {} crosses {} from {} to {}", point(legs[i]),
+                        point(legs[i + 1]), surface_label(s), point(s.a), point(s.b)));
       }
     }
   }
 
   if (int box = repeat.box_containing(w.goal); box >= 0) {
-    r.fail_geometry("repeat.goal", fmt::format("goal {} lies inside box[{}] (as placed for repeat)",
-                                               point(w.goal), box));
+    r.fail_geometry(
+        "repeat.goal", lines.goal,
+        fmt::format("goal {} lies inside box[{}] (as placed for repeat)", point(w.goal), box));
   }
 }
 
@@ -336,6 +359,7 @@ World parse_world(std::string_view toml_text, std::string_view source,
   }
 
   World w;
+  KeyLines lines;
   w.source = std::string(source);
   r.check_keys(root, "",
                {"name", "wall_height", "light", "floor_brightness", "ceiling_brightness", "wall",
@@ -402,8 +426,10 @@ World parse_world(std::string_view toml_text, std::string_view source,
              fmt::format("wrong type {} (expected an array of [x, y] points)", r.type_name(*n)));
     }
     if (arr->empty()) r.fail(n, "teach.route", "empty route (expected at least one point)");
+    lines.route = line_of(n);
     for (size_t i = 0; i < arr->size(); ++i) {
       w.route.push_back(vec2(r.as_numbers(*arr->get(i), fmt::format("teach.route[{}]", i), 2)));
+      lines.route_points.push_back(line_of(arr->get(i)));
     }
     w.teach_speed_mps = r.number(*t, "teach", "speed", 0.0, 5.0, true).value_or(0.5);
     if (auto pan = r.string(*t, "teach", "pan")) {
@@ -424,6 +450,7 @@ World parse_world(std::string_view toml_text, std::string_view source,
     if (auto s = r.numbers(*t, "robot", "start", 3)) {
       w.start = Pose2{(*s)[0], (*s)[1], wrap_angle((*s)[2] * kDegToRad)};
       explicit_start = true;
+      lines.start = line_of(t->get("start"));
     }
   }
   if (!explicit_start) {
@@ -444,7 +471,10 @@ World parse_world(std::string_view toml_text, std::string_view source,
   w.repeat_light = w.light;
   if (const toml::table* t = r.table(root, "repeat")) {
     r.check_keys(*t, "repeat", {"goal", "light", "move"});
-    if (auto g = r.numbers(*t, "repeat", "goal", 2)) w.goal = vec2(*g);
+    if (auto g = r.numbers(*t, "repeat", "goal", 2)) {
+      w.goal = vec2(*g);
+      lines.goal = line_of(t->get("goal"));
+    }
     w.repeat_light = r.number(*t, "repeat", "light", 0.0, 10.0).value_or(w.light);
     const auto moves = r.tables(*t, "repeat", "move");
     for (size_t i = 0; i < moves.size(); ++i) {
@@ -463,7 +493,7 @@ World parse_world(std::string_view toml_text, std::string_view source,
     }
   }
 
-  validate_geometry(r, w, options);
+  validate_geometry(r, w, options, lines);
   return w;
 }
 

@@ -262,3 +262,35 @@ TEST(StereoRenderer, MovedBoxesAppearInTheRepeatPhase) {
 
 }  // namespace
 }  // namespace scooter::sim
+
+namespace scooter::sim {
+namespace {
+
+TEST(StereoRenderer, YawErrorOfTheRightCameraBiasesDisparityByFocalTimesAngle) {
+  const CameraModel cam = test_camera();
+  RenderOptions skewed;
+  skewed.right_yaw_rad = 0.5 * 3.14159265358979 / 180.0;
+  StereoRenderer renderer(wall_world(3.0), Phase::kTeach, cam, skewed);
+  cv::Mat left, right;
+  renderer.render(Pose2{}, 0.0, left, right);
+  // Turning the right camera left moves the scene right in its image: disparity drops by
+  // about f * tan(angle) near the image centre.
+  const double ideal = cam.focal_px * cam.baseline_m / 3.0;
+  const double expected = ideal - cam.focal_px * std::tan(skewed.right_yaw_rad);
+  EXPECT_NEAR(match_disparity(left, right, 320, 240, 60), expected, 0.5);
+  EXPECT_GT(ideal - match_disparity(left, right, 320, 240, 60), 2.5);
+}
+
+TEST(StereoRenderer, RejectsAnInvalidCameraModel) {
+  CameraModel cam = test_camera();
+  cam.baseline_m = 0.0;
+  try {
+    StereoRenderer renderer(wall_world(3.0), Phase::kTeach, cam);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("baseline_m"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace scooter::sim

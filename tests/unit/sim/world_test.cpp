@@ -225,3 +225,15 @@ TEST(GroundTruth, DistancesToTrueSurfaces) {
 
 }  // namespace
 }  // namespace scooter::sim
+
+namespace scooter::sim {
+namespace {
+
+TEST(WorldErrors, GeometricErrorsNameTheLineOfTheKey) {
+  expect_error(replace(kRoom, "start = [1.0, 1.0, 0.0]", "start = [3.1, 2.6, 0.0]"),
+               {"test.toml:21: robot.start"});
+  expect_error(replace(kRoom, "[5.0, 3.0]]", "[7.0, 3.0]]"), {"test.toml:23: teach.route[2]"});
+}
+
+}  // namespace
+}  // namespace scooter::sim

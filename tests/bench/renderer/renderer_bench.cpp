@@ -1,0 +1,115 @@
+// Renderer benchmark (issue 4: one 640x480 stereo pair in under 5 ms on one core).
+// Renders pairs at poses along each shipped world's route with a sweeping head and
+// compares, in the same run and on one thread, with cv::remap of the same pair (what
+// rectification costs) and cv::StereoBM on the rendered pair.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "sim/renderer.hpp"
+#include "sim/world.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using scooter::sim::Pose2;
+
+struct Stats {
+  double median_ms = 0.0;
+  double p95_ms = 0.0;
+};
+
+template <typename F>
+Stats time_it(int runs, F&& f) {
+  std::vector<double> ms;
+  for (int i = 0; i < runs; ++i) {
+    const auto t0 = Clock::now();
+    f(i);
+    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  return {ms[ms.size() / 2], ms[std::min(ms.size() - 1, ms.size() * 95 / 100)]};
+}
+
+// Poses every few centimetres along the route, facing along each leg.
+std::vector<Pose2> route_poses(const scooter::sim::World& w, int count) {
+  double length = 0.0;
+  for (size_t i = 1; i < w.route.size(); ++i) length += (w.route[i] - w.route[i - 1]).norm();
+  std::vector<Pose2> poses;
+  for (int k = 0; k < count; ++k) {
+    double s = length * k / count;
+    for (size_t i = 1; i < w.route.size(); ++i) {
+      const Eigen::Vector2d d = w.route[i] - w.route[i - 1];
+      if (s <= d.norm() || i + 1 == w.route.size()) {
+        const Eigen::Vector2d p = w.route[i - 1] + std::min(s, d.norm()) * d.normalized();
+        poses.push_back(Pose2{p.x(), p.y(), std::atan2(d.y(), d.x())});
+        break;
+      }
+      s -= d.norm();
+    }
+  }
+  return poses;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cv::setNumThreads(1);  // one core for everyone
+  const char* dir = std::getenv("SCOOTER_SOURCE_DIR");
+  const std::string root = argc > 1 ? argv[1] : (dir != nullptr ? dir : ".");
+  constexpr int kRuns = 200;
+  const scooter::sim::CameraModel cam;  // 640 x 480
+
+  std::printf("renderer benchmark: %dx%d stereo pair, %d poses per world, one thread\n",
+              cam.width, cam.height, kRuns);
+  std::printf("%-18s %12s %12s %12s %12s %14s %14s\n", "world", "render p50", "render p95",
+              "remap p50", "StereoBM p50", "render/remap", "render/BM");
+  double worst = 0.0;
+  for (const char* name : {"lab", "corridor", "partition", "exploration_room"}) {
+    const auto world = scooter::sim::load_world(root + "/sim/worlds/" + name + ".toml");
+    scooter::sim::StereoRenderer renderer(world, scooter::sim::Phase::kTeach, cam);
+    const auto poses = route_poses(world, kRuns);
+    cv::Mat left, right;
+    renderer.render(poses[0], 0.0, left, right);  // warm-up (buffers)
+    const Stats render = time_it(kRuns, [&](int i) {
+      const double pan = 0.9 * std::sin(0.1 * i);
+      renderer.render(poses[static_cast<size_t>(i)], pan, left, right);
+    });
+
+    // Peer 1: rectifying the same pair with float maps and bilinear interpolation.
+    cv::Mat map_x(cam.height, cam.width, CV_32FC1), map_y(cam.height, cam.width, CV_32FC1);
+    for (int v = 0; v < cam.height; ++v) {
+      for (int u = 0; u < cam.width; ++u) {
+        const double x = (u - cam.cx_px) / cam.focal_px;
+        const double y = (v - cam.cy_px) / cam.focal_px;
+        const double r2 = x * x + y * y;  // a mild radial distortion to undo
+        map_x.at<float>(v, u) = static_cast<float>(cam.cx_px + cam.focal_px * x * (1 - 0.05 * r2));
+        map_y.at<float>(v, u) = static_cast<float>(cam.cy_px + cam.focal_px * y * (1 - 0.05 * r2));
+      }
+    }
+    cv::Mat rect_l, rect_r;
+    const Stats remap = time_it(kRuns, [&](int) {
+      cv::remap(left, rect_l, map_x, map_y, cv::INTER_LINEAR);
+      cv::remap(right, rect_r, map_x, map_y, cv::INTER_LINEAR);
+    });
+
+    // Peer 2: dense block matching on the rendered pair.
+    auto bm = cv::StereoBM::create(64, 15);
+    cv::Mat disparity;
+    const Stats stereo = time_it(kRuns / 4, [&](int) { bm->compute(left, right, disparity); });
+
+    worst = std::max(worst, render.median_ms);
+    std::printf("%-18s %9.3f ms %9.3f ms %9.3f ms %9.3f ms %13.2fx %13.2fx\n", name,
+                render.median_ms, render.p95_ms, remap.median_ms, stereo.median_ms,
+                render.median_ms / remap.median_ms, render.median_ms / stereo.median_ms);
+  }
+  std::printf("budget: one pair in < 5 ms: worst median %.3f ms -> %s\n", worst,
+              worst < 5.0 ? "met" : "NOT met");
+  return 0;
+}
