@@ -52,6 +52,7 @@ StereoRenderer::StereoRenderer(const World& world, Phase phase, const CameraMode
     texels = std::max(texels, static_cast<size_t>(t.level(0).cols));
   column_.resize(texels + 4);
   background_.resize(static_cast<size_t>(camera_.height));
+  top_grey_.resize(surfaces_.size());
   background_right_.resize(static_cast<size_t>(camera_.height));
   transposed_.create(camera_.width, camera_.height, CV_8UC1);
   if (options_.noise_sigma > 0.0) {
@@ -102,6 +103,10 @@ void StereoRenderer::update_background() {
           static_cast<uint8_t>(std::lround(std::clamp(255.0 * g * light_, 0.0, 255.0)));
     }
   };
+  for (size_t i = 0; i < surfaces_.size(); ++i) {
+    const double g = 0.92 * surfaces_[i].style.brightness * light_;
+    top_grey_[i] = static_cast<uint8_t>(std::lround(std::clamp(255.0 * g, 0.0, 255.0)));
+  }
   fill(background_, camera_.cy_px);
   fill(background_right_, camera_.cy_px + options_.right_dy_px);
 }
@@ -194,7 +199,22 @@ void StereoRenderer::render_eye(const CameraPose& pose, double cy, const std::ve
       const int v_bottom = static_cast<int>(std::floor(bottom));
       const int lo = std::max(v_top, 0);
       const int hi = std::min({v_bottom, cover_top - 1, height - 1});
+      const int face_cover = cover_top;
       cover_top = std::min(cover_top, v_top);
+      if (s.box >= 0 && s.height_m < h) {
+        // A box lower than the camera shows its top, between this face's top edge and
+        // the top edge of the face where the ray leaves the box; plain, so no features.
+        for (size_t j = k + 1; j < n; ++j) {
+          if (surfaces_[static_cast<size_t>(hits_[j].surface)].box != s.box) continue;
+          const int far_top = static_cast<int>(std::ceil(
+              std::clamp(cy - (s.height_m - h) * f / hits_[j].depth, -2.0, height + 2.0)));
+          const int t_hi = std::min({v_top - 1, face_cover - 1, height - 1});
+          const uint8_t grey = top_grey_[static_cast<size_t>(hit.surface)];
+          for (int v = std::max(far_top, 0); v <= t_hi; ++v) col[v] = grey;
+          cover_top = std::min(cover_top, far_top);
+          break;
+        }
+      }
       if (lo > hi) continue;
 
       // Mip level from the pixel footprint on the surface: vertical z/f, horizontal

@@ -1,7 +1,8 @@
-// Stereo renderer of the 2.5-D world: vertical textured surfaces of finite height,
-// shaded floor and ceiling, one ray per image column per camera. Rectified pinhole pair
-// on the pan head (DESIGN.md section 7): the left camera at +baseline/2 to the left.
-// Allocation-free after construction; also returns the true depth per column.
+// Stereo renderer of the 2.5-D world: vertical textured surfaces of finite height (and
+// the plain tops of boxes lower than the camera), shaded floor and ceiling, one ray per image
+// column per camera. Rectified pinhole pair on the pan head (DESIGN.md section 7): the left camera
+// at +baseline/2 to the left. Allocation-free after construction; also returns the true depth per
+// column.
 #pragma once
 
 #include <Eigen/Core>
@@ -101,9 +102,10 @@ class StereoRenderer {
   std::vector<float> shade_;         // per surface: orientation shading
   std::vector<uint8_t> background_;  // per row: floor/ceiling grey with the light applied
   std::vector<uint8_t> background_right_;
-  std::vector<Hit> hits_;        // per-column scratch
-  std::vector<int32_t> column_;  // one texture column blended and lit (scratch)
-  cv::Mat transposed_;           // width x height scratch (one row per image column)
+  std::vector<uint8_t> top_grey_;  // per surface: grey of its box's top with the light applied
+  std::vector<Hit> hits_;          // per-column scratch
+  std::vector<int32_t> column_;    // one texture column blended and lit (scratch)
+  cv::Mat transposed_;             // width x height scratch (one row per image column)
   std::vector<int16_t> noise_table_;
   Rng noise_rng_;
 };

@@ -181,7 +181,7 @@ TEST(StereoRenderer, LowBoxHidesTheFloorButNotTheWallAboveIt) {
   // The box (top at 0.5 m, camera at 1.1 m) covers rows from cy + 0.6 f / 1.9 downwards.
   const double box_top = cam.cy_px + (cam.camera_height_m - 0.5) * cam.focal_px / 1.9;
   EXPECT_LT(left.at<uint8_t>(static_cast<int>(box_top) + 5, u), 40);
-  // Over the box (2.5-D: its far face shows behind the near one) the floor reappears, then
+  // Past the box (its near face, then its plain top) the floor reappears, then
   // the wall at 5 m, whose floor line is at cy + h f / 5.
   const double wall_bottom = cam.cy_px + cam.camera_height_m * cam.focal_px / 5.0;
   const int floor_row = static_cast<int>(wall_bottom) + 10;
