@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace scooter::sim {
 
@@ -17,6 +18,21 @@ Person::Person(std::vector<Eigen::Vector2d> route, double speed_mps, PanMode pan
       options_(options),
       rng_(options.seed) {
   if (route_.empty()) throw std::runtime_error("sim person: the teach route is empty");
+  const auto require = [](bool ok, const char* what) {
+    if (!ok) throw std::runtime_error(std::string("sim person: ") + what);
+  };
+  require(speed_mps > 0.0, "speed_mps must be > 0");
+  require(wheelbase_m > 0.0 && max_steer_rad > 0.0, "wheelbase_m and max_steer_rad must be > 0");
+  require(options_.lookahead_m > 0.0, "option lookahead_m must be > 0");
+  require(options_.reaction_s > 0.0, "option reaction_s must be > 0");
+  require(options_.wander_corr_s > 0.0 && options_.wander_rad >= 0.0,
+          "options wander_corr_s must be > 0 and wander_rad >= 0");
+  require(options_.lateral_accel_mps2 > 0.0 && options_.decel_mps2 > 0.0,
+          "options lateral_accel_mps2 and decel_mps2 must be > 0");
+  require(options_.corner_speed_fraction > 0.0 && options_.corner_speed_fraction <= 1.0,
+          "option corner_speed_fraction must be in (0, 1]");
+  require(options_.sweep_limit_rad > 0.0 && options_.sweep_rate_rad_s > 0.0,
+          "options sweep_limit_rad and sweep_rate_rad_s must be > 0");
   if (route_.size() == 1) route_.push_back(route_.front());
   cumulative_.push_back(0.0);
   for (size_t i = 1; i < route_.size(); ++i) {

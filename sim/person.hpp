@@ -1,7 +1,6 @@
-// The simulated person who drives the scooter along the teach route: steers the front
-// wheel towards a point a lookahead ahead on the route (pure pursuit) with a reaction lag
-// and a little wander, never beyond the steering limit; slows for corners and stops at the
-// end; moves the camera head as the world says (sweep left-right, or forward).
+// The simulated person who drives the teach route: pure pursuit of the front wheel with a
+// reaction lag and a little wander, within the steering limit; slows for corners, stops at
+// the end; moves the camera head as the world says (sweep left-right, or forward).
 #pragma once
 
 #include <Eigen/Core>

@@ -1,8 +1,11 @@
 // Tricycle plant, odometry error model and pan head (see plant.hpp).
 #include "sim/plant.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace scooter::sim {
 namespace {
@@ -13,6 +16,12 @@ constexpr double kContactRelease = 0.02;  // m
 double move_toward(double value, double target, double max_step) {
   if (value < target) return std::min(target, value + max_step);
   return std::max(target, value - max_step);
+}
+
+void require(bool ok, const char* key, const char* expected) {
+  if (!ok) {
+    throw std::runtime_error(fmt::format("sim plant: option {} must be {}", key, expected));
+  }
 }
 
 }  // namespace
@@ -26,8 +35,30 @@ PlantOptions PlantOptions::noiseless() const {
   return o;
 }
 
+void PlantOptions::validate() const {
+  require(wheelbase_m > 0.0, "wheelbase_m", "> 0");
+  require(width_m > 0.0, "width_m", "> 0");
+  require(length_m > wheelbase_m, "length_m", "> wheelbase_m");
+  require(front_overhang_m >= 0.0 && front_overhang_m < length_m - wheelbase_m, "front_overhang_m",
+          ">= 0 and < length_m - wheelbase_m (the rear axle must lie inside the footprint)");
+  require(max_steer_rad > 0.0 && max_steer_rad < 0.5 * std::numbers::pi, "max_steer_rad",
+          "in (0, pi/2)");
+  require(steer_rate_rad_s > 0.0, "steer_rate_rad_s", "> 0");
+  require(steer_lag_s >= 0.0, "steer_lag_s", ">= 0");
+  require(max_speed_mps > 0.0 && max_reverse_mps >= 0.0, "max_speed_mps/max_reverse_mps",
+          "> 0 / >= 0");
+  require(accel_mps2 > 0.0 && brake_decel_mps2 > 0.0, "accel_mps2/brake_decel_mps2", "> 0");
+  require(travel_noise >= 0.0 && steer_scale_noise >= 0.0 && steer_noise_rad >= 0.0 &&
+              pan_noise_rad >= 0.0,
+          "travel_noise/steer_scale_noise/steer_noise_rad/pan_noise_rad", ">= 0");
+  require(steer_scale_corr_m > 0.0, "steer_scale_corr_m", "> 0");
+  require(pan_limit_rad > 0.0 && pan_rate_max_rad_s > 0.0, "pan_limit_rad/pan_rate_max_rad_s",
+          "> 0");
+}
+
 Plant::Plant(const PlantOptions& options, const Pose2& start, const GroundTruth* obstacles)
     : options_(options), obstacles_(obstacles), rng_(options.seed), pose_(start) {
+  options_.validate();
   // The steering calibration error starts from its stationary distribution.
   steer_scale_error_ = options_.steer_scale_noise * rng_.normal();
 }

@@ -1,8 +1,6 @@
-// The simulated scooter: a front-wheel steered and driven tricycle whose pose is the
-// front wheel's contact point (DESIGN.md section 7, Moon et al. Sec. 2.1), with steering
-// and speed actuators, odometry carrying the error model of Moon et al. Eq. (3), a pan
-// head, and collisions of its footprint against the true obstacles. Stepped by the
-// caller at a fixed dt; seeded, so a seed gives the same trajectory bit for bit.
+// The simulated scooter: a front-wheel steered and driven tricycle, pose at the front wheel
+// (DESIGN.md section 7, Moon et al. Sec. 2.1), with lagged actuators, odometry with the error
+// model of Moon et al. Eq. (3), a pan head and footprint collisions. Seeded, fixed-dt steps.
 #pragma once
 
 #include <cstdint>
@@ -51,6 +49,8 @@ struct PlantOptions {
 
   // The same options with every noise source off (for closed-form checks).
   PlantOptions noiseless() const;
+  // Throws std::runtime_error naming the option and the expected range.
+  void validate() const;
 };
 
 // What the ECU measures: the front wheel's accumulated travel and the steering angle.

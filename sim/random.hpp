@@ -1,6 +1,6 @@
 // Deterministic random numbers for the simulation: splitmix64 hashing for procedural
-// textures and a seeded generator with explicitly implemented distributions, so that a
-// seed gives bit-identical images and trajectories on every platform.
+// textures and a seeded xoshiro256** with its own uniform and Box-Muller normal draws, so a
+// seed gives bit-identical images and trajectories (same toolchain and libm).
 #pragma once
 
 #include <cmath>

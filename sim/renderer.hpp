@@ -1,8 +1,6 @@
-// Stereo renderer of the 2.5-D world: vertical textured surfaces of finite height (and
-// the plain tops of boxes lower than the camera), shaded floor and ceiling, one ray per image
-// column per camera. Rectified pinhole pair on the pan head (DESIGN.md section 7): the left camera
-// at +baseline/2 to the left. Allocation-free after construction; also returns the true depth per
-// column.
+// Stereo renderer of the 2.5-D world (vertical textured surfaces, plain box tops, shaded
+// floor and ceiling): one ray per column per camera of a rectified pair on the pan head,
+// DESIGN.md section 7. Allocation-free after construction; true depth per column too.
 #pragma once
 
 #include <Eigen/Core>

@@ -21,7 +21,9 @@ using Clock = std::chrono::steady_clock;
 using scooter::sim::Pose2;
 
 struct Stats {
+  double min_ms = 0.0;
   double median_ms = 0.0;
+  double mean_ms = 0.0;
   double p95_ms = 0.0;
 };
 
@@ -34,7 +36,10 @@ Stats time_it(int runs, F&& f) {
     ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
-  return {ms[ms.size() / 2], ms[std::min(ms.size() - 1, ms.size() * 95 / 100)]};
+  double sum = 0.0;
+  for (double m : ms) sum += m;
+  return {ms.front(), ms[ms.size() / 2], sum / static_cast<double>(ms.size()),
+          ms[std::min(ms.size() - 1, ms.size() * 95 / 100)]};
 }
 
 // Poses every few centimetres along the route, facing along each leg.
@@ -66,10 +71,15 @@ int main(int argc, char** argv) {
   constexpr int kRuns = 200;
   const scooter::sim::CameraModel cam;  // 640 x 480
 
-  std::printf("renderer benchmark: %dx%d stereo pair, %d poses per world, one thread\n",
-              cam.width, cam.height, kRuns);
-  std::printf("%-18s %12s %12s %12s %12s %14s %14s\n", "world", "render p50", "render p95",
-              "remap p50", "StereoBM p50", "render/remap", "render/BM");
+  std::printf("renderer benchmark: %dx%d stereo pair, %d poses per world, one thread\n", cam.width,
+              cam.height, kRuns);
+  double load[3] = {0.0, 0.0, 0.0};
+  if (getloadavg(load, 3) > 0) {
+    std::printf("load average %.1f (a busy machine inflates the mean and p95, not the min)\n",
+                load[0]);
+  }
+  std::printf("%-17s %10s %10s %10s %10s %10s %11s %12s %10s\n", "world", "min", "p50", "mean",
+              "p95", "remap p50", "BM p50", "render/remap", "render/BM");
   double worst = 0.0;
   for (const char* name : {"lab", "corridor", "partition", "exploration_room"}) {
     const auto world = scooter::sim::load_world(root + "/sim/worlds/" + name + ".toml");
@@ -105,11 +115,12 @@ int main(int argc, char** argv) {
     const Stats stereo = time_it(kRuns / 4, [&](int) { bm->compute(left, right, disparity); });
 
     worst = std::max(worst, render.median_ms);
-    std::printf("%-18s %9.3f ms %9.3f ms %9.3f ms %9.3f ms %13.2fx %13.2fx\n", name,
-                render.median_ms, render.p95_ms, remap.median_ms, stereo.median_ms,
-                render.median_ms / remap.median_ms, render.median_ms / stereo.median_ms);
+    std::printf("%-17s %7.3f ms %7.3f ms %7.3f ms %7.3f ms %7.3f ms %8.3f ms %11.2fx %9.3fx\n",
+                name, render.min_ms, render.median_ms, render.mean_ms, render.p95_ms,
+                remap.median_ms, stereo.median_ms, render.median_ms / remap.median_ms,
+                render.median_ms / stereo.median_ms);
   }
-  std::printf("budget: one pair in < 5 ms: worst median %.3f ms -> %s\n", worst,
+  std::printf("budget: one pair in < 5 ms (median, one core): worst %.3f ms -> %s\n", worst,
               worst < 5.0 ? "met" : "NOT met");
   return 0;
 }

@@ -115,3 +115,21 @@ TEST(Person, SameSeedGivesTheSameDrive) {
 
 }  // namespace
 }  // namespace scooter::sim
+
+namespace scooter::sim {
+namespace {
+
+TEST(Person, RejectsBadOptionsNamingThem) {
+  PersonOptions o;
+  o.lookahead_m = 0.0;
+  try {
+    Person p({{0.0, 0.0}, {1.0, 0.0}}, 0.5, PanMode::kForward, 0.9, 0.6, o);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("lookahead_m"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(Person({}, 0.5, PanMode::kForward, 0.9, 0.6), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace scooter::sim

@@ -239,3 +239,23 @@ TEST(Plant, SameSeedGivesIdenticalTrajectories) {
 
 }  // namespace
 }  // namespace scooter::sim
+
+namespace scooter::sim {
+namespace {
+
+TEST(Plant, RejectsInconsistentOptionsNamingTheOption) {
+  PlantOptions o;
+  o.length_m = 0.5;  // shorter than the wheelbase
+  try {
+    Plant plant(o, Pose2{}, nullptr);
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("length_m"), std::string::npos) << e.what();
+  }
+  o = PlantOptions{};
+  o.steer_scale_corr_m = 0.0;
+  EXPECT_THROW(Plant(o, Pose2{}, nullptr), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace scooter::sim
