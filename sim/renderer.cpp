@@ -10,7 +10,8 @@ namespace scooter::sim {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr int kNoiseTableBits = 16;
+constexpr int kNoiseTableBits = 12;  // 4096 samples: the table stays in L1
+constexpr int kNoisePerDraw = 64 / kNoiseTableBits;
 
 double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return a.x() * b.y() - a.y() * b.x();
@@ -58,10 +59,19 @@ StereoRenderer::StereoRenderer(const World& world, Phase phase, const CameraMode
   if (options_.noise_sigma > 0.0) {
     Rng table_rng(options_.noise_seed ^ 0xA5A5A5A5ull);
     noise_table_.resize(size_t{1} << kNoiseTableBits);
-    // Sixteenths of a grey level, so small sigmas keep their shape.
-    for (auto& n : noise_table_) {
-      n = static_cast<int16_t>(std::clamp(
-          std::lround(16.0 * options_.noise_sigma * table_rng.normal()), -32000L, 32000L));
+    // Gaussian samples normalised to exactly zero mean and unit spread, in sixteenths of
+    // a grey level so that small sigmas keep their shape.
+    std::vector<double> samples(noise_table_.size());
+    double mean = 0.0;
+    for (double& x : samples) mean += (x = table_rng.normal());
+    mean /= static_cast<double>(samples.size());
+    double var = 0.0;
+    for (double& x : samples) var += (x - mean) * (x - mean);
+    const double scale =
+        16.0 * options_.noise_sigma / std::sqrt(var / static_cast<double>(samples.size()));
+    for (size_t i = 0; i < samples.size(); ++i) {
+      noise_table_[i] = static_cast<int16_t>(
+          std::clamp(std::lround(scale * (samples[i] - mean)), -32000L, 32000L));
     }
   }
   update_background();
@@ -279,14 +289,22 @@ void StereoRenderer::render_eye(const CameraPose& pose, double cy, const std::ve
 
 void StereoRenderer::add_noise(cv::Mat& image) {
   constexpr uint64_t kMask = (uint64_t{1} << kNoiseTableBits) - 1;
+  const int16_t* table = noise_table_.data();
   for (int r = 0; r < image.rows; ++r) {
     uint8_t* p = image.ptr<uint8_t>(r);
-    for (int c = 0; c < image.cols; c += 4) {
+    const int cols = image.cols;
+    int c = 0;
+    for (; c + kNoisePerDraw <= cols; c += kNoisePerDraw) {
       uint64_t bits = noise_rng_.next();
-      for (int k = 0; k < 4 && c + k < image.cols; ++k, bits >>= kNoiseTableBits) {
-        const int value = 16 * p[c + k] + noise_table_[bits & kMask] + 8;
+      for (int k = 0; k < kNoisePerDraw; ++k, bits >>= kNoiseTableBits) {
+        const int value = 16 * p[c + k] + table[bits & kMask] + 8;
         p[c + k] = static_cast<uint8_t>(std::clamp(value >> 4, 0, 255));
       }
+    }
+    uint64_t bits = noise_rng_.next();
+    for (; c < cols; ++c, bits >>= kNoiseTableBits) {
+      const int value = 16 * p[c] + table[bits & kMask] + 8;
+      p[c] = static_cast<uint8_t>(std::clamp(value >> 4, 0, 255));
     }
   }
 }

@@ -1,4 +1,5 @@
-// Renderer benchmark (issue 4: one 640x480 stereo pair in under 5 ms on one core).
+// Renderer benchmark (issue 4: one 640x480 stereo pair in under 5 ms on one core). Usage:
+// bench_renderer [SOURCE_DIR] [--wall]; times are thread CPU time unless --wall.
 // Renders pairs at poses along each shipped world's route with a sweeping head and
 // compares, in the same run and on one thread, with cv::remap of the same pair (what
 // rectification costs) and cv::StereoBM on the rendered pair.
@@ -6,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -27,13 +29,28 @@ struct Stats {
   double p95_ms = 0.0;
 };
 
+// CPU time of this thread: what one core spends, whatever else the machine is running.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+
+bool g_cpu_time = true;
+
 template <typename F>
 Stats time_it(int runs, F&& f) {
   std::vector<double> ms;
   for (int i = 0; i < runs; ++i) {
-    const auto t0 = Clock::now();
-    f(i);
-    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    if (g_cpu_time) {
+      const double t0 = thread_cpu_ms();
+      f(i);
+      ms.push_back(thread_cpu_ms() - t0);
+    } else {
+      const auto t0 = Clock::now();
+      f(i);
+      ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    }
   }
   std::sort(ms.begin(), ms.end());
   double sum = 0.0;
@@ -67,15 +84,24 @@ std::vector<Pose2> route_poses(const scooter::sim::World& w, int count) {
 int main(int argc, char** argv) {
   cv::setNumThreads(1);  // one core for everyone
   const char* dir = std::getenv("SCOOTER_SOURCE_DIR");
-  const std::string root = argc > 1 ? argv[1] : (dir != nullptr ? dir : ".");
+  std::string root = dir != nullptr ? dir : ".";
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--wall") {
+      g_cpu_time = false;
+    } else {
+      root = arg;
+    }
+  }
   constexpr int kRuns = 200;
   const scooter::sim::CameraModel cam;  // 640 x 480
 
-  std::printf("renderer benchmark: %dx%d stereo pair, %d poses per world, one thread\n", cam.width,
-              cam.height, kRuns);
+  std::printf("renderer benchmark: %dx%d stereo pair, %d poses per world, one thread, %s\n",
+              cam.width, cam.height, kRuns,
+              g_cpu_time ? "thread CPU time (--wall for wall-clock time)" : "wall-clock time");
   double load[3] = {0.0, 0.0, 0.0};
   if (getloadavg(load, 3) > 0) {
-    std::printf("load average %.1f (a busy machine inflates the mean and p95, not the min)\n",
+    std::printf("load average %.1f (a busy machine inflates wall-clock figures and p95)\n",
                 load[0]);
   }
   std::printf("%-17s %10s %10s %10s %10s %10s %11s %12s %10s\n", "world", "min", "p50", "mean",
@@ -119,6 +145,30 @@ int main(int argc, char** argv) {
                 name, render.min_ms, render.median_ms, render.mean_ms, render.p95_ms,
                 remap.median_ms, stereo.median_ms, render.median_ms / remap.median_ms,
                 render.median_ms / stereo.median_ms);
+  }
+  {
+    // The same with pixel noise (sigma 2 grey levels) on: the cost of the noise pass.
+    const auto world = scooter::sim::load_world(root + "/sim/worlds/lab.toml");
+    scooter::sim::RenderOptions noisy;
+    noisy.noise_sigma = 2.0;
+    scooter::sim::StereoRenderer plain(world, scooter::sim::Phase::kTeach, cam);
+    scooter::sim::StereoRenderer renderer(world, scooter::sim::Phase::kTeach, cam, noisy);
+    const auto poses = route_poses(world, kRuns);
+    cv::Mat left, right;
+    // Interleaved, so that both see the same load on a shared machine.
+    std::vector<double> t_without;
+    std::vector<double> t_with;
+    for (int i = 0; i < kRuns; ++i) {
+      const auto& pose = poses[static_cast<size_t>(i)];
+      t_without.push_back(time_it(1, [&](int) { plain.render(pose, 0.0, left, right); }).median_ms);
+      t_with.push_back(time_it(1, [&](int) { renderer.render(pose, 0.0, left, right); }).median_ms);
+    }
+    std::sort(t_without.begin(), t_without.end());
+    std::sort(t_with.begin(), t_with.end());
+    const Stats without{t_without.front(), t_without[t_without.size() / 2], 0.0, 0.0};
+    const Stats with{t_with.front(), t_with[t_with.size() / 2], 0.0, 0.0};
+    std::printf("lab with pixel noise: p50 %.3f ms vs %.3f ms without (%.2fx)\n", with.median_ms,
+                without.median_ms, with.median_ms / without.median_ms);
   }
   std::printf("budget: one pair in < 5 ms (median, one core): worst %.3f ms -> %s\n", worst,
               worst < 5.0 ? "met" : "NOT met");

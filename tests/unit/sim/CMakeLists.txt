@@ -1,5 +1,5 @@
 # Unit tests of the simulated world, renderer, plant and person.
 scooter_add_gtest(sim_world_test SOURCES world_test.cpp LIBS scooter::sim)
-scooter_add_gtest(sim_renderer_test SOURCES renderer_test.cpp LIBS scooter::sim)
+scooter_add_gtest(sim_renderer_test SOURCES renderer_test.cpp LIBS scooter::sim opencv_calib3d)
 scooter_add_gtest(sim_plant_test SOURCES plant_test.cpp LIBS scooter::sim)
 scooter_add_gtest(sim_person_test SOURCES person_test.cpp LIBS scooter::sim)

@@ -294,3 +294,47 @@ TEST(StereoRenderer, RejectsAnInvalidCameraModel) {
 
 }  // namespace
 }  // namespace scooter::sim
+
+#include <opencv2/calib3d.hpp>
+
+namespace scooter::sim {
+namespace {
+
+TEST(StereoRenderer, DenseStereoOnTheLabAgreesWithTheTrueDepth) {
+  // An independent matcher (OpenCV's StereoBM) on a rendered view of the lab, with
+  // occlusions, boxes and box tops: where it finds a disparity on the nearest surface of
+  // a column, that disparity is f B / Z of the renderer's ground truth.
+  const char* dir = std::getenv("SCOOTER_SOURCE_DIR");
+  const World w = load_world(std::string(dir != nullptr ? dir : ".") + "/sim/worlds/lab.toml");
+  const CameraModel cam;
+  StereoRenderer renderer(w, Phase::kTeach, cam);
+  cv::Mat left, right, disparity;
+  StereoTruth truth;
+  renderer.render(Pose2{2.5, 1.8, 0.3}, 0.4, left, right, &truth);
+  auto bm = cv::StereoBM::create(64, 11);
+  bm->compute(left, right, disparity);
+
+  std::vector<double> errors;
+  for (int u = 80; u < cam.width - 20; u += 3) {
+    const ColumnTruth& t = truth.left[static_cast<size_t>(u)];
+    if (t.surface < 0) continue;
+    const Surface& s = renderer.surfaces()[static_cast<size_t>(t.surface)];
+    // Rows of the column where the nearest surface is seen (away from its edges).
+    const double top = cam.cy_px - (s.height_m - cam.camera_height_m) * cam.focal_px / t.depth_m;
+    const double bottom = cam.cy_px + cam.camera_height_m * cam.focal_px / t.depth_m;
+    const double expected = cam.focal_px * cam.baseline_m / t.depth_m;
+    for (int v = std::max(20, static_cast<int>(top) + 8);
+         v < std::min(cam.height - 20, static_cast<int>(bottom) - 8); v += 3) {
+      const int16_t d = disparity.at<int16_t>(v, u);
+      if (d <= 0) continue;  // no match (untextured, occluded)
+      errors.push_back(std::abs(d / 16.0 - expected));
+    }
+  }
+  ASSERT_GT(errors.size(), 500u);
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LT(errors[errors.size() / 2], 0.3);
+  EXPECT_LT(errors[errors.size() * 8 / 10], 0.5);
+}
+
+}  // namespace
+}  // namespace scooter::sim
