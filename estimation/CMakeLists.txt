@@ -1,0 +1,9 @@
+# estimation: pure computation on numbers (no OS or driver headers). This part: the
+# stereo stage (edge-point matching, object points, range profile, dense disparity,
+# calibration and rectification).
+scooter_add_library(estimation
+  SOURCES
+    stereo_params.cpp
+    edge_stereo.cpp
+  DEPS
+    Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)

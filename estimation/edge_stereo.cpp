@@ -1,0 +1,402 @@
+// Sparse edge-point stereo: Sobel-x edge features of the right image, 5x5 SAD search
+// along the left image's row (Kidono, Miura, Shirai 2002, Eq. 1), distinctness test,
+// parabola sub-pixel refinement and an optional left-right check.
+//
+// Speed comes from two things. The SAD of one disparity chunk is computed 16 disparities
+// at a time (AVX2: one broadcast right pixel against 16 consecutive left pixels). And
+// features are visited column by column, rows ascending, so a feature reuses the 5-wide
+// row SADs its upper neighbour computed: a vertical edge costs about one row per pixel
+// instead of five.
+#include "estimation/edge_stereo.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define SCOOTER_HAVE_X86 1
+#endif
+
+namespace scooter::estimation {
+namespace {
+
+constexpr int kWindowRadius = 2;  // 5x5 window of Eq. (1)
+constexpr int kLaneBlock = 16;
+constexpr uint16_t kNoCost = std::numeric_limits<uint16_t>::max();
+
+int round_up(int value, int multiple) {
+  return (value + multiple - 1) / multiple * multiple;
+}
+
+// out[k] = sum_{i=-2..2} |search[x + i + offset + k] - ref[x + i]|, k in [0, lanes).
+void row_sad_scalar(const uint8_t* ref, int x, const uint8_t* search, int offset, int lanes,
+                    uint16_t* out) {
+  for (int k = 0; k < lanes; ++k) {
+    int sum = 0;
+    for (int i = -kWindowRadius; i <= kWindowRadius; ++i) {
+      sum += std::abs(int{search[x + i + offset + k]} - int{ref[x + i]});
+    }
+    out[k] = static_cast<uint16_t>(sum);
+  }
+}
+
+void abs_gradient_row_scalar(const uint8_t* above, const uint8_t* row, const uint8_t* below,
+                             int width, int16_t* out) {
+  for (int x = 1; x + 1 < width; ++x) {
+    const int gx = (above[x + 1] - above[x - 1]) + 2 * (row[x + 1] - row[x - 1]) +
+                   (below[x + 1] - below[x - 1]);
+    out[x] = static_cast<int16_t>(std::abs(gx));
+  }
+}
+
+// Index of the smallest cost in [0, lanes) (the first one on ties).
+int argmin_scalar(const uint16_t* costs, int lanes) {
+  int best = 0;
+  for (int k = 1; k < lanes; ++k) {
+    if (costs[k] < costs[best]) best = k;
+  }
+  return best;
+}
+
+// Lanes outside [lo, hi) become kNoCost.
+void mask_lanes_scalar(uint16_t* costs, int lanes, int lo, int hi) {
+  for (int k = 0; k < lanes; ++k) {
+    if (k < lo || k >= hi) costs[k] = kNoCost;
+  }
+}
+
+#ifdef SCOOTER_HAVE_X86
+__attribute__((target("avx2"))) void row_sad_avx2(const uint8_t* ref, int x, const uint8_t* search,
+                                                  int offset, int lanes, uint16_t* out) {
+  __m256i r[5];
+  for (int i = 0; i < 5; ++i) r[i] = _mm256_set1_epi16(ref[x + i - kWindowRadius]);
+  const uint8_t* base = search + x - kWindowRadius + offset;
+  for (int c = 0; c < lanes; c += kLaneBlock) {
+    __m256i acc = _mm256_setzero_si256();
+    for (int i = 0; i < 5; ++i) {
+      const __m256i l =
+          _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(base + i + c)));
+      acc = _mm256_add_epi16(acc, _mm256_abs_epi16(_mm256_sub_epi16(l, r[i])));
+    }
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + c), acc);
+  }
+}
+
+// costs = sum of five row-SAD rows, lanes outside [lo, hi) set to kNoCost.
+__attribute__((target("avx2"))) void sum_rows_avx2(const uint16_t* const rows[5], int lanes, int lo,
+                                                   int hi, uint16_t* costs) {
+  const __m256i step = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m256i lo_v = _mm256_set1_epi16(static_cast<int16_t>(lo - 1));
+  const __m256i hi_v = _mm256_set1_epi16(static_cast<int16_t>(hi));
+  for (int c = 0; c < lanes; c += kLaneBlock) {
+    __m256i s = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rows[0] + c));
+    for (int j = 1; j < 5; ++j) {
+      s = _mm256_add_epi16(s, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rows[j] + c)));
+    }
+    const __m256i idx = _mm256_add_epi16(step, _mm256_set1_epi16(static_cast<int16_t>(c)));
+    const __m256i inside =
+        _mm256_and_si256(_mm256_cmpgt_epi16(idx, lo_v), _mm256_cmpgt_epi16(hi_v, idx));
+    s = _mm256_or_si256(s, _mm256_andnot_si256(inside, _mm256_set1_epi16(-1)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(costs + c), s);
+  }
+}
+
+__attribute__((target("avx2"))) int argmin_avx2(const uint16_t* costs, int lanes) {
+  __m256i m = _mm256_set1_epi16(-1);
+  for (int c = 0; c < lanes; c += kLaneBlock) {
+    m = _mm256_min_epu16(m, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(costs + c)));
+  }
+  const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256(m, 1));
+  const int min_value = _mm_extract_epi16(_mm_minpos_epu16(m128), 0);
+  const __m256i target = _mm256_set1_epi16(static_cast<int16_t>(min_value));
+  for (int c = 0; c < lanes; c += kLaneBlock) {
+    const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(costs + c));
+    const auto bits = static_cast<uint32_t>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(v, target)));
+    if (bits != 0) return c + __builtin_ctz(bits) / 2;
+  }
+  return 0;  // not reached: min_value is one of the lanes
+}
+
+__attribute__((target("avx2"))) inline __m256i load_widened(const uint8_t* p) {
+  return _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+}
+
+__attribute__((target("avx2"))) void abs_gradient_row_avx2(const uint8_t* above, const uint8_t* row,
+                                                           const uint8_t* below, int width,
+                                                           int16_t* out) {
+  int x = 1;
+  for (; x + kLaneBlock + 1 <= width; x += kLaneBlock) {
+    const __m256i a = _mm256_sub_epi16(load_widened(above + x + 1), load_widened(above + x - 1));
+    const __m256i m = _mm256_sub_epi16(load_widened(row + x + 1), load_widened(row + x - 1));
+    const __m256i b = _mm256_sub_epi16(load_widened(below + x + 1), load_widened(below + x - 1));
+    const __m256i g = _mm256_add_epi16(_mm256_add_epi16(a, b), _mm256_slli_epi16(m, 1));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + x), _mm256_abs_epi16(g));
+  }
+  for (; x + 1 < width; ++x) {
+    const int gx = (above[x + 1] - above[x - 1]) + 2 * (row[x + 1] - row[x - 1]) +
+                   (below[x + 1] - below[x - 1]);
+    out[x] = static_cast<int16_t>(std::abs(gx));
+  }
+}
+
+bool cpu_has_avx2() {
+  return __builtin_cpu_supports("avx2") != 0;
+}
+#else
+bool cpu_has_avx2() {
+  return false;
+}
+#endif
+
+}  // namespace
+
+EdgeStereoMatcher::EdgeStereoMatcher(const StereoParams& params, bool allow_simd)
+    : params_(params) {
+  params_.validate();
+  simd_ = allow_simd && cpu_has_avx2();
+  width_ = params_.camera.width;
+  height_ = params_.camera.height;
+  slots_ = params_.disparity_slots();
+  lanes_ = round_up(slots_, kLaneBlock);
+  pad_front_ = round_up(params_.max_disparity_px + 2 * kLaneBlock, 32);
+  const int pad_back = params_.min_disparity_px + lanes_ + 2 * kLaneBlock;
+  stride_ = round_up(pad_front_ + width_ + pad_back, 32);
+
+  const size_t image_bytes = static_cast<size_t>(stride_) * static_cast<size_t>(height_);
+  left_pad_.assign(image_bytes, 0);
+  right_pad_.assign(image_bytes, 0);
+  gradient_row_.assign(static_cast<size_t>(width_) + kLaneBlock, 0);
+  const int capacity = params_.max_features > 0 ? params_.max_features : width_ * height_;
+  features_.resize(static_cast<size_t>(capacity));
+  sorted_.resize(static_cast<size_t>(capacity));
+  column_start_.assign(static_cast<size_t>(width_) + 1, 0);
+  row_sad_.assign(static_cast<size_t>(5 * lanes_), 0);
+  costs_.assign(static_cast<size_t>(lanes_), 0);
+  lr_costs_.assign(static_cast<size_t>(lanes_), 0);
+  lr_row_.assign(static_cast<size_t>(lanes_), 0);
+  matches_.reserve(static_cast<size_t>(capacity));
+  disparity_.create(height_, width_, CV_16SC1);
+  disparity_.setTo(0);
+}
+
+int EdgeStereoMatcher::reference_sad(const cv::Mat& left, const cv::Mat& right, int x, int y,
+                                     int d) {
+  if (left.type() != CV_8UC1 || right.type() != CV_8UC1 || left.size() != right.size()) {
+    throw std::invalid_argument("reference_sad: expected two CV_8UC1 images of one size");
+  }
+  if (x - kWindowRadius < 0 || x + d + kWindowRadius >= left.cols || y - kWindowRadius < 0 ||
+      y + kWindowRadius >= left.rows || x + kWindowRadius >= left.cols) {
+    throw std::invalid_argument("reference_sad: window at x=" + std::to_string(x) +
+                                " y=" + std::to_string(y) + " d=" + std::to_string(d) +
+                                " leaves the image");
+  }
+  int sum = 0;
+  for (int j = -kWindowRadius; j <= kWindowRadius; ++j) {
+    for (int i = -kWindowRadius; i <= kWindowRadius; ++i) {
+      sum +=
+          std::abs(int{left.at<uint8_t>(y + j, x + i + d)} - int{right.at<uint8_t>(y + j, x + i)});
+    }
+  }
+  return sum;
+}
+
+void EdgeStereoMatcher::pad_images(const cv::Mat& left, const cv::Mat& right) {
+  for (int y = 0; y < height_; ++y) {
+    const size_t row =
+        static_cast<size_t>(y) * static_cast<size_t>(stride_) + static_cast<size_t>(pad_front_);
+    std::memcpy(left_pad_.data() + row, left.ptr<uint8_t>(y), static_cast<size_t>(width_));
+    std::memcpy(right_pad_.data() + row, right.ptr<uint8_t>(y), static_cast<size_t>(width_));
+  }
+}
+
+void EdgeStereoMatcher::detect_features(const cv::Mat& right) {
+  const int threshold = params_.edge_threshold;
+  const int capacity = static_cast<int>(features_.size());
+  // A feature needs its 5x5 window inside the image and at least one disparity to search.
+  const int x_last = width_ - 1 - kWindowRadius - params_.min_disparity_px;
+  int count = 0;
+  int16_t* g = gradient_row_.data();
+  for (int y = kWindowRadius; y < height_ - kWindowRadius; ++y) {
+    const uint8_t* above = right.ptr<uint8_t>(y - 1);
+    const uint8_t* row = right.ptr<uint8_t>(y);
+    const uint8_t* below = right.ptr<uint8_t>(y + 1);
+#ifdef SCOOTER_HAVE_X86
+    if (simd_) {
+      abs_gradient_row_avx2(above, row, below, width_, g);
+    } else {
+      abs_gradient_row_scalar(above, row, below, width_, g);
+    }
+#else
+    abs_gradient_row_scalar(above, row, below, width_, g);
+#endif
+    for (int x = kWindowRadius; x <= x_last; ++x) {
+      // High contrast and a maximum along the row: one feature per edge crossing.
+      if (g[x] < threshold || g[x] < g[x - 1] || g[x] <= g[x + 1]) continue;
+      if (count == capacity) {
+        ++stats_.dropped_features;
+        continue;
+      }
+      features_[static_cast<size_t>(count++)] = {static_cast<int16_t>(x), static_cast<int16_t>(y)};
+    }
+  }
+  stats_.features = count;
+}
+
+void EdgeStereoMatcher::sort_features_by_column() {
+  std::fill(column_start_.begin(), column_start_.end(), 0);
+  for (int i = 0; i < stats_.features; ++i)
+    ++column_start_[static_cast<size_t>(features_[i].x) + 1];
+  for (int x = 0; x < width_; ++x) column_start_[x + 1] += column_start_[x];
+  // Scatter in row-major order: rows stay ascending within a column. column_start_[x]
+  // advances to the next free slot, and ends as the start of column x + 1.
+  for (int i = 0; i < stats_.features; ++i) {
+    const Feature f = features_[static_cast<size_t>(i)];
+    sorted_[static_cast<size_t>(column_start_[static_cast<size_t>(f.x)]++)] = f;
+  }
+}
+
+void EdgeStereoMatcher::feature_costs(int x, int y) {
+  const int valid = std::min(params_.max_disparity_px, width_ - 1 - kWindowRadius - x) -
+                    params_.min_disparity_px + 1;
+  const uint16_t* rows[5];
+  for (int j = -kWindowRadius; j <= kWindowRadius; ++j) {
+    const int r = y + j;
+    const int slot = r % 5;
+    uint16_t* out = row_sad_.data() + static_cast<size_t>(slot * lanes_);
+    if (row_tag_[slot] != r) {
+      const size_t offset =
+          static_cast<size_t>(r) * static_cast<size_t>(stride_) + static_cast<size_t>(pad_front_);
+      const uint8_t* ref = right_pad_.data() + offset;
+      const uint8_t* search = left_pad_.data() + offset;
+#ifdef SCOOTER_HAVE_X86
+      if (simd_) {
+        row_sad_avx2(ref, x, search, params_.min_disparity_px, lanes_, out);
+      } else {
+        row_sad_scalar(ref, x, search, params_.min_disparity_px, lanes_, out);
+      }
+#else
+      row_sad_scalar(ref, x, search, params_.min_disparity_px, lanes_, out);
+#endif
+      row_tag_[slot] = r;
+    }
+    rows[j + kWindowRadius] = out;
+  }
+#ifdef SCOOTER_HAVE_X86
+  if (simd_) {
+    sum_rows_avx2(rows, lanes_, 0, valid, costs_.data());
+    return;
+  }
+#endif
+  for (int k = 0; k < lanes_; ++k) {
+    costs_[static_cast<size_t>(k)] =
+        static_cast<uint16_t>(rows[0][k] + rows[1][k] + rows[2][k] + rows[3][k] + rows[4][k]);
+  }
+  mask_lanes_scalar(costs_.data(), lanes_, 0, valid);
+}
+
+bool EdgeStereoMatcher::left_right_consistent(int x_left, int y, int disparity) {
+  // Search the right image for the left pixel: lane k is disparity max - k.
+  const int dmax = params_.max_disparity_px;
+  const int lo = std::max(0, dmax - (x_left - kWindowRadius));
+  std::fill(lr_costs_.begin(), lr_costs_.end(), uint16_t{0});
+  uint16_t* row = lr_row_.data();
+  for (int j = -kWindowRadius; j <= kWindowRadius; ++j) {
+    const size_t offset =
+        static_cast<size_t>(y + j) * static_cast<size_t>(stride_) + static_cast<size_t>(pad_front_);
+    const uint8_t* ref = left_pad_.data() + offset;
+    const uint8_t* search = right_pad_.data() + offset;
+#ifdef SCOOTER_HAVE_X86
+    if (simd_) {
+      row_sad_avx2(ref, x_left, search, -dmax, lanes_, row);
+    } else {
+      row_sad_scalar(ref, x_left, search, -dmax, lanes_, row);
+    }
+#else
+    row_sad_scalar(ref, x_left, search, -dmax, lanes_, row);
+#endif
+    for (int k = 0; k < lanes_; ++k) lr_costs_[static_cast<size_t>(k)] += row[k];
+  }
+  mask_lanes_scalar(lr_costs_.data(), lanes_, lo, slots_);
+  const int best = argmin_scalar(lr_costs_.data(), lanes_);
+  return lr_costs_[static_cast<size_t>(best)] != kNoCost &&
+         std::abs((dmax - best) - disparity) <= 1;
+}
+
+void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
+  stats_ = MatchStats{};
+  matches_.clear();
+  disparity_.setTo(0);
+  pad_images(left, right);
+  detect_features(right);
+  sort_features_by_column();
+
+  const int dmin = params_.min_disparity_px;
+  const float ratio = 1.0f + static_cast<float>(params_.uniqueness);
+  uint16_t* costs = costs_.data();
+  int begin = 0;
+  for (int x = 0; x < width_; ++x) {
+    const int end = column_start_[static_cast<size_t>(x)];
+    std::fill(std::begin(row_tag_), std::end(row_tag_), -1);
+    for (int i = begin; i < end; ++i) {
+      const Feature f = sorted_[static_cast<size_t>(i)];
+      feature_costs(f.x, f.y);
+#ifdef SCOOTER_HAVE_X86
+      const int best = simd_ ? argmin_avx2(costs, lanes_) : argmin_scalar(costs, lanes_);
+#else
+      const int best = argmin_scalar(costs, lanes_);
+#endif
+      const uint16_t c0 = costs[best];
+      if (c0 == kNoCost) {
+        ++stats_.rejected_range;
+        continue;
+      }
+      if (c0 > params_.max_sad) {
+        ++stats_.rejected_cost;
+        continue;
+      }
+      // A minimum at either end of the range may lie outside it: no parabola, no match.
+      if (best == 0 || best + 1 >= lanes_ || costs[best + 1] == kNoCost) {
+        ++stats_.rejected_range;
+        continue;
+      }
+      const int cm = costs[best - 1];
+      const int cp = costs[best + 1];
+      costs[best - 1] = costs[best] = costs[best + 1] = kNoCost;
+#ifdef SCOOTER_HAVE_X86
+      const int second = simd_ ? argmin_avx2(costs, lanes_) : argmin_scalar(costs, lanes_);
+#else
+      const int second = argmin_scalar(costs, lanes_);
+#endif
+      const uint16_t c1 = costs[second];
+      if (c1 != kNoCost && static_cast<float>(c1) <= static_cast<float>(c0) * ratio) {
+        ++stats_.rejected_unique;
+        continue;
+      }
+      // Parabola through the costs at best - 1, best, best + 1.
+      const int curvature = cm - 2 * int{c0} + cp;
+      const float offset =
+          curvature > 0 ? static_cast<float>(cm - cp) / static_cast<float>(2 * curvature) : 0.0f;
+      const float disparity = static_cast<float>(dmin + best) + std::clamp(offset, -0.5f, 0.5f);
+      const int x_left = f.x + static_cast<int>(std::lround(disparity));
+      // Where the search range is cut short by the image border the true match may lie
+      // outside the left image; a wrong match there is only caught by the left-right
+      // check, so the border band always gets it.
+      const bool truncated = f.x + kWindowRadius + params_.max_disparity_px >= width_;
+      if ((params_.left_right_check || truncated) &&
+          !left_right_consistent(x_left, f.y, dmin + best)) {
+        ++stats_.rejected_lr;
+        continue;
+      }
+      matches_.push_back({f.x, f.y, disparity, c0});
+      disparity_.at<int16_t>(f.y, x_left) = static_cast<int16_t>(std::lround(disparity * 16.0f));
+    }
+    begin = end;
+  }
+  stats_.matched = static_cast<int>(matches_.size());
+}
+
+}  // namespace scooter::estimation

@@ -1,0 +1,62 @@
+// The plain numbers the stereo stage runs on: the rectified camera model and the
+// thresholds of matching, object-point extraction and the range profile. The app maps
+// the configuration onto these structs; validate() names the field that is out of range.
+#pragma once
+
+#include <Eigen/Core>
+
+namespace scooter::estimation {
+
+// A rectified stereo pair: both cameras share focal length, principal point and image
+// size; the left camera sits baseline_m to the left of the right one (DESIGN.md sec. 7).
+struct CameraModel {
+  double focal_px = 500.0;
+  double cx_px = 319.5;
+  double cy_px = 239.5;
+  int width = 640;
+  int height = 480;
+  double baseline_m = 0.12;
+
+  // Throws std::invalid_argument naming the field, its value and the expected range.
+  void validate() const;
+};
+
+struct StereoParams {
+  CameraModel camera;
+
+  // Mounting: the head's pan axis (where the stereo centre sits) in the robot frame
+  // (x forward, y left), and the optical axes' height above the floor.
+  Eigen::Vector2d head_offset_m = Eigen::Vector2d::Zero();
+  double camera_height_m = 1.0;
+
+  // Sparse edge-point matching (Kidono, Miura, Shirai 2002, sec. 2.1, Eq. 1).
+  int min_disparity_px = 1;  // searched range is [min, max], inclusive
+  int max_disparity_px = 64;
+  int edge_threshold = 60;   // minimum |Sobel x| of a feature in the right image (0..1020)
+  int max_sad = 1000;        // accept a 5x5 SAD minimum only up to this (0..6375)
+  double uniqueness = 0.15;  // second-best (outside +-1 px) must exceed best * (1 + this)
+  // Left-right check everywhere (rejects the half-occluded band beside each near object);
+  // when off, the border band where the image edge cuts the search short still gets it.
+  bool left_right_check = true;
+  int max_features = 0;  // feature budget per pair; 0 = width * height
+
+  // Object points (sec. 2.2): matched points below the floor limit or above the ceiling
+  // limit are dropped; a column's disparity bin needs this many votes.
+  double floor_limit_m = 0.10;
+  double ceiling_limit_m = 1.90;
+  int histogram_threshold = 4;
+  double max_range_m = 6.0;
+
+  // Uncertainty (Eq. 3): standard deviation of each of X_l and X_r, px (Moon et al.
+  // sec. 2.2, sigma_pixel). The disparity's sigma is sqrt(2) times this.
+  double sigma_disparity_px = 0.5;
+
+  // Range profile (Fig. 5): number of equal angular bins across the field of view;
+  // 0 = one per image column.
+  int range_bins = 0;
+
+  int disparity_slots() const { return max_disparity_px - min_disparity_px + 1; }
+  void validate() const;
+};
+
+}  // namespace scooter::estimation

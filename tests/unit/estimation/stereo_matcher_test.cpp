@@ -1,0 +1,218 @@
+// Edge-point stereo against ray-cast ground truth: accuracy on fronto-parallel, slanted
+// and occluding planes, agreement of the AVX2 and scalar paths, the SAD against Eq. (1)
+// from its definition, the StereoBM-style disparity image, and rejection of bad matches.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "estimation/edge_stereo.hpp"
+#include "tests/unit/estimation/stereo_scene.hpp"
+
+namespace scooter::estimation {
+namespace {
+
+using testing::RenderedPair;
+using testing::Scene;
+
+StereoParams default_params() {
+  StereoParams p;
+  p.camera.width = 320;
+  p.camera.height = 240;
+  p.camera.focal_px = 250.0;
+  p.camera.cx_px = 159.5;
+  p.camera.cy_px = 119.5;
+  p.camera.baseline_m = 0.24;  // disparity 60 px at 1 m, 10 px at 6 m
+  p.max_disparity_px = 64;
+  return p;
+}
+
+struct ErrorSummary {
+  int compared = 0;
+  int gross = 0;  // |error| > 1 px
+  double mean_abs = 0.0;
+};
+
+ErrorSummary compare_with_truth(const EdgeStereoMatcher& matcher, const RenderedPair& pair,
+                                const CameraModel& cam) {
+  ErrorSummary s;
+  for (const StereoMatch& m : matcher.matches()) {
+    const double z = pair.depth_right.at<double>(m.y, m.x_right);
+    if (z <= 0.0) continue;
+    const double truth = cam.focal_px * cam.baseline_m / z;
+    const double error = std::abs(double{m.disparity_px} - truth);
+    ++s.compared;
+    s.gross += error > 1.0 ? 1 : 0;
+    s.mean_abs += error;
+  }
+  if (s.compared > 0) s.mean_abs /= s.compared;
+  return s;
+}
+
+Scene wall_at(double z, const StereoParams& p) {
+  Scene scene;
+  scene.planes.push_back(testing::vertical_wall(-20.0, z, 20.0, z, p.camera_height_m, 3.0, 3));
+  return scene;
+}
+
+TEST(EdgeStereoMatcher, FrontoParallelPlanesMatchTheTrueDisparity) {
+  const StereoParams p = default_params();
+  EdgeStereoMatcher matcher(p);
+  for (double z : {1.2, 2.5, 4.0, 5.8}) {
+    const RenderedPair pair = testing::render(wall_at(z, p), p.camera);
+    matcher.match(pair.left, pair.right);
+    const ErrorSummary s = compare_with_truth(matcher, pair, p.camera);
+    SCOPED_TRACE("wall at " + std::to_string(z) + " m");
+    EXPECT_GT(s.compared, 1000);
+    EXPECT_LE(s.gross, s.compared / 50);  // at most 2 % off by more than 1 px
+    EXPECT_LT(s.mean_abs, 0.25);
+  }
+}
+
+TEST(EdgeStereoMatcher, SlantedPlaneAndOcclusionBoundaryStayWithinTwoPercentGross) {
+  const StereoParams p = default_params();
+  Scene scene;
+  scene.planes.push_back(testing::vertical_wall(-4.0, 1.5, 4.0, 6.0, p.camera_height_m, 3.0, 5));
+  scene.planes.push_back(testing::vertical_wall(-0.5, 1.3, 0.2, 1.3, p.camera_height_m, 1.4, 9));
+  scene.planes.push_back(testing::floor_plane(p.camera_height_m, 11));
+  const RenderedPair pair = testing::render(scene, p.camera);
+  EdgeStereoMatcher matcher(p);
+  matcher.match(pair.left, pair.right);
+  const ErrorSummary s = compare_with_truth(matcher, pair, p.camera);
+  EXPECT_GT(s.compared, 2000);
+  EXPECT_LE(s.gross, s.compared / 50);
+  EXPECT_LT(s.mean_abs, 0.3);
+}
+
+TEST(EdgeStereoMatcher, LeftRightCheckRemovesMatchesButNotAccuracy) {
+  StereoParams p = default_params();
+  Scene scene = wall_at(5.0, p);
+  scene.planes.push_back(testing::vertical_wall(-0.6, 1.5, 0.4, 1.5, p.camera_height_m, 2.0, 4));
+  const RenderedPair pair = testing::render(scene, p.camera);
+  p.left_right_check = false;
+  EdgeStereoMatcher plain(p);
+  plain.match(pair.left, pair.right);
+  p.left_right_check = true;
+  EdgeStereoMatcher checked(p);
+  checked.match(pair.left, pair.right);
+  EXPECT_GT(checked.stats().rejected_lr, 0);
+  EXPECT_LT(checked.stats().matched, plain.stats().matched);
+  const ErrorSummary a = compare_with_truth(plain, pair, p.camera);
+  const ErrorSummary b = compare_with_truth(checked, pair, p.camera);
+  EXPECT_LE(b.gross * a.compared, a.gross * b.compared);  // gross fraction does not grow
+}
+
+TEST(EdgeStereoMatcher, VectorAndScalarPathsGiveIdenticalMatches) {
+  StereoParams p = default_params();
+  Scene scene = wall_at(3.0, p);
+  scene.planes.push_back(testing::vertical_wall(-0.6, 1.5, 0.4, 1.5, p.camera_height_m, 2.0, 4));
+  const RenderedPair pair = testing::render(scene, p.camera);
+  EdgeStereoMatcher simd(p, true);
+  EdgeStereoMatcher scalar(p, false);
+  if (!simd.uses_simd()) GTEST_SKIP() << "this CPU has no AVX2: only the scalar path exists";
+  simd.match(pair.left, pair.right);
+  scalar.match(pair.left, pair.right);
+  ASSERT_EQ(simd.matches().size(), scalar.matches().size());
+  for (size_t i = 0; i < simd.matches().size(); ++i) {
+    EXPECT_EQ(simd.matches()[i].x_right, scalar.matches()[i].x_right);
+    EXPECT_EQ(simd.matches()[i].y, scalar.matches()[i].y);
+    EXPECT_EQ(simd.matches()[i].cost, scalar.matches()[i].cost);
+    EXPECT_EQ(simd.matches()[i].disparity_px, scalar.matches()[i].disparity_px);
+  }
+  EXPECT_EQ(cv::countNonZero(simd.disparity() != scalar.disparity()), 0);
+}
+
+TEST(EdgeStereoMatcher, MatchCostIsTheSmallestSadOfEquationOneOverTheRange) {
+  const StereoParams p = default_params();
+  const RenderedPair pair = testing::render(wall_at(2.0, p), p.camera);
+  EdgeStereoMatcher matcher(p);
+  matcher.match(pair.left, pair.right);
+  ASSERT_GT(matcher.matches().size(), 100u);
+  for (size_t i = 0; i < matcher.matches().size(); i += 37) {
+    const StereoMatch& m = matcher.matches()[i];
+    const int d_last = std::min(p.max_disparity_px, p.camera.width - 3 - m.x_right);
+    int best = 1 << 30;
+    for (int d = p.min_disparity_px; d <= d_last; ++d) {
+      best = std::min(best,
+                      EdgeStereoMatcher::reference_sad(pair.left, pair.right, m.x_right, m.y, d));
+    }
+    EXPECT_EQ(int{m.cost}, best) << "at x=" << m.x_right << " y=" << m.y;
+  }
+}
+
+TEST(EdgeStereoMatcher, DisparityImageHoldsEachMatchAtItsLeftColumnTimesSixteen) {
+  const StereoParams p = default_params();
+  const RenderedPair pair = testing::render(wall_at(3.0, p), p.camera);
+  EdgeStereoMatcher matcher(p);
+  matcher.match(pair.left, pair.right);
+  cv::Mat expected = cv::Mat::zeros(p.camera.height, p.camera.width, CV_16SC1);
+  for (const StereoMatch& m : matcher.matches()) {
+    const int x_left = m.x_right + static_cast<int>(std::lround(m.disparity_px));
+    expected.at<int16_t>(m.y, x_left) = static_cast<int16_t>(std::lround(m.disparity_px * 16));
+  }
+  EXPECT_EQ(matcher.disparity().type(), CV_16SC1);
+  EXPECT_EQ(cv::countNonZero(matcher.disparity() != expected), 0);
+  EXPECT_GT(cv::countNonZero(matcher.disparity()), 1000);
+}
+
+TEST(EdgeStereoMatcher, BlankWallGivesNoFeaturesAndNoMatches) {
+  const StereoParams p = default_params();
+  Scene scene = wall_at(2.0, p);
+  scene.planes[0].plain = true;
+  const RenderedPair pair = testing::render(scene, p.camera);
+  EdgeStereoMatcher matcher(p);
+  matcher.match(pair.left, pair.right);
+  EXPECT_EQ(matcher.stats().features, 0);
+  EXPECT_TRUE(matcher.matches().empty());
+  EXPECT_EQ(cv::countNonZero(matcher.disparity()), 0);
+}
+
+TEST(EdgeStereoMatcher, PeriodicStripesAreRejectedAsAmbiguous) {
+  const StereoParams p = default_params();
+  cv::Mat right(p.camera.height, p.camera.width, CV_8UC1);
+  cv::Mat left(p.camera.height, p.camera.width, CV_8UC1);
+  for (int y = 0; y < right.rows; ++y) {
+    for (int x = 0; x < right.cols; ++x) {
+      right.at<uint8_t>(y, x) = (x / 5) % 2 ? 200 : 40;       // period 10 px
+      left.at<uint8_t>(y, x) = ((x + 7) / 5) % 2 ? 200 : 40;  // shifted 3 px (mod 10)
+    }
+  }
+  EdgeStereoMatcher matcher(p);
+  matcher.match(left, right);
+  EXPECT_GT(matcher.stats().features, 1000);
+  EXPECT_GT(matcher.stats().rejected_unique, matcher.stats().features * 9 / 10);
+  EXPECT_LT(matcher.stats().matched, matcher.stats().features / 20);
+}
+
+TEST(EdgeStereoMatcher, FeatureBudgetIsRespectedAndCounted) {
+  StereoParams p = default_params();
+  p.max_features = 500;
+  const RenderedPair pair = testing::render(wall_at(2.0, p), p.camera);
+  EdgeStereoMatcher matcher(p);
+  matcher.match(pair.left, pair.right);
+  EXPECT_EQ(matcher.stats().features, 500);
+  EXPECT_GT(matcher.stats().dropped_features, 0);
+  EXPECT_LE(matcher.matches().size(), 500u);
+}
+
+TEST(StereoParams, InvalidValuesNameTheFieldAndTheExpectedRange) {
+  StereoParams p = default_params();
+  p.max_disparity_px = 0;
+  try {
+    p.validate();
+    FAIL() << "max_disparity_px = 0 was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("max_disparity_px = 0"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("expected"), std::string::npos) << e.what();
+  }
+  p = default_params();
+  p.camera.focal_px = std::nan("");
+  EXPECT_THROW(EdgeStereoMatcher{p}, std::invalid_argument);
+  p = default_params();
+  p.ceiling_limit_m = 0.0;
+  EXPECT_THROW(p.validate(), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace scooter::estimation

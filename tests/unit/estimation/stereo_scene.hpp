@@ -1,0 +1,181 @@
+// Exact synthetic stereo pairs for the stereo tests and benchmark: textured planes
+// ray-cast into both cameras of a rectified pair, with the right camera's true depth
+// per pixel, so every disparity and every object point has a ground truth.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <random>
+#include <vector>
+
+#include "estimation/stereo_params.hpp"
+
+namespace scooter::estimation::testing {
+
+// Head frame of the renderer: origin at the stereo centre, X right, Y down, Z forward.
+struct TexturedPlane {
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  Eigen::Vector3d u = Eigen::Vector3d::UnitX();  // in-plane unit axes (texture coordinates)
+  Eigen::Vector3d v = Eigen::Vector3d::UnitY();
+  double u_min = -1e9, u_max = 1e9, v_min = -1e9, v_max = 1e9;
+  double scale_m = 0.04;  // texture feature size
+  uint32_t seed = 1;
+  double brightness = 0.5;
+  double contrast = 0.7;
+  bool plain = false;     // uniform brightness (a blank wall)
+  bool vertical = false;  // counts as an obstacle surface for the range ground truth
+};
+
+struct Scene {
+  std::vector<TexturedPlane> planes;
+  double noise_sigma = 1.0;  // sensor noise, grey levels
+  uint32_t noise_seed = 7;
+};
+
+struct RenderedPair {
+  cv::Mat left, right;  // CV_8UC1
+  cv::Mat depth_right;  // CV_64FC1, Z of the right camera's pixel centre ray, 0 = nothing
+};
+
+inline double lattice(int64_t i, int64_t j, uint32_t seed) {
+  uint64_t h = static_cast<uint64_t>(i) * 0x9E3779B97F4A7C15ull ^
+               static_cast<uint64_t>(j) * 0xC2B2AE3D27D4EB4Full ^ (uint64_t{seed} << 32);
+  h ^= h >> 33;
+  h *= 0xFF51AFD7ED558CCDull;
+  h ^= h >> 33;
+  h *= 0xC4CEB9FE1A85EC53ull;
+  h ^= h >> 33;
+  return static_cast<double>(h & 0xFFFFFF) / static_cast<double>(0xFFFFFF);
+}
+
+// Smooth value noise in [0, 1] with feature size `scale`.
+inline double value_noise(double s, double t, double scale, uint32_t seed) {
+  const double x = s / scale, y = t / scale;
+  const double fx = std::floor(x), fy = std::floor(y);
+  const auto i = static_cast<int64_t>(fx), j = static_cast<int64_t>(fy);
+  auto smooth = [](double a) { return a * a * (3.0 - 2.0 * a); };
+  const double ax = smooth(x - fx), ay = smooth(y - fy);
+  const double a = lattice(i, j, seed) * (1 - ax) + lattice(i + 1, j, seed) * ax;
+  const double b = lattice(i, j + 1, seed) * (1 - ax) + lattice(i + 1, j + 1, seed) * ax;
+  return a * (1 - ay) + b * ay;
+}
+
+inline double plane_texture(const TexturedPlane& p, double s, double t) {
+  if (p.plain) return p.brightness;
+  const double n = 0.65 * value_noise(s, t, p.scale_m, p.seed) +
+                   0.35 * value_noise(s, t, p.scale_m * 0.5, p.seed + 101);
+  return p.brightness + p.contrast * (n - 0.5) * 1.6;
+}
+
+// Nearest hit of a ray from `from` along `dir`: distance parameter and texture value.
+inline bool cast(const Scene& scene, const Eigen::Vector3d& from, const Eigen::Vector3d& dir,
+                 double& t_hit, double& value) {
+  t_hit = std::numeric_limits<double>::infinity();
+  for (const TexturedPlane& p : scene.planes) {
+    const Eigen::Vector3d n = p.u.cross(p.v);
+    const double denom = n.dot(dir);
+    if (std::abs(denom) < 1e-12) continue;
+    const double t = n.dot(p.origin - from) / denom;
+    if (t <= 1e-6 || t >= t_hit) continue;
+    const Eigen::Vector3d hit = from + t * dir - p.origin;
+    const double s = hit.dot(p.u), w = hit.dot(p.v);
+    if (s < p.u_min || s > p.u_max || w < p.v_min || w > p.v_max) continue;
+    t_hit = t;
+    value = plane_texture(p, s, w);
+  }
+  return std::isfinite(t_hit);
+}
+
+// Renders with 3x3 supersampling (so far textures do not alias) and Gaussian noise.
+inline RenderedPair render(const Scene& scene, const CameraModel& cam) {
+  RenderedPair out;
+  out.left.create(cam.height, cam.width, CV_8UC1);
+  out.right.create(cam.height, cam.width, CV_8UC1);
+  out.depth_right = cv::Mat::zeros(cam.height, cam.width, CV_64FC1);
+  std::mt19937 rng(scene.noise_seed);
+  std::normal_distribution<double> noise(0.0, scene.noise_sigma);
+  const double half = cam.baseline_m / 2.0;
+  for (int side = 0; side < 2; ++side) {
+    const Eigen::Vector3d centre(side == 0 ? -half : half, 0.0, 0.0);
+    cv::Mat& image = side == 0 ? out.left : out.right;
+    for (int y = 0; y < cam.height; ++y) {
+      for (int x = 0; x < cam.width; ++x) {
+        double sum = 0.0;
+        for (int sy = -1; sy <= 1; ++sy) {
+          for (int sx = -1; sx <= 1; ++sx) {
+            const Eigen::Vector3d dir((x + sx / 3.0 - cam.cx_px) / cam.focal_px,
+                                      (y + sy / 3.0 - cam.cy_px) / cam.focal_px, 1.0);
+            double t = 0.0, value = 0.0;
+            sum += cast(scene, centre, dir, t, value) ? value : 0.0;
+          }
+        }
+        double grey = 255.0 * sum / 9.0;
+        if (scene.noise_sigma > 0.0) grey += noise(rng);
+        image.at<uint8_t>(y, x) = static_cast<uint8_t>(std::clamp(std::lround(grey), 0L, 255L));
+        if (side == 1) {
+          const Eigen::Vector3d dir((x - cam.cx_px) / cam.focal_px, (y - cam.cy_px) / cam.focal_px,
+                                    1.0);
+          double t = 0.0, value = 0.0;
+          if (cast(scene, centre, dir, t, value))
+            out.depth_right.at<double>(y, x) = t;  // dir.z = 1
+        }
+      }
+    }
+  }
+  return out;
+}
+
+// A vertical textured wall from floor point (x0, z0) to (x1, z1) (head frame, m), from
+// the floor (camera_height below the axis) up to wall_height.
+inline TexturedPlane vertical_wall(double x0, double z0, double x1, double z1, double camera_height,
+                                   double wall_height, uint32_t seed) {
+  TexturedPlane p;
+  p.origin = Eigen::Vector3d(x0, 0.0, z0);
+  const Eigen::Vector3d along(x1 - x0, 0.0, z1 - z0);
+  p.u = along.normalized();
+  p.v = Eigen::Vector3d::UnitY();
+  p.u_min = 0.0;
+  p.u_max = along.norm();
+  p.v_min = -(wall_height - camera_height);
+  p.v_max = camera_height;
+  p.seed = seed;
+  p.vertical = true;
+  return p;
+}
+
+inline TexturedPlane floor_plane(double camera_height, uint32_t seed) {
+  TexturedPlane p;
+  p.origin = Eigen::Vector3d(0.0, camera_height, 0.0);
+  p.u = Eigen::Vector3d::UnitX();
+  p.v = Eigen::Vector3d::UnitZ();
+  p.seed = seed;
+  p.brightness = 0.35;
+  p.scale_m = 0.05;
+  return p;
+}
+
+// True distance from the stereo centre to the nearest vertical surface along the
+// horizontal head-frame direction (x right, z forward); infinity where none.
+inline double true_range(const Scene& scene, const Eigen::Vector2d& direction_xz) {
+  const Eigen::Vector3d dir(direction_xz.x(), 0.0, direction_xz.y());
+  double best = std::numeric_limits<double>::infinity();
+  for (const TexturedPlane& p : scene.planes) {
+    if (!p.vertical) continue;
+    const Eigen::Vector3d n = p.u.cross(p.v);
+    const double denom = n.dot(dir);
+    if (std::abs(denom) < 1e-12) continue;
+    const double t = n.dot(p.origin) / denom;
+    if (t <= 0.0) continue;
+    const double s = (t * dir - p.origin).dot(p.u);
+    if (s < p.u_min - 1e-9 || s > p.u_max + 1e-9) continue;
+    best = std::min(best, t * dir.norm());
+  }
+  return best;
+}
+
+}  // namespace scooter::estimation::testing
