@@ -1,2 +1,2 @@
-#Unit tests of the estimation layer.Stereo : exact ray - cast synthetic pairs(stereo_scene.hpp).
+# Unit tests of the estimation layer. Stereo: exact ray-cast synthetic pairs (stereo_scene.hpp).
 scooter_add_gtest(stereo_matcher_test SOURCES stereo_matcher_test.cpp LIBS scooter::estimation)
