@@ -25,31 +25,35 @@ namespace scooter::estimation {
 namespace {
 
 constexpr int kWindowRadius = 2;  // 5x5 window of Eq. (1)
-constexpr int kLaneBlock = 16;
+constexpr int kLaneBlock = 32;    // disparities per AVX2 register of 8-bit row SADs
 constexpr uint16_t kNoCost = std::numeric_limits<uint16_t>::max();
 
 int round_up(int value, int multiple) {
   return (value + multiple - 1) / multiple * multiple;
 }
 
-// out[k] = sum_{i=-2..2} |search[x + i + offset + k] - ref[x + i]|, k in [0, lanes).
+// out[k] = min(255, sum_{i=-2..2} |search[x + i + offset + k] - ref[x + i]|), k < lanes.
+// One row's part of Eq. (1), saturated at 255 (a mean difference of 51 grey levels): a
+// candidate that far off in one row is far worse than any match max_sad accepts, and
+// 8-bit lanes do 32 disparities per instruction.
 void row_sad_scalar(const uint8_t* ref, int x, const uint8_t* search, int offset, int lanes,
-                    uint16_t* out) {
+                    uint8_t* out) {
   for (int k = 0; k < lanes; ++k) {
     int sum = 0;
     for (int i = -kWindowRadius; i <= kWindowRadius; ++i) {
       sum += std::abs(int{search[x + i + offset + k]} - int{ref[x + i]});
     }
-    out[k] = static_cast<uint16_t>(sum);
+    out[k] = static_cast<uint8_t>(std::min(sum, 255));
   }
 }
 
-void abs_gradient_row_scalar(const uint8_t* above, const uint8_t* row, const uint8_t* below,
-                             int width, int16_t* out) {
-  for (int x = 1; x + 1 < width; ++x) {
-    const int gx = (above[x + 1] - above[x - 1]) + 2 * (row[x + 1] - row[x - 1]) +
-                   (below[x + 1] - below[x - 1]);
-    out[x] = static_cast<int16_t>(std::abs(gx));
+// costs = sum of five row SADs; lanes outside [lo, hi) become kNoCost.
+void sum_rows_scalar(const uint8_t* const rows[5], int lanes, int lo, int hi, uint16_t* costs) {
+  for (int k = 0; k < lanes; ++k) {
+    costs[k] =
+        (k < lo || k >= hi)
+            ? kNoCost
+            : static_cast<uint16_t>(rows[0][k] + rows[1][k] + rows[2][k] + rows[3][k] + rows[4][k]);
   }
 }
 
@@ -62,41 +66,53 @@ int argmin_scalar(const uint16_t* costs, int lanes) {
   return best;
 }
 
-// Lanes outside [lo, hi) become kNoCost.
-void mask_lanes_scalar(uint16_t* costs, int lanes, int lo, int hi) {
+// True when no lane farther than 1 from `best` costs `limit` or less.
+bool distinct_scalar(const uint16_t* costs, int lanes, int best, uint16_t limit) {
   for (int k = 0; k < lanes; ++k) {
-    if (k < lo || k >= hi) costs[k] = kNoCost;
+    if (std::abs(k - best) > 1 && costs[k] <= limit) return false;
+  }
+  return true;
+}
+
+void abs_gradient_row_scalar(const uint8_t* above, const uint8_t* row, const uint8_t* below,
+                             int width, int16_t* out) {
+  for (int x = 1; x + 1 < width; ++x) {
+    const int gx = (above[x + 1] - above[x - 1]) + 2 * (row[x + 1] - row[x - 1]) +
+                   (below[x + 1] - below[x - 1]);
+    out[x] = static_cast<int16_t>(std::abs(gx));
   }
 }
 
 #ifdef SCOOTER_HAVE_X86
 __attribute__((target("avx2"))) void row_sad_avx2(const uint8_t* ref, int x, const uint8_t* search,
-                                                  int offset, int lanes, uint16_t* out) {
+                                                  int offset, int lanes, uint8_t* out) {
   __m256i r[5];
-  for (int i = 0; i < 5; ++i) r[i] = _mm256_set1_epi16(ref[x + i - kWindowRadius]);
+  for (int i = 0; i < 5; ++i)
+    r[i] = _mm256_set1_epi8(static_cast<char>(ref[x + i - kWindowRadius]));
   const uint8_t* base = search + x - kWindowRadius + offset;
   for (int c = 0; c < lanes; c += kLaneBlock) {
     __m256i acc = _mm256_setzero_si256();
     for (int i = 0; i < 5; ++i) {
-      const __m256i l =
-          _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(base + i + c)));
-      acc = _mm256_add_epi16(acc, _mm256_abs_epi16(_mm256_sub_epi16(l, r[i])));
+      const __m256i l = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(base + i + c));
+      const __m256i diff = _mm256_or_si256(_mm256_subs_epu8(l, r[i]), _mm256_subs_epu8(r[i], l));
+      acc = _mm256_adds_epu8(acc, diff);
     }
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + c), acc);
   }
 }
 
-// costs = sum of five row-SAD rows, lanes outside [lo, hi) set to kNoCost.
-__attribute__((target("avx2"))) void sum_rows_avx2(const uint16_t* const rows[5], int lanes, int lo,
+__attribute__((target("avx2"))) inline __m256i load_widened(const uint8_t* p) {
+  return _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+}
+
+__attribute__((target("avx2"))) void sum_rows_avx2(const uint8_t* const rows[5], int lanes, int lo,
                                                    int hi, uint16_t* costs) {
   const __m256i step = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   const __m256i lo_v = _mm256_set1_epi16(static_cast<int16_t>(lo - 1));
   const __m256i hi_v = _mm256_set1_epi16(static_cast<int16_t>(hi));
-  for (int c = 0; c < lanes; c += kLaneBlock) {
-    __m256i s = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rows[0] + c));
-    for (int j = 1; j < 5; ++j) {
-      s = _mm256_add_epi16(s, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rows[j] + c)));
-    }
+  for (int c = 0; c < lanes; c += 16) {
+    __m256i s = load_widened(rows[0] + c);
+    for (int j = 1; j < 5; ++j) s = _mm256_add_epi16(s, load_widened(rows[j] + c));
     const __m256i idx = _mm256_add_epi16(step, _mm256_set1_epi16(static_cast<int16_t>(c)));
     const __m256i inside =
         _mm256_and_si256(_mm256_cmpgt_epi16(idx, lo_v), _mm256_cmpgt_epi16(hi_v, idx));
@@ -107,13 +123,13 @@ __attribute__((target("avx2"))) void sum_rows_avx2(const uint16_t* const rows[5]
 
 __attribute__((target("avx2"))) int argmin_avx2(const uint16_t* costs, int lanes) {
   __m256i m = _mm256_set1_epi16(-1);
-  for (int c = 0; c < lanes; c += kLaneBlock) {
+  for (int c = 0; c < lanes; c += 16) {
     m = _mm256_min_epu16(m, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(costs + c)));
   }
   const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256(m, 1));
   const int min_value = _mm_extract_epi16(_mm_minpos_epu16(m128), 0);
   const __m256i target = _mm256_set1_epi16(static_cast<int16_t>(min_value));
-  for (int c = 0; c < lanes; c += kLaneBlock) {
+  for (int c = 0; c < lanes; c += 16) {
     const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(costs + c));
     const auto bits = static_cast<uint32_t>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(v, target)));
     if (bits != 0) return c + __builtin_ctz(bits) / 2;
@@ -121,26 +137,42 @@ __attribute__((target("avx2"))) int argmin_avx2(const uint16_t* costs, int lanes
   return 0;  // not reached: min_value is one of the lanes
 }
 
-__attribute__((target("avx2"))) inline __m256i load_widened(const uint8_t* p) {
-  return _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+__attribute__((target("avx2"))) bool distinct_avx2(const uint16_t* costs, int lanes, int best,
+                                                   uint16_t limit) {
+  const __m256i limit_v = _mm256_set1_epi16(static_cast<int16_t>(limit));
+  for (int c = 0; c < lanes; c += 16) {
+    const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(costs + c));
+    const __m256i at_most = _mm256_cmpeq_epi16(_mm256_min_epu16(v, limit_v), v);
+    auto bits = static_cast<uint32_t>(_mm256_movemask_epi8(at_most));
+    // Lanes best-1 .. best+1 (two mask bits each) do not count.
+    for (int k = best - 1; k <= best + 1; ++k) {
+      if (k >= c && k < c + 16) bits &= ~(3u << (2 * (k - c)));
+    }
+    if (bits != 0) return false;
+  }
+  return true;
 }
 
 __attribute__((target("avx2"))) void abs_gradient_row_avx2(const uint8_t* above, const uint8_t* row,
                                                            const uint8_t* below, int width,
                                                            int16_t* out) {
   int x = 1;
-  for (; x + kLaneBlock + 1 <= width; x += kLaneBlock) {
+  for (; x + 16 + 1 <= width; x += 16) {
     const __m256i a = _mm256_sub_epi16(load_widened(above + x + 1), load_widened(above + x - 1));
     const __m256i m = _mm256_sub_epi16(load_widened(row + x + 1), load_widened(row + x - 1));
     const __m256i b = _mm256_sub_epi16(load_widened(below + x + 1), load_widened(below + x - 1));
     const __m256i g = _mm256_add_epi16(_mm256_add_epi16(a, b), _mm256_slli_epi16(m, 1));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + x), _mm256_abs_epi16(g));
   }
-  for (; x + 1 < width; ++x) {
-    const int gx = (above[x + 1] - above[x - 1]) + 2 * (row[x + 1] - row[x - 1]) +
-                   (below[x + 1] - below[x - 1]);
-    out[x] = static_cast<int16_t>(std::abs(gx));
-  }
+  abs_gradient_row_scalar(above + x - 1, row + x - 1, below + x - 1, width - x + 1, out + x - 1);
+}
+
+// Bit 2k set where g[k] >= threshold, k < 16.
+__attribute__((target("avx2"))) uint32_t strong_mask_avx2(const int16_t* g, int threshold) {
+  const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g));
+  const __m256i strong =
+      _mm256_cmpgt_epi16(v, _mm256_set1_epi16(static_cast<int16_t>(threshold - 1)));
+  return static_cast<uint32_t>(_mm256_movemask_epi8(strong)) & 0x55555555u;
 }
 
 bool cpu_has_avx2() {
@@ -169,15 +201,15 @@ EdgeStereoMatcher::EdgeStereoMatcher(const StereoParams& params, bool allow_simd
   const size_t image_bytes = static_cast<size_t>(stride_) * static_cast<size_t>(height_);
   left_pad_.assign(image_bytes, 0);
   right_pad_.assign(image_bytes, 0);
-  gradient_row_.assign(static_cast<size_t>(width_) + kLaneBlock, 0);
+  gradient_row_.assign(static_cast<size_t>(width_) + 32, 0);
   const int capacity = params_.max_features > 0 ? params_.max_features : width_ * height_;
   features_.resize(static_cast<size_t>(capacity));
   sorted_.resize(static_cast<size_t>(capacity));
   column_start_.assign(static_cast<size_t>(width_) + 1, 0);
   row_sad_.assign(static_cast<size_t>(5 * lanes_), 0);
+  lr_rows_.assign(static_cast<size_t>(5 * lanes_), 0);
   costs_.assign(static_cast<size_t>(lanes_), 0);
   lr_costs_.assign(static_cast<size_t>(lanes_), 0);
-  lr_row_.assign(static_cast<size_t>(lanes_), 0);
   matches_.reserve(static_cast<size_t>(capacity));
   disparity_.create(height_, width_, CV_16SC1);
   disparity_.setTo(0);
@@ -196,10 +228,12 @@ int EdgeStereoMatcher::reference_sad(const cv::Mat& left, const cv::Mat& right, 
   }
   int sum = 0;
   for (int j = -kWindowRadius; j <= kWindowRadius; ++j) {
+    int row = 0;
     for (int i = -kWindowRadius; i <= kWindowRadius; ++i) {
-      sum +=
+      row +=
           std::abs(int{left.at<uint8_t>(y + j, x + i + d)} - int{right.at<uint8_t>(y + j, x + i)});
     }
+    sum += std::min(row, 255);
   }
   return sum;
 }
@@ -220,27 +254,36 @@ void EdgeStereoMatcher::detect_features(const cv::Mat& right) {
   const int x_last = width_ - 1 - kWindowRadius - params_.min_disparity_px;
   int count = 0;
   int16_t* g = gradient_row_.data();
+  // High contrast and a maximum along the row: one feature per edge crossing.
+  auto consider = [&](int x, int y) {
+    if (g[x] < g[x - 1] || g[x] <= g[x + 1]) return;
+    if (count == capacity) {
+      ++stats_.dropped_features;
+      return;
+    }
+    features_[static_cast<size_t>(count++)] = {static_cast<int16_t>(x), static_cast<int16_t>(y)};
+  };
   for (int y = kWindowRadius; y < height_ - kWindowRadius; ++y) {
     const uint8_t* above = right.ptr<uint8_t>(y - 1);
     const uint8_t* row = right.ptr<uint8_t>(y);
     const uint8_t* below = right.ptr<uint8_t>(y + 1);
+    int x = kWindowRadius;
 #ifdef SCOOTER_HAVE_X86
     if (simd_) {
       abs_gradient_row_avx2(above, row, below, width_, g);
+      for (; x + 16 <= x_last + 1; x += 16) {
+        for (uint32_t bits = strong_mask_avx2(g + x, threshold); bits != 0; bits &= bits - 1) {
+          consider(x + __builtin_ctz(bits) / 2, y);
+        }
+      }
     } else {
       abs_gradient_row_scalar(above, row, below, width_, g);
     }
 #else
     abs_gradient_row_scalar(above, row, below, width_, g);
 #endif
-    for (int x = kWindowRadius; x <= x_last; ++x) {
-      // High contrast and a maximum along the row: one feature per edge crossing.
-      if (g[x] < threshold || g[x] < g[x - 1] || g[x] <= g[x + 1]) continue;
-      if (count == capacity) {
-        ++stats_.dropped_features;
-        continue;
-      }
-      features_[static_cast<size_t>(count++)] = {static_cast<int16_t>(x), static_cast<int16_t>(y)};
+    for (; x <= x_last; ++x) {
+      if (g[x] >= threshold) consider(x, y);
     }
   }
   stats_.features = count;
@@ -248,8 +291,9 @@ void EdgeStereoMatcher::detect_features(const cv::Mat& right) {
 
 void EdgeStereoMatcher::sort_features_by_column() {
   std::fill(column_start_.begin(), column_start_.end(), 0);
-  for (int i = 0; i < stats_.features; ++i)
-    ++column_start_[static_cast<size_t>(features_[i].x) + 1];
+  for (int i = 0; i < stats_.features; ++i) {
+    ++column_start_[static_cast<size_t>(features_[static_cast<size_t>(i)].x) + 1];
+  }
   for (int x = 0; x < width_; ++x) column_start_[x + 1] += column_start_[x];
   // Scatter in row-major order: rows stay ascending within a column. column_start_[x]
   // advances to the next free slot, and ends as the start of column x + 1.
@@ -259,69 +303,69 @@ void EdgeStereoMatcher::sort_features_by_column() {
   }
 }
 
+void EdgeStereoMatcher::row_sad(const uint8_t* ref, int x, const uint8_t* search, int offset,
+                                uint8_t* out) const {
+#ifdef SCOOTER_HAVE_X86
+  if (simd_) {
+    row_sad_avx2(ref, x, search, offset, lanes_, out);
+    return;
+  }
+#endif
+  row_sad_scalar(ref, x, search, offset, lanes_, out);
+}
+
+void EdgeStereoMatcher::sum_rows(const uint8_t* const rows[5], int lo, int hi,
+                                 uint16_t* costs) const {
+#ifdef SCOOTER_HAVE_X86
+  if (simd_) {
+    sum_rows_avx2(rows, lanes_, lo, hi, costs);
+    return;
+  }
+#endif
+  sum_rows_scalar(rows, lanes_, lo, hi, costs);
+}
+
+int EdgeStereoMatcher::argmin(const uint16_t* costs) const {
+#ifdef SCOOTER_HAVE_X86
+  if (simd_) return argmin_avx2(costs, lanes_);
+#endif
+  return argmin_scalar(costs, lanes_);
+}
+
 void EdgeStereoMatcher::feature_costs(int x, int y) {
   const int valid = std::min(params_.max_disparity_px, width_ - 1 - kWindowRadius - x) -
                     params_.min_disparity_px + 1;
-  const uint16_t* rows[5];
+  const uint8_t* rows[5];
   for (int j = -kWindowRadius; j <= kWindowRadius; ++j) {
     const int r = y + j;
     const int slot = r % 5;
-    uint16_t* out = row_sad_.data() + static_cast<size_t>(slot * lanes_);
+    uint8_t* out = row_sad_.data() + static_cast<size_t>(slot * lanes_);
     if (row_tag_[slot] != r) {
       const size_t offset =
           static_cast<size_t>(r) * static_cast<size_t>(stride_) + static_cast<size_t>(pad_front_);
-      const uint8_t* ref = right_pad_.data() + offset;
-      const uint8_t* search = left_pad_.data() + offset;
-#ifdef SCOOTER_HAVE_X86
-      if (simd_) {
-        row_sad_avx2(ref, x, search, params_.min_disparity_px, lanes_, out);
-      } else {
-        row_sad_scalar(ref, x, search, params_.min_disparity_px, lanes_, out);
-      }
-#else
-      row_sad_scalar(ref, x, search, params_.min_disparity_px, lanes_, out);
-#endif
+      row_sad(right_pad_.data() + offset, x, left_pad_.data() + offset, params_.min_disparity_px,
+              out);
       row_tag_[slot] = r;
     }
     rows[j + kWindowRadius] = out;
   }
-#ifdef SCOOTER_HAVE_X86
-  if (simd_) {
-    sum_rows_avx2(rows, lanes_, 0, valid, costs_.data());
-    return;
-  }
-#endif
-  for (int k = 0; k < lanes_; ++k) {
-    costs_[static_cast<size_t>(k)] =
-        static_cast<uint16_t>(rows[0][k] + rows[1][k] + rows[2][k] + rows[3][k] + rows[4][k]);
-  }
-  mask_lanes_scalar(costs_.data(), lanes_, 0, valid);
+  sum_rows(rows, 0, valid, costs_.data());
 }
 
 bool EdgeStereoMatcher::left_right_consistent(int x_left, int y, int disparity) {
   // Search the right image for the left pixel: lane k is disparity max - k.
   const int dmax = params_.max_disparity_px;
   const int lo = std::max(0, dmax - (x_left - kWindowRadius));
-  std::fill(lr_costs_.begin(), lr_costs_.end(), uint16_t{0});
-  uint16_t* row = lr_row_.data();
+  const uint8_t* rows[5];
   for (int j = -kWindowRadius; j <= kWindowRadius; ++j) {
     const size_t offset =
         static_cast<size_t>(y + j) * static_cast<size_t>(stride_) + static_cast<size_t>(pad_front_);
-    const uint8_t* ref = left_pad_.data() + offset;
-    const uint8_t* search = right_pad_.data() + offset;
-#ifdef SCOOTER_HAVE_X86
-    if (simd_) {
-      row_sad_avx2(ref, x_left, search, -dmax, lanes_, row);
-    } else {
-      row_sad_scalar(ref, x_left, search, -dmax, lanes_, row);
-    }
-#else
-    row_sad_scalar(ref, x_left, search, -dmax, lanes_, row);
-#endif
-    for (int k = 0; k < lanes_; ++k) lr_costs_[static_cast<size_t>(k)] += row[k];
+    uint8_t* out = lr_rows_.data() + static_cast<size_t>((j + kWindowRadius) * lanes_);
+    row_sad(left_pad_.data() + offset, x_left, right_pad_.data() + offset, -dmax, out);
+    rows[j + kWindowRadius] = out;
   }
-  mask_lanes_scalar(lr_costs_.data(), lanes_, lo, slots_);
-  const int best = argmin_scalar(lr_costs_.data(), lanes_);
+  sum_rows(rows, lo, slots_, lr_costs_.data());
+  const int best = argmin(lr_costs_.data());
   return lr_costs_[static_cast<size_t>(best)] != kNoCost &&
          std::abs((dmax - best) - disparity) <= 1;
 }
@@ -335,7 +379,7 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
   sort_features_by_column();
 
   const int dmin = params_.min_disparity_px;
-  const float ratio = 1.0f + static_cast<float>(params_.uniqueness);
+  const double ratio = 1.0 + params_.uniqueness;
   uint16_t* costs = costs_.data();
   int begin = 0;
   for (int x = 0; x < width_; ++x) {
@@ -344,11 +388,7 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
     for (int i = begin; i < end; ++i) {
       const Feature f = sorted_[static_cast<size_t>(i)];
       feature_costs(f.x, f.y);
-#ifdef SCOOTER_HAVE_X86
-      const int best = simd_ ? argmin_avx2(costs, lanes_) : argmin_scalar(costs, lanes_);
-#else
-      const int best = argmin_scalar(costs, lanes_);
-#endif
+      const int best = argmin(costs);
       const uint16_t c0 = costs[best];
       if (c0 == kNoCost) {
         ++stats_.rejected_range;
@@ -363,20 +403,21 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
         ++stats_.rejected_range;
         continue;
       }
-      const int cm = costs[best - 1];
-      const int cp = costs[best + 1];
-      costs[best - 1] = costs[best] = costs[best + 1] = kNoCost;
+      // Distinct: every cost farther than 1 px from the best exceeds best * (1 + u).
+      const auto limit = static_cast<uint16_t>(std::min(65534.0, std::floor(c0 * ratio)));
 #ifdef SCOOTER_HAVE_X86
-      const int second = simd_ ? argmin_avx2(costs, lanes_) : argmin_scalar(costs, lanes_);
+      const bool distinct = simd_ ? distinct_avx2(costs, lanes_, best, limit)
+                                  : distinct_scalar(costs, lanes_, best, limit);
 #else
-      const int second = argmin_scalar(costs, lanes_);
+      const bool distinct = distinct_scalar(costs, lanes_, best, limit);
 #endif
-      const uint16_t c1 = costs[second];
-      if (c1 != kNoCost && static_cast<float>(c1) <= static_cast<float>(c0) * ratio) {
+      if (!distinct) {
         ++stats_.rejected_unique;
         continue;
       }
       // Parabola through the costs at best - 1, best, best + 1.
+      const int cm = costs[best - 1];
+      const int cp = costs[best + 1];
       const int curvature = cm - 2 * int{c0} + cp;
       const float offset =
           curvature > 0 ? static_cast<float>(cm - cp) / static_cast<float>(2 * curvature) : 0.0f;

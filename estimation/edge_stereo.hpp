@@ -47,8 +47,9 @@ class EdgeStereoMatcher {
   const MatchStats& stats() const { return stats_; }
   bool uses_simd() const { return simd_; }
 
-  // The 5x5 SAD of Eq. (1) for right pixel (x, y) at disparity d, straight from the
-  // definition; for tests and tools, not for the loop.
+  // The matching cost for right pixel (x, y) at disparity d, straight from the definition:
+  // the 5x5 SAD of Eq. (1), each row's 5-pixel part saturated at 255. For tests and
+  // tools, not for the loop.
   static int reference_sad(const cv::Mat& left, const cv::Mat& right, int x, int y, int d);
 
  private:
@@ -64,6 +65,9 @@ class EdgeStereoMatcher {
   // disparity min + k), using and refilling the per-column row cache.
   void feature_costs(int x, int y);
   bool left_right_consistent(int x_left, int y, int disparity);
+  void row_sad(const uint8_t* ref, int x, const uint8_t* search, int offset, uint8_t* out) const;
+  void sum_rows(const uint8_t* const rows[5], int lo, int hi, uint16_t* costs) const;
+  int argmin(const uint16_t* costs) const;
 
   StereoParams params_;
   bool simd_ = false;
@@ -81,11 +85,11 @@ class EdgeStereoMatcher {
   std::vector<Feature> sorted_;
   std::vector<int> column_start_;
   // Row cache: 5 rows of 5-wide row SADs of the current column, slot = row % 5.
-  std::vector<uint16_t> row_sad_;
+  std::vector<uint8_t> row_sad_;
+  std::vector<uint8_t> lr_rows_;
   int row_tag_[5] = {-1, -1, -1, -1, -1};
   std::vector<uint16_t> costs_;
   std::vector<uint16_t> lr_costs_;
-  std::vector<uint16_t> lr_row_;
 
   std::vector<StereoMatch> matches_;
   cv::Mat disparity_;
