@@ -5,5 +5,10 @@ scooter_add_library(estimation
   SOURCES
     stereo_params.cpp
     edge_stereo.cpp
+    object_points.cpp
+    range_profile.cpp
+    rectification.cpp
+    dense_disparity.cpp
+    stereo_pipeline.cpp
   DEPS
     Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)

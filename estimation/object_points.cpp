@@ -1,0 +1,140 @@
+// Object-point extraction and the stereo uncertainty model of Kidono, Miura, Shirai 2002.
+#include "estimation/object_points.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+namespace scooter::estimation {
+
+Eigen::Vector2d stereo_position(double xl_px, double xr_px, double focal_px, double baseline_m) {
+  // Eq. (2): x_r = 1 / (X_l - X_r) [a (X_l + X_r), 2 a f]^T, lateral (to the right) and depth.
+  // Head frame: forward = depth, left = -lateral.
+  const double a = baseline_m / 2.0;
+  const double d = xl_px - xr_px;
+  return {2.0 * a * focal_px / d, -a * (xl_px + xr_px) / d};
+}
+
+Eigen::Matrix2d stereo_position_jacobian(double xl_px, double xr_px, double focal_px,
+                                         double baseline_m) {
+  const double a = baseline_m / 2.0;
+  const double d = xl_px - xr_px;
+  const double d2 = d * d;
+  Eigen::Matrix2d j;
+  // forward = 2 a f / d
+  j(0, 0) = -2.0 * a * focal_px / d2;
+  j(0, 1) = 2.0 * a * focal_px / d2;
+  // left = -a (X_l + X_r) / d
+  j(1, 0) = 2.0 * a * xr_px / d2;
+  j(1, 1) = -2.0 * a * xl_px / d2;
+  return j;
+}
+
+Eigen::Matrix2d stereo_covariance(double xl_px, double xr_px, double focal_px, double baseline_m,
+                                  double sigma_px) {
+  // Eq. (3): Lambda_I = diag(sigma_Xl^2, sigma_Xr^2); Eq. (4): Lambda_r = J Lambda_I J^T.
+  const Eigen::Matrix2d j = stereo_position_jacobian(xl_px, xr_px, focal_px, baseline_m);
+  return sigma_px * sigma_px * j * j.transpose();
+}
+
+ObjectPointExtractor::ObjectPointExtractor(const StereoParams& params) : params_(params) {
+  params_.validate();
+  const auto width = static_cast<size_t>(params_.camera.width);
+  bins_ = params_.max_disparity_px + 2;  // lround(d) of d in [min - 0.5, max + 0.5]
+  histogram_.assign(width * static_cast<size_t>(bins_), 0);
+  selected_.assign(width, -1);
+  sum_.assign(width, 0.0);
+  count_.assign(width, 0);
+}
+
+void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, double pan_rad,
+                                   std::vector<ObjectPoint>& points) {
+  stats_ = ObjectPointStats{};
+  points.clear();
+  std::fill(histogram_.begin(), histogram_.end(), uint16_t{0});
+  const CameraModel& cam = params_.camera;
+  const double fb = cam.focal_px * cam.baseline_m;
+
+  // Vote: 3-D point of each match (height from the row), floor and ceiling removed.
+  enum class Fate { kKeep, kInvalid, kFar, kFloor, kCeiling };
+  auto fate = [&](const StereoMatch& m) {
+    const double d = m.disparity_px;
+    if (!(d > 0.0) || m.x_right < 0 || m.x_right >= cam.width) return Fate::kInvalid;
+    const double z = fb / d;
+    if (z > params_.max_range_m) return Fate::kFar;
+    const double height = params_.camera_height_m - (m.y - cam.cy_px) * z / cam.focal_px;
+    if (height < params_.floor_limit_m) return Fate::kFloor;
+    if (height > params_.ceiling_limit_m) return Fate::kCeiling;
+    return Fate::kKeep;
+  };
+  for (const StereoMatch& m : matches) {
+    switch (fate(m)) {
+      case Fate::kKeep:
+        break;
+      case Fate::kInvalid:
+        continue;
+      case Fate::kFar:
+        ++stats_.beyond_range;
+        continue;
+      case Fate::kFloor:
+        ++stats_.floor;
+        continue;
+      case Fate::kCeiling:
+        ++stats_.ceiling;
+        continue;
+    }
+    const long bin = std::lround(m.disparity_px);
+    if (bin < 0 || bin >= bins_) continue;
+    uint16_t& cell = histogram_[static_cast<size_t>(m.x_right) * static_cast<size_t>(bins_) +
+                                static_cast<size_t>(bin)];
+    if (cell < UINT16_MAX) ++cell;
+    ++stats_.used;
+  }
+
+  // Per column: the largest disparity (nearest object) whose count reaches the threshold.
+  for (int x = 0; x < cam.width; ++x) {
+    const uint16_t* h = histogram_.data() + static_cast<size_t>(x) * static_cast<size_t>(bins_);
+    int16_t chosen = -1;
+    for (int b = bins_ - 1; b >= 0; --b) {
+      if (h[b] >= params_.histogram_threshold) {
+        chosen = static_cast<int16_t>(b);
+        break;
+      }
+    }
+    selected_[static_cast<size_t>(x)] = chosen;
+    sum_[static_cast<size_t>(x)] = 0.0;
+    count_[static_cast<size_t>(x)] = 0;
+  }
+  // The column's disparity is the mean of the sub-pixel disparities in the chosen bin.
+  for (const StereoMatch& m : matches) {
+    if (fate(m) != Fate::kKeep) continue;
+    const auto x = static_cast<size_t>(m.x_right);
+    if (selected_[x] < 0 || std::lround(m.disparity_px) != selected_[x]) continue;
+    sum_[x] += double{m.disparity_px};
+    ++count_[x];
+  }
+
+  const Eigen::Rotation2Dd pan(pan_rad);
+  const Eigen::Matrix2d rotation = pan.toRotationMatrix();
+  for (int x = 0; x < cam.width; ++x) {
+    const auto i = static_cast<size_t>(x);
+    if (selected_[i] < 0 || count_[i] == 0) continue;
+    const double d = sum_[i] / count_[i];
+    const double xr = x - cam.cx_px;
+    const double xl = xr + d;
+    const Eigen::Vector2d head = stereo_position(xl, xr, cam.focal_px, cam.baseline_m);
+    const Eigen::Matrix2d cov =
+        stereo_covariance(xl, xr, cam.focal_px, cam.baseline_m, params_.sigma_disparity_px);
+    ObjectPoint p;
+    // Into the robot frame: rotate by the pan angle about the head axis, then the offset.
+    p.position = params_.head_offset_m + rotation * head;
+    p.covariance = rotation * cov * rotation.transpose();
+    p.disparity_px = static_cast<float>(d);
+    p.column = x;
+    if (!p.position.allFinite() || !p.covariance.allFinite()) continue;
+    points.push_back(p);
+  }
+  stats_.columns = static_cast<int>(points.size());
+}
+
+}  // namespace scooter::estimation
