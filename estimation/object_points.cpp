@@ -85,33 +85,49 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
     }
     const long bin = std::lround(m.disparity_px);
     if (bin < 0 || bin >= bins_) continue;
-    uint16_t& cell = histogram_[static_cast<size_t>(m.x_right) * static_cast<size_t>(bins_) +
-                                static_cast<size_t>(bin)];
-    if (cell < UINT16_MAX) ++cell;
+    // A match votes in its own column and both neighbours: edge features are sparse
+    // along a row (one per edge crossing), so a near surface with coarse texture would
+    // otherwise lose columns to the finer-textured background above or below it.
+    for (int x = std::max(0, m.x_right - 1); x <= std::min(cam.width - 1, m.x_right + 1); ++x) {
+      uint16_t& cell = histogram_[static_cast<size_t>(x) * static_cast<size_t>(bins_) +
+                                  static_cast<size_t>(bin)];
+      if (cell < UINT16_MAX) ++cell;
+    }
     ++stats_.used;
   }
 
   // Per column: the largest disparity (nearest object) whose count reaches the threshold.
+  // A bin counts its neighbours' votes too (matches within +-1 px), so a surface whose
+  // disparity sits on a bin boundary is not split into two halves that each miss the
+  // threshold; the selected disparity is then the local mode among those three bins.
   for (int x = 0; x < cam.width; ++x) {
     const uint16_t* h = histogram_.data() + static_cast<size_t>(x) * static_cast<size_t>(bins_);
     int16_t chosen = -1;
     for (int b = bins_ - 1; b >= 0; --b) {
-      if (h[b] >= params_.histogram_threshold) {
-        chosen = static_cast<int16_t>(b);
-        break;
+      const int below = b > 0 ? h[b - 1] : 0;
+      const int above = b + 1 < bins_ ? h[b + 1] : 0;
+      if (below + h[b] + above < params_.histogram_threshold) continue;
+      int mode = b + 1 < bins_ ? b + 1 : b;
+      for (int k = mode - 1; k >= std::max(0, b - 1); --k) {
+        if (h[k] > h[mode]) mode = k;
       }
+      chosen = static_cast<int16_t>(mode);
+      break;
     }
     selected_[static_cast<size_t>(x)] = chosen;
     sum_[static_cast<size_t>(x)] = 0.0;
     count_[static_cast<size_t>(x)] = 0;
   }
-  // The column's disparity is the mean of the sub-pixel disparities in the chosen bin.
+  // The column's disparity is the mean of the sub-pixel disparities of its voters within
+  // 1 px of the selected bin.
   for (const StereoMatch& m : matches) {
     if (fate(m) != Fate::kKeep) continue;
-    const auto x = static_cast<size_t>(m.x_right);
-    if (selected_[x] < 0 || std::lround(m.disparity_px) != selected_[x]) continue;
-    sum_[x] += double{m.disparity_px};
-    ++count_[x];
+    for (int c = std::max(0, m.x_right - 1); c <= std::min(cam.width - 1, m.x_right + 1); ++c) {
+      const auto x = static_cast<size_t>(c);
+      if (selected_[x] < 0 || std::abs(double{m.disparity_px} - selected_[x]) > 1.0) continue;
+      sum_[x] += double{m.disparity_px};
+      ++count_[x];
+    }
   }
 
   const Eigen::Rotation2Dd pan(pan_rad);

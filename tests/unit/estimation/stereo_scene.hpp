@@ -159,6 +159,25 @@ inline TexturedPlane floor_plane(double camera_height, uint32_t seed) {
   return p;
 }
 
+// Distances from the stereo centre to every vertical surface along the horizontal
+// head-frame direction (x right, z forward).
+inline std::vector<double> surface_ranges(const Scene& scene, const Eigen::Vector2d& direction_xz) {
+  const Eigen::Vector3d dir(direction_xz.x(), 0.0, direction_xz.y());
+  std::vector<double> out;
+  for (const TexturedPlane& p : scene.planes) {
+    if (!p.vertical) continue;
+    const Eigen::Vector3d n = p.u.cross(p.v);
+    const double denom = n.dot(dir);
+    if (std::abs(denom) < 1e-12) continue;
+    const double t = n.dot(p.origin) / denom;
+    if (t <= 0.0) continue;
+    const double s = (t * dir - p.origin).dot(p.u);
+    if (s < p.u_min - 1e-9 || s > p.u_max + 1e-9) continue;
+    out.push_back(t * dir.norm());
+  }
+  return out;
+}
+
 // True distance from the stereo centre to the nearest vertical surface along the
 // horizontal head-frame direction (x right, z forward); infinity where none.
 inline double true_range(const Scene& scene, const Eigen::Vector2d& direction_xz) {
