@@ -90,7 +90,7 @@ __attribute__((target("avx2"))) void row_sad_avx2(const uint8_t* ref, int x, con
   for (int i = 0; i < 5; ++i)
     r[i] = _mm256_set1_epi8(static_cast<char>(ref[x + i - kWindowRadius]));
   const uint8_t* base = search + x - kWindowRadius + offset;
-  for (int c = 0; c < lanes; c += kLaneBlock) {
+  for (int c = 0; c < lanes; c += 32) {
     __m256i acc = _mm256_setzero_si256();
     for (int i = 0; i < 5; ++i) {
       const __m256i l = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(base + i + c));
@@ -186,10 +186,11 @@ bool cpu_has_avx2() {
 
 }  // namespace
 
-EdgeStereoMatcher::EdgeStereoMatcher(const StereoParams& params, bool allow_simd)
+EdgeStereoMatcher::EdgeStereoMatcher(const StereoParams& params, SimdLevel max_level)
     : params_(params) {
   params_.validate();
-  simd_ = allow_simd && cpu_has_avx2();
+  if (max_level >= SimdLevel::kAvx2 && cpu_has_avx2()) level_ = SimdLevel::kAvx2;
+  simd_ = level_ >= SimdLevel::kAvx2;
   width_ = params_.camera.width;
   height_ = params_.camera.height;
   slots_ = params_.disparity_slots();
@@ -211,6 +212,10 @@ EdgeStereoMatcher::EdgeStereoMatcher(const StereoParams& params, bool allow_simd
   costs_.assign(static_cast<size_t>(lanes_), 0);
   lr_costs_.assign(static_cast<size_t>(lanes_), 0);
   matches_.reserve(static_cast<size_t>(capacity));
+  candidates_.resize(static_cast<size_t>(capacity));
+  order_.resize(static_cast<size_t>(capacity));
+  order_scratch_.resize(static_cast<size_t>(capacity));
+  buckets_.resize(static_cast<size_t>(std::max(width_, height_)) + 1);
   disparity_.create(height_, width_, CV_16SC1);
   disparity_.setTo(0);
 }
@@ -358,10 +363,15 @@ bool EdgeStereoMatcher::left_right_consistent(int x_left, int y, int disparity) 
   const int lo = std::max(0, dmax - (x_left - kWindowRadius));
   const uint8_t* rows[5];
   for (int j = -kWindowRadius; j <= kWindowRadius; ++j) {
-    const size_t offset =
-        static_cast<size_t>(y + j) * static_cast<size_t>(stride_) + static_cast<size_t>(pad_front_);
-    uint8_t* out = lr_rows_.data() + static_cast<size_t>((j + kWindowRadius) * lanes_);
-    row_sad(left_pad_.data() + offset, x_left, right_pad_.data() + offset, -dmax, out);
+    const int r = y + j;
+    const int slot = r % 5;
+    uint8_t* out = lr_rows_.data() + static_cast<size_t>(slot * lanes_);
+    if (lr_tag_[slot] != r) {
+      const size_t offset =
+          static_cast<size_t>(r) * static_cast<size_t>(stride_) + static_cast<size_t>(pad_front_);
+      row_sad(left_pad_.data() + offset, x_left, right_pad_.data() + offset, -dmax, out);
+      lr_tag_[slot] = r;
+    }
     rows[j + kWindowRadius] = out;
   }
   sum_rows(rows, lo, slots_, lr_costs_.data());
@@ -370,9 +380,43 @@ bool EdgeStereoMatcher::left_right_consistent(int x_left, int y, int disparity) 
          std::abs((dmax - best) - disparity) <= 1;
 }
 
+void EdgeStereoMatcher::check_candidates() {
+  // Candidates to check, sorted by row and then (stably) by left column: a counting sort
+  // each, so that neighbouring rows of one left column follow each other.
+  int n = 0;
+  for (int i = 0; i < candidate_count_; ++i) {
+    if (candidates_[static_cast<size_t>(i)].check) order_scratch_[static_cast<size_t>(n++)] = i;
+  }
+  auto counting_sort = [&](const std::vector<int>& in, std::vector<int>& out, int keys, auto key) {
+    std::fill(buckets_.begin(), buckets_.begin() + keys + 1, 0);
+    for (int k = 0; k < n; ++k)
+      ++buckets_[static_cast<size_t>(key(in[static_cast<size_t>(k)])) + 1];
+    for (int b = 0; b < keys; ++b)
+      buckets_[static_cast<size_t>(b) + 1] += buckets_[static_cast<size_t>(b)];
+    for (int k = 0; k < n; ++k) {
+      const int i = in[static_cast<size_t>(k)];
+      out[static_cast<size_t>(buckets_[static_cast<size_t>(key(i))]++)] = i;
+    }
+  };
+  counting_sort(order_scratch_, order_, height_,
+                [&](int i) { return int{candidates_[static_cast<size_t>(i)].match.y}; });
+  counting_sort(order_, order_scratch_, width_,
+                [&](int i) { return int{candidates_[static_cast<size_t>(i)].x_left}; });
+  int column = -1;
+  for (int k = 0; k < n; ++k) {
+    Candidate& c = candidates_[static_cast<size_t>(order_scratch_[static_cast<size_t>(k)])];
+    if (c.x_left != column) {
+      column = c.x_left;
+      std::fill(std::begin(lr_tag_), std::end(lr_tag_), -1);
+    }
+    c.consistent = left_right_consistent(c.x_left, c.match.y, c.disparity);
+  }
+}
+
 void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
   stats_ = MatchStats{};
   matches_.clear();
+  candidate_count_ = 0;
   disparity_.setTo(0);
   pad_images(left, right);
   detect_features(right);
@@ -427,15 +471,24 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
       // outside the left image; a wrong match there is only caught by the left-right
       // check, so the border band always gets it.
       const bool truncated = f.x + kWindowRadius + params_.max_disparity_px >= width_;
-      if ((params_.left_right_check || truncated) &&
-          !left_right_consistent(x_left, f.y, dmin + best)) {
-        ++stats_.rejected_lr;
-        continue;
-      }
-      matches_.push_back({f.x, f.y, disparity, c0});
-      disparity_.at<int16_t>(f.y, x_left) = static_cast<int16_t>(std::lround(disparity * 16.0f));
+      candidates_[static_cast<size_t>(candidate_count_++)] = {{f.x, f.y, disparity, c0},
+                                                              static_cast<int16_t>(x_left),
+                                                              static_cast<int16_t>(dmin + best),
+                                                              params_.left_right_check || truncated,
+                                                              true};
     }
     begin = end;
+  }
+  check_candidates();
+  for (int i = 0; i < candidate_count_; ++i) {
+    const Candidate& c = candidates_[static_cast<size_t>(i)];
+    if (c.check && !c.consistent) {
+      ++stats_.rejected_lr;
+      continue;
+    }
+    matches_.push_back(c.match);
+    disparity_.at<int16_t>(c.match.y, c.x_left) =
+        static_cast<int16_t>(std::lround(c.match.disparity_px * 16.0f));
   }
   stats_.matched = static_cast<int>(matches_.size());
 }

@@ -30,11 +30,15 @@ struct MatchStats {
   int dropped_features = 0;  // edge pixels beyond the feature budget
 };
 
+// Instruction sets the matcher may use; the best one the CPU has up to this is chosen.
+// Every level gives bit-identical results.
+enum class SimdLevel : uint8_t { kScalar, kAvx2 };
+
 class EdgeStereoMatcher {
  public:
   // Preallocates every buffer for params.camera's image size. Throws
   // std::invalid_argument on invalid params.
-  explicit EdgeStereoMatcher(const StereoParams& params, bool allow_simd = true);
+  explicit EdgeStereoMatcher(const StereoParams& params, SimdLevel max_level = SimdLevel::kAvx2);
 
   // left, right: rectified CV_8UC1 images of the configured size (the caller checks;
   // see stereo_pipeline.hpp). Does not allocate.
@@ -45,7 +49,7 @@ class EdgeStereoMatcher {
   // disparity x 16, 0 where no match.
   const cv::Mat& disparity() const { return disparity_; }
   const MatchStats& stats() const { return stats_; }
-  bool uses_simd() const { return simd_; }
+  SimdLevel simd_level() const { return level_; }
 
   // The matching cost for right pixel (x, y) at disparity d, straight from the definition:
   // the 5x5 SAD of Eq. (1), each row's 5-pixel part saturated at 255. For tests and
@@ -57,6 +61,14 @@ class EdgeStereoMatcher {
     int16_t x;
     int16_t y;
   };
+  // A match that passed the right-to-left tests, waiting for the left-right check.
+  struct Candidate {
+    StereoMatch match;
+    int16_t x_left;
+    int16_t disparity;  // integer minimum
+    bool check;
+    bool consistent;
+  };
 
   void detect_features(const cv::Mat& right);
   void sort_features_by_column();
@@ -64,13 +76,17 @@ class EdgeStereoMatcher {
   // Costs of one right-image feature over the search range into costs_ (lane k is
   // disparity min + k), using and refilling the per-column row cache.
   void feature_costs(int x, int y);
+  // Left-right check of one candidate; candidates come sorted by x_left then row, so the
+  // left rows' SADs are cached like the right ones (lr_tag_ reset per left column).
   bool left_right_consistent(int x_left, int y, int disparity);
+  void check_candidates();
   void row_sad(const uint8_t* ref, int x, const uint8_t* search, int offset, uint8_t* out) const;
   void sum_rows(const uint8_t* const rows[5], int lo, int hi, uint16_t* costs) const;
   int argmin(const uint16_t* costs) const;
 
   StereoParams params_;
-  bool simd_ = false;
+  SimdLevel level_ = SimdLevel::kScalar;
+  bool simd_ = false;  // level_ == kAvx2
   int width_ = 0;
   int height_ = 0;
   int slots_ = 0;      // disparities searched
@@ -90,6 +106,12 @@ class EdgeStereoMatcher {
   int row_tag_[5] = {-1, -1, -1, -1, -1};
   std::vector<uint16_t> costs_;
   std::vector<uint16_t> lr_costs_;
+  int lr_tag_[5] = {-1, -1, -1, -1, -1};
+  std::vector<Candidate> candidates_;
+  int candidate_count_ = 0;
+  std::vector<int> order_;
+  std::vector<int> order_scratch_;
+  std::vector<int> buckets_;
 
   std::vector<StereoMatch> matches_;
   cv::Mat disparity_;

@@ -108,19 +108,26 @@ TEST(EdgeStereoMatcher, VectorAndScalarPathsGiveIdenticalMatches) {
   Scene scene = wall_at(3.0, p);
   scene.planes.push_back(testing::vertical_wall(-0.6, 1.5, 0.4, 1.5, p.camera_height_m, 2.0, 4));
   const RenderedPair pair = testing::render(scene, p.camera);
-  EdgeStereoMatcher simd(p, true);
-  EdgeStereoMatcher scalar(p, false);
-  if (!simd.uses_simd()) GTEST_SKIP() << "this CPU has no AVX2: only the scalar path exists";
-  simd.match(pair.left, pair.right);
+  EdgeStereoMatcher scalar(p, SimdLevel::kScalar);
   scalar.match(pair.left, pair.right);
-  ASSERT_EQ(simd.matches().size(), scalar.matches().size());
-  for (size_t i = 0; i < simd.matches().size(); ++i) {
-    EXPECT_EQ(simd.matches()[i].x_right, scalar.matches()[i].x_right);
-    EXPECT_EQ(simd.matches()[i].y, scalar.matches()[i].y);
-    EXPECT_EQ(simd.matches()[i].cost, scalar.matches()[i].cost);
-    EXPECT_EQ(simd.matches()[i].disparity_px, scalar.matches()[i].disparity_px);
+  ASSERT_GT(scalar.matches().size(), 1000u);
+  int levels = 0;
+  for (SimdLevel level : {SimdLevel::kAvx2}) {
+    EdgeStereoMatcher simd(p, level);
+    if (simd.simd_level() != level) continue;  // this CPU lacks it
+    ++levels;
+    simd.match(pair.left, pair.right);
+    ASSERT_EQ(simd.matches().size(), scalar.matches().size());
+    for (size_t i = 0; i < simd.matches().size(); ++i) {
+      EXPECT_EQ(simd.matches()[i].x_right, scalar.matches()[i].x_right);
+      EXPECT_EQ(simd.matches()[i].y, scalar.matches()[i].y);
+      EXPECT_EQ(simd.matches()[i].cost, scalar.matches()[i].cost);
+      EXPECT_EQ(simd.matches()[i].disparity_px, scalar.matches()[i].disparity_px);
+    }
+    EXPECT_EQ(cv::countNonZero(simd.disparity() != scalar.disparity()), 0);
+    EXPECT_EQ(simd.stats().rejected_lr, scalar.stats().rejected_lr);
   }
-  EXPECT_EQ(cv::countNonZero(simd.disparity() != scalar.disparity()), 0);
+  if (levels == 0) GTEST_SKIP() << "this CPU has no AVX2: scalar only";
 }
 
 TEST(EdgeStereoMatcher, MatchCostIsTheSmallestSadOfEquationOneOverTheRange) {

@@ -1,0 +1,2 @@
+# The stereo stage beside cv::StereoBM on the same 640x480 pair, in the same run.
+scooter_add_executable(stereo_bench SOURCES stereo_bench.cpp DEPS scooter::estimation)
