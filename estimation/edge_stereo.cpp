@@ -84,19 +84,30 @@ void abs_gradient_row_scalar(const uint8_t* above, const uint8_t* row, const uin
 }
 
 #ifdef SCOOTER_HAVE_X86
+__attribute__((target("avx2"))) inline __m256i load(const uint8_t* p) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+}
+
+__attribute__((target("avx2"))) inline __m256i abs_diff_u8(__m256i a, __m256i b) {
+  return _mm256_or_si256(_mm256_subs_epu8(a, b), _mm256_subs_epu8(b, a));
+}
+
 __attribute__((target("avx2"))) void row_sad_avx2(const uint8_t* ref, int x, const uint8_t* search,
                                                   int offset, int lanes, uint8_t* out) {
-  __m256i r[5];
-  for (int i = 0; i < 5; ++i)
-    r[i] = _mm256_set1_epi8(static_cast<char>(ref[x + i - kWindowRadius]));
+  // Written out: GCC keeps a loop over the five broadcasts in memory.
+  const __m256i r0 = _mm256_set1_epi8(static_cast<char>(ref[x - 2]));
+  const __m256i r1 = _mm256_set1_epi8(static_cast<char>(ref[x - 1]));
+  const __m256i r2 = _mm256_set1_epi8(static_cast<char>(ref[x]));
+  const __m256i r3 = _mm256_set1_epi8(static_cast<char>(ref[x + 1]));
+  const __m256i r4 = _mm256_set1_epi8(static_cast<char>(ref[x + 2]));
   const uint8_t* base = search + x - kWindowRadius + offset;
   for (int c = 0; c < lanes; c += 32) {
-    __m256i acc = _mm256_setzero_si256();
-    for (int i = 0; i < 5; ++i) {
-      const __m256i l = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(base + i + c));
-      const __m256i diff = _mm256_or_si256(_mm256_subs_epu8(l, r[i]), _mm256_subs_epu8(r[i], l));
-      acc = _mm256_adds_epu8(acc, diff);
-    }
+    const uint8_t* b = base + c;
+    __m256i acc = abs_diff_u8(load(b), r0);
+    acc = _mm256_adds_epu8(acc, abs_diff_u8(load(b + 1), r1));
+    acc = _mm256_adds_epu8(acc, abs_diff_u8(load(b + 2), r2));
+    acc = _mm256_adds_epu8(acc, abs_diff_u8(load(b + 3), r3));
+    acc = _mm256_adds_epu8(acc, abs_diff_u8(load(b + 4), r4));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + c), acc);
   }
 }
@@ -111,8 +122,9 @@ __attribute__((target("avx2"))) void sum_rows_avx2(const uint8_t* const rows[5],
   const __m256i lo_v = _mm256_set1_epi16(static_cast<int16_t>(lo - 1));
   const __m256i hi_v = _mm256_set1_epi16(static_cast<int16_t>(hi));
   for (int c = 0; c < lanes; c += 16) {
-    __m256i s = load_widened(rows[0] + c);
-    for (int j = 1; j < 5; ++j) s = _mm256_add_epi16(s, load_widened(rows[j] + c));
+    __m256i s = _mm256_add_epi16(load_widened(rows[0] + c), load_widened(rows[1] + c));
+    s = _mm256_add_epi16(s, _mm256_add_epi16(load_widened(rows[2] + c), load_widened(rows[3] + c)));
+    s = _mm256_add_epi16(s, load_widened(rows[4] + c));
     const __m256i idx = _mm256_add_epi16(step, _mm256_set1_epi16(static_cast<int16_t>(c)));
     const __m256i inside =
         _mm256_and_si256(_mm256_cmpgt_epi16(idx, lo_v), _mm256_cmpgt_epi16(hi_v, idx));
