@@ -2,3 +2,4 @@
 scooter_add_gtest(stereo_matcher_test SOURCES stereo_matcher_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_geometry_test SOURCES stereo_geometry_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_pipeline_test SOURCES stereo_pipeline_test.cpp LIBS scooter::estimation)
+scooter_add_gtest(stereo_calibration_test SOURCES stereo_calibration_test.cpp LIBS scooter::estimation)
