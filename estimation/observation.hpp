@@ -20,10 +20,10 @@ struct ObjectPoint {
 // measured from the stereo head's centre. Bearings are in the robot frame and ascend.
 struct RangeProfile {
   Eigen::Vector2d origin = Eigen::Vector2d::Zero();  // camera centre, robot frame, m
-  double max_range_m = 6.0;       // value of a direction where nothing was seen
-  std::vector<double> bearing_rad;  // robot frame, ascending (right to left)
-  std::vector<double> range_m;      // same length as bearing_rad
-  std::vector<bool> valid;          // false where range_m is max_range_m for lack of an object
+  double max_range_m = 6.0;                          // value of a direction where nothing was seen
+  std::vector<double> bearing_rad;                   // robot frame, ascending (right to left)
+  std::vector<double> range_m;                       // same length as bearing_rad
+  std::vector<bool> valid;  // false where range_m is max_range_m for lack of an object
 };
 
 // Everything the stereo stage hands on for one pair. Vectors are reserved at start-up

@@ -1,0 +1,8 @@
+# estimation: pure computation on numbers (no OS or driver headers): motion model,
+# object map, viewpoint history, range-profile localization, map file format.
+scooter_add_library(estimation
+  SOURCES
+    motion_model.cpp
+    odometry_decoder.cpp
+  DEPS
+    Eigen3::Eigen)

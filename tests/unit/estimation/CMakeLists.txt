@@ -1,0 +1,4 @@
+# Unit tests of the teach-side estimation: motion model, odometry, map, viewpoints,
+# range-profile localization, map file.
+scooter_add_gtest(estimation_motion_model_test SOURCES motion_model_test.cpp
+                  LIBS scooter::estimation)
