@@ -4,5 +4,7 @@ scooter_add_library(estimation
   SOURCES
     motion_model.cpp
     odometry_decoder.cpp
+    object_map.cpp
+    viewpoint_history.cpp
   DEPS
     Eigen3::Eigen)

@@ -2,3 +2,5 @@
 # range-profile localization, map file.
 scooter_add_gtest(estimation_motion_model_test SOURCES motion_model_test.cpp
                   LIBS scooter::estimation)
+scooter_add_gtest(estimation_object_map_test SOURCES object_map_test.cpp
+                  LIBS scooter::estimation)
