@@ -6,5 +6,6 @@ scooter_add_library(estimation
     odometry_decoder.cpp
     object_map.cpp
     viewpoint_history.cpp
+    range_profile_localizer.cpp
   DEPS
     Eigen3::Eigen)

@@ -4,3 +4,5 @@ scooter_add_gtest(estimation_motion_model_test SOURCES motion_model_test.cpp
                   LIBS scooter::estimation)
 scooter_add_gtest(estimation_object_map_test SOURCES object_map_test.cpp
                   LIBS scooter::estimation)
+scooter_add_gtest(estimation_range_profile_localizer_test SOURCES range_profile_localizer_test.cpp
+                  LIBS scooter::estimation)

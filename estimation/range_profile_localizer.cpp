@@ -1,0 +1,519 @@
+// Range-profile localization of Kidono, Miura, Shirai 2002, section 2.5: the uncertainty
+// region split into n x n subregions (refined coarse-to-fine while the deadline allows),
+// orientations per candidate, the map's range profile cast from the object points near
+// the robot, the similarity of Eq. (11) minimized by Eq. (12-13), distinctiveness Eq. (17).
+#include "estimation/range_profile_localizer.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+namespace scooter::estimation {
+namespace {
+
+void require(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument("range-profile localizer: " + what);
+}
+
+Eigen::Matrix2d rotation(double theta) {
+  Eigen::Matrix2d r;
+  r << std::cos(theta), -std::sin(theta), std::sin(theta), std::cos(theta);
+  return r;
+}
+
+}  // namespace
+
+// The geometry of one search, fixed before any candidate is scored.
+struct RangeProfileLocalizer::Frame {
+  Eigen::Vector3d predicted = Eigen::Vector3d::Zero();
+  Eigen::Vector2d origin = Eigen::Vector2d::Zero();   // camera centre, robot frame
+  Eigen::Matrix2d rot = Eigen::Matrix2d::Identity();  // R(theta_hat)
+  double range = 6.0;
+  double rel_lo = 0.0;  // bearing of bin 0's lower edge, relative to theta_hat
+  int bin_count = 0;
+  double orient_half = 0.0;
+  double orient_step = 0.0;
+  int orient_count = 1;
+};
+
+RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : params_(params) {
+  require(params.subdivisions >= 1 && params.subdivisions <= 15,
+          "subdivisions must be in 1..15, got " + std::to_string(params.subdivisions));
+  require(std::isfinite(params.region_sigma) && params.region_sigma > 0.0,
+          "region_sigma must be > 0");
+  require(std::isfinite(params.min_region_halfwidth_m) && params.min_region_halfwidth_m > 0.0,
+          "min_region_halfwidth_m must be > 0");
+  require(params.max_levels >= 1 && params.max_levels <= 12,
+          "max_levels must be in 1..12, got " + std::to_string(params.max_levels));
+  require(std::isfinite(params.min_subregion_m) && params.min_subregion_m >= 0.0,
+          "min_subregion_m must be >= 0");
+  require(std::isfinite(params.orientation_sigma) && params.orientation_sigma >= 0.0,
+          "orientation_sigma must be >= 0");
+  require(std::isfinite(params.min_orientation_halfwidth_rad) &&
+              params.min_orientation_halfwidth_rad >= 0.0,
+          "min_orientation_halfwidth_rad must be >= 0");
+  require(std::isfinite(params.orientation_step_rad) && params.orientation_step_rad > 0.0,
+          "orientation_step_rad must be > 0, got " + std::to_string(params.orientation_step_rad));
+  require(params.max_orientations >= 1 && params.max_orientations <= 10'001,
+          "max_orientations must be in 1..10001");
+  require(std::isfinite(params.profile_bin_rad) && params.profile_bin_rad > 0.0,
+          "profile_bin_rad must be > 0, got " + std::to_string(params.profile_bin_rad));
+  require(std::isfinite(params.point_radius_m) && params.point_radius_m >= 0.0,
+          "point_radius_m must be >= 0");
+  require(std::isfinite(params.surface_tolerance_m) && params.surface_tolerance_m >= 0.0,
+          "surface_tolerance_m must be >= 0");
+  require(std::isfinite(params.refine_overlap) && params.refine_overlap >= 0.0 &&
+              params.refine_overlap < params.subdivisions - 1.0 + 1e-9,
+          "refine_overlap must be in 0..subdivisions-1");
+  require(std::isfinite(params.max_range_m) && params.max_range_m > 0.0,
+          "max_range_m must be > 0, got " + std::to_string(params.max_range_m));
+  require(std::isfinite(params.surface_min_spacing_m) && params.surface_min_spacing_m >= 0.0,
+          "surface_min_spacing_m must be >= 0");
+  require(std::isfinite(params.surface_min_orientation_rad) &&
+              params.surface_min_orientation_rad >= 0.0,
+          "surface_min_orientation_rad must be >= 0");
+  require(params.max_nearby_points > 0, "max_nearby_points must be > 0");
+  require(params.max_profile_bins >= 4, "max_profile_bins must be >= 4");
+  require(std::isfinite(params.min_alpha), "min_alpha must be finite");
+  require(std::isfinite(params.measurement_inflation) && params.measurement_inflation > 0.0,
+          "measurement_inflation must be > 0");
+  nearby_.reserve(params.max_nearby_points);
+  bins_.resize(params.max_profile_bins);
+  exact_.resize(params.max_profile_bins);
+  left_event_.resize(params.max_profile_bins);
+  projected_.resize(params.max_nearby_points);
+  const auto per_level = static_cast<std::size_t>(params.subdivisions * params.subdivisions);
+  level_scores_.resize(per_level);
+  level_orientations_.resize(per_level);
+  first_level_scores_.resize(per_level);
+}
+
+void RangeProfileLocalizer::gather(const ObjectMap& map, const Frame& frame, LocalizationFix& fix) {
+  nearby_.clear();
+  // All camera centres of the search lie within `slack` of the nominal one.
+  const Eigen::Vector2d camera = frame.predicted.head<2>() + frame.rot * frame.origin;
+  const double slack = fix.region_halfwidth.norm();
+  const double reach = frame.range + slack;
+  // Bounding box of the viewing sector from the nominal camera, grown by the slack.
+  Eigen::Vector2d lo = camera, hi = camera;
+  const double w_lo = frame.predicted.z() + frame.rel_lo;
+  const double w_hi = w_lo + frame.bin_count * params_.profile_bin_rad;
+  auto extend = [&](double bearing) {
+    const Eigen::Vector2d p =
+        camera + reach * Eigen::Vector2d(std::cos(bearing), std::sin(bearing));
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  };
+  extend(w_lo);
+  extend(w_hi);
+  for (int k = -8; k <= 8; ++k) {
+    const double axis = k * std::numbers::pi / 2;
+    if (axis > w_lo && axis < w_hi) extend(axis);
+  }
+  lo.array() -= slack;
+  hi.array() += slack;
+  const double reach2 = reach * reach;
+  map.for_each_in_box(lo, hi, [&](PointId, const MapPoint& m) {
+    if ((m.position - camera).squaredNorm() > reach2) return;
+    if (nearby_.size() == nearby_.capacity()) {
+      fix.nearby_truncated = true;
+      return;
+    }
+    nearby_.push_back(m.position);
+  });
+  fix.nearby_points = nearby_.size();
+}
+
+// The map's range profile seen from `camera`. Object points are sparse, so a bare point
+// per direction would let farther surfaces show through the gaps; a disc per point closes
+// the gaps but stands in front of a wall seen at a grazing angle. So: (1) discs of
+// point_radius_m give the front surface per bin; (2) each point on that front surface
+// (within surface_tolerance_m of it) writes its exact range into its own bin; (3) bins
+// between two exact bins of one surface are interpolated, the others keep the disc value.
+void RangeProfileLocalizer::cast(const Eigen::Vector2d& camera, const Frame& frame) {
+  const double bin = params_.profile_bin_rad;
+  const double inv_bin = 1.0 / bin;
+  const int count = frame.bin_count;
+  const int last = count - 1;
+  const double range = frame.range;
+  std::fill(bins_.begin(), bins_.begin() + count, range);
+  std::fill(exact_.begin(), exact_.begin() + count, std::numeric_limits<double>::infinity());
+  const double range2 = range * range;
+  std::size_t kept = 0;
+  for (const Eigen::Vector2d& p : nearby_) {
+    const Eigen::Vector2d v = p - camera;
+    const double r2 = v.squaredNorm();
+    if (r2 > range2 || r2 < 1e-6) continue;
+    const double r = std::sqrt(r2);
+    const double rel = wrap_angle(std::atan2(v.y(), v.x()) - frame.predicted.z()) - frame.rel_lo;
+    const double extent =
+        params_.point_radius_m >= r ? std::numbers::pi / 2 : std::asin(params_.point_radius_m / r);
+    int first = static_cast<int>(std::ceil((rel - extent) * inv_bin - 0.5));
+    int final_bin = static_cast<int>(std::floor((rel + extent) * inv_bin - 0.5));
+    const int own = static_cast<int>(std::floor(rel * inv_bin));
+    if (final_bin < first) first = final_bin = own;
+    if (final_bin < 0 || first > last) continue;
+    first = std::max(first, 0);
+    final_bin = std::min(final_bin, last);
+    for (int i = first; i <= final_bin; ++i) bins_[i] = std::min(bins_[i], r);
+    if (own >= 0 && own <= last) projected_[kept++] = {own, r};
+  }
+  for (std::size_t k = 0; k < kept; ++k) {
+    const auto [own, r] = projected_[k];
+    if (r <= bins_[own] + params_.surface_tolerance_m) exact_[own] = std::min(exact_[own], r);
+  }
+  // Gap filling. Events are exact bins and bins no disc covers (seen through to range).
+  // A covered bin between two exact bins of one surface is interpolated; otherwise it
+  // takes the nearer event, which puts an object's silhouette half-way to its neighbour
+  // instead of a whole disc radius beyond its last point.
+  auto is_exact = [&](int i) { return std::isfinite(exact_[i]); };
+  int last_event = -1;
+  for (int i = 0; i < count; ++i) {
+    if (is_exact(i) || bins_[i] >= range) last_event = i;
+    left_event_[i] = last_event;
+  }
+  int next_event = -1;
+  for (int i = last; i >= 0; --i) {
+    if (is_exact(i)) {
+      bins_[i] = exact_[i];
+      next_event = i;
+      continue;
+    }
+    if (bins_[i] >= range) {
+      next_event = i;
+      continue;
+    }
+    const int p = left_event_[i], q = next_event;
+    if (p >= 0 && q >= 0 && is_exact(p) && is_exact(q) &&
+        std::abs(exact_[p] - exact_[q]) <= params_.surface_tolerance_m) {
+      const double t = static_cast<double>(i - p) / (q - p);
+      bins_[i] = (1.0 - t) * exact_[p] + t * exact_[q];
+      continue;
+    }
+    auto value = [&](int e) { return is_exact(e) ? exact_[e] : range; };
+    if (p >= 0 && (q < 0 || i - p < q - i || (i - p == q - i && value(p) < value(q)))) {
+      bins_[i] = value(p);
+    } else if (q >= 0) {
+      bins_[i] = value(q);
+    }
+  }
+}
+
+// Kidono Eq. (11): S = sum over theta of |D_o(theta) - D_m(theta + offset)|, the map's
+// profile interpolated linearly between bin centres.
+double RangeProfileLocalizer::score_at(const RangeProfile& observed, const Frame& frame,
+                                       double offset_rad) const {
+  const double inv_bin = 1.0 / params_.profile_bin_rad;
+  const int last = frame.bin_count - 1;
+  double sum = 0.0;
+  const std::size_t n = observed.bearing_rad.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const double f = (observed.bearing_rad[k] + offset_rad - frame.rel_lo) * inv_bin - 0.5;
+    const double fl = std::floor(f);
+    const int i0 = std::clamp(static_cast<int>(fl), 0, last);
+    const int i1 = std::min(i0 + 1, last);
+    const double t = std::clamp(f - fl, 0.0, 1.0);
+    const double predicted = (1.0 - t) * bins_[i0] + t * bins_[i1];
+    sum += std::abs(std::min(observed.range_m[k], frame.range) - predicted);
+  }
+  return sum;
+}
+
+// Kidono Eq. (12): the best orientation for the candidate whose profile is in bins_.
+double RangeProfileLocalizer::score(const RangeProfile& observed, const Frame& frame,
+                                    int* best_orientation) {
+  double best = std::numeric_limits<double>::infinity();
+  for (int j = 0; j < frame.orient_count; ++j) {
+    const double s = score_at(observed, frame, -frame.orient_half + j * frame.orient_step);
+    if (s < best) {
+      best = s;
+      *best_orientation = j;
+    }
+  }
+  return best;
+}
+
+LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const RangeProfile& observed,
+                                                const PoseEstimate& predicted,
+                                                const SearchDeadline& deadline) {
+  LocalizationFix fix;
+  const std::size_t n_obs = observed.bearing_rad.size();
+  if (n_obs < 2 || observed.range_m.size() != n_obs) {
+    fix.reason = "range profile has fewer than 2 directions or mismatched lengths";
+    return fix;
+  }
+  for (std::size_t k = 0; k < n_obs; ++k) {
+    if (!std::isfinite(observed.bearing_rad[k]) || !std::isfinite(observed.range_m[k]) ||
+        (k > 0 && !(observed.bearing_rad[k] > observed.bearing_rad[k - 1]))) {
+      fix.reason = "range profile has a non-finite value or bearings that do not ascend";
+      return fix;
+    }
+  }
+  if (!predicted.mean.allFinite() || !predicted.covariance.allFinite() ||
+      !observed.origin.allFinite()) {
+    fix.reason = "predicted pose or camera origin is not finite";
+    return fix;
+  }
+
+  Frame frame;
+  frame.predicted = predicted.mean;
+  frame.origin = observed.origin;
+  frame.rot = rotation(predicted.mean.z());
+  frame.range = std::min(params_.max_range_m, observed.max_range_m);
+  const double sigma_theta = std::sqrt(std::max(predicted.covariance(2, 2), 0.0));
+  frame.orient_half =
+      std::max(params_.orientation_sigma * sigma_theta, params_.min_orientation_halfwidth_rad);
+  int count = 2 * static_cast<int>(std::ceil(frame.orient_half / params_.orientation_step_rad)) + 1;
+  count = std::min(count, params_.max_orientations | 1);
+  frame.orient_count = count;
+  frame.orient_step = count > 1 ? 2.0 * frame.orient_half / (count - 1) : 0.0;
+  if (count == 1) frame.orient_half = 0.0;
+  const double bin = params_.profile_bin_rad;
+  frame.rel_lo = observed.bearing_rad.front() - frame.orient_half - bin;
+  const double rel_hi = observed.bearing_rad.back() + frame.orient_half + bin;
+  frame.bin_count = static_cast<int>(std::ceil((rel_hi - frame.rel_lo) / bin)) + 1;
+  if (frame.bin_count > static_cast<int>(bins_.size()) ||
+      rel_hi - frame.rel_lo >= 2.0 * std::numbers::pi) {
+    fix.reason = "field of view plus orientation range exceeds max_profile_bins";
+    return fix;
+  }
+
+  // The uncertainty region: +-region_sigma along the eigenvectors of the position covariance.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(
+      predicted.covariance.topLeftCorner<2, 2>());
+  const Eigen::Matrix2d axes = eigen.eigenvectors();
+  Eigen::Vector2d half;
+  for (int a = 0; a < 2; ++a) {
+    half(a) = std::max(params_.region_sigma * std::sqrt(std::max(eigen.eigenvalues()(a), 0.0)),
+                       params_.min_region_halfwidth_m);
+  }
+  fix.region_axes = axes;
+  fix.region_halfwidth = half;
+  gather(map, frame, fix);
+  if (nearby_.empty()) {
+    fix.reason = "no map points near the predicted pose";
+    return fix;
+  }
+
+  const int n = params_.subdivisions;
+  const Eigen::Vector2d offset_camera = frame.rot * frame.origin;
+  Eigen::Vector2d centre = predicted.mean.head<2>();
+  Eigen::Vector2d best_position = centre;
+  int best_orientation = frame.orient_count / 2;
+  double best_score = std::numeric_limits<double>::infinity();
+  Eigen::Vector2d chosen_half = half;
+  bool have_surface = false;
+  Eigen::Matrix2d surface_cov_local = Eigen::Matrix2d::Zero();
+
+  for (int level = 0; level < params_.max_levels; ++level) {
+    if (level > 0 &&
+        (deadline.expired() || 2.0 * chosen_half.maxCoeff() < params_.min_subregion_m)) {
+      break;
+    }
+    int best_index = 0;
+    double level_best = std::numeric_limits<double>::infinity();
+    Eigen::Vector2d level_best_position = centre;
+    for (int a = 0; a < n; ++a) {
+      for (int b = 0; b < n; ++b) {
+        const Eigen::Vector2d local(-half(0) + (2 * a + 1) * half(0) / n,
+                                    -half(1) + (2 * b + 1) * half(1) / n);
+        const Eigen::Vector2d position = centre + axes * local;
+        cast(position + offset_camera, frame);
+        int orientation = 0;
+        const double s = score(observed, frame, &orientation);
+        const int index = a * n + b;
+        level_scores_[index] = s;
+        level_orientations_[index] = orientation;
+        if (s < level_best) {
+          level_best = s;
+          best_index = index;
+          level_best_position = position;
+        }
+      }
+    }
+    fix.positions += n * n;
+    if (level == 0)
+      std::copy(level_scores_.begin(), level_scores_.end(), first_level_scores_.begin());
+
+    // The curvature of S over this level's grid: a least-squares quadratic in the local
+    // axes, S = c + g^T d + d^T A d / 2, accumulated as fixed-size normal equations.
+    // Below surface_min_spacing_m the scores vary with how points fall into bins more than
+    // with the pose, and a fit there would invent curvature.
+    if (n >= 3 && 2.0 * half.minCoeff() / n >= params_.surface_min_spacing_m) {
+      Eigen::Matrix<double, 6, 6> normal = Eigen::Matrix<double, 6, 6>::Zero();
+      Eigen::Matrix<double, 6, 1> rhs = Eigen::Matrix<double, 6, 1>::Zero();
+      for (int a = 0; a < n; ++a) {
+        for (int b = 0; b < n; ++b) {
+          const double u = -1.0 + (2.0 * a + 1.0) / n;  // in units of half
+          const double v = -1.0 + (2.0 * b + 1.0) / n;
+          Eigen::Matrix<double, 6, 1> row;
+          row << 1.0, u, v, u * u, u * v, v * v;
+          normal += row * row.transpose();
+          rhs += row * level_scores_[a * n + b];
+        }
+      }
+      const Eigen::Matrix<double, 6, 1> beta = normal.ldlt().solve(rhs);
+      Eigen::Matrix2d hessian;
+      hessian << 2.0 * beta(3) / (half(0) * half(0)), beta(4) / (half(0) * half(1)),
+          beta(4) / (half(0) * half(1)), 2.0 * beta(5) / (half(1) * half(1));
+      const double det = hessian.determinant();
+      if (hessian(0, 0) > 0.0 && det > 0.0 && std::isfinite(det)) {
+        // S acts as a Laplace negative log-likelihood with scale b = S* / N (the mean
+        // absolute residual), so cov = b * A^-1, inflated for correlated columns.
+        const double b_scale = std::max(level_best / static_cast<double>(n_obs), 1e-4);
+        surface_cov_local = params_.measurement_inflation * b_scale * hessian.inverse();
+        const Eigen::Vector2d cell = 2.0 * half / n;
+        surface_cov_local.diagonal() += cell.cwiseProduct(cell) / 12.0;
+        have_surface = true;
+      }
+    }
+
+    best_score = level_best;
+    best_position = level_best_position;
+    best_orientation = level_orientations_[best_index];
+    centre = level_best_position;
+    chosen_half = half / n;                               // the chosen subregion
+    half = chosen_half * (1.0 + params_.refine_overlap);  // next search: it and a margin
+    fix.levels = level + 1;
+  }
+
+  // Sub-step orientation by a parabola through the best orientation and its neighbours
+  // m steps away (m steps span at least surface_min_orientation_rad, for the curvature).
+  cast(best_position + offset_camera, frame);
+  double offset = -frame.orient_half + best_orientation * frame.orient_step;
+  double orientation_var =
+      std::pow(frame.orient_half / std::max(params_.orientation_sigma, 1.0), 2);
+  if (frame.orient_count >= 3 && best_orientation > 0 &&
+      best_orientation < frame.orient_count - 1) {
+    const double s_minus = score_at(observed, frame, offset - frame.orient_step);
+    const double s_zero = score_at(observed, frame, offset);
+    const double s_plus = score_at(observed, frame, offset + frame.orient_step);
+    const double curvature = s_minus - 2.0 * s_zero + s_plus;
+    if (curvature > 0.0) {
+      offset += std::clamp(0.5 * (s_minus - s_plus) / curvature, -0.5, 0.5) * frame.orient_step;
+    }
+    const int m = std::max(
+        1, static_cast<int>(std::ceil(params_.surface_min_orientation_rad / frame.orient_step)));
+    const double wide = m * frame.orient_step;
+    const double wide_curvature =
+        (score_at(observed, frame, offset - wide) - 2.0 * score_at(observed, frame, offset) +
+         score_at(observed, frame, offset + wide)) /
+        (wide * wide);
+    if (wide_curvature > 0.0) {
+      const double b_scale = std::max(s_zero / static_cast<double>(n_obs), 1e-4);
+      orientation_var = params_.measurement_inflation * b_scale / wide_curvature +
+                        frame.orient_step * frame.orient_step / 12.0;
+    }
+  }
+  const double theta = wrap_angle(predicted.mean.z() + offset);
+  // The search ran over camera centres; the robot's front wheel is behind the camera.
+  const Eigen::Vector2d camera = best_position + offset_camera;
+  fix.pose << camera - rotation(theta) * frame.origin, theta;
+  fix.similarity = best_score;
+  fix.region_halfwidth = chosen_half;
+  fix.orientation_halfwidth_rad = 0.5 * frame.orient_step;
+
+  // Kidono Eq. (17) over the first level's candidates.
+  const auto first = static_cast<std::size_t>(n * n);
+  double mean = 0.0;
+  for (std::size_t i = 0; i < first; ++i) mean += first_level_scores_[i];
+  mean /= static_cast<double>(first);
+  double var = 0.0;
+  double first_best = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < first; ++i) {
+    var += (first_level_scores_[i] - mean) * (first_level_scores_[i] - mean);
+    first_best = std::min(first_best, first_level_scores_[i]);
+  }
+  fix.mean_similarity = mean;
+  fix.similarity_stddev = first > 1 ? std::sqrt(var / static_cast<double>(first - 1)) : 0.0;
+  fix.alpha = fix.similarity_stddev > 0.0 ? (mean - first_best) / fix.similarity_stddev : 0.0;
+
+  // The paper's reset: the minimal ellipse around a rectangle of half-widths h has
+  // semi-axes sqrt(2) h; that ellipse is the region_sigma one.
+  Eigen::Matrix2d region_local = Eigen::Matrix2d::Zero();
+  for (int a = 0; a < 2; ++a) {
+    region_local(a, a) = std::pow(std::sqrt(2.0) * chosen_half(a) / params_.region_sigma, 2);
+  }
+  fix.region_covariance.setZero();
+  fix.region_covariance.topLeftCorner<2, 2>() = axes * region_local * axes.transpose();
+  fix.region_covariance(2, 2) = frame.orient_step * frame.orient_step / 12.0;
+
+  fix.surface_curvature_ok = have_surface;
+  fix.measurement_covariance.setZero();
+  const Eigen::Matrix2d position_cov =
+      have_surface ? Eigen::Matrix2d(axes * surface_cov_local * axes.transpose())
+                   : Eigen::Matrix2d(predicted.covariance.topLeftCorner<2, 2>());
+  fix.measurement_covariance.topLeftCorner<2, 2>() =
+      0.5 * (position_cov + position_cov.transpose());
+  fix.measurement_covariance(2, 2) = orientation_var;
+
+  fix.valid = true;
+  fix.accepted = fix.alpha >= params_.min_alpha;
+  fix.reason = fix.accepted ? "" : "fix not distinct enough (alpha below min_alpha)";
+  return fix;
+}
+
+std::vector<double> RangeProfileLocalizer::predicted_profile(
+    const ObjectMap& map, const Eigen::Vector2d& camera, double theta,
+    const std::vector<double>& bearing_rad) {
+  std::vector<double> out;
+  if (bearing_rad.size() < 2) return out;
+  Frame frame;
+  frame.predicted << camera, theta;
+  frame.origin.setZero();
+  frame.rot = rotation(theta);
+  frame.range = params_.max_range_m;
+  frame.rel_lo = bearing_rad.front() - params_.profile_bin_rad;
+  frame.bin_count = std::min(static_cast<int>(bins_.size()),
+                             static_cast<int>(std::ceil((bearing_rad.back() - bearing_rad.front()) /
+                                                        params_.profile_bin_rad)) +
+                                 3);
+  LocalizationFix scratch;
+  gather(map, frame, scratch);
+  cast(camera, frame);
+  RangeProfile probe;
+  probe.bearing_rad = bearing_rad;
+  const double inv_bin = 1.0 / params_.profile_bin_rad;
+  for (double b : bearing_rad) {
+    const double f = (b - frame.rel_lo) * inv_bin - 0.5;
+    const int i0 = std::clamp(static_cast<int>(std::floor(f)), 0, frame.bin_count - 1);
+    const int i1 = std::min(i0 + 1, frame.bin_count - 1);
+    const double t = std::clamp(f - std::floor(f), 0.0, 1.0);
+    out.push_back((1.0 - t) * bins_[i0] + t * bins_[i1]);
+  }
+  return out;
+}
+
+PoseEstimate apply_fix_region_reset(const PoseEstimate& predicted, const LocalizationFix& fix) {
+  if (!fix.accepted) return predicted;
+  return {fix.pose, fix.region_covariance};
+}
+
+// A direct measurement z = (x, y, theta) with H = I: K = P (P + R)^-1, Joseph form.
+EkfUpdate apply_fix_ekf(const PoseEstimate& predicted, const LocalizationFix& fix,
+                        double gate_chi2) {
+  EkfUpdate out;
+  out.pose = predicted;
+  if (!fix.accepted) return out;
+  Eigen::Vector3d innovation = fix.pose - predicted.mean;
+  innovation.z() = wrap_angle(innovation.z());
+  const Eigen::Matrix3d s = predicted.covariance + fix.measurement_covariance;
+  const Eigen::LDLT<Eigen::Matrix3d> s_ldlt(s);
+  if (s_ldlt.info() != Eigen::Success || !s_ldlt.isPositive()) return out;
+  out.nis = innovation.dot(s_ldlt.solve(innovation));
+  if (!(out.nis <= gate_chi2)) return out;
+  const Eigen::Matrix3d gain = s_ldlt.solve(predicted.covariance).transpose();  // P S^-1
+  out.pose.mean = predicted.mean + gain * innovation;
+  out.pose.mean.z() = wrap_angle(out.pose.mean.z());
+  const Eigen::Matrix3d i_k = Eigen::Matrix3d::Identity() - gain;
+  Eigen::Matrix3d cov = i_k * predicted.covariance * i_k.transpose() +
+                        gain * fix.measurement_covariance * gain.transpose();
+  out.pose.covariance = 0.5 * (cov + cov.transpose());
+  out.applied = true;
+  return out;
+}
+
+}  // namespace scooter::estimation

@@ -1,0 +1,132 @@
+// Range-profile localization (Kidono, Miura, Shirai 2002, section 2.5, Eq. 11-13, 17):
+// candidate poses inside the predicted uncertainty region are scored by comparing the
+// observed range profile with the one the map predicts there; the best is the fix.
+// Two ways to use a fix: the paper's region reset, and an EKF measurement update.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "estimation/object_map.hpp"
+#include "estimation/observation.hpp"
+#include "estimation/pose.hpp"
+
+namespace scooter::estimation {
+
+// An absolute deadline the search checks between refinement levels. now_ns is a plain
+// function pointer (with a context for virtual clocks) so no std::function is involved;
+// a null now_ns means "no deadline".
+struct SearchDeadline {
+  int64_t at_ns = std::numeric_limits<int64_t>::max();
+  int64_t (*now_ns)(const void* context) = nullptr;
+  const void* context = nullptr;
+
+  bool expired() const { return now_ns != nullptr && now_ns(context) >= at_ns; }
+};
+
+struct LocalizerParams {
+  int subdivisions = 3;                           // n x n subregions per level (paper: 3 x 3)
+  double region_sigma = 3.0;                      // the uncertainty region is +-3 sigma
+  double min_region_halfwidth_m = 0.02;           // never search a smaller region
+  int max_levels = 5;                             // coarse-to-fine levels (1 = the paper's search)
+  double min_subregion_m = 0.004;                 // do not refine below this subregion size
+  double orientation_sigma = 3.0;                 // orientations within +-3 sigma_theta
+  double min_orientation_halfwidth_rad = 0.0175;  // 1 deg
+  double orientation_step_rad = 0.0044;           // 0.25 deg
+  int max_orientations = 121;
+  double profile_bin_rad = 0.0044;   // resolution of the predicted range profile
+  double point_radius_m = 0.05;      // angular extent of a map point when casting rays
+  double surface_tolerance_m = 0.3;  // points this far behind the discs' front still count
+                                     // as the front surface (grazing walls)
+  double refine_overlap = 0.5;       // next level searches the chosen subregion grown by
+                                     // this fraction (0 = strictly inside it)
+  double max_range_m = 6.0;          // the paper's 6 m
+  std::size_t max_nearby_points = 50'000;
+  std::size_t max_profile_bins = 4096;
+  double min_alpha = 0.0;                       // fixes less distinct than this are not accepted
+  double surface_min_spacing_m = 0.02;          // fit the similarity surface on no finer a grid
+  double surface_min_orientation_rad = 0.0175;  // and over no less than +-1 deg
+  double measurement_inflation = 4.0;           // neighbouring columns see the same surface: their
+                                       // errors are correlated, so the surface is optimistic
+};
+
+struct LocalizationFix {
+  bool valid = false;     // a fix was computed
+  bool accepted = false;  // valid and alpha >= min_alpha
+  const char* reason = "";
+  Eigen::Vector3d pose = Eigen::Vector3d::Zero();  // i*, phi*(i*) as a front-wheel pose
+  double similarity = 0.0;         // S(i*, phi*(i*)), Eq. (13), sum of |D_o - D_m| in m
+  double mean_similarity = 0.0;    // S-bar over the first-level candidates
+  double similarity_stddev = 0.0;  // sigma of those
+  double alpha = 0.0;              // Eq. (17): (S-bar - S*) / sigma
+  int levels = 0;                  // coarse-to-fine levels completed
+  int positions = 0;               // candidate positions scored
+  std::size_t nearby_points = 0;   // map points the predicted profiles were cast from
+  bool nearby_truncated = false;   // more than max_nearby_points were near
+  // The chosen subregion: axes (columns, world) and half-widths along them.
+  Eigen::Matrix2d region_axes = Eigen::Matrix2d::Identity();
+  Eigen::Vector2d region_halfwidth = Eigen::Vector2d::Zero();
+  double orientation_halfwidth_rad = 0.0;
+  // The paper's reset: the 3-sigma ellipse circumscribing the chosen subregion.
+  Eigen::Matrix3d region_covariance = Eigen::Matrix3d::Zero();
+  // From the curvature of the similarity surface around the fix (for the EKF).
+  Eigen::Matrix3d measurement_covariance = Eigen::Matrix3d::Zero();
+  bool surface_curvature_ok = false;  // false: the region covariance was used instead
+};
+
+class RangeProfileLocalizer {
+ public:
+  // Throws std::invalid_argument naming the parameter if one is out of range.
+  explicit RangeProfileLocalizer(const LocalizerParams& params);
+
+  // Allocation-free. The observed profile's bearings are robot-frame and ascending.
+  LocalizationFix localize(const ObjectMap& map, const RangeProfile& observed,
+                           const PoseEstimate& predicted, const SearchDeadline& deadline = {});
+
+  // The profile the map predicts from `camera` (world) for robot-frame bearings with the
+  // robot heading `theta`; for tests and diagnostics (allocates the result).
+  std::vector<double> predicted_profile(const ObjectMap& map, const Eigen::Vector2d& camera,
+                                        double theta, const std::vector<double>& bearing_rad);
+
+  const LocalizerParams& params() const { return params_; }
+
+ private:
+  struct Frame;  // per-call geometry of the search
+  void gather(const ObjectMap& map, const Frame& frame, LocalizationFix& fix);
+  void cast(const Eigen::Vector2d& camera, const Frame& frame);
+  double score(const RangeProfile& observed, const Frame& frame, int* best_orientation);
+  double score_at(const RangeProfile& observed, const Frame& frame, double offset_rad) const;
+
+  LocalizerParams params_;
+  std::vector<Eigen::Vector2d> nearby_;
+  std::vector<double> bins_;
+  std::vector<double> exact_;
+  std::vector<int> left_event_;
+  struct Projected {
+    int bin;
+    double range;
+  };
+  std::vector<Projected> projected_;
+  std::vector<double> level_scores_;
+  std::vector<int> level_orientations_;
+  std::vector<double> first_level_scores_;
+};
+
+// The paper's use of a fix: the pose becomes the fix, the position uncertainty region is
+// reset to circumscribe the chosen subregion, orientation uncertainty to the search step.
+PoseEstimate apply_fix_region_reset(const PoseEstimate& predicted, const LocalizationFix& fix);
+
+struct EkfUpdate {
+  PoseEstimate pose;
+  bool applied = false;
+  double nis = 0.0;  // normalized innovation squared
+};
+// The fix as a direct measurement of (x, y, theta) with fix.measurement_covariance;
+// rejected (pose unchanged) when its NIS exceeds gate_chi2 (3 degrees of freedom).
+EkfUpdate apply_fix_ekf(const PoseEstimate& predicted, const LocalizationFix& fix,
+                        double gate_chi2 = 16.27);
+
+}  // namespace scooter::estimation

@@ -1,0 +1,221 @@
+// Behaviour of range-profile localization (Kidono, Miura, Shirai 2002, Eq. 11-13, 17) on
+// synthetic maps, and of the two ways of using a fix (region reset, EKF update).
+#include "estimation/range_profile_localizer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <random>
+
+#include "tests/unit/estimation/synthetic_scene.hpp"
+
+namespace scooter::estimation {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct Room {
+  testing::Scene scene = testing::l_shaped_room();
+  ObjectMap map{[] {
+    MapParams p;
+    p.capacity = 20'000;
+    return p;
+  }()};
+  Room() { testing::fill_map(map, scene, 0.02, 0.01); }
+};
+
+PoseEstimate offset_prediction(const Eigen::Vector3d& truth, const Eigen::Vector3d& error,
+                               double sigma_xy, double sigma_theta) {
+  PoseEstimate p;
+  p.mean = truth + error;
+  p.covariance.diagonal() << sigma_xy * sigma_xy, sigma_xy * sigma_xy, sigma_theta * sigma_theta;
+  return p;
+}
+
+double position_error(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return (a.head<2>() - b.head<2>()).norm();
+}
+
+TEST(RangeProfileLocalizer, PredictedProfileOfTheTruePoseMatchesTheObservedOne) {
+  Room room;
+  RangeProfileLocalizer localizer({});
+  testing::CameraModel camera;
+  const Eigen::Vector3d truth(2.0, 1.5, 0.3);
+  const auto obs = testing::observe(room.scene, truth, camera);
+  const Eigen::Vector2d cam =
+      truth.head<2>() + Eigen::Rotation2Dd(truth.z()).toRotationMatrix() * camera.origin;
+  const auto predicted =
+      localizer.predicted_profile(room.map, cam, truth.z(), obs.profile.bearing_rad);
+  ASSERT_EQ(predicted.size(), obs.profile.range_m.size());
+  double sum = 0.0;
+  for (std::size_t k = 0; k < predicted.size(); ++k)
+    sum += std::abs(predicted[k] - obs.profile.range_m[k]);
+  // Discs of point_radius_m stand a little in front of the wall; a few cm on average.
+  EXPECT_LT(sum / static_cast<double>(predicted.size()), 0.06);
+}
+
+TEST(RangeProfileLocalizer, RecoversAnOffsetPoseInAnLShapedRoom) {
+  Room room;
+  RangeProfileLocalizer localizer({});
+  testing::CameraModel camera;
+  std::mt19937 rng(11);
+  const Eigen::Vector3d truths[] = {
+      {2.0, 1.5, 0.3}, {4.5, 1.0, -0.4}, {1.0, 3.0, -1.2}, {7.5, 1.0, 0.1}};
+  const Eigen::Vector3d error(0.08, -0.06, 1.5 * kDeg);
+  for (const auto& truth : truths) {
+    const auto obs = testing::observe(room.scene, truth, camera, &rng);
+    const auto predicted = offset_prediction(truth, error, 0.06, 1.5 * kDeg);
+    const auto fix = localizer.localize(room.map, obs.profile, predicted);
+    ASSERT_TRUE(fix.valid) << fix.reason;
+    EXPECT_TRUE(fix.accepted);
+    // The prediction is 0.1 m and 1.5 deg off; the noisy profile (sigma 3.6 cm at 3 m)
+    // gives the fix to a few cm.
+    EXPECT_LT(position_error(fix.pose, truth), 0.04)
+        << truth.transpose() << " -> " << fix.pose.transpose();
+    EXPECT_LT(std::abs(wrap_angle(fix.pose.z() - truth.z())), 0.75 * kDeg);
+    EXPECT_GT(fix.alpha, 0.5);  // the best subregion stands out from the rest (Eq. 17)
+    EXPECT_GT(fix.levels, 1);
+    EXPECT_LE(fix.similarity, fix.mean_similarity);
+  }
+}
+
+TEST(RangeProfileLocalizer, AnExpiredDeadlineStillGivesTheFirstLevelsAnswer) {
+  Room room;
+  RangeProfileLocalizer localizer({});
+  testing::CameraModel camera;
+  const Eigen::Vector3d truth(2.0, 1.5, 0.3);
+  const auto obs = testing::observe(room.scene, truth, camera);
+  const auto predicted = offset_prediction(truth, {0.08, -0.06, 0.0}, 0.06, 1.0 * kDeg);
+  SearchDeadline expired;
+  expired.at_ns = 0;
+  expired.now_ns = [](const void*) -> int64_t { return 1; };
+  const auto coarse = localizer.localize(room.map, obs.profile, predicted, expired);
+  const auto fine = localizer.localize(room.map, obs.profile, predicted);
+  ASSERT_TRUE(coarse.valid);
+  ASSERT_TRUE(fine.valid);
+  EXPECT_EQ(coarse.levels, 1);
+  EXPECT_EQ(coarse.positions, 9);
+  EXPECT_GT(fine.levels, 1);
+  // One 3x3 level resolves to a subregion of 2 * 0.18 / 3 = 0.12 m: within its half-diagonal.
+  EXPECT_LT(position_error(coarse.pose, truth), 0.09);
+  EXPECT_LT(position_error(fine.pose, truth), position_error(coarse.pose, truth) + 1e-9);
+  EXPECT_DOUBLE_EQ(coarse.alpha, fine.alpha);  // both from the first level
+}
+
+TEST(RangeProfileLocalizer, ReportsWhyThereIsNoFix) {
+  ObjectMap empty(MapParams{});
+  RangeProfileLocalizer localizer({});
+  testing::CameraModel camera;
+  const auto scene = testing::l_shaped_room();
+  const auto obs = testing::observe(scene, {2.0, 1.5, 0.3}, camera);
+  const auto predicted = offset_prediction({2.0, 1.5, 0.3}, Eigen::Vector3d::Zero(), 0.05, 0.01);
+  auto fix = localizer.localize(empty, obs.profile, predicted);
+  EXPECT_FALSE(fix.valid);
+  EXPECT_NE(std::string(fix.reason).find("no map points"), std::string::npos);
+
+  Room room;
+  RangeProfile broken = obs.profile;
+  broken.range_m.pop_back();
+  fix = localizer.localize(room.map, broken, predicted);
+  EXPECT_FALSE(fix.valid);
+  EXPECT_NE(std::string(fix.reason).find("mismatched lengths"), std::string::npos);
+  broken = obs.profile;
+  broken.range_m[3] = std::numeric_limits<double>::quiet_NaN();
+  fix = localizer.localize(room.map, broken, predicted);
+  EXPECT_FALSE(fix.valid);
+  EXPECT_NE(std::string(fix.reason).find("non-finite"), std::string::npos);
+}
+
+// In a long featureless corridor seen lengthwise, position along it is unobservable:
+// the similarity surface is flat along the corridor and the covariance must say so.
+TEST(RangeProfileLocalizer, MeasurementCovarianceFollowsTheShapeOfTheSimilaritySurface) {
+  testing::Scene corridor;
+  corridor.walls.push_back({{-60.0, 0.0}, {60.0, 0.0}});
+  corridor.walls.push_back({{-60.0, 2.0}, {60.0, 2.0}});
+  MapParams mp;
+  mp.capacity = 20'000;
+  ObjectMap map(mp);
+  testing::fill_map(map, corridor, 0.02, 0.01);
+  RangeProfileLocalizer localizer({});
+  testing::CameraModel camera;
+  const Eigen::Vector3d truth(0.0, 1.0, 0.0);
+  const auto obs = testing::observe(corridor, truth, camera);
+  const auto predicted = offset_prediction(truth, {0.05, 0.05, 0.0}, 0.06, 1.0 * kDeg);
+  const auto fix = localizer.localize(map, obs.profile, predicted);
+  ASSERT_TRUE(fix.valid) << fix.reason;
+  EXPECT_LT(std::abs(fix.pose.y() - truth.y()), 0.03);  // across: observable
+  const Eigen::Matrix3d& r = fix.measurement_covariance;
+  EXPECT_GT(r(0, 0), 10.0 * r(1, 1)) << r;
+  // The EKF takes the across-corridor correction and leaves the along one to the prior.
+  const auto update = apply_fix_ekf(predicted, fix);
+  ASSERT_TRUE(update.applied);
+  EXPECT_LT(std::abs(update.pose.mean.y() - truth.y()), 0.03);
+  EXPECT_LT(update.pose.covariance(1, 1), 0.25 * predicted.covariance(1, 1));
+  EXPECT_GT(update.pose.covariance(0, 0), 0.5 * predicted.covariance(0, 0));
+}
+
+TEST(FixUse, RegionResetCircumscribesTheChosenSubregion) {
+  Room room;
+  LocalizerParams params;
+  params.max_levels = 1;  // exactly the paper: one 3 x 3 division
+  RangeProfileLocalizer localizer(params);
+  testing::CameraModel camera;
+  const Eigen::Vector3d truth(2.0, 1.5, 0.3);
+  const auto obs = testing::observe(room.scene, truth, camera);
+  const auto predicted = offset_prediction(truth, {0.05, 0.0, 0.0}, 0.06, 1.0 * kDeg);
+  const auto fix = localizer.localize(room.map, obs.profile, predicted);
+  ASSERT_TRUE(fix.accepted);
+  const auto reset = apply_fix_region_reset(predicted, fix);
+  EXPECT_EQ(reset.mean, fix.pose);
+  // 3-sigma region 0.18 m -> subregion half-width 0.06 m -> ellipse semi-axis 0.0849 m.
+  EXPECT_NEAR(std::sqrt(reset.covariance(0, 0)), std::sqrt(2.0) * 0.06 / 3.0, 1e-9);
+  EXPECT_NEAR(std::sqrt(reset.covariance(1, 1)), std::sqrt(2.0) * 0.06 / 3.0, 1e-9);
+  EXPECT_LT(reset.covariance(2, 2), predicted.covariance(2, 2));
+}
+
+TEST(FixUse, EkfUpdateMovesTowardsTheFixAndShrinksTheCovariance) {
+  Room room;
+  RangeProfileLocalizer localizer({});
+  testing::CameraModel camera;
+  std::mt19937 rng(5);
+  const Eigen::Vector3d truth(4.5, 1.0, -0.4);
+  const auto obs = testing::observe(room.scene, truth, camera, &rng);
+  const auto predicted = offset_prediction(truth, {-0.07, 0.05, -1.0 * kDeg}, 0.06, 1.5 * kDeg);
+  const auto fix = localizer.localize(room.map, obs.profile, predicted);
+  ASSERT_TRUE(fix.accepted);
+  EXPECT_TRUE(fix.surface_curvature_ok);
+  const auto update = apply_fix_ekf(predicted, fix);
+  ASSERT_TRUE(update.applied);
+  EXPECT_LT(position_error(update.pose.mean, truth), 0.04);
+  EXPECT_LT(update.pose.covariance.trace(), 0.5 * predicted.covariance.trace());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(update.pose.covariance);
+  EXPECT_GT(eig.eigenvalues().minCoeff(), 0.0);
+}
+
+TEST(FixUse, EkfRejectsAFixFarOutsideThePrediction) {
+  PoseEstimate predicted;
+  predicted.covariance.diagonal() << 1e-4, 1e-4, 1e-5;
+  LocalizationFix fix;
+  fix.valid = fix.accepted = true;
+  fix.pose << 0.5, 0.0, 0.0;  // 50 sigma away
+  fix.measurement_covariance.diagonal() << 1e-4, 1e-4, 1e-5;
+  const auto update = apply_fix_ekf(predicted, fix);
+  EXPECT_FALSE(update.applied);
+  EXPECT_GT(update.nis, 16.27);
+  EXPECT_EQ(update.pose.mean, predicted.mean);
+}
+
+TEST(LocalizerParamsCheck, RejectsAZeroOrientationStepNamingIt) {
+  LocalizerParams p;
+  p.orientation_step_rad = 0.0;
+  try {
+    RangeProfileLocalizer localizer(p);
+    FAIL() << "accepted orientation_step_rad 0";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("orientation_step_rad must be > 0"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace scooter::estimation
