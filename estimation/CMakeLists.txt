@@ -7,5 +7,6 @@ scooter_add_library(estimation
     object_map.cpp
     viewpoint_history.cpp
     range_profile_localizer.cpp
+    map_file.cpp
   DEPS
     Eigen3::Eigen)

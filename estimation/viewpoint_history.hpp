@@ -44,6 +44,8 @@ class ViewpointHistory {
     return {ids_.data() + viewpoints_[i].first_id, viewpoints_[i].id_count};
   }
   std::size_t id_count() const { return ids_.size(); }
+  std::size_t capacity() const { return params_.capacity; }
+  std::size_t id_capacity() const { return params_.id_capacity; }
   uint64_t refused() const { return refused_; }
 
   // Removes the ids of points no longer in `map`, keeping order. Returns how many.

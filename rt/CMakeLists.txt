@@ -2,5 +2,6 @@
 scooter_add_library(rt
   SOURCES
     log.cpp
+    atomic_file.cpp
   DEPS
     spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)

@@ -6,3 +6,5 @@ scooter_add_gtest(estimation_object_map_test SOURCES object_map_test.cpp
                   LIBS scooter::estimation)
 scooter_add_gtest(estimation_range_profile_localizer_test SOURCES range_profile_localizer_test.cpp
                   LIBS scooter::estimation)
+scooter_add_gtest(estimation_map_file_test SOURCES map_file_test.cpp
+                  LIBS scooter::estimation scooter::rt)
