@@ -14,3 +14,5 @@ scooter_add_gtest(rt_alloc_guard_test SOURCES alloc_guard_test.cpp LIBS scooter_
 # "The loop does not allocate": every stage that joins the loop is added to this test.
 scooter_add_gtest(rt_loop_allocation_test SOURCES loop_allocation_test.cpp
                   LIBS scooter::rt scooter_alloc_guard)
+
+scooter_add_gtest(rt_atomic_file_test SOURCES atomic_file_test.cpp LIBS scooter::rt)
