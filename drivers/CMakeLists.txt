@@ -1,4 +1,5 @@
-# drivers: hardware interfaces and their backends (real Linux drivers and mocks).
+# drivers: hardware interfaces (top of this folder) and their backends (DESIGN.md sections
+# 4-6): real Linux drivers in v4l2/, socketcan/, gpiod/; stand-ins in mock/.
 scooter_add_library(drivers
   SOURCES
     can_bus.cpp
@@ -8,17 +9,6 @@ scooter_add_library(drivers
     mock/can_broker.cpp
     mock/can_unix.cpp
     mock/can_loopback.cpp
-  DEPS
-    scooter::rt Threads::Threads opencv_core)
-
-scooter_add_executable(scooter-canbus
-  SOURCES mock/can_broker_main.cpp
-  DEPS scooter::drivers CLI11::CLI11
-  INSTALL)
-
-# drivers: hardware interfaces and their backends (DESIGN.md sections 4-6).
-scooter_add_library(drivers
-  SOURCES
     stereo_camera_factory.cpp
     v4l2/frame_pairer.cpp
     v4l2/v4l2_device.cpp
@@ -26,21 +16,6 @@ scooter_add_library(drivers
     v4l2/v4l2_formats.cpp
     v4l2/v4l2_stereo_camera.cpp
     v4l2/v4l2_system.cpp
-  DEPS
-    scooter::rt opencv_core opencv_imgcodecs)
-
-# scooter-cameras: lists the V4L2 devices with their formats, sizes and rates.
-scooter_add_executable(scooter-cameras
-  SOURCES v4l2/tools/scooter_cameras.cpp
-  DEPS scooter::drivers CLI11::CLI11
-  INSTALL)
-# GCC 12 reports a false -Wnull-dereference inside CLI11 2.1's inlined string splitting.
-set_source_files_properties(v4l2/tools/scooter_cameras.cpp PROPERTIES
-  COMPILE_OPTIONS -Wno-null-dereference)
-
-# drivers: hardware interfaces and their backends (DESIGN.md sections 4-6).
-scooter_add_library(drivers
-  SOURCES
     gpio_debounce.cpp
     gpio_lines.cpp
     gpiod/gpiod_api.cpp
@@ -51,4 +26,16 @@ scooter_add_library(drivers
     mock/shm_object.cpp
     mock/shm_stereo_camera.cpp
   DEPS
-    scooter::rt PkgConfig::GPIOD opencv_core Threads::Threads)
+    scooter::rt PkgConfig::GPIOD Threads::Threads opencv_core opencv_imgcodecs)
+
+# scooter-canbus: the mock CAN bus broker (DESIGN.md section 4).
+scooter_add_executable(scooter-canbus
+  SOURCES mock/can_broker_main.cpp
+  DEPS scooter::drivers CLI11::CLI11
+  INSTALL)
+
+# scooter-cameras: lists the V4L2 devices with their formats, sizes and rates.
+scooter_add_executable(scooter-cameras
+  SOURCES v4l2/tools/scooter_cameras.cpp
+  DEPS scooter::drivers CLI11::CLI11
+  INSTALL)

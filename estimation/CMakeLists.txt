@@ -1,6 +1,7 @@
-# estimation: pure computation on numbers (no OS or driver headers). This part: the
-# stereo stage (edge-point matching, object points, range profile, dense disparity,
-# calibration and rectification).
+# estimation: pure computation on numbers (no OS or driver headers): the stereo stage
+# (edge-point matching, object points, range profile, dense disparity, calibration and
+# rectification), motion model, object map, viewpoint history, range-profile localization,
+# map file format.
 scooter_add_library(estimation
   SOURCES
     stereo_params.cpp
@@ -10,13 +11,6 @@ scooter_add_library(estimation
     rectification.cpp
     dense_disparity.cpp
     stereo_pipeline.cpp
-  DEPS
-    Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
-
-# estimation: pure computation on numbers (no OS or driver headers): motion model,
-# object map, viewpoint history, range-profile localization, map file format.
-scooter_add_library(estimation
-  SOURCES
     motion_model.cpp
     odometry_decoder.cpp
     object_map.cpp
@@ -24,4 +18,4 @@ scooter_add_library(estimation
     range_profile_localizer.cpp
     map_file.cpp
   DEPS
-    Eigen3::Eigen)
+    Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)

@@ -10,7 +10,6 @@ scooter_add_library(rt
     rt_setup.cpp
     sd_notify.cpp
     signals.cpp
-
     atomic_file.cpp
   DEPS
     spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)

@@ -16,8 +16,10 @@ function(scooter_add_gtest name)
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
   endif()
+  # gtest_discover_tests flattens a list value: escape the separators of several labels.
+  string(REPLACE ";" "\\;" labels "${ARG_LABELS}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 DISCOVERY_MODE PRE_TEST
-                       PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT}
+                       PROPERTIES LABELS "${labels}" TIMEOUT ${ARG_TIMEOUT}
                                   ENVIRONMENT "SCOOTER_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   if("concurrency" IN_LIST ARG_LABELS)
     set_property(GLOBAL APPEND PROPERTY SCOOTER_CONCURRENCY_TESTS ${name})
