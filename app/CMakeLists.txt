@@ -9,7 +9,7 @@ scooter_add_library(app
     mode_machine.cpp
     vehicle_link.cpp
   DEPS
-    scooter::config scooter::drivers scooter::rt fmt::fmt)
+    scooter::config scooter::drivers scooter::estimation scooter::rt fmt::fmt)
 
 scooter_add_executable(scooterd
   SOURCES scooterd_main.cpp

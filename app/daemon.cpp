@@ -47,6 +47,7 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
       vehicle_(backends.can != nullptr ? *backends.can
                                        : throw std::invalid_argument("daemon needs a CAN bus"),
                options.vehicle),
+      motion_(options.motion),
       events_(kEventQueueCapacity),
       commands_(kCommandQueueCapacity),
       results_(kCommandQueueCapacity),
@@ -54,6 +55,8 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
       reload_(options.reloadable) {
   executive_.add_stage({"sense", options.budgets.sense_ns, false},
                        [this](const rt::Deadline& d) { sense(d); });
+  executive_.add_stage({"predict", options.budgets.predict_ns, false},
+                       [this](const rt::Deadline& d) { predict(d); });
   executive_.add_stage({"control", options.budgets.control_ns, false},
                        [this](const rt::Deadline& d) { control(d); });
   executive_.add_stage({"actuate", options.budgets.actuate_ns, true},
@@ -103,6 +106,8 @@ void Daemon::update_health(int64_t now_ns) {
   raise(Health::kCanFault, vehicle_.bus_fault(), now_ns);
   raise(Health::kEcuFault, vehicle_.state().have_odometry && vehicle_.state().odometry.ecu_fault,
         now_ns);
+  raise(Health::kEncoderJump, vehicle_.state().jumps != jumps_seen_, now_ns);
+  jumps_seen_ = vehicle_.state().jumps;
   raise(Health::kDeadlineMisses,
         executive_.consecutive_deadline_misses() >= options_.reloadable.deadline_miss_limit,
         now_ns);
@@ -197,6 +202,19 @@ void Daemon::handle_commands(int64_t now_ns) {
   }
 }
 
+void Daemon::set_pose(const estimation::PoseEstimate& pose) { robot_.set_pose(pose); }
+
+void Daemon::predict(const rt::Deadline&) {
+  // Moon et al. Eq. (1)-(2): one prediction per ODOMETRY frame, with the pan the head reports.
+  const VehicleState& v = vehicle_.state();
+  const double pan = v.have_head ? v.head.pan_rad : 0.0;
+  for (size_t i = 0; i < v.step_count; ++i) {
+    const estimation::MotionInput u(v.steps[i].travel_m, v.steps[i].steering_rad, pan);
+    robot_ = motion_.predict(robot_, u);
+  }
+  robot_.mean(3) = pan;
+}
+
 void Daemon::control(const rt::Deadline&) {
   const int64_t now = clock_.now_ns();
   const Mode before = modes_.mode();
@@ -252,6 +270,8 @@ void Daemon::publish_status(int64_t now_ns) {
   s.odometry_age_ns = vehicle_.state().have_odometry ? now_ns - vehicle_.state().odometry_ns : -1;
   s.travel_m = travel_m_;
   s.manual = manual_;
+  s.pose = robot_.pose();
+  s.pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   status_.publish();
 }
 

@@ -14,6 +14,8 @@
 #include "app/vehicle_link.hpp"
 #include "drivers/can_bus.hpp"
 #include "drivers/gpio_lines.hpp"
+#include "estimation/motion_model.hpp"
+#include "estimation/pose.hpp"
 #include "rt/clock.hpp"
 #include "rt/executive.hpp"
 #include "rt/sd_notify.hpp"
@@ -44,6 +46,8 @@ struct DaemonStatus {
   int64_t odometry_age_ns = -1;  // -1: never received
   double travel_m = 0.0;         // front wheel travel since start (odometry)
   bool manual = false;
+  estimation::PoseEstimate pose;  // the loop's estimate of the front wheel's pose
+  double pan_rad = 0.0;           // the head's reported pan angle
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
@@ -74,6 +78,11 @@ class Daemon {
   // Sends zero speed and brake once, now (before READY, on SIGTERM, at exit).
   void send_safe_outputs();
 
+  // The loop's thread (or before the first cycle): the pose the estimate starts from, e.g.
+  // the teach run's origin.
+  void set_pose(const estimation::PoseEstimate& pose);
+  const estimation::RobotState& robot_state() const { return robot_; }
+
   // The loop's thread: mode and health.
   Mode mode() const { return modes_.mode(); }
   const HealthFlags& health() const { return health_; }
@@ -98,6 +107,7 @@ class Daemon {
 
  private:
   void sense(const rt::Deadline& deadline);
+  void predict(const rt::Deadline& deadline);
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -116,6 +126,9 @@ class Daemon {
   ModeMachine modes_;
   HealthFlags health_;
   PolicyDecision decision_;
+  estimation::MotionModel motion_;
+  estimation::RobotState robot_;
+  uint64_t jumps_seen_ = 0;
   drivers::DriveCommand drive_{};
   drivers::HeadCommand head_{};
   double travel_m_ = 0.0;

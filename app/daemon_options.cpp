@@ -43,6 +43,12 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.vehicle.max_frames_per_cycle = static_cast<size_t>(c.get_int("can.max_frames_per_cycle"));
   o.vehicle.heartbeat_period_ns =
       static_cast<int64_t>(std::llround(1e9 / c.get_double("can.heartbeat_hz")));
+  constexpr double kRad = std::numbers::pi / 180.0;
+  o.motion.wheelbase_m = c.get_double("robot.wheelbase_m");
+  o.motion.travel_variance_per_m = c.get_double("motion.travel_variance_per_m");
+  o.motion.steering_stddev_rad = c.get_double("motion.steering_stddev_deg") * kRad;
+  o.motion.pan_stddev_rad = c.get_double("motion.pan_stddev_deg") * kRad;
+  o.vehicle.max_step_m = c.get_double("motion.max_step_m");
   ReloadableOptions& r = o.reloadable;
   r.odometry_stale_ns = ms_to_ns(c.get_double("safety.odometry_stale_ms"));
   r.head_stale_ns = ms_to_ns(c.get_double("safety.head_stale_ms"));

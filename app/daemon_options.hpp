@@ -7,6 +7,7 @@
 
 #include "app/vehicle_link.hpp"
 #include "config/config.hpp"
+#include "estimation/motion_model.hpp"
 #include "rt/executive.hpp"
 #include "rt/rt_setup.hpp"
 
@@ -43,6 +44,7 @@ struct DaemonOptions {
   std::string camera_uri;
   std::string gpio_backend;
   VehicleLinkOptions vehicle;
+  estimation::MotionParams motion;
   ReloadableOptions reloadable;
   std::string control_socket;
   std::string state_dir;

@@ -2,6 +2,7 @@
 #include "app/vehicle_link.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <span>
 #include <variant>
 
@@ -16,6 +17,7 @@ void VehicleLink::sense(int64_t now_ns) {
   bus_.service(now_ns);
   state_.travel_since_last_sense_m = 0.0;
   state_.odometry_frames = 0;
+  state_.step_count = 0;
   const size_t n = bus_.read(std::span(rx_.data(), options_.max_frames_per_cycle));
   for (size_t i = 0; i < n; ++i) {
     const drivers::ReceivedMessage received = receiver_.receive(rx_[i]);
@@ -23,8 +25,20 @@ void VehicleLink::sense(int64_t now_ns) {
     const int64_t stamp = received.timestamp_ns != 0 ? received.timestamp_ns : now_ns;
     if (const auto* odo = std::get_if<drivers::Odometry>(&received.message)) {
       if (state_.have_odometry) {
-        state_.travel_since_last_sense_m +=
-            drivers::travel_delta_m(state_.odometry.travel_m, odo->travel_m);
+        const double ds = drivers::travel_delta_m(state_.odometry.travel_m, odo->travel_m);
+        if (std::abs(ds) > options_.max_step_m) {
+          ++state_.jumps;  // an impossible jump: keep the new reference, drop the travel
+        } else {
+          state_.travel_since_last_sense_m += ds;
+          if (state_.step_count < state_.steps.size()) {
+            state_.steps[state_.step_count++] = {ds, odo->steering_rad, stamp};
+          } else {
+            OdometryStep& last = state_.steps.back();
+            last.travel_m += ds;
+            last.steering_rad = odo->steering_rad;
+            last.timestamp_ns = stamp;
+          }
+        }
       }
       state_.odometry = *odo;
       state_.have_odometry = true;

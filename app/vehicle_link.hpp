@@ -18,7 +18,16 @@ struct VehicleLinkOptions {
   int64_t heartbeat_period_ns = 100'000'000;  // 10 Hz
   int64_t odometry_stale_ns = 50'000'000;
   int64_t head_stale_ns = 100'000'000;
+  double max_step_m = 0.5;  // larger travel between two frames is rejected
 };
+
+// One ODOMETRY frame's increment: the motion model's input (Moon et al. Eq. 1).
+struct OdometryStep {
+  double travel_m = 0.0;  // front-wheel travel since the previous frame (wrap-safe)
+  double steering_rad = 0.0;
+  int64_t timestamp_ns = 0;
+};
+inline constexpr size_t kMaxOdometrySteps = 64;
 
 // What the vehicle told us, as of the last sense().
 struct VehicleState {

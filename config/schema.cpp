@@ -89,6 +89,11 @@ constexpr KeySpec kSchema[] = {
   real("robot.max_speed_m_s", 1.0, 0.01, 5.0, "m/s", kHup, "Largest speed commanded in repeat and explore"),
   real("robot.accel_m_s2", 0.5, 0.01, 10.0, "m/s^2", kHup, "Largest acceleration and deceleration commanded"),
 
+  real("motion.travel_variance_per_m", 1.0e-4, 0.0, 1.0, "m^2/m", kRestart, "Odometry travel variance per metre travelled (Moon et al. Eq. 3: sigma_s^2 = k |s|)"),
+  real("motion.steering_stddev_deg", 0.5, 0.0, 10.0, "deg", kRestart, "Standard deviation of a steering-angle reading"),
+  real("motion.pan_stddev_deg", 0.2, 0.0, 10.0, "deg", kRestart, "Standard deviation of a pan-angle reading"),
+  real("motion.max_step_m", 0.5, 0.01, 10.0, "m", kRestart, "Largest plausible front-wheel travel between two ODOMETRY frames; more is an odometry fault"),
+
   real("head.pan_min_deg", -90.0, -180.0, 180.0, "deg", kRestart, "Right-most pan angle (+ = left)"),
   real("head.pan_max_deg", 90.0, -180.0, 180.0, "deg", kRestart, "Left-most pan angle (+ = left)"),
   real("head.max_rate_deg_s", 90.0, 1.0, 1000.0, "deg/s", kHup, "Largest pan rate commanded"),
@@ -111,6 +116,7 @@ constexpr SectionSpec kSections[] = {
   {"stereo", "Stereo geometry: intrinsics of the rectified pair and where it sits on the scooter (DESIGN.md section 7)."},
   {"gpio", "GPIO lines (DESIGN.md section 5), each \"CHIP:OFFSET\" or \"none\"."},
   {"robot", "The scooter's geometry and motion limits."},
+  {"motion", "The motion-uncertainty model of the pose prediction (Moon et al. section 2.1)."},
   {"head", "The pan head."},
   {"safety", "Thresholds of the health checks that raise faults (DESIGN.md section 10)."},
   {"control", "The control interface used by scooterctl."},

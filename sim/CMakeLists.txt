@@ -9,7 +9,21 @@ scooter_add_library(sim
     renderer.cpp
     plant.cpp
     person.cpp
+    mock_ecu.cpp
   DEPS
-    Eigen3::Eigen opencv_core opencv_imgproc fmt::fmt
+    scooter::drivers Eigen3::Eigen opencv_core opencv_imgproc fmt::fmt
   PRIVATE_DEPS
     tomlplusplus::tomlplusplus)
+
+# scooter-sim: the daemon's core (app) against the simulated scooter. The lockstep runner is a
+# library of its own so that tests run exactly what the program runs.
+add_library(scooter_sim_runner STATIC scooter_sim/lockstep.cpp scooter_sim/report.cpp)
+add_library(scooter::sim_runner ALIAS scooter_sim_runner)
+scooter_target_defaults(scooter_sim_runner)
+target_link_libraries(scooter_sim_runner PUBLIC scooter::sim scooter::app nlohmann_json::nlohmann_json
+                      opencv_imgcodecs)
+
+scooter_add_executable(scooter-sim
+  SOURCES scooter_sim/scooter_sim_main.cpp
+  DEPS scooter::sim_runner CLI11::CLI11
+  INSTALL)

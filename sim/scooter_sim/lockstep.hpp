@@ -1,0 +1,89 @@
+// scooter-sim's lockstep mode: the daemon's own core (app::Daemon, its stages and its
+// executive) on a virtual clock, against the simulated scooter — plant, mock ECU and head on
+// the in-process CAN bus, the simulated person — with ground truth recorded for the report.
+// Deterministic: the same world, seed and configuration give the same trajectory bit for bit.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "app/daemon_options.hpp"
+#include "config/config.hpp"
+#include "sim/plant.hpp"
+#include "sim/world.hpp"
+
+namespace scooter::sim {
+
+enum class Scenario : uint8_t { kTeach, kRepeat, kTeachRepeat, kExplore };
+const char* to_string(Scenario scenario);
+
+struct LockstepOptions {
+  Scenario scenario = Scenario::kTeach;
+  uint64_t seed = 1;
+  std::string gaze = "planned";
+  double max_duration_s = 0.0;     // 0: until the scenario ends (with a generous cap)
+  bool real_stage_timing = false;  // time stages with the real clock (not deterministic)
+  double plant_dt_s = 0.01;        // the ECU's 100 Hz
+};
+
+// One sample per daemon cycle.
+struct TrajectorySample {
+  double t_s = 0.0;
+  Pose2 truth;
+  Pose2 odometry;  // dead reckoning from the ECU's odometry alone
+  Pose2 estimate;  // the daemon's estimate
+  double estimate_sigma_xy_m = 0.0;
+  double clearance_m = 0.0;
+  int mode = 0;
+};
+
+struct PhaseResult {
+  bool ran = false;
+  double distance_m = 0.0;
+  double duration_s = 0.0;
+  double loc_error_mean_m = 0.0;
+  double loc_error_max_m = 0.0;
+  double odom_error_final_m = 0.0;
+  double final_error_m = 0.0;
+  double min_clearance_m = 0.0;
+  uint64_t collisions = 0;
+  std::vector<std::string> faults;
+  std::vector<TrajectorySample> trajectory;
+};
+
+struct StageTiming {
+  std::string name;
+  double budget_ms = 0.0;
+  std::optional<double> p50_ms, p99_ms, max_ms;
+  uint64_t overruns = 0;
+};
+
+struct LockstepResult {
+  PhaseResult teach;
+  uint64_t cycles = 0;
+  uint64_t deadline_misses = 0;
+  std::vector<StageTiming> stages;
+  double sim_time_s = 0.0;
+  double wall_time_s = 0.0;
+};
+
+// Progress for the console: phase, travelled distance, simulation time, speed-up.
+struct Progress {
+  const char* phase = "";
+  double distance_m = 0.0;
+  double sim_time_s = 0.0;
+  double wall_time_s = 0.0;
+};
+using ProgressFunction = std::function<void(const Progress&)>;
+
+// Throws std::runtime_error naming what is not available (e.g. a scenario not implemented).
+LockstepResult run_lockstep(const World& world, const config::Config& config,
+                            const LockstepOptions& options, const ProgressFunction& progress);
+
+// The plant's options from the configuration (robot geometry and limits) and the seed.
+PlantOptions plant_options(const config::Config& config, uint64_t seed);
+
+}  // namespace scooter::sim

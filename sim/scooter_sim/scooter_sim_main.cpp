@@ -1,0 +1,140 @@
+// scooter-sim: runs the daemon's own stack against the simulated scooter (DESIGN.md section 9):
+// in-process and lockstep on a virtual clock, deterministic for a seed, faster than real time.
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "config/config_error.hpp"
+#include "config/loader.hpp"
+#include "rt/atomic_file.hpp"
+#include "rt/log.hpp"
+#include "scooter_version.hpp"
+#include "sim/scooter_sim/lockstep.hpp"
+#include "sim/scooter_sim/report.hpp"
+#include "sim/world.hpp"
+
+namespace {
+
+constexpr int kExitUsage = 2;
+constexpr int kExitFailure = 1;
+
+scooter::sim::Scenario parse_scenario(const std::string& name) {
+  using scooter::sim::Scenario;
+  if (name == "teach") return Scenario::kTeach;
+  if (name == "repeat") return Scenario::kRepeat;
+  if (name == "teach-repeat") return Scenario::kTeachRepeat;
+  return Scenario::kExplore;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string world_file;
+  std::string config_file;
+  std::vector<std::string> overrides;
+  std::string scenario = "teach";
+  uint64_t seed = 1;
+  std::string gaze = "planned";
+  std::string map_file;
+  std::string report_file;
+  std::string plot_file;
+  std::string timing = "virtual";
+  double duration_s = 0.0;
+  bool quiet = false;
+  bool serve = false;
+
+  CLI::App app{"scooter-sim: the daemon's stack against a simulated scooter, in lockstep"};
+  app.set_version_flag("--version", std::string("scooter-sim ") + scooter::kVersion);
+  app.add_option("-w,--world", world_file, "World file (sim/worlds/*.toml)")->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("-c,--config", config_file, "Daemon configuration (default: schema defaults)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--set", overrides, "Override a configuration key (repeatable)")
+      ->type_name("KEY=VALUE");
+  app.add_option("--scenario", scenario, "What to run")
+      ->check(CLI::IsMember({"teach", "repeat", "teach-repeat", "explore"}))
+      ->capture_default_str();
+  app.add_option("--seed", seed, "Random seed of noise and the person")->capture_default_str();
+  app.add_option("--gaze", gaze, "Gaze policy in repeat")
+      ->check(CLI::IsMember({"planned", "forward", "sweep"}))
+      ->capture_default_str();
+  app.add_option("--map", map_file, "Map file: teach saves it, repeat loads it");
+  app.add_option("--report", report_file, "Write the JSON report here");
+  app.add_option("--plot", plot_file, "Write a PNG picture of the run here");
+  app.add_option("--timing", timing,
+                 "Stage times: 'virtual' (deterministic report, no durations) or 'real'")
+      ->check(CLI::IsMember({"virtual", "real"}))
+      ->capture_default_str();
+  app.add_option("--duration", duration_s, "Stop after this much simulated time, s (0: scenario end)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_flag("-q,--quiet", quiet, "Print only warnings and the summary");
+  app.add_flag("--serve", serve, "Real-time HIL mode on the mock bus and shm cameras");
+  CLI11_PARSE(app, argc, argv);
+
+  scooter::rt::setup_logging(quiet ? spdlog::level::warn : spdlog::level::info,
+                             scooter::rt::LogTarget::kStderr);
+  try {
+    if (serve) {
+      std::fprintf(stderr, "scooter-sim: --serve (real-time HIL mode) is not available in this "
+                           "build yet; run without it for the lockstep simulation\n");
+      return kExitUsage;
+    }
+    if (!map_file.empty()) {
+      std::fprintf(stderr, "scooter-sim: --map is not available yet: this build builds no map\n");
+      return kExitUsage;
+    }
+    scooter::config::ConfigSources sources;
+    if (!config_file.empty()) sources.file = config_file;
+    sources.overrides = overrides;
+    const scooter::config::Config config = scooter::config::load_config(sources);
+    scooter::sim::WorldOptions world_options;
+    world_options.robot_width_m = config.get_double("robot.width_m");
+    const scooter::sim::World world = scooter::sim::load_world(world_file, world_options);
+
+    scooter::sim::LockstepOptions options;
+    options.scenario = parse_scenario(scenario);
+    options.seed = seed;
+    options.gaze = gaze;
+    options.max_duration_s = duration_s;
+    options.real_stage_timing = timing == "real";
+    const auto progress = [quiet](const scooter::sim::Progress& p) {
+      if (quiet) return;
+      const double speedup = p.wall_time_s > 0 ? p.sim_time_s / p.wall_time_s : 0.0;
+      std::fprintf(stderr, "%s: %.1f m, sim %.1f s, %.0fx real time\n", p.phase, p.distance_m,
+                   p.sim_time_s, speedup);
+    };
+    const scooter::sim::LockstepResult result =
+        scooter::sim::run_lockstep(world, config, options, progress);
+
+    const auto report = scooter::sim::make_report(world, options, result);
+    const std::string text = report.dump(2) + "\n";
+    if (!report_file.empty()) {
+      scooter::rt::write_file_atomically(
+          report_file, {reinterpret_cast<const uint8_t*>(text.data()), text.size()});
+    }
+    if (!plot_file.empty()) {
+      const std::vector<uint8_t> png = scooter::sim::render_plot(world, result);
+      scooter::rt::write_file_atomically(plot_file, png);
+    }
+    const auto& t = result.teach;
+    std::printf(
+        "%s seed %llu %s: %.1f m in %.1f s sim (%.2f s wall, %.0fx), localization error mean "
+        "%.3f m max %.3f m, odometry final %.3f m, collisions %llu, faults %zu\n",
+        world.name.c_str(), static_cast<unsigned long long>(seed), scenario.c_str(), t.distance_m,
+        result.sim_time_s, result.wall_time_s,
+        result.wall_time_s > 0 ? result.sim_time_s / result.wall_time_s : 0.0,
+        t.loc_error_mean_m, t.loc_error_max_m, t.odom_error_final_m,
+        static_cast<unsigned long long>(t.collisions), t.faults.size());
+    return t.faults.empty() ? 0 : kExitFailure;
+  } catch (const scooter::config::ConfigError& e) {
+    std::fprintf(stderr, "scooter-sim: %s\n", e.what());
+    return scooter::config::kExitConfig;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "scooter-sim: %s\n", e.what());
+    return kExitFailure;
+  }
+}
