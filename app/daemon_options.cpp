@@ -34,7 +34,14 @@ DaemonOptions daemon_options(const config::Config& c) {
 
   o.can_uri = c.get_string("can.uri");
   o.camera_uri = c.get_string("camera.uri");
-  o.gpio_backend = c.get_string("gpio.backend");
+  o.gpio.backend = c.get_string("gpio.backend");
+  o.gpio.lines[drivers::index_of(drivers::GpioLine::kEstop)] = c.get_string("gpio.estop");
+  o.gpio.lines[drivers::index_of(drivers::GpioLine::kTeachButton)] =
+      c.get_string("gpio.teach_button");
+  o.gpio.lines[drivers::index_of(drivers::GpioLine::kStatusLed)] = c.get_string("gpio.status_led");
+  o.gpio.lines[drivers::index_of(drivers::GpioLine::kCameraTrigger)] =
+      c.get_string("gpio.camera_trigger");
+  o.gpio.debounce_ns = ms_to_ns(c.get_double("gpio.debounce_ms"));
   o.vehicle.ids.odometry = static_cast<uint32_t>(c.get_int("can.id_odometry"));
   o.vehicle.ids.head_state = static_cast<uint32_t>(c.get_int("can.id_head_state"));
   o.vehicle.ids.drive_command = static_cast<uint32_t>(c.get_int("can.id_drive_command"));

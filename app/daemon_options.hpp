@@ -7,6 +7,7 @@
 
 #include "app/vehicle_link.hpp"
 #include "config/config.hpp"
+#include "drivers/gpio_backend.hpp"
 #include "estimation/motion_model.hpp"
 #include "rt/executive.hpp"
 #include "rt/rt_setup.hpp"
@@ -42,7 +43,7 @@ struct DaemonOptions {
   std::string log_level = "info";
   std::string can_uri;
   std::string camera_uri;
-  std::string gpio_backend;
+  drivers::GpioOptions gpio;
   VehicleLinkOptions vehicle;
   estimation::MotionParams motion;
   ReloadableOptions reloadable;

@@ -21,6 +21,7 @@
 #include "config/config_error.hpp"
 #include "config/loader.hpp"
 #include "drivers/can_bus.hpp"
+#include "drivers/gpio_backend.hpp"
 #include "rt/clock.hpp"
 #include "rt/log.hpp"
 #include "rt/rt_setup.hpp"
@@ -138,12 +139,21 @@ int run_daemon(const Arguments& args) {
     return kExitSoftware;
   }
 
+  std::unique_ptr<scooter::drivers::GpioLines> gpio;
+  try {
+    gpio = scooter::drivers::open_gpio_lines(options.gpio);
+  } catch (const std::exception& e) {
+    spdlog::error("GPIO ({}): {}", options.gpio.backend, e.what());
+    return kExitSoftware;
+  }
+
   auto& signals = scooter::rt::install_signal_handlers();
   scooter::rt::SystemdNotifier notifier;
   scooter::rt::WatchdogPinger watchdog(notifier);
   scooter::rt::MonotonicClock clock;
   scooter::app::DaemonBackends backends;
   backends.can = can.get();
+  backends.gpio = gpio.get();
   backends.watchdog = &watchdog;
   scooter::app::Daemon daemon(options, backends, clock);
 

@@ -75,7 +75,7 @@ constexpr KeySpec kSchema[] = {
   integer("stereo.max_disparity_px", 64, 1, 1024, "px", kRestart, "Largest disparity searched"),
   real("stereo.max_range_m", 6.0, 0.1, 100.0, "m", kRestart, "Object points farther than this are not used"),
 
-  text("gpio.backend", "gpiod", "gpiod|mock", kRestart, "GPIO backend: libgpiod character device or the in-process mock"),
+  text("gpio.backend", "gpiod", "gpiod|mock|mock:NAME", kRestart, "GPIO backend: libgpiod character device, the in-process mock, or a mock shared with a test process (/dev/shm/scooter-gpio-NAME)"),
   text("gpio.estop", "gpiochip0:17", "", kRestart, "E-stop input, active low, edge events, debounced").checked(&is_gpio_line, kGpioForm),
   text("gpio.teach_button", "gpiochip0:27", "", kRestart, "Teach button input: starts and stops a teach run").checked(&is_gpio_line, kGpioForm),
   text("gpio.status_led", "gpiochip0:22", "", kRestart, "Status LED output: one blink pattern per mode").checked(&is_gpio_line, kGpioForm),

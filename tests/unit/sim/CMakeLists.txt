@@ -4,3 +4,4 @@ scooter_add_gtest(sim_renderer_test SOURCES renderer_test.cpp LIBS scooter::sim 
 scooter_add_gtest(sim_plant_test SOURCES plant_test.cpp LIBS scooter::sim)
 scooter_add_gtest(sim_person_test SOURCES person_test.cpp LIBS scooter::sim)
 scooter_add_gtest(sim_realtime_test SOURCES realtime_test.cpp LIBS scooter::sim)
+scooter_add_gtest(sim_mock_ecu_test SOURCES mock_ecu_test.cpp LIBS scooter::sim)

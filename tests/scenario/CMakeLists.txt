@@ -1,0 +1,3 @@
+# Scenario tests: the daemon's core in lockstep with the simulated scooter.
+scooter_add_gtest(scenario_teach_test SOURCES teach_scenario_test.cpp LIBS scooter::sim_runner
+                  LABELS scenario TIMEOUT 600)

@@ -1,0 +1,100 @@
+// The lockstep simulation as scooter-sim runs it: the daemon's core against the simulated
+// scooter, on shipped worlds, checked against ground truth.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <string>
+
+#include "config/loader.hpp"
+#include "sim/scooter_sim/lockstep.hpp"
+#include "sim/scooter_sim/report.hpp"
+#include "sim/world.hpp"
+
+namespace scooter::sim {
+namespace {
+
+std::string source_dir() {
+  const char* dir = std::getenv("SCOOTER_SOURCE_DIR");
+  return dir != nullptr ? dir : ".";
+}
+
+struct Run {
+  World world;
+  LockstepOptions options;
+  LockstepResult result;
+};
+
+Run teach(const std::string& world_name, uint64_t seed) {
+  Run run;
+  const config::Config config = config::load_config(source_dir() + "/config/sim.toml");
+  run.world = load_world(source_dir() + "/sim/worlds/" + world_name + ".toml");
+  run.options.scenario = Scenario::kTeach;
+  run.options.seed = seed;
+  run.result = run_lockstep(run.world, config, run.options, nullptr);
+  return run;
+}
+
+TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
+  const Run run = teach("lab", 1);
+  const PhaseResult& t = run.result.teach;
+  EXPECT_TRUE(t.faults.empty()) << t.faults.front();
+  EXPECT_EQ(t.collisions, 0u);
+  EXPECT_GT(t.distance_m, 8.0);
+  ASSERT_FALSE(t.trajectory.empty());
+  // The daemon saw the manual bit: TEACH for most of the run.
+  size_t teaching = 0;
+  for (const auto& s : t.trajectory) teaching += s.mode == 2 ? 1 : 0;
+  EXPECT_GT(teaching, t.trajectory.size() / 2);
+  // Its prediction integrates the CAN odometry like dead reckoning does (up to the frames'
+  // 0.1 mm / 0.01 deg quantization), and both drift from the truth.
+  const TrajectorySample& last = t.trajectory.back();
+  EXPECT_LT(std::hypot(last.estimate.x - last.odometry.x, last.estimate.y - last.odometry.y), 0.05);
+  EXPECT_GT(t.odom_error_final_m, 0.0);
+  // Its covariance grows with the distance travelled.
+  EXPECT_GT(last.estimate_sigma_xy_m, t.trajectory.front().estimate_sigma_xy_m);
+  EXPECT_GT(run.result.cycles, 100u);
+}
+
+TEST(TeachScenario, SameWorldSeedAndConfigGiveAByteIdenticalReport) {
+  const Run a = teach("partition", 3);
+  const Run b = teach("partition", 3);
+  EXPECT_EQ(make_report(a.world, a.options, a.result).dump(2),
+            make_report(b.world, b.options, b.result).dump(2));
+  const Run c = teach("partition", 4);
+  EXPECT_NE(make_report(a.world, a.options, a.result).dump(2),
+            make_report(c.world, c.options, c.result).dump(2));
+}
+
+TEST(TeachScenario, TheReportHasEveryContractKeyWithNullForWhatWasNotComputed) {
+  const Run run = teach("corridor", 2);
+  const auto r = make_report(run.world, run.options, run.result);
+  for (const char* key : {"world", "seed", "scenario", "gaze", "teach", "repeat", "timing"}) {
+    EXPECT_TRUE(r.contains(key)) << key;
+  }
+  for (const char* key : {"distance_m", "map_points", "loc_error_mean_m", "loc_error_max_m",
+                          "odom_error_final_m", "map_error_mean_m"}) {
+    EXPECT_TRUE(r["teach"].contains(key)) << key;
+  }
+  EXPECT_TRUE(r["teach"]["map_points"].is_null());
+  EXPECT_TRUE(r["repeat"]["reached_goal"].is_null());
+  EXPECT_TRUE(r["gaze"].contains("viewpoints"));
+  EXPECT_TRUE(r["timing"]["stages"].contains("sense"));
+  EXPECT_TRUE(r["timing"]["stages"]["sense"]["p99_ms"].is_null());  // virtual clock
+  EXPECT_EQ(r["world"], run.world.name);
+}
+
+TEST(TeachScenario, RepeatIsRefusedClearlyUntilItExists) {
+  const config::Config config = config::load_config(source_dir() + "/config/sim.toml");
+  const World world = load_world(source_dir() + "/sim/worlds/lab.toml");
+  LockstepOptions options;
+  options.scenario = Scenario::kRepeat;
+  try {
+    run_lockstep(world, config, options, nullptr);
+    FAIL() << "repeat ran";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("not available"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace scooter::sim
