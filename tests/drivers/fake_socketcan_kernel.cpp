@@ -18,7 +18,7 @@ can_frame make_can_frame(canid_t id, std::vector<uint8_t> bytes) {
   can_frame f{};
   f.can_id = id;
   f.len = static_cast<uint8_t>(std::min<size_t>(bytes.size(), CAN_MAX_DLEN));
-  std::memcpy(f.data, bytes.data(), f.len);
+  if (f.len > 0) std::memcpy(f.data, bytes.data(), f.len);
   return f;
 }
 

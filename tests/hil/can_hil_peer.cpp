@@ -1,5 +1,5 @@
-// One side of the two-process mock CAN bus test: "ecu" answers each DRIVE_COMMAND with
-// an ODOMETRY frame; "daemon" sends commands one at a time and checks every answer.
+// One side of the two-process mock CAN bus test: "ecu" publishes ODOMETRY and answers each
+// DRIVE_COMMAND; "daemon" sends commands one at a time and checks every answer.
 // Both go through open_can_bus("unix:PATH"), the codec and the receive checks.
 #include <cmath>
 #include <cstdio>
@@ -39,31 +39,40 @@ bool wait_connected(CanBus& bus) {
   return bus.state() == BusState::kOk;
 }
 
+// Publishes ODOMETRY every 10 ms like a real ECU, and at once after each DRIVE_COMMAND:
+// travel counts the commands received, steering and drive-enabled echo the last one.
 int run_ecu(CanBus& bus) {
   CanEncoder encoder;
   CanReceiver receiver;
   std::vector<CanFrame> frames(32);
+  Odometry odometry;
   int commands = 0;
+  int64_t next_publish = 0;
   const int64_t end = now_ns() + 120 * kSecond;
   while (now_ns() < end) {
     bus.service(now_ns());
     const size_t n = bus.read(frames);
+    bool publish = now_ns() >= next_publish;
     for (size_t i = 0; i < n; ++i) {
       const ReceivedMessage m = receiver.receive(frames[i]);
       if (const auto* command = std::get_if<DriveCommand>(&m.message)) {
         ++commands;
-        Odometry odometry;
         odometry.travel_m = commands * kTravelPerCommandM;
         odometry.steering_rad = command->steering_rad;
         odometry.drive_enabled = command->enable;
-        while (!bus.write(encoder(odometry))) nap();
+        publish = true;
       } else if (const auto* beat = std::get_if<Heartbeat>(&m.message)) {
         if (beat->mode == HeartbeatMode::kEstop) {
-          std::printf("ecu: %d commands, %llu rejected frames\n", commands,
+          std::printf("ecu: %d commands, %llu lost, %llu rejected frames\n", commands,
+                      static_cast<unsigned long long>(receiver.counts().drive_command.lost),
                       static_cast<unsigned long long>(receiver.counts().rejected()));
           return receiver.counts().rejected() == 0 ? 0 : 1;
         }
       }
+    }
+    if (publish) {
+      while (!bus.write(encoder(odometry))) nap();
+      next_publish = now_ns() + 10'000'000;
     }
     if (n == 0) nap();
   }
@@ -71,10 +80,37 @@ int run_ecu(CanBus& bus) {
   return 1;
 }
 
+// Waits for ODOMETRY frames until one satisfies `done`; every frame must pass `valid`.
+template <typename Done, typename Valid>
+bool await_odometry(CanBus& bus, CanReceiver& receiver, Done done, Valid valid) {
+  std::vector<CanFrame> frames(32);
+  const int64_t end = now_ns() + 20 * kSecond;
+  while (now_ns() < end) {
+    const size_t n = bus.read(frames);
+    for (size_t i = 0; i < n; ++i) {
+      const ReceivedMessage m = receiver.receive(frames[i]);
+      const auto* odometry = std::get_if<Odometry>(&m.message);
+      if (odometry == nullptr) continue;
+      if (!valid(*odometry)) return false;
+      if (done(*odometry)) return true;
+    }
+    if (n == 0) nap();
+  }
+  std::fprintf(stderr, "daemon: no expected ODOMETRY within 20 s\n");
+  return false;
+}
+
+// Sends DRIVE_COMMANDs one at a time; each must come back as ODOMETRY whose travel has
+// advanced by exactly one step and which echoes the command.
 int run_daemon(CanBus& bus, int count) {
   CanEncoder encoder;
   CanReceiver receiver;
-  std::vector<CanFrame> frames(32);
+  // The ECU is there once it publishes; only then do commands have a listener.
+  if (!await_odometry(
+          bus, receiver, [](const Odometry&) { return true; },
+          [](const Odometry&) { return true; })) {
+    return 1;
+  }
   for (int k = 1; k <= count; ++k) {
     DriveCommand command;
     command.speed_m_s = 0.5;
@@ -84,29 +120,21 @@ int run_daemon(CanBus& bus, int count) {
       bus.service(now_ns());
       nap();
     }
-    bool answered = false;
-    const int64_t end = now_ns() + 10 * kSecond;
-    while (!answered && now_ns() < end) {
-      const size_t n = bus.read(frames);
-      for (size_t i = 0; i < n; ++i) {
-        const ReceivedMessage m = receiver.receive(frames[i]);
-        const auto* odometry = std::get_if<Odometry>(&m.message);
-        if (odometry == nullptr) continue;
-        if (std::abs(odometry->travel_m - k * kTravelPerCommandM) > 1e-6 ||
-            std::abs(odometry->steering_rad - command.steering_rad) > 1e-4 ||
-            odometry->drive_enabled != command.enable) {
-          std::fprintf(stderr, "daemon: command %d answered with travel %.4f steering %.5f\n", k,
-                       odometry->travel_m, odometry->steering_rad);
-          return 1;
-        }
-        answered = true;
+    const double before_m = (k - 1) * kTravelPerCommandM;
+    const double after_m = k * kTravelPerCommandM;
+    auto valid = [&](const Odometry& o) {
+      const bool ok = std::abs(o.travel_m - before_m) < 1e-6 ||
+                      (std::abs(o.travel_m - after_m) < 1e-6 &&
+                       std::abs(o.steering_rad - command.steering_rad) < 1e-4 &&
+                       o.drive_enabled == command.enable);
+      if (!ok) {
+        std::fprintf(stderr, "daemon: command %d: unexpected travel %.4f steering %.5f\n", k,
+                     o.travel_m, o.steering_rad);
       }
-      if (n == 0) nap();
-    }
-    if (!answered) {
-      std::fprintf(stderr, "daemon: no answer to command %d within 10 s\n", k);
-      return 1;
-    }
+      return ok;
+    };
+    auto answered = [&](const Odometry& o) { return std::abs(o.travel_m - after_m) < 1e-6; };
+    if (!await_odometry(bus, receiver, answered, valid)) return 1;
   }
   Heartbeat stop;
   stop.mode = HeartbeatMode::kEstop;
