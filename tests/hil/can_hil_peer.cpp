@@ -71,7 +71,9 @@ int run_ecu(CanBus& bus) {
       }
     }
     if (publish) {
-      while (!bus.write(encoder(odometry))) nap();
+      // A frame the queue refused is retried as is: re-encoding would skip a counter.
+      const CanFrame frame = encoder(odometry);
+      while (!bus.write(frame)) nap();
       next_publish = now_ns() + 10'000'000;
     }
     if (n == 0) nap();
@@ -85,6 +87,7 @@ template <typename Done, typename Valid>
 bool await_odometry(CanBus& bus, CanReceiver& receiver, Done done, Valid valid) {
   std::vector<CanFrame> frames(32);
   const int64_t end = now_ns() + 20 * kSecond;
+  bool finished = false;
   while (now_ns() < end) {
     const size_t n = bus.read(frames);
     for (size_t i = 0; i < n; ++i) {
@@ -92,8 +95,9 @@ bool await_odometry(CanBus& bus, CanReceiver& receiver, Done done, Valid valid) 
       const auto* odometry = std::get_if<Odometry>(&m.message);
       if (odometry == nullptr) continue;
       if (!valid(*odometry)) return false;
-      if (done(*odometry)) return true;
+      finished = finished || done(*odometry);
     }
+    if (finished) return true;  // after the whole batch: every frame goes through the checks
     if (n == 0) nap();
   }
   std::fprintf(stderr, "daemon: no expected ODOMETRY within 20 s\n");
@@ -116,7 +120,8 @@ int run_daemon(CanBus& bus, int count) {
     command.speed_m_s = 0.5;
     command.steering_rad = (k % 100) * 0.001;
     command.enable = (k % 2) == 0;
-    while (!bus.write(encoder(command))) {
+    const CanFrame frame = encoder(command);
+    while (!bus.write(frame)) {
       bus.service(now_ns());
       nap();
     }
@@ -138,7 +143,8 @@ int run_daemon(CanBus& bus, int count) {
   }
   Heartbeat stop;
   stop.mode = HeartbeatMode::kEstop;
-  while (!bus.write(encoder(stop))) nap();
+  const CanFrame stop_frame = encoder(stop);
+  while (!bus.write(stop_frame)) nap();
   const CanReceiverCounts c = receiver.counts();
   std::printf("daemon: %d round trips, %llu odometry frames, %llu lost, %llu rejected\n", count,
               static_cast<unsigned long long>(c.odometry.accepted),
