@@ -33,10 +33,11 @@ TEST(ShmRingConcurrency, TornSlotsAreDetectedAndNeverDelivered) {
   ShmStereoCamera camera(options);
   ASSERT_TRUE(camera.start(nullptr));
 
-  // Two patterns are enough for the writer (pattern of sequence k % 2); the reader checks
-  // the frame against the pattern its sequence number says.
-  std::array<cv::Mat, 4> images;
-  for (int i = 0; i < 4; ++i) {
+  // Three patterns, frame k carrying pattern k % 3: frames k and k + 2, which share a slot,
+  // differ, so a copy that mixes them is caught. The reader checks each frame against the
+  // pattern its sequence number says.
+  std::array<cv::Mat, 6> images;
+  for (int i = 0; i < 6; ++i) {
     images[static_cast<size_t>(i)].create(kHeight, kWidth, CV_8UC1);
     testing::fill_pattern(images[static_cast<size_t>(i)], static_cast<uint64_t>(i / 2), i % 2);
   }
@@ -44,7 +45,7 @@ TEST(ShmRingConcurrency, TornSlotsAreDetectedAndNeverDelivered) {
   std::thread writer_thread([&] {
     while (!stop.load(std::memory_order_relaxed)) {
       const uint64_t k = writer.published();
-      const size_t p = static_cast<size_t>(k % 2) * 2;
+      const size_t p = static_cast<size_t>(k % 3) * 2;
       writer.publish(images[p], images[p + 1], static_cast<int64_t>(k * 1000 + 7));
     }
   });
@@ -61,8 +62,8 @@ TEST(ShmRingConcurrency, TornSlotsAreDetectedAndNeverDelivered) {
     if (delivered > 0 && frame.sequence <= last_sequence) backwards = true;
     last_sequence = frame.sequence;
     ++delivered;
-    const bool whole = testing::matches_pattern(frame.left, frame.sequence % 2, 0) &&
-                       testing::matches_pattern(frame.right, frame.sequence % 2, 1) &&
+    const bool whole = testing::matches_pattern(frame.left, frame.sequence % 3, 0) &&
+                       testing::matches_pattern(frame.right, frame.sequence % 3, 1) &&
                        frame.timestamp_ns == static_cast<int64_t>(frame.sequence * 1000 + 7);
     if (!whole) ++broken;
   }
