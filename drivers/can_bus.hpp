@@ -27,11 +27,11 @@ const char* to_string(BusState state);
 struct CanStats {
   uint64_t rx_frames = 0;
   uint64_t tx_frames = 0;
-  uint64_t rx_dropped = 0;  // frames lost before we read them (kernel overflow, broker)
-  uint64_t tx_dropped = 0;  // writes that could not be queued (ENOBUFS, EAGAIN)
-  uint64_t tx_errors = 0;   // writes that failed for another reason
-  uint64_t bus_errors = 0;  // error frames / controller problems reported by the bus
-  uint64_t malformed = 0;   // messages of the wrong size or shape, discarded
+  uint64_t rx_dropped = 0;   // frames lost before we read them (kernel overflow, broker)
+  uint64_t tx_dropped = 0;   // writes that could not be queued (ENOBUFS, EAGAIN)
+  uint64_t tx_errors = 0;    // writes that failed for another reason
+  uint64_t bus_errors = 0;   // error frames / controller problems reported by the bus
+  uint64_t malformed = 0;    // messages of the wrong size or shape, discarded
   uint64_t reconnects = 0;
 };
 

@@ -11,10 +11,10 @@ namespace scooter::drivers {
 // A left/right pair of 8-bit grey images. The caller owns the images and allocates them
 // once (start-up); latest() copies into them without reallocating when sizes match.
 struct StereoFrame {
-  cv::Mat left;              // CV_8UC1
-  cv::Mat right;             // CV_8UC1
-  int64_t timestamp_ns = 0;  // CLOCK_MONOTONIC (or simulation time) of the exposure
-  uint64_t sequence = 0;     // pair sequence number, increasing by one per captured pair
+  cv::Mat left;             // CV_8UC1
+  cv::Mat right;            // CV_8UC1
+  int64_t timestamp_ns = 0; // CLOCK_MONOTONIC (or simulation time) of the exposure
+  uint64_t sequence = 0;    // pair sequence number, increasing by one per captured pair
 };
 
 struct CameraStats {
