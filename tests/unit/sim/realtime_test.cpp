@@ -1,10 +1,8 @@
 // The per-cycle calls of the simulation (render, plant step, person update, ground-truth
-// queries) do not allocate once set up: counted with a replaced global operator new.
+// queries) do not allocate once set up: counted by a replaced global operator new.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cstdlib>
-#include <new>
 #include <string>
 
 #include "sim/ground_truth.hpp"
@@ -12,21 +10,8 @@
 #include "sim/plant.hpp"
 #include "sim/renderer.hpp"
 
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
+// Allocations since start (alloc_counter.cpp).
+long allocation_count();
 
 namespace scooter::sim {
 namespace {
@@ -45,7 +30,7 @@ TEST(SimRealtime, StepsRendersAndQueriesWithoutAllocating) {
   StereoTruth truth;
   renderer.render(plant.pose(), 0.0, left, right, &truth);  // sizes the caller's buffers
 
-  const long before = g_allocations.load();
+  const long before = allocation_count();
   double sink = 0.0;
   for (int i = 0; i < 400; ++i) {
     const PersonCommand c = person.update(plant.pose(), 0.01);
@@ -57,7 +42,7 @@ TEST(SimRealtime, StepsRendersAndQueriesWithoutAllocating) {
   }
   renderer.set_phase(Phase::kRepeat);
   renderer.render(plant.pose(), 0.0, left, right, &truth);
-  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(allocation_count() - before, 0);
   EXPECT_GT(sink, 0.0);
   EXPECT_GT(plant.travel(), 1.0);
 }
