@@ -42,6 +42,7 @@ ObjectPointExtractor::ObjectPointExtractor(const StereoParams& params) : params_
   const auto width = static_cast<size_t>(params_.camera.width);
   bins_ = params_.max_disparity_px + 2;  // lround(d) of d in [min - 0.5, max + 0.5]
   histogram_.assign(width * static_cast<size_t>(bins_), 0);
+  own_.assign(width * static_cast<size_t>(bins_), 0);
   selected_.assign(width, -1);
   sum_.assign(width, 0.0);
   count_.assign(width, 0);
@@ -52,6 +53,7 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
   stats_ = ObjectPointStats{};
   points.clear();
   std::fill(histogram_.begin(), histogram_.end(), uint16_t{0});
+  std::fill(own_.begin(), own_.end(), uint8_t{0});
   const CameraModel& cam = params_.camera;
   const double fb = cam.focal_px * cam.baseline_m;
 
@@ -87,7 +89,11 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
     if (bin < 0 || bin >= bins_) continue;
     // A match votes in its own column and both neighbours: edge features are sparse
     // along a row (one per edge crossing), so a near surface with coarse texture would
-    // otherwise lose columns to the finer-textured background above or below it.
+    // otherwise lose columns to the finer-textured background above or below it. A
+    // column only takes a disparity it has a match of its own near (own_), so votes do
+    // not spill past an object's edge.
+    own_[static_cast<size_t>(m.x_right) * static_cast<size_t>(bins_) + static_cast<size_t>(bin)] =
+        1;
     for (int x = std::max(0, m.x_right - 1); x <= std::min(cam.width - 1, m.x_right + 1); ++x) {
       uint16_t& cell = histogram_[static_cast<size_t>(x) * static_cast<size_t>(bins_) +
                                   static_cast<size_t>(bin)];
@@ -101,12 +107,15 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
   // disparity sits on a bin boundary is not split into two halves that each miss the
   // threshold; the selected disparity is then the local mode among those three bins.
   for (int x = 0; x < cam.width; ++x) {
-    const uint16_t* h = histogram_.data() + static_cast<size_t>(x) * static_cast<size_t>(bins_);
+    const size_t row = static_cast<size_t>(x) * static_cast<size_t>(bins_);
+    const uint16_t* h = histogram_.data() + row;
+    const uint8_t* own = own_.data() + row;
     int16_t chosen = -1;
     for (int b = bins_ - 1; b >= 0; --b) {
       const int below = b > 0 ? h[b - 1] : 0;
       const int above = b + 1 < bins_ ? h[b + 1] : 0;
       if (below + h[b] + above < params_.histogram_threshold) continue;
+      if (!own[b] && !(b > 0 && own[b - 1]) && !(b + 1 < bins_ && own[b + 1])) continue;
       int mode = b + 1 < bins_ ? b + 1 : b;
       for (int k = mode - 1; k >= std::max(0, b - 1); --k) {
         if (h[k] > h[mode]) mode = k;

@@ -51,7 +51,8 @@ class ObjectPointExtractor {
  private:
   StereoParams params_;
   int bins_ = 0;                     // disparity bins per column: 0 .. max_disparity_px + 1
-  std::vector<uint16_t> histogram_;  // width x bins_
+  std::vector<uint16_t> histogram_;  // width x bins_, votes of the column and its neighbours
+  std::vector<uint8_t> own_;         // width x bins_, 1 where the column itself has a match
   std::vector<int16_t> selected_;    // chosen bin per column, -1 = none
   std::vector<double> sum_;          // sum of the chosen bin's sub-pixel disparities
   std::vector<int> count_;

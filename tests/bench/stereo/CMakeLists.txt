@@ -1,2 +1,4 @@
 # The stereo stage beside cv::StereoBM on the same 640x480 pair, in the same run.
 scooter_add_executable(stereo_bench SOURCES stereo_bench.cpp DEPS scooter::estimation)
+# The accuracy table of docs/results.md (ray-cast rooms against their ground truth).
+scooter_add_executable(stereo_accuracy SOURCES stereo_accuracy.cpp DEPS scooter::estimation)

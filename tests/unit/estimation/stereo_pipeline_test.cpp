@@ -32,75 +32,19 @@ StereoParams small_params() {
   return p;
 }
 
-// A room seen from the head: a slanted back wall, side walls, a box or two in front,
-// a textured floor; all placed from `seed` (seeds 1-2 tune nothing; 11-13 are "unseen").
-Scene room(uint32_t seed, double camera_height) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  Scene s;
-  s.noise_seed = seed;
-  const double back = 4.5 + 1.3 * u(rng);
-  s.planes.push_back(testing::vertical_wall(-4.0, back - 1.0 * u(rng), 4.0, back + 0.5 * u(rng),
-                                            camera_height, 2.4, seed * 10 + 1));
-  s.planes.push_back(testing::vertical_wall(-1.8 - u(rng), 0.5, -1.8 - u(rng), 8.0, camera_height,
-                                            2.4, seed * 10 + 2));
-  const int boxes = 1 + static_cast<int>(u(rng) * 2);
-  for (int b = 0; b < boxes; ++b) {
-    const double z = 1.2 + 2.5 * u(rng), x = -1.0 + 2.0 * u(rng), w = 0.4 + 0.6 * u(rng);
-    s.planes.push_back(testing::vertical_wall(x, z, x + w, z + 0.3 * (u(rng) - 0.5), camera_height,
-                                              0.6 + 0.8 * u(rng),
-                                              seed * 10 + 3 + static_cast<uint32_t>(b)));
-  }
-  s.planes.push_back(testing::floor_plane(camera_height, seed * 10 + 9));
-  for (auto& plane : s.planes) plane.contrast = 0.5;
-  return s;
-}
-
-struct Accuracy {
-  int points = 0;
-  int within_3_sigma = 0;
-  int beyond_20cm = 0;
-};
-
-// Each object point against the true surface along its own bearing from the head centre.
-Accuracy check_points(const StereoObservation& obs, const StereoParams& p, const Scene& scene) {
-  Accuracy a;
-  const Eigen::Matrix2d to_head = Eigen::Rotation2Dd(-obs.pan_rad).toRotationMatrix();
-  for (const ObjectPoint& o : obs.points) {
-    EXPECT_TRUE(o.position.allFinite());
-    EXPECT_TRUE(o.covariance.allFinite());
-    const Eigen::Vector2d head = to_head * (o.position - p.head_offset_m);
-    const Eigen::Matrix2d cov = to_head * o.covariance * to_head.transpose();
-    const double range = head.norm();
-    const Eigen::Vector2d unit = head / range;
-    // Renderer frame: x right (= -left), z forward. The point may lie on a surface the
-    // head centre cannot see but the right camera can (beside a near edge): compare
-    // with the surface along its bearing that is nearest to it.
-    double truth = std::numeric_limits<double>::infinity();
-    for (double r : testing::surface_ranges(scene, Eigen::Vector2d(-unit.y(), unit.x()))) {
-      if (std::abs(r - range) < std::abs(truth - range)) truth = r;
-    }
-    if (!std::isfinite(truth) || truth < 1.0 || truth > 6.0) continue;
-    const double sigma = std::sqrt(unit.dot(cov * unit));
-    ++a.points;
-    a.within_3_sigma += std::abs(range - truth) <= 3.0 * sigma ? 1 : 0;
-    a.beyond_20cm += std::abs(range - truth) > 0.2 ? 1 : 0;
-  }
-  return a;
-}
-
 TEST(StereoPipeline, ObjectPointsLieWithinTheirThreeSigmaRangeErrorInRoomsOneToSixMetres) {
   const StereoParams p = small_params();
   StereoPipeline pipeline(p);
   StereoObservation obs;
   pipeline.prepare(obs);
   for (uint32_t seed : {1u, 2u, 11u, 12u, 13u}) {
-    const Scene scene = room(seed, p.camera_height_m);
+    const Scene scene = testing::random_room(seed, p.camera_height_m);
     const testing::RenderedPair pair = testing::render(scene, p.camera);
     ASSERT_EQ(pipeline.process(pair.left, pair.right, 0.35, 1000, obs), StereoStatus::kOk);
-    const Accuracy a = check_points(obs, p, scene);
+    const testing::Accuracy a = testing::check_points(obs, p, scene);
     SCOPED_TRACE("room seed " + std::to_string(seed));
     EXPECT_GT(a.points, p.camera.width / 2);
+    EXPECT_EQ(a.non_finite, 0);
     EXPECT_GE(a.within_3_sigma, a.points * 97 / 100);
     EXPECT_LE(a.beyond_20cm, a.points * 3 / 100);
     EXPECT_EQ(obs.pan_rad, 0.35);
@@ -179,7 +123,7 @@ TEST(StereoPipeline, PureNoiseNeverProducesNonFiniteOutput) {
 
 TEST(StereoPipeline, RangeProfileFollowsTheTrueDistances) {
   const StereoParams p = small_params();
-  const Scene scene = room(5, p.camera_height_m);
+  const Scene scene = testing::random_room(5, p.camera_height_m);
   const testing::RenderedPair pair = testing::render(scene, p.camera);
   StereoPipeline pipeline(p);
   StereoObservation obs;
@@ -201,7 +145,7 @@ TEST(StereoPipeline, RangeProfileFollowsTheTrueDistances) {
 
 TEST(StereoPipeline, ColourPairsAreConvertedToGreyWithTheSameResult) {
   const StereoParams p = small_params();
-  const Scene scene = room(2, p.camera_height_m);
+  const Scene scene = testing::random_room(2, p.camera_height_m);
   const testing::RenderedPair pair = testing::render(scene, p.camera);
   cv::Mat left_bgr, right_bgra;
   cv::cvtColor(pair.left, left_bgr, cv::COLOR_GRAY2BGR);

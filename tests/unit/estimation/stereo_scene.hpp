@@ -13,6 +13,7 @@
 #include <random>
 #include <vector>
 
+#include "estimation/observation.hpp"
 #include "estimation/stereo_params.hpp"
 
 namespace scooter::estimation::testing {
@@ -195,6 +196,65 @@ inline double true_range(const Scene& scene, const Eigen::Vector2d& direction_xz
     best = std::min(best, t * dir.norm());
   }
   return best;
+}
+
+// A room seen from the head: a slanted back wall, side walls, a box or two in front,
+// a textured floor; all placed from `seed` (seeds 1-2 tune nothing; 11-13 are "unseen").
+inline Scene random_room(uint32_t seed, double camera_height) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Scene s;
+  s.noise_seed = seed;
+  const double back = 4.5 + 1.3 * u(rng);
+  s.planes.push_back(vertical_wall(-4.0, back - 1.0 * u(rng), 4.0, back + 0.5 * u(rng),
+                                   camera_height, 2.4, seed * 10 + 1));
+  s.planes.push_back(
+      vertical_wall(-1.8 - u(rng), 0.5, -1.8 - u(rng), 8.0, camera_height, 2.4, seed * 10 + 2));
+  const int boxes = 1 + static_cast<int>(u(rng) * 2);
+  for (int b = 0; b < boxes; ++b) {
+    const double z = 1.2 + 2.5 * u(rng), x = -1.0 + 2.0 * u(rng), w = 0.4 + 0.6 * u(rng);
+    s.planes.push_back(vertical_wall(x, z, x + w, z + 0.3 * (u(rng) - 0.5), camera_height,
+                                     0.6 + 0.8 * u(rng), seed * 10 + 3 + static_cast<uint32_t>(b)));
+  }
+  s.planes.push_back(floor_plane(camera_height, seed * 10 + 9));
+  for (auto& plane : s.planes) plane.contrast = 0.5;
+  return s;
+}
+
+// Object points against the scene (stereo_pipeline_test, stereo_accuracy): each point
+// within 3 sigma of, and within 20 cm of, the true surface along its bearing.
+struct Accuracy {
+  int points = 0;
+  int within_3_sigma = 0;
+  int beyond_20cm = 0;
+  int non_finite = 0;
+};
+
+// Each object point against the true surface along its own bearing from the head centre.
+inline Accuracy check_points(const StereoObservation& obs, const StereoParams& p,
+                             const Scene& scene) {
+  Accuracy a;
+  const Eigen::Matrix2d to_head = Eigen::Rotation2Dd(-obs.pan_rad).toRotationMatrix();
+  for (const ObjectPoint& o : obs.points) {
+    a.non_finite += o.position.allFinite() && o.covariance.allFinite() ? 0 : 1;
+    const Eigen::Vector2d head = to_head * (o.position - p.head_offset_m);
+    const Eigen::Matrix2d cov = to_head * o.covariance * to_head.transpose();
+    const double range = head.norm();
+    const Eigen::Vector2d unit = head / range;
+    // Renderer frame: x right (= -left), z forward. The point may lie on a surface the
+    // head centre cannot see but the right camera can (beside a near edge): compare
+    // with the surface along its bearing that is nearest to it.
+    double truth = std::numeric_limits<double>::infinity();
+    for (double r : surface_ranges(scene, Eigen::Vector2d(-unit.y(), unit.x()))) {
+      if (std::abs(r - range) < std::abs(truth - range)) truth = r;
+    }
+    if (!std::isfinite(truth) || truth < 1.0 || truth > 6.0) continue;
+    const double sigma = std::sqrt(unit.dot(cov * unit));
+    ++a.points;
+    a.within_3_sigma += std::abs(range - truth) <= 3.0 * sigma ? 1 : 0;
+    a.beyond_20cm += std::abs(range - truth) > 0.2 ? 1 : 0;
+  }
+  return a;
 }
 
 }  // namespace scooter::estimation::testing
