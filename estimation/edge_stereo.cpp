@@ -2,11 +2,11 @@
 // along the left image's row (Kidono, Miura, Shirai 2002, Eq. 1), distinctness test,
 // parabola sub-pixel refinement and an optional left-right check.
 //
-// Speed comes from two things. The SAD of one disparity chunk is computed 16 disparities
-// at a time (AVX2: one broadcast right pixel against 16 consecutive left pixels). And
-// features are visited column by column, rows ascending, so a feature reuses the 5-wide
-// row SADs its upper neighbour computed: a vertical edge costs about one row per pixel
-// instead of five.
+// Speed comes from two things. A row's 5-pixel SAD is computed for 32 disparities at a
+// time (AVX2, 8-bit saturating: one broadcast right pixel against 32 consecutive left
+// pixels). And features are visited column by column, rows ascending, so a feature reuses
+// the row SADs its upper neighbour computed: a vertical edge costs about one row per pixel
+// instead of five. The left-right check does the same in left-image column order.
 #include "estimation/edge_stereo.hpp"
 
 #include <algorithm>
@@ -429,7 +429,8 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
   stats_ = MatchStats{};
   matches_.clear();
   candidate_count_ = 0;
-  disparity_.setTo(0);
+  // Not Mat::setTo, which allocates a scalar buffer each call; disparity_ is continuous.
+  std::memset(disparity_.data, 0, disparity_.total() * disparity_.elemSize());
   pad_images(left, right);
   detect_features(right);
   sort_features_by_column();

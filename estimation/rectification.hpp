@@ -37,8 +37,9 @@ class Rectifier {
   // The rectified pair's model (shared focal length and principal point, baseline |T|).
   const CameraModel& camera() const { return camera_; }
 
-  // Undistorts and rectifies both images into left_out / right_out; after the first call
-  // with outputs of the right size and type it does not allocate.
+  // Undistorts and rectifies both images into left_out / right_out (cv::remap, bilinear).
+  // The outputs are reused once sized, but cv::remap itself allocates a few small
+  // buffers inside OpenCV on every call: not yet strictly allocation-free.
   void apply(const cv::Mat& left, const cv::Mat& right, cv::Mat& left_out,
              cv::Mat& right_out) const;
 

@@ -1,6 +1,6 @@
 // The stereo stage as the loop runs it: check the pair, convert colour to grey, rectify
 // (or skip for an already rectified source), match edge points, extract object points and
-// build the range profile into a StereoObservation. Allocation-free after construction.
+// build the range profile into a StereoObservation. Buffers are allocated at construction.
 #pragma once
 
 #include <cstdint>
@@ -45,7 +45,8 @@ class StereoPipeline {
   void prepare(StereoObservation& out) const;
 
   // Processes one pair; on anything but kOk `out` is left empty (no points, profile at max
-  // range). Never throws or allocates once prepare() was called on `out`.
+  // range). Never throws; does not allocate once prepare() was called on `out`, except
+  // inside cv::remap when rectifying raw cameras (see Rectifier::apply).
   StereoStatus process(const cv::Mat& left, const cv::Mat& right, double pan_rad,
                        int64_t timestamp_ns, StereoObservation& out);
 
