@@ -12,3 +12,6 @@ scooter_add_library(estimation
     stereo_pipeline.cpp
   DEPS
     Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
+
+# Programs built on the stereo stage (file I/O lives there, not in the library).
+add_subdirectory(tools)

@@ -7,3 +7,8 @@ scooter_add_gtest(stereo_calibration_test SOURCES stereo_calibration_test.cpp LI
 if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(stereo_alloc_test SOURCES stereo_alloc_test.cpp LIBS scooter::estimation)
 endif()
+scooter_add_gtest(stereo_vision_tool_test SOURCES stereo_vision_tool_test.cpp
+                  LIBS scooter::estimation opencv_imgcodecs)
+target_compile_definitions(stereo_vision_tool_test
+                           PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
+add_dependencies(stereo_vision_tool_test scooter-vision)
