@@ -32,7 +32,7 @@ struct StereoParams {
   // Sparse edge-point matching (Kidono, Miura, Shirai 2002, sec. 2.1, Eq. 1).
   int min_disparity_px = 1;  // searched range is [min, max], inclusive
   int max_disparity_px = 64;
-  int edge_threshold = 100;   // minimum |Sobel x| of a feature in the right image (0..1020)
+  int edge_threshold = 100;  // minimum |Sobel x| of a feature in the right image (0..1020)
   int max_sad = 1000;        // accept a 5x5 SAD minimum only up to this (0..6375)
   double uniqueness = 0.15;  // second-best (outside +-1 px) must exceed best * (1 + this)
   // Left-right check everywhere (rejects the half-occluded band beside each near object);

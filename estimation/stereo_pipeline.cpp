@@ -94,14 +94,13 @@ void StereoPipeline::prepare(StereoObservation& out) const {
   profile_.prepare(out.profile);
 }
 
-StereoStatus StereoPipeline::to_grey(const cv::Mat& in, cv::Mat& grey, const cv::Mat*& used) const {
+void StereoPipeline::to_grey(const cv::Mat& in, cv::Mat& grey, const cv::Mat*& used) const {
   if (in.channels() == 1) {
     used = &in;
   } else {
     cv::cvtColor(in, grey, in.channels() == 3 ? cv::COLOR_BGR2GRAY : cv::COLOR_BGRA2GRAY);
     used = &grey;
   }
-  return StereoStatus::kOk;
 }
 
 StereoStatus StereoPipeline::process(const cv::Mat& left, const cv::Mat& right, double pan_rad,

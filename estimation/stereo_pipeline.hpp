@@ -60,7 +60,8 @@ class StereoPipeline {
 
  private:
   static StereoParams rectified(StereoParams params, const StereoCalibration& calibration);
-  StereoStatus to_grey(const cv::Mat& in, cv::Mat& grey, const cv::Mat*& used) const;
+  // Grey input is used in place; BGR/BGRA is converted into the preallocated `grey`.
+  void to_grey(const cv::Mat& in, cv::Mat& grey, const cv::Mat*& used) const;
 
   StereoParams params_;
   std::unique_ptr<Rectifier> rectifier_;
