@@ -39,6 +39,11 @@ struct VehicleState {
   int64_t head_ns = 0;
   double travel_since_last_sense_m = 0.0;  // wrap-safe, summed over this cycle's frames
   uint32_t odometry_frames = 0;            // accepted this cycle
+  // This cycle's increments, oldest first (at most kMaxOdometrySteps; more are merged into
+  // the last one so no travel is lost).
+  std::array<OdometryStep, kMaxOdometrySteps> steps{};
+  size_t step_count = 0;
+  uint64_t jumps = 0;  // increments over max_step_m, rejected (an odometry fault)
 };
 
 class VehicleLink {

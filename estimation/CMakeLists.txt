@@ -19,3 +19,6 @@ scooter_add_library(estimation
     map_file.cpp
   DEPS
     Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
+
+# Programs built on the stereo stage (file I/O lives there, not in the library).
+add_subdirectory(tools)

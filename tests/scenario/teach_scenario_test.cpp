@@ -18,14 +18,14 @@ std::string source_dir() {
   return dir != nullptr ? dir : ".";
 }
 
-struct Run {
+struct TeachRun {
   World world;
   LockstepOptions options;
   LockstepResult result;
 };
 
-Run teach(const std::string& world_name, uint64_t seed) {
-  Run run;
+TeachRun teach(const std::string& world_name, uint64_t seed) {
+  TeachRun run;
   const config::Config config = config::load_config(source_dir() + "/config/sim.toml");
   run.world = load_world(source_dir() + "/sim/worlds/" + world_name + ".toml");
   run.options.scenario = Scenario::kTeach;
@@ -35,7 +35,7 @@ Run teach(const std::string& world_name, uint64_t seed) {
 }
 
 TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
-  const Run run = teach("lab", 1);
+  const TeachRun run = teach("lab", 1);
   const PhaseResult& t = run.result.teach;
   EXPECT_TRUE(t.faults.empty()) << t.faults.front();
   EXPECT_EQ(t.collisions, 0u);
@@ -56,17 +56,17 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
 }
 
 TEST(TeachScenario, SameWorldSeedAndConfigGiveAByteIdenticalReport) {
-  const Run a = teach("partition", 3);
-  const Run b = teach("partition", 3);
+  const TeachRun a = teach("partition", 3);
+  const TeachRun b = teach("partition", 3);
   EXPECT_EQ(make_report(a.world, a.options, a.result).dump(2),
             make_report(b.world, b.options, b.result).dump(2));
-  const Run c = teach("partition", 4);
+  const TeachRun c = teach("partition", 4);
   EXPECT_NE(make_report(a.world, a.options, a.result).dump(2),
             make_report(c.world, c.options, c.result).dump(2));
 }
 
 TEST(TeachScenario, TheReportHasEveryContractKeyWithNullForWhatWasNotComputed) {
-  const Run run = teach("corridor", 2);
+  const TeachRun run = teach("corridor", 2);
   const auto r = make_report(run.world, run.options, run.result);
   for (const char* key : {"world", "seed", "scenario", "gaze", "teach", "repeat", "timing"}) {
     EXPECT_TRUE(r.contains(key)) << key;

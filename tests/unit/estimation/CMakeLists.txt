@@ -14,3 +14,13 @@ scooter_add_gtest(estimation_range_profile_localizer_test SOURCES range_profile_
                   LIBS scooter::estimation)
 scooter_add_gtest(estimation_map_file_test SOURCES map_file_test.cpp
                   LIBS scooter::estimation scooter::rt)
+
+# Replaces the global operator new to count allocations: not with sanitizers, which own it.
+if(NOT SCOOTER_SANITIZE)
+  scooter_add_gtest(stereo_alloc_test SOURCES stereo_alloc_test.cpp LIBS scooter::estimation)
+endif()
+scooter_add_gtest(stereo_vision_tool_test SOURCES stereo_vision_tool_test.cpp
+                  LIBS scooter::estimation opencv_imgcodecs)
+target_compile_definitions(stereo_vision_tool_test
+                           PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
+add_dependencies(stereo_vision_tool_test scooter-vision)
