@@ -37,6 +37,7 @@ struct RangeProfileLocalizer::Frame {
   double orient_half = 0.0;
   double orient_step = 0.0;
   int orient_count = 1;
+  std::size_t stride = 1;  // every stride-th observed direction is scored
 };
 
 RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : params_(params) {
@@ -61,8 +62,8 @@ RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : pa
           "max_orientations must be in 1..10001");
   require(std::isfinite(params.profile_bin_rad) && params.profile_bin_rad > 0.0,
           "profile_bin_rad must be > 0, got " + std::to_string(params.profile_bin_rad));
-  require(std::isfinite(params.point_radius_m) && params.point_radius_m >= 0.0,
-          "point_radius_m must be >= 0");
+  require(std::isfinite(params.point_gap_m) && params.point_gap_m > 0.0,
+          "point_gap_m must be > 0, got " + std::to_string(params.point_gap_m));
   require(std::isfinite(params.surface_tolerance_m) && params.surface_tolerance_m >= 0.0,
           "surface_tolerance_m must be >= 0");
   require(std::isfinite(params.refine_overlap) && params.refine_overlap >= 0.0 &&
@@ -75,6 +76,8 @@ RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : pa
   require(std::isfinite(params.surface_min_orientation_rad) &&
               params.surface_min_orientation_rad >= 0.0,
           "surface_min_orientation_rad must be >= 0");
+  require(params.orientation_refine_steps >= 1, "orientation_refine_steps must be >= 1");
+  require(params.max_scored_directions >= 2, "max_scored_directions must be >= 2");
   require(params.max_nearby_points > 0, "max_nearby_points must be > 0");
   require(params.max_profile_bins >= 4, "max_profile_bins must be >= 4");
   require(std::isfinite(params.min_alpha), "min_alpha must be finite");
@@ -84,7 +87,6 @@ RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : pa
   bins_.resize(params.max_profile_bins);
   exact_.resize(params.max_profile_bins);
   left_event_.resize(params.max_profile_bins);
-  projected_.resize(params.max_nearby_points);
   const auto per_level = static_cast<std::size_t>(params.subdivisions * params.subdivisions);
   level_scores_.resize(per_level);
   level_orientations_.resize(per_level);
@@ -127,78 +129,68 @@ void RangeProfileLocalizer::gather(const ObjectMap& map, const Frame& frame, Loc
   fix.nearby_points = nearby_.size();
 }
 
-// The map's range profile seen from `camera`. Object points are sparse, so a bare point
-// per direction would let farther surfaces show through the gaps; a disc per point closes
-// the gaps but stands in front of a wall seen at a grazing angle. So: (1) discs of
-// point_radius_m give the front surface per bin; (2) each point on that front surface
-// (within surface_tolerance_m of it) writes its exact range into its own bin; (3) bins
-// between two exact bins of one surface are interpolated, the others keep the disc value.
+// The map's range profile seen from `camera`. Object points are samples of surfaces, so
+// a bare point per direction would let farther surfaces show through the gaps between
+// them. So: (1) every bin keeps the nearest point falling into it; (2) each such sample is
+// joined to the next sample in bearing order that lies on the same surface (range within
+// surface_tolerance_m, lateral gap at most point_gap_m), skipping farther samples seen
+// through the gap, and the segment is drawn as a lower envelope; (3) bins still empty take
+// their nearest sample if it is within half a gap, else nothing was there (max range).
 void RangeProfileLocalizer::cast(const Eigen::Vector2d& camera, const Frame& frame) {
   const double bin = params_.profile_bin_rad;
   const double inv_bin = 1.0 / bin;
   const int count = frame.bin_count;
   const int last = count - 1;
   const double range = frame.range;
-  std::fill(bins_.begin(), bins_.begin() + count, range);
-  std::fill(exact_.begin(), exact_.begin() + count, std::numeric_limits<double>::infinity());
+  constexpr double kEmpty = std::numeric_limits<double>::infinity();
+  std::fill(exact_.begin(), exact_.begin() + count, kEmpty);
   const double range2 = range * range;
-  std::size_t kept = 0;
   for (const Eigen::Vector2d& p : nearby_) {
     const Eigen::Vector2d v = p - camera;
     const double r2 = v.squaredNorm();
     if (r2 > range2 || r2 < 1e-6) continue;
-    const double r = std::sqrt(r2);
     const double rel = wrap_angle(std::atan2(v.y(), v.x()) - frame.predicted.z()) - frame.rel_lo;
-    const double extent =
-        params_.point_radius_m >= r ? std::numbers::pi / 2 : std::asin(params_.point_radius_m / r);
-    int first = static_cast<int>(std::ceil((rel - extent) * inv_bin - 0.5));
-    int final_bin = static_cast<int>(std::floor((rel + extent) * inv_bin - 0.5));
     const int own = static_cast<int>(std::floor(rel * inv_bin));
-    if (final_bin < first) first = final_bin = own;
-    if (final_bin < 0 || first > last) continue;
-    first = std::max(first, 0);
-    final_bin = std::min(final_bin, last);
-    for (int i = first; i <= final_bin; ++i) bins_[i] = std::min(bins_[i], r);
-    if (own >= 0 && own <= last) projected_[kept++] = {own, r};
+    if (own < 0 || own > last) continue;
+    exact_[own] = std::min(exact_[own], std::sqrt(r2));
   }
-  for (std::size_t k = 0; k < kept; ++k) {
-    const auto [own, r] = projected_[k];
-    if (r <= bins_[own] + params_.surface_tolerance_m) exact_[own] = std::min(exact_[own], r);
+  std::copy(exact_.begin(), exact_.begin() + count, bins_.begin());
+  const double tolerance = params_.surface_tolerance_m;
+  for (int p = 0; p < last; ++p) {
+    const double rp = exact_[p];
+    if (rp == kEmpty) continue;
+    const int window = std::min(last - p, static_cast<int>(params_.point_gap_m / (rp * bin)) + 1);
+    for (int q = p + 1; q <= p + window; ++q) {
+      const double rq = exact_[q];
+      if (rq == kEmpty || std::abs(rq - rp) > tolerance) continue;
+      for (int j = p + 1; j < q; ++j) {
+        const double t = static_cast<double>(j - p) / (q - p);
+        bins_[j] = std::min(bins_[j], (1.0 - t) * rp + t * rq);
+      }
+      break;
+    }
   }
-  // Gap filling. Events are exact bins and bins no disc covers (seen through to range).
-  // A covered bin between two exact bins of one surface is interpolated; otherwise it
-  // takes the nearer event, which puts an object's silhouette half-way to its neighbour
-  // instead of a whole disc radius beyond its last point.
-  auto is_exact = [&](int i) { return std::isfinite(exact_[i]); };
-  int last_event = -1;
+  // Nearest filled bin on the left (forward sweep), then on the right (backward sweep).
+  int last_filled = -1;
   for (int i = 0; i < count; ++i) {
-    if (is_exact(i) || bins_[i] >= range) last_event = i;
-    left_event_[i] = last_event;
+    if (bins_[i] != kEmpty) last_filled = i;
+    left_event_[i] = last_filled;
   }
-  int next_event = -1;
+  int next_filled = -1;
   for (int i = last; i >= 0; --i) {
-    if (is_exact(i)) {
-      bins_[i] = exact_[i];
-      next_event = i;
+    if (bins_[i] != kEmpty && left_event_[i] == i) {
+      next_filled = i;
       continue;
     }
-    if (bins_[i] >= range) {
-      next_event = i;
-      continue;
+    const int l = left_event_[i], r = next_filled;
+    const int dl = l >= 0 ? i - l : count, dr = r >= 0 ? r - i : count;
+    const int nearest = dl <= dr ? l : r;
+    double value = range;
+    if (nearest >= 0) {
+      const double rn = bins_[nearest];
+      if (std::min(dl, dr) * bin * rn <= 0.5 * params_.point_gap_m) value = std::min(rn, range);
     }
-    const int p = left_event_[i], q = next_event;
-    if (p >= 0 && q >= 0 && is_exact(p) && is_exact(q) &&
-        std::abs(exact_[p] - exact_[q]) <= params_.surface_tolerance_m) {
-      const double t = static_cast<double>(i - p) / (q - p);
-      bins_[i] = (1.0 - t) * exact_[p] + t * exact_[q];
-      continue;
-    }
-    auto value = [&](int e) { return is_exact(e) ? exact_[e] : range; };
-    if (p >= 0 && (q < 0 || i - p < q - i || (i - p == q - i && value(p) < value(q)))) {
-      bins_[i] = value(p);
-    } else if (q >= 0) {
-      bins_[i] = value(q);
-    }
+    bins_[i] = value;
   }
 }
 
@@ -210,7 +202,7 @@ double RangeProfileLocalizer::score_at(const RangeProfile& observed, const Frame
   const int last = frame.bin_count - 1;
   double sum = 0.0;
   const std::size_t n = observed.bearing_rad.size();
-  for (std::size_t k = 0; k < n; ++k) {
+  for (std::size_t k = 0; k < n; k += frame.stride) {
     const double f = (observed.bearing_rad[k] + offset_rad - frame.rel_lo) * inv_bin - 0.5;
     const double fl = std::floor(f);
     const int i0 = std::clamp(static_cast<int>(fl), 0, last);
@@ -223,10 +215,10 @@ double RangeProfileLocalizer::score_at(const RangeProfile& observed, const Frame
 }
 
 // Kidono Eq. (12): the best orientation for the candidate whose profile is in bins_.
-double RangeProfileLocalizer::score(const RangeProfile& observed, const Frame& frame,
-                                    int* best_orientation) {
+double RangeProfileLocalizer::score(const RangeProfile& observed, const Frame& frame, int first,
+                                    int last, int* best_orientation) {
   double best = std::numeric_limits<double>::infinity();
-  for (int j = 0; j < frame.orient_count; ++j) {
+  for (int j = first; j <= last; ++j) {
     const double s = score_at(observed, frame, -frame.orient_half + j * frame.orient_step);
     if (s < best) {
       best = s;
@@ -271,6 +263,8 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
   frame.orient_count = count;
   frame.orient_step = count > 1 ? 2.0 * frame.orient_half / (count - 1) : 0.0;
   if (count == 1) frame.orient_half = 0.0;
+  frame.stride = (n_obs + params_.max_scored_directions - 1) / params_.max_scored_directions;
+  const double n_scored = static_cast<double>((n_obs + frame.stride - 1) / frame.stride);
   const double bin = params_.profile_bin_rad;
   frame.rel_lo = observed.bearing_rad.front() - frame.orient_half - bin;
   const double rel_hi = observed.bearing_rad.back() + frame.orient_half + bin;
@@ -303,6 +297,7 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
   Eigen::Vector2d centre = predicted.mean.head<2>();
   Eigen::Vector2d best_position = centre;
   int best_orientation = frame.orient_count / 2;
+  int orient_first = 0, orient_last = frame.orient_count - 1;
   double best_score = std::numeric_limits<double>::infinity();
   Eigen::Vector2d chosen_half = half;
   bool have_surface = false;
@@ -323,7 +318,7 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
         const Eigen::Vector2d position = centre + axes * local;
         cast(position + offset_camera, frame);
         int orientation = 0;
-        const double s = score(observed, frame, &orientation);
+        const double s = score(observed, frame, orient_first, orient_last, &orientation);
         const int index = a * n + b;
         level_scores_[index] = s;
         level_orientations_[index] = orientation;
@@ -363,7 +358,7 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
       if (hessian(0, 0) > 0.0 && det > 0.0 && std::isfinite(det)) {
         // S acts as a Laplace negative log-likelihood with scale b = S* / N (the mean
         // absolute residual), so cov = b * A^-1, inflated for correlated columns.
-        const double b_scale = std::max(level_best / static_cast<double>(n_obs), 1e-4);
+        const double b_scale = std::max(level_best / n_scored, 1e-4);
         surface_cov_local = params_.measurement_inflation * b_scale * hessian.inverse();
         const Eigen::Vector2d cell = 2.0 * half / n;
         surface_cov_local.diagonal() += cell.cwiseProduct(cell) / 12.0;
@@ -374,6 +369,10 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
     best_score = level_best;
     best_position = level_best_position;
     best_orientation = level_orientations_[best_index];
+    // Finer levels search orientations only near the best of this one.
+    orient_first = std::max(0, best_orientation - params_.orientation_refine_steps);
+    orient_last =
+        std::min(frame.orient_count - 1, best_orientation + params_.orientation_refine_steps);
     centre = level_best_position;
     chosen_half = half / n;                               // the chosen subregion
     half = chosen_half * (1.0 + params_.refine_overlap);  // next search: it and a margin
@@ -403,7 +402,7 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
          score_at(observed, frame, offset + wide)) /
         (wide * wide);
     if (wide_curvature > 0.0) {
-      const double b_scale = std::max(s_zero / static_cast<double>(n_obs), 1e-4);
+      const double b_scale = std::max(s_zero / n_scored, 1e-4);
       orientation_var = params_.measurement_inflation * b_scale / wide_curvature +
                         frame.orient_step * frame.orient_step / 12.0;
     }

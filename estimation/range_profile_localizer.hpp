@@ -37,13 +37,15 @@ struct LocalizerParams {
   double min_orientation_halfwidth_rad = 0.0175;  // 1 deg
   double orientation_step_rad = 0.0044;           // 0.25 deg
   int max_orientations = 121;
-  double profile_bin_rad = 0.0044;   // resolution of the predicted range profile
-  double point_radius_m = 0.05;      // angular extent of a map point when casting rays
-  double surface_tolerance_m = 0.3;  // points this far behind the discs' front still count
-                                     // as the front surface (grazing walls)
-  double refine_overlap = 0.5;       // next level searches the chosen subregion grown by
-                                     // this fraction (0 = strictly inside it)
-  double max_range_m = 6.0;          // the paper's 6 m
+  int orientation_refine_steps = 3;         // finer levels search +-this many steps around the
+                                            // coarser level's best orientation
+  std::size_t max_scored_directions = 240;  // observed directions used in Eq. (11), evenly
+  double profile_bin_rad = 0.0044;          // resolution of the predicted range profile
+  double point_gap_m = 0.15;                // largest gap between neighbouring points of a surface
+  double surface_tolerance_m = 0.3;         // range step between neighbouring samples of a surface
+  double refine_overlap = 0.5;              // next level searches the chosen subregion grown by
+                                            // this fraction (0 = strictly inside it)
+  double max_range_m = 6.0;                 // the paper's 6 m
   std::size_t max_nearby_points = 50'000;
   std::size_t max_profile_bins = 4096;
   double min_alpha = 0.0;                       // fixes less distinct than this are not accepted
@@ -97,7 +99,8 @@ class RangeProfileLocalizer {
   struct Frame;  // per-call geometry of the search
   void gather(const ObjectMap& map, const Frame& frame, LocalizationFix& fix);
   void cast(const Eigen::Vector2d& camera, const Frame& frame);
-  double score(const RangeProfile& observed, const Frame& frame, int* best_orientation);
+  double score(const RangeProfile& observed, const Frame& frame, int first, int last,
+               int* best_orientation);
   double score_at(const RangeProfile& observed, const Frame& frame, double offset_rad) const;
 
   LocalizerParams params_;
@@ -105,11 +108,6 @@ class RangeProfileLocalizer {
   std::vector<double> bins_;
   std::vector<double> exact_;
   std::vector<int> left_event_;
-  struct Projected {
-    int bin;
-    double range;
-  };
-  std::vector<Projected> projected_;
   std::vector<double> level_scores_;
   std::vector<int> level_orientations_;
   std::vector<double> first_level_scores_;
