@@ -8,3 +8,5 @@ scooter_add_gtest(estimation_range_profile_localizer_test SOURCES range_profile_
                   LIBS scooter::estimation)
 scooter_add_gtest(estimation_map_file_test SOURCES map_file_test.cpp
                   LIBS scooter::estimation scooter::rt)
+scooter_add_gtest(estimation_teach_loop_test SOURCES teach_loop_test.cpp
+                  LIBS scooter::estimation)
