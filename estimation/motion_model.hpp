@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <numbers>
 
 #include "estimation/pose.hpp"
 
@@ -12,8 +13,8 @@ namespace scooter::estimation {
 struct MotionParams {
   double wheelbase_m = 0.9;               // front wheel to rear axle, L
   double travel_variance_per_m = 1.0e-4;  // sigma_s^2 = k * |s|, m^2 per m travelled
-  double steering_stddev_rad = 0.5 * 3.14159265358979 / 180.0;  // sigma_lambda
-  double pan_stddev_rad = 0.2 * 3.14159265358979 / 180.0;       // sigma_psi
+  double steering_stddev_rad = 0.5 * std::numbers::pi / 180.0;  // sigma_lambda
+  double pan_stddev_rad = 0.2 * std::numbers::pi / 180.0;       // sigma_psi
 };
 
 // Moon Eq. (1): the state x = [x y theta phi] (front-wheel position, heading, pan angle).
