@@ -24,3 +24,6 @@ scooter_add_gtest(stereo_vision_tool_test SOURCES stereo_vision_tool_test.cpp
 target_compile_definitions(stereo_vision_tool_test
                            PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
 add_dependencies(stereo_vision_tool_test scooter-vision)
+
+scooter_add_gtest(estimation_teach_loop_test SOURCES teach_loop_test.cpp
+                  LIBS scooter::estimation)
