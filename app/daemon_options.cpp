@@ -52,7 +52,7 @@ DaemonOptions daemon_options(const config::Config& c) {
       static_cast<int64_t>(std::llround(1e9 / c.get_double("can.heartbeat_hz")));
   constexpr double kRad = std::numbers::pi / 180.0;
   o.motion.wheelbase_m = c.get_double("robot.wheelbase_m");
-  o.motion.travel_variance_per_m = c.get_double("motion.travel_variance_per_m");
+  o.motion.travel_variance_per_m = c.get_double("motion.travel_variance");
   o.motion.steering_stddev_rad = c.get_double("motion.steering_stddev_deg") * kRad;
   o.motion.pan_stddev_rad = c.get_double("motion.pan_stddev_deg") * kRad;
   o.vehicle.max_step_m = c.get_double("motion.max_step_m");

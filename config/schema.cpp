@@ -89,7 +89,7 @@ constexpr KeySpec kSchema[] = {
   real("robot.max_speed_m_s", 1.0, 0.01, 5.0, "m/s", kHup, "Largest speed commanded in repeat and explore"),
   real("robot.accel_m_s2", 0.5, 0.01, 10.0, "m/s^2", kHup, "Largest acceleration and deceleration commanded"),
 
-  real("motion.travel_variance_per_m", 1.0e-4, 0.0, 1.0, "m^2/m", kRestart, "Odometry travel variance per metre travelled (Moon et al. Eq. 3: sigma_s^2 = k |s|)"),
+  real("motion.travel_variance", 1.0e-4, 0.0, 1.0, "m^2/m", kRestart, "Odometry travel variance per metre travelled (Moon et al. Eq. 3: sigma_s^2 = k |s|)"),
   real("motion.steering_stddev_deg", 0.5, 0.0, 10.0, "deg", kRestart, "Standard deviation of a steering-angle reading"),
   real("motion.pan_stddev_deg", 0.2, 0.0, 10.0, "deg", kRestart, "Standard deviation of a pan-angle reading"),
   real("motion.max_step_m", 0.5, 0.01, 10.0, "m", kRestart, "Largest plausible front-wheel travel between two ODOMETRY frames; more is an odometry fault"),
