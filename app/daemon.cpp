@@ -202,7 +202,9 @@ void Daemon::handle_commands(int64_t now_ns) {
   }
 }
 
-void Daemon::set_pose(const estimation::PoseEstimate& pose) { robot_.set_pose(pose); }
+void Daemon::set_pose(const estimation::PoseEstimate& pose) {
+  robot_.set_pose(pose);
+}
 
 void Daemon::predict(const rt::Deadline&) {
   // Moon et al. Eq. (1)-(2): one prediction per ODOMETRY frame, with the pan the head reports.

@@ -7,10 +7,14 @@ namespace scooter::sim {
 
 const char* to_string(StreamFault fault) {
   switch (fault) {
-    case StreamFault::kNone: return "none";
-    case StreamFault::kOff: return "off";
-    case StreamFault::kStuck: return "stuck";
-    case StreamFault::kNoisy: return "noisy";
+    case StreamFault::kNone:
+      return "none";
+    case StreamFault::kOff:
+      return "off";
+    case StreamFault::kStuck:
+      return "stuck";
+    case StreamFault::kNoisy:
+      return "noisy";
   }
   return "unknown";
 }
@@ -80,8 +84,8 @@ void MockEcu::receive(int64_t now_ns) {
 
 void MockEcu::publish(int64_t now_ns) {
   if (now_ns < next_publish_ns_) return;
-  next_publish_ns_ = (next_publish_ns_ == INT64_MIN ? now_ns : next_publish_ns_) +
-                     options_.publish_period_ns;
+  next_publish_ns_ =
+      (next_publish_ns_ == INT64_MIN ? now_ns : next_publish_ns_) + options_.publish_period_ns;
   if (next_publish_ns_ <= now_ns) next_publish_ns_ = now_ns + options_.publish_period_ns;
 
   drivers::Odometry odo;
@@ -98,9 +102,15 @@ void MockEcu::publish(int64_t now_ns) {
   head.at_limit = plant_.head().at_limit;
 
   switch (faults_[static_cast<size_t>(Stream::kOdometry)]) {
-    case StreamFault::kNone: stuck_odometry_ = odo; break;
-    case StreamFault::kOff: odo = {}; break;
-    case StreamFault::kStuck: odo = stuck_odometry_; break;
+    case StreamFault::kNone:
+      stuck_odometry_ = odo;
+      break;
+    case StreamFault::kOff:
+      odo = {};
+      break;
+    case StreamFault::kStuck:
+      odo = stuck_odometry_;
+      break;
     case StreamFault::kNoisy:
       odo.travel_m += options_.noisy_travel_sigma_m * rng_.normal();
       odo.steering_rad += options_.noisy_angle_sigma_rad * rng_.normal();
@@ -108,9 +118,15 @@ void MockEcu::publish(int64_t now_ns) {
       break;
   }
   switch (faults_[static_cast<size_t>(Stream::kHeadState)]) {
-    case StreamFault::kNone: stuck_head_ = head; break;
-    case StreamFault::kOff: head = {}; break;
-    case StreamFault::kStuck: head = stuck_head_; break;
+    case StreamFault::kNone:
+      stuck_head_ = head;
+      break;
+    case StreamFault::kOff:
+      head = {};
+      break;
+    case StreamFault::kStuck:
+      head = stuck_head_;
+      break;
     case StreamFault::kNoisy:
       head.pan_rad += options_.noisy_angle_sigma_rad * rng_.normal();
       stuck_head_ = head;

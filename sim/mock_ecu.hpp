@@ -33,8 +33,8 @@ const char* to_string(StreamFault fault);
 struct MockEcuCounts {
   uint64_t drive_commands = 0;  // accepted DRIVE_COMMANDs
   uint64_t head_commands = 0;
-  uint64_t rejected = 0;        // wrong DLC, bad CRC or repeated counter
-  uint64_t timeouts = 0;        // times the command timeout made it brake
+  uint64_t rejected = 0;  // wrong DLC, bad CRC or repeated counter
+  uint64_t timeouts = 0;  // times the command timeout made it brake
   uint64_t published = 0;
 };
 

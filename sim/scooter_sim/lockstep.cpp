@@ -23,9 +23,13 @@ namespace {
 constexpr double kRad = std::numbers::pi / 180.0;
 constexpr int64_t kNsPerS = 1'000'000'000;
 
-Pose2 to_pose(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+Pose2 to_pose(const Eigen::Vector3d& v) {
+  return {v.x(), v.y(), v.z()};
+}
 
-double distance(const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+double distance(const Pose2& a, const Pose2& b) {
+  return std::hypot(a.x - b.x, a.y - b.y);
+}
 
 // Dead reckoning from the ECU's odometry alone: the baseline the estimate is compared with.
 class DeadReckoning {
@@ -53,10 +57,14 @@ class DeadReckoning {
 
 const char* to_string(Scenario scenario) {
   switch (scenario) {
-    case Scenario::kTeach: return "teach";
-    case Scenario::kRepeat: return "repeat";
-    case Scenario::kTeachRepeat: return "teach-repeat";
-    case Scenario::kExplore: return "explore";
+    case Scenario::kTeach:
+      return "teach";
+    case Scenario::kRepeat:
+      return "repeat";
+    case Scenario::kTeachRepeat:
+      return "teach-repeat";
+    case Scenario::kExplore:
+      return "explore";
   }
   return "unknown";
 }

@@ -1,9 +1,10 @@
 // The run report and the plot (see report.hpp).
 #include "sim/scooter_sim/report.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
-#include <fmt/format.h>
 #include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -44,10 +45,9 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   report["teach"] = teach;
 
   Json repeat;
-  for (const char* key :
-       {"reached_goal", "final_error_m", "loc_error_mean_m", "loc_error_max_m",
-        "cross_track_rms_m", "cross_track_max_m", "min_clearance_m", "collisions",
-        "path_length_m", "planned_path_length_m", "duration_s"}) {
+  for (const char* key : {"reached_goal", "final_error_m", "loc_error_mean_m", "loc_error_max_m",
+                          "cross_track_rms_m", "cross_track_max_m", "min_clearance_m", "collisions",
+                          "path_length_m", "planned_path_length_m", "duration_s"}) {
     repeat[key] = nullptr;
   }
   repeat["faults"] = Json::array();
@@ -118,7 +118,8 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
              px(world.route[i + 1].x(), world.route[i + 1].y()), cv::Scalar(200, 200, 200), 1,
              cv::LINE_AA);
   }
-  for (const auto& p : world.route) cv::circle(img, px(p.x(), p.y()), 4, cv::Scalar(180, 180, 180), -1);
+  for (const auto& p : world.route)
+    cv::circle(img, px(p.x(), p.y()), 4, cv::Scalar(180, 180, 180), -1);
 
   const auto draw_track = [&](auto member, const cv::Scalar& colour, int thickness) {
     const auto& tr = r.teach.trajectory;

@@ -1,8 +1,8 @@
 // scooter-sim: runs the daemon's own stack against the simulated scooter (DESIGN.md section 9):
 // in-process and lockstep on a virtual clock, deterministic for a seed, faster than real time.
-#include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -49,7 +49,8 @@ int main(int argc, char** argv) {
 
   CLI::App app{"scooter-sim: the daemon's stack against a simulated scooter, in lockstep"};
   app.set_version_flag("--version", std::string("scooter-sim ") + scooter::kVersion);
-  app.add_option("-w,--world", world_file, "World file (sim/worlds/*.toml)")->required()
+  app.add_option("-w,--world", world_file, "World file (sim/worlds/*.toml)")
+      ->required()
       ->check(CLI::ExistingFile);
   app.add_option("-c,--config", config_file, "Daemon configuration (default: schema defaults)")
       ->check(CLI::ExistingFile);
@@ -69,7 +70,8 @@ int main(int argc, char** argv) {
                  "Stage times: 'virtual' (deterministic report, no durations) or 'real'")
       ->check(CLI::IsMember({"virtual", "real"}))
       ->capture_default_str();
-  app.add_option("--duration", duration_s, "Stop after this much simulated time, s (0: scenario end)")
+  app.add_option("--duration", duration_s,
+                 "Stop after this much simulated time, s (0: scenario end)")
       ->check(CLI::NonNegativeNumber);
   app.add_flag("-q,--quiet", quiet, "Print only warnings and the summary");
   app.add_flag("--serve", serve, "Real-time HIL mode on the mock bus and shm cameras");
@@ -79,8 +81,9 @@ int main(int argc, char** argv) {
                              scooter::rt::LogTarget::kStderr);
   try {
     if (serve) {
-      std::fprintf(stderr, "scooter-sim: --serve (real-time HIL mode) is not available in this "
-                           "build yet; run without it for the lockstep simulation\n");
+      std::fprintf(stderr,
+                   "scooter-sim: --serve (real-time HIL mode) is not available in this "
+                   "build yet; run without it for the lockstep simulation\n");
       return kExitUsage;
     }
     if (!map_file.empty()) {
@@ -126,9 +129,9 @@ int main(int argc, char** argv) {
         "%.3f m max %.3f m, odometry final %.3f m, collisions %llu, faults %zu\n",
         world.name.c_str(), static_cast<unsigned long long>(seed), scenario.c_str(), t.distance_m,
         result.sim_time_s, result.wall_time_s,
-        result.wall_time_s > 0 ? result.sim_time_s / result.wall_time_s : 0.0,
-        t.loc_error_mean_m, t.loc_error_max_m, t.odom_error_final_m,
-        static_cast<unsigned long long>(t.collisions), t.faults.size());
+        result.wall_time_s > 0 ? result.sim_time_s / result.wall_time_s : 0.0, t.loc_error_mean_m,
+        t.loc_error_max_m, t.odom_error_final_m, static_cast<unsigned long long>(t.collisions),
+        t.faults.size());
     return t.faults.empty() ? 0 : kExitFailure;
   } catch (const scooter::config::ConfigError& e) {
     std::fprintf(stderr, "scooter-sim: %s\n", e.what());

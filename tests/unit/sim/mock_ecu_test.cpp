@@ -58,7 +58,8 @@ class MockEcuTest : public ::testing::Test {
 
  public:
   bool sending = true;
-  drivers::DriveCommand command{.speed_m_s = 0.5, .steering_rad = 0.0, .enable = true, .brake = false};
+  drivers::DriveCommand command{
+      .speed_m_s = 0.5, .steering_rad = 0.0, .enable = true, .brake = false};
   drivers::Odometry odometry;
   int head_frames = 0;
   int odometry_frames = 0;
