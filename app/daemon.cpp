@@ -48,6 +48,8 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
                                        : throw std::invalid_argument("daemon needs a CAN bus"),
                options.vehicle),
       motion_(options.motion),
+      map_(options.map),
+      viewpoints_(options.viewpoints),
       events_(kEventQueueCapacity),
       commands_(kCommandQueueCapacity),
       results_(kCommandQueueCapacity),
@@ -57,6 +59,16 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
                        [this](const rt::Deadline& d) { sense(d); });
   executive_.add_stage({"predict", options.budgets.predict_ns, false},
                        [this](const rt::Deadline& d) { predict(d); });
+  if (backends.camera != nullptr) {
+    pipeline_ = std::make_unique<estimation::StereoPipeline>(options.stereo);
+    pipeline_->prepare(observation_);
+    frame_.left.create(options.stereo.camera.height, options.stereo.camera.width, CV_8UC1);
+    frame_.right.create(options.stereo.camera.height, options.stereo.camera.width, CV_8UC1);
+    executive_.add_stage({"stereo", options.budgets.stereo_ns, false},
+                         [this](const rt::Deadline& d) { stereo(d); });
+    executive_.add_stage({"map", options.budgets.map_ns, false},
+                         [this](const rt::Deadline& d) { build_map(d); });
+  }
   executive_.add_stage({"control", options.budgets.control_ns, false},
                        [this](const rt::Deadline& d) { control(d); });
   executive_.add_stage({"actuate", options.budgets.actuate_ns, true},
@@ -108,6 +120,12 @@ void Daemon::update_health(int64_t now_ns) {
         now_ns);
   raise(Health::kEncoderJump, vehicle_.state().jumps != jumps_seen_, now_ns);
   jumps_seen_ = vehicle_.state().jumps;
+  if (backends_.camera != nullptr && is_autonomous(modes_.mode())) {
+    raise(Health::kCameraStale, now_ns - last_pair_ns_ > options_.reloadable.camera_stale_ns,
+          now_ns);
+  } else {
+    raise(Health::kCameraStale, false, now_ns);
+  }
   raise(Health::kDeadlineMisses,
         executive_.consecutive_deadline_misses() >= options_.reloadable.deadline_miss_limit,
         now_ns);
@@ -217,6 +235,30 @@ void Daemon::predict(const rt::Deadline&) {
   robot_.mean(3) = pan;
 }
 
+void Daemon::stereo(const rt::Deadline&) {
+  observation_fresh_ = false;
+  if (!backends_.camera->latest(frame_)) return;
+  const double pan = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
+  const estimation::StereoStatus status =
+      pipeline_->process(frame_.left, frame_.right, pan, frame_.timestamp_ns, observation_);
+  if (status != estimation::StereoStatus::kOk) {
+    ++stereo_failures_;
+    return;
+  }
+  ++stereo_pairs_;
+  last_pair_ns_ = frame_.timestamp_ns;
+  observation_fresh_ = true;
+}
+
+void Daemon::build_map(const rt::Deadline&) {
+  // Kidono et al. section 2.4: in TEACH every observation is integrated at the current pose
+  // estimate, and the viewpoint is recorded with the points it saw (section 3.2.1).
+  if (!observation_fresh_ || modes_.mode() != Mode::kTeach) return;
+  const estimation::PoseEstimate pose = robot_.pose();
+  map_.integrate(observation_, pose);
+  viewpoints_.add(observation_.timestamp_ns, pose, observation_.pan_rad, map_.last_seen());
+}
+
 void Daemon::control(const rt::Deadline&) {
   const int64_t now = clock_.now_ns();
   const Mode before = modes_.mode();
@@ -274,6 +316,8 @@ void Daemon::publish_status(int64_t now_ns) {
   s.manual = manual_;
   s.pose = robot_.pose();
   s.pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
+  s.map_points = map_.size();
+  s.stereo_pairs = stereo_pairs_;
   status_.publish();
 }
 

@@ -14,8 +14,13 @@
 #include "app/vehicle_link.hpp"
 #include "drivers/can_bus.hpp"
 #include "drivers/gpio_lines.hpp"
+#include "drivers/stereo_camera.hpp"
 #include "estimation/motion_model.hpp"
+#include "estimation/object_map.hpp"
+#include "estimation/observation.hpp"
 #include "estimation/pose.hpp"
+#include "estimation/stereo_pipeline.hpp"
+#include "estimation/viewpoint_history.hpp"
 #include "rt/clock.hpp"
 #include "rt/executive.hpp"
 #include "rt/sd_notify.hpp"
@@ -48,6 +53,8 @@ struct DaemonStatus {
   bool manual = false;
   estimation::PoseEstimate pose;  // the loop's estimate of the front wheel's pose
   double pan_rad = 0.0;           // the head's reported pan angle
+  uint64_t map_points = 0;
+  uint64_t stereo_pairs = 0;  // pairs processed
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
@@ -55,6 +62,7 @@ struct DaemonStatus {
 struct DaemonBackends {
   drivers::CanBus* can = nullptr;
   drivers::GpioLines* gpio = nullptr;
+  drivers::StereoCamera* camera = nullptr;  // nullptr: no stereo, map or localization
   rt::WatchdogPinger* watchdog = nullptr;
 };
 
@@ -82,6 +90,11 @@ class Daemon {
   // the teach run's origin.
   void set_pose(const estimation::PoseEstimate& pose);
   const estimation::RobotState& robot_state() const { return robot_; }
+  // The loop's thread: the map built in TEACH and where it was seen from.
+  const estimation::ObjectMap& map() const { return map_; }
+  const estimation::ViewpointHistory& viewpoints() const { return viewpoints_; }
+  const estimation::StereoObservation& last_observation() const { return observation_; }
+  uint64_t stereo_pairs() const { return stereo_pairs_; }
 
   // The loop's thread: mode and health.
   Mode mode() const { return modes_.mode(); }
@@ -108,6 +121,8 @@ class Daemon {
  private:
   void sense(const rt::Deadline& deadline);
   void predict(const rt::Deadline& deadline);
+  void stereo(const rt::Deadline& deadline);
+  void build_map(const rt::Deadline& deadline);
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -129,6 +144,15 @@ class Daemon {
   estimation::MotionModel motion_;
   estimation::RobotState robot_;
   uint64_t jumps_seen_ = 0;
+  std::unique_ptr<estimation::StereoPipeline> pipeline_;
+  drivers::StereoFrame frame_;
+  estimation::StereoObservation observation_;
+  bool observation_fresh_ = false;
+  int64_t last_pair_ns_ = 0;
+  uint64_t stereo_pairs_ = 0;
+  uint64_t stereo_failures_ = 0;
+  estimation::ObjectMap map_;
+  estimation::ViewpointHistory viewpoints_;
   drivers::DriveCommand drive_{};
   drivers::HeadCommand head_{};
   double travel_m_ = 0.0;

@@ -56,6 +56,21 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.motion.steering_stddev_rad = c.get_double("motion.steering_stddev_deg") * kRad;
   o.motion.pan_stddev_rad = c.get_double("motion.pan_stddev_deg") * kRad;
   o.vehicle.max_step_m = c.get_double("motion.max_step_m");
+  estimation::StereoParams& st = o.stereo;
+  st.camera.focal_px = c.get_double("stereo.focal_px");
+  st.camera.cx_px = c.get_double("stereo.cx_px");
+  st.camera.cy_px = c.get_double("stereo.cy_px");
+  st.camera.width = static_cast<int>(c.get_int("camera.width_px"));
+  st.camera.height = static_cast<int>(c.get_int("camera.height_px"));
+  st.camera.baseline_m = c.get_double("stereo.baseline_m");
+  st.head_offset_m = Eigen::Vector2d(c.get_double("stereo.head_offset_x_m"),
+                                     c.get_double("stereo.head_offset_y_m"));
+  st.camera_height_m = c.get_double("stereo.camera_height_m");
+  st.sigma_disparity_px = c.get_double("stereo.sigma_disparity_px");
+  st.max_disparity_px = static_cast<int>(c.get_int("stereo.max_disparity_px"));
+  st.max_range_m = c.get_double("stereo.max_range_m");
+  o.map.max_range_m = st.max_range_m;
+  o.camera_fps = c.get_double("camera.fps");
   ReloadableOptions& r = o.reloadable;
   r.odometry_stale_ns = ms_to_ns(c.get_double("safety.odometry_stale_ms"));
   r.head_stale_ns = ms_to_ns(c.get_double("safety.head_stale_ms"));

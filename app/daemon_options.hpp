@@ -9,6 +9,9 @@
 #include "config/config.hpp"
 #include "drivers/gpio_backend.hpp"
 #include "estimation/motion_model.hpp"
+#include "estimation/object_map.hpp"
+#include "estimation/stereo_params.hpp"
+#include "estimation/viewpoint_history.hpp"
 #include "rt/executive.hpp"
 #include "rt/rt_setup.hpp"
 
@@ -46,6 +49,10 @@ struct DaemonOptions {
   drivers::GpioOptions gpio;
   VehicleLinkOptions vehicle;
   estimation::MotionParams motion;
+  estimation::StereoParams stereo;
+  estimation::MapParams map;
+  estimation::ViewpointParams viewpoints;
+  double camera_fps = 20.0;
   ReloadableOptions reloadable;
   std::string control_socket;
   std::string state_dir;

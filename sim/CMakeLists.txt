@@ -10,6 +10,7 @@ scooter_add_library(sim
     plant.cpp
     person.cpp
     mock_ecu.cpp
+    sim_camera.cpp
   DEPS
     scooter::drivers Eigen3::Eigen opencv_core opencv_imgproc fmt::fmt
   PRIVATE_DEPS

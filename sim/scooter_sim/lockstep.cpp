@@ -16,6 +16,8 @@
 #include "sim/ground_truth.hpp"
 #include "sim/mock_ecu.hpp"
 #include "sim/person.hpp"
+#include "sim/renderer.hpp"
+#include "sim/sim_camera.hpp"
 
 namespace scooter::sim {
 namespace {
@@ -114,8 +116,31 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
   MockEcu ecu(plant, ecu_bus, ecu_opts);
   ecu.set_manual(true);
 
+  // Cameras: rendered from the true pose with the camera model the daemon is configured with.
+  std::unique_ptr<StereoRenderer> renderer;
+  std::unique_ptr<SimStereoCamera> camera;
+  if (config.get_string("camera.uri") == "sim") {
+    CameraModel model;
+    const auto& st = daemon_opts.stereo;
+    model.focal_px = st.camera.focal_px;
+    model.cx_px = st.camera.cx_px;
+    model.cy_px = st.camera.cy_px;
+    model.width = st.camera.width;
+    model.height = st.camera.height;
+    model.baseline_m = st.camera.baseline_m;
+    model.head_offset_x_m = st.head_offset_m.x();
+    model.head_offset_y_m = st.head_offset_m.y();
+    model.camera_height_m = st.camera_height_m;
+    renderer = std::make_unique<StereoRenderer>(world, Phase::kTeach, model);
+    camera = std::make_unique<SimStereoCamera>(
+        *renderer, static_cast<int64_t>(std::llround(1e9 / daemon_opts.camera_fps)));
+    std::string error;
+    camera->start(&error);
+  }
+
   rt::VirtualClock clock(0);
-  app::Daemon daemon(daemon_opts, app::DaemonBackends{&daemon_bus, nullptr, nullptr}, clock);
+  app::DaemonBackends backends{&daemon_bus, nullptr, camera.get(), nullptr};
+  app::Daemon daemon(daemon_opts, backends, clock);
   // The teach run starts at its origin: the map is built in the frame of the start pose.
   estimation::PoseEstimate start;
   start.mean = Eigen::Vector3d(world.start.x, world.start.y, world.start.theta);
@@ -145,6 +170,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     t += dt_ns;
     clock.set(t);
     ecu.publish(t);
+    if (camera) camera->capture(t, plant.pose(), plant.pan());
     odometry.update(plant.odometry());
     teach.distance_m += distance(plant.pose(), last_pose);
     last_pose = plant.pose();
@@ -196,6 +222,19 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     teach.final_error_m = distance(last.estimate, last.truth);
   }
   if (!std::isfinite(teach.min_clearance_m)) teach.min_clearance_m = 0.0;
+  if (camera) {
+    teach.map_built = true;
+    teach.map_points = daemon.map().size();
+    double sum = 0.0;
+    daemon.map().for_each([&](estimation::PointId, const estimation::MapPoint& p) {
+      sum += truth.distance_to_surface(Eigen::Vector2d(p.position));
+      teach.map.push_back({p.position.x(), p.position.y(), p.covariance(0, 0), p.covariance(0, 1),
+                           p.covariance(1, 1)});
+    });
+    teach.map_error_mean_m =
+        teach.map_points > 0 ? sum / static_cast<double>(teach.map_points) : 0.0;
+    teach.stereo_pairs = daemon.stereo_pairs();
+  }
 
   rt::ExecutiveStats stats;
   daemon.executive().stats(stats);

@@ -40,6 +40,11 @@ struct TrajectorySample {
   int mode = 0;
 };
 
+struct MapPointSample {
+  double x = 0.0, y = 0.0;
+  double cxx = 0.0, cxy = 0.0, cyy = 0.0;  // covariance, m^2
+};
+
 struct PhaseResult {
   bool ran = false;
   double distance_m = 0.0;
@@ -52,6 +57,11 @@ struct PhaseResult {
   uint64_t collisions = 0;
   std::vector<std::string> faults;
   std::vector<TrajectorySample> trajectory;
+  bool map_built = false;  // the daemon had cameras and built a map
+  uint64_t map_points = 0;
+  double map_error_mean_m = 0.0;  // mean distance of a map point to the nearest true surface
+  uint64_t stereo_pairs = 0;
+  std::vector<MapPointSample> map;
 };
 
 struct StageTiming {

@@ -32,11 +32,12 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   const PhaseResult& t = r.teach;
   Json teach;
   teach["distance_m"] = number_or_null(t.ran, t.distance_m);
-  teach["map_points"] = nullptr;  // no map is built in this build yet
+  teach["map_points"] = t.map_built ? Json(t.map_points) : Json(nullptr);
   teach["loc_error_mean_m"] = number_or_null(t.ran, t.loc_error_mean_m);
   teach["loc_error_max_m"] = number_or_null(t.ran, t.loc_error_max_m);
   teach["odom_error_final_m"] = number_or_null(t.ran, t.odom_error_final_m);
-  teach["map_error_mean_m"] = nullptr;
+  teach["map_error_mean_m"] = number_or_null(t.map_built, t.map_error_mean_m);
+  teach["stereo_pairs"] = t.map_built ? Json(t.stereo_pairs) : Json(nullptr);
   teach["final_error_m"] = number_or_null(t.ran, t.final_error_m);
   teach["duration_s"] = number_or_null(t.ran, t.duration_s);
   teach["collisions"] = t.ran ? Json(t.collisions) : Json(nullptr);
@@ -121,6 +122,10 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
   for (const auto& p : world.route)
     cv::circle(img, px(p.x(), p.y()), 4, cv::Scalar(180, 180, 180), -1);
 
+  for (const MapPointSample& m : r.teach.map) {
+    cv::circle(img, px(m.x, m.y), 1, cv::Scalar(160, 60, 160), -1);
+  }
+
   const auto draw_track = [&](auto member, const cv::Scalar& colour, int thickness) {
     const auto& tr = r.teach.trajectory;
     for (size_t i = 1; i < tr.size(); ++i) {
@@ -150,6 +155,11 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
   entry(260, kOdometry, "odometry only");
   entry(520, kEstimate, "estimate");
   entry(760, cv::Scalar(0, 0, 0), "walls / boxes (grey)");
+  if (r.teach.map_built) {
+    cv::circle(img, {1020, ly}, 4, cv::Scalar(160, 60, 160), -1);
+    cv::putText(img, fmt::format("map points ({})", r.teach.map_points), {1030, ly + 6},
+                cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  }
   const int bar = static_cast<int>(std::lround(scale));  // 1 m
   cv::line(img, {20, ly + 40}, {20 + bar, ly + 40}, cv::Scalar(0, 0, 0), 3);
   cv::line(img, {20, ly + 34}, {20, ly + 46}, cv::Scalar(0, 0, 0), 2);

@@ -1,3 +1,5 @@
 # Scenario tests: the daemon's core in lockstep with the simulated scooter.
 scooter_add_gtest(scenario_teach_test SOURCES teach_scenario_test.cpp LIBS scooter::sim_runner
                   LABELS scenario TIMEOUT 600)
+scooter_add_gtest(scenario_loop_allocation_test SOURCES loop_allocation_scenario_test.cpp
+                  LIBS scooter::sim_runner scooter_alloc_guard LABELS scenario TIMEOUT 600)

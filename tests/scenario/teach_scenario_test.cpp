@@ -53,6 +53,13 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
   // Its covariance grows with the distance travelled.
   EXPECT_GT(last.estimate_sigma_xy_m, t.trajectory.front().estimate_sigma_xy_m);
   EXPECT_GT(run.result.cycles, 100u);
+  // The stereo stage saw the rendered pairs and the map stage built a map of the room.
+  EXPECT_TRUE(t.map_built);
+  EXPECT_GT(t.stereo_pairs, 400u);
+  EXPECT_GT(t.map_points, 300u);
+  // A regression bound, not the bar (0.05 m): without localization in the loop the
+  // map carries the odometry drift and the stereo outliers (docs/results.md).
+  EXPECT_LT(t.map_error_mean_m, 0.5);
 }
 
 TEST(TeachScenario, SameWorldSeedAndConfigGiveAByteIdenticalReport) {
@@ -75,7 +82,7 @@ TEST(TeachScenario, TheReportHasEveryContractKeyWithNullForWhatWasNotComputed) {
                           "odom_error_final_m", "map_error_mean_m"}) {
     EXPECT_TRUE(r["teach"].contains(key)) << key;
   }
-  EXPECT_TRUE(r["teach"]["map_points"].is_null());
+  EXPECT_TRUE(r["teach"]["map_points"].is_number());  // config/sim.toml has cameras
   EXPECT_TRUE(r["repeat"]["reached_goal"].is_null());
   EXPECT_TRUE(r["gaze"].contains("viewpoints"));
   EXPECT_TRUE(r["timing"]["stages"].contains("sense"));

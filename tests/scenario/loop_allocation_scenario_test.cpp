@@ -1,0 +1,83 @@
+// "After warm-up the loop does no heap allocation", for the whole daemon core with cameras:
+// sense, predict, stereo, map, control and actuate, against the simulated scooter (the
+// simulator's own stepping runs outside the guarded scope only where it must).
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <string>
+
+#include "app/daemon.hpp"
+#include "config/loader.hpp"
+#include "drivers/mock/can_loopback.hpp"
+#include "rt/clock.hpp"
+#include "sim/ground_truth.hpp"
+#include "sim/mock_ecu.hpp"
+#include "sim/person.hpp"
+#include "sim/plant.hpp"
+#include "sim/renderer.hpp"
+#include "sim/scooter_sim/lockstep.hpp"
+#include "sim/sim_camera.hpp"
+#include "sim/world.hpp"
+#include "tests/support/alloc_guard.hpp"
+
+namespace scooter::sim {
+namespace {
+
+TEST(LoopAllocation, TeachCyclesWithStereoAndMapAllocateNothingAfterWarmUp) {
+  const std::string src =
+      std::getenv("SCOOTER_SOURCE_DIR") ? std::getenv("SCOOTER_SOURCE_DIR") : ".";
+  const config::Config config = config::load_config(src + "/config/sim.toml");
+  const World world = load_world(src + "/sim/worlds/lab.toml");
+  const GroundTruth truth(world, Phase::kTeach);
+  const PlantOptions plant_opts = plant_options(config, 1);
+  Plant plant(plant_opts, world.start, &truth);
+  Person person(world.route, world.teach_speed_mps, world.teach_pan, plant_opts.wheelbase_m,
+                plant_opts.max_steer_rad);
+  app::DaemonOptions options = app::daemon_options(config);
+  drivers::CanLoopbackHub hub(1024);
+  auto& daemon_bus = hub.add_endpoint();
+  auto& ecu_bus = hub.add_endpoint();
+  MockEcu ecu(plant, ecu_bus, MockEcuOptions{});
+  ecu.set_manual(true);
+  CameraModel model;
+  model.focal_px = options.stereo.camera.focal_px;
+  model.cx_px = options.stereo.camera.cx_px;
+  model.cy_px = options.stereo.camera.cy_px;
+  model.baseline_m = options.stereo.camera.baseline_m;
+  model.head_offset_x_m = options.stereo.head_offset_m.x();
+  model.camera_height_m = options.stereo.camera_height_m;
+  StereoRenderer renderer(world, Phase::kTeach, model);
+  SimStereoCamera camera(renderer, 50'000'000);
+  std::string error;
+  ASSERT_TRUE(camera.start(&error));
+  rt::VirtualClock clock(0);
+  app::Daemon daemon(options, app::DaemonBackends{&daemon_bus, nullptr, &camera, nullptr}, clock);
+  daemon.request_booted();
+
+  int64_t t = 0;
+  const auto cycles = [&](int n) {
+    for (int i = 0; i < n * 5; ++i) {
+      clock.set(t);
+      ecu.set_person_command(person.update(plant.pose(), 0.01), true);
+      ecu.receive(t);
+      plant.step(0.01);
+      t += 10'000'000;
+      clock.set(t);
+      ecu.publish(t);
+      camera.capture(t, plant.pose(), plant.pan());
+      if (t >= daemon.executive().next_release_ns()) daemon.step();
+    }
+  };
+  cycles(60);  // warm-up: TEACH starts, the map fills
+  ASSERT_EQ(daemon.mode(), app::Mode::kTeach);
+  const uint64_t pairs = daemon.stereo_pairs();
+  {
+    scooter::test::ExpectNoAllocations guard("teach cycles with stereo and map");
+    cycles(40);
+  }
+  EXPECT_GT(daemon.stereo_pairs(), pairs + 30);
+  EXPECT_GT(daemon.map().size(), 50u);
+}
+
+}  // namespace
+}  // namespace scooter::sim
