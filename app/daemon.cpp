@@ -243,6 +243,11 @@ void Daemon::publish_status(int64_t now_ns) {
       vehicle_.state().have_odometry ? now_ns - vehicle_.state().odometry_ns : -1;
   s.travel_m = travel_m_;
   s.manual = manual_;
+  s.deadline_misses = deadline_misses_;
+  s.can_state = vehicle_.bus_state();
+  s.can_bus = vehicle_.bus_stats();
+  s.can_rx = vehicle_.counts();
+  s.can_write_failures = vehicle_.write_failures();
   status_.publish();
 }
 

@@ -44,6 +44,12 @@ struct DaemonStatus {
   int64_t odometry_age_ns = -1;  // -1: never received
   double travel_m = 0.0;         // front wheel travel since start (odometry)
   bool manual = false;
+  uint64_t deadline_misses = 0;
+  // The bus as the loop sees it (scooterctl stats): only the loop may ask the bus.
+  drivers::BusState can_state = drivers::BusState::kOk;
+  drivers::CanStats can_bus;
+  drivers::CanReceiverCounts can_rx;
+  uint64_t can_write_failures = 0;
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
