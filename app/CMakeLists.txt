@@ -2,6 +2,8 @@
 # scooterctl. scooter-sim links this same core with the sim library.
 scooter_add_library(app
   SOURCES
+    control_protocol.cpp
+    control_server.cpp
     daemon.cpp
     daemon_options.cpp
     event_log.cpp
@@ -9,7 +11,7 @@ scooter_add_library(app
     mode_machine.cpp
     vehicle_link.cpp
   DEPS
-    scooter::config scooter::drivers scooter::rt fmt::fmt)
+    scooter::config scooter::drivers scooter::rt fmt::fmt nlohmann_json::nlohmann_json)
 
 scooter_add_executable(scooterd
   SOURCES scooterd_main.cpp

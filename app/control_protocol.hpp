@@ -1,0 +1,85 @@
+// The control socket's protocol (DESIGN.md section 12): one JSON object per line each way.
+// Parsing is a pure function from a request line to what the server must do with it (hand a
+// command to the loop, answer a query itself, or reply with an error that says what was wrong,
+// where, and what was expected). The replies are built here too, so server, scooterctl and
+// tests agree on every field.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include "app/commands.hpp"
+#include "app/daemon.hpp"
+#include "rt/executive_stats.hpp"
+
+namespace scooter::app {
+
+// A request line longer than this is answered with an error and the connection closed.
+inline constexpr size_t kMaxRequestBytes = 64 * 1024;
+
+// The ranges a request's arguments are checked against (from the configuration).
+struct ProtocolLimits {
+  double max_speed_m_s = 1.0;          // robot.max_speed_m_s
+  double max_steering_deg = 40.0;      // robot.max_steer_deg
+  double max_goal_coordinate_m = 1e4;  // |x| and |y| of a goal; the map bounds come with the map
+  int64_t teleop_timeout_ns = 300'000'000;  // the dead man: the longest a teleop request lasts
+};
+
+// Requests the server answers itself, from its snapshots of the loop's status and statistics.
+enum class Query : uint8_t { kStatus, kStats, kWatch };
+
+// Why a request was not done; carried in the reply as "error_kind".
+enum class ErrorKind : uint8_t {
+  kInvalid,      // malformed JSON, unknown command, missing or bad argument
+  kUnavailable,  // a command this build cannot do (map save/load without a map)
+  kRefused,      // the loop refused it in the current mode (its reason follows)
+  kBusy,         // the loop did not take or answer it in time
+  kTooLong,      // a line over kMaxRequestBytes (the connection is closed)
+  kTooManyClients,
+};
+std::string_view to_string(ErrorKind kind);
+
+struct ParsedRequest {
+  enum class Kind : uint8_t { kCommand, kQuery, kError };
+  Kind kind = Kind::kError;
+  std::optional<uint64_t> id;    // echoed in the reply; null when absent or not readable
+  std::string name;              // "teach start", "goto", ...: for messages
+  DaemonCommand command;         // kCommand; command.id is the server's to assign
+  Query query = Query::kStatus;  // kQuery
+  ErrorKind error_kind = ErrorKind::kInvalid;  // kError
+  std::string error;                           // kError: what, where, expected
+};
+
+// One request line (without its newline). Never throws.
+ParsedRequest parse_request(std::string_view line, const ProtocolLimits& limits = {});
+// The same for a request already parsed as JSON (any value, not only objects). Never throws.
+ParsedRequest interpret_request(const nlohmann::json& request, const ProtocolLimits& limits = {});
+
+// The command names a request may carry, in the order the help lists them.
+std::span<const std::string_view> command_names();
+// The closest of `candidates` to `word` (an unambiguous prefix, or at most two edits); empty
+// when none is close.
+std::string_view suggest(std::string_view word, std::span<const std::string_view> candidates);
+
+// Reply lines, each ending in '\n': {"id":N,"ok":true,...fields} or
+// {"id":N,"ok":false,"error":"...","error_kind":"invalid"}. `fields` must be an object.
+using ReplyId = std::optional<uint64_t>;
+std::string reply_ok(ReplyId id,
+                     const nlohmann::ordered_json& fields = nlohmann::ordered_json::object());
+std::string reply_error(ReplyId id, ErrorKind kind, std::string_view message);
+// The loop refused a command: "'teach start' refused by the daemon: teach starts only from IDLE".
+std::string refusal_message(std::string_view name, std::string_view reason);
+
+// Snapshots as JSON. status_age_ns: how long ago the server last saw a new status (-1: never).
+nlohmann::ordered_json status_to_json(const DaemonStatus& status, int64_t status_age_ns);
+// Per stage budget, p50, p99, max, overruns; the loop's figures; the CAN counters from the
+// status; the camera (null: none in this build); the process's peak resident set size.
+nlohmann::ordered_json stats_to_json(const rt::ExecutiveStats& stats, const DaemonStatus& status,
+                                     int64_t peak_rss_kb);
+
+}  // namespace scooter::app
