@@ -1,5 +1,12 @@
 # app: the daemon's core (modes, health policy, the stages wired together), scooterd and
 # scooterctl. scooter-sim links this same core with the sim library.
+
+# scooterctl's client side (connection, reply rendering, teleop keys) and the did-you-mean
+# both sides use; apart from the daemon.
+scooter_add_library(ctl
+  SOURCES control_suggest.cpp scooterctl_client.cpp scooterctl_teleop.cpp
+  DEPS fmt::fmt nlohmann_json::nlohmann_json)
+
 scooter_add_library(app
   SOURCES
     control_protocol.cpp
@@ -11,9 +18,14 @@ scooter_add_library(app
     mode_machine.cpp
     vehicle_link.cpp
   DEPS
-    scooter::config scooter::drivers scooter::rt fmt::fmt nlohmann_json::nlohmann_json)
+    scooter::config scooter::drivers scooter::rt scooter::ctl fmt::fmt nlohmann_json::nlohmann_json)
 
 scooter_add_executable(scooterd
   SOURCES scooterd_main.cpp
   DEPS scooter::app CLI11::CLI11
+  INSTALL)
+
+scooter_add_executable(scooterctl
+  SOURCES scooterctl_main.cpp
+  DEPS scooter::ctl CLI11::CLI11
   INSTALL)

@@ -14,6 +14,7 @@
 #include <string_view>
 
 #include "app/commands.hpp"
+#include "app/control_suggest.hpp"
 #include "app/daemon.hpp"
 #include "rt/executive_stats.hpp"
 
@@ -62,9 +63,6 @@ ParsedRequest interpret_request(const nlohmann::json& request, const ProtocolLim
 
 // The command names a request may carry, in the order the help lists them.
 std::span<const std::string_view> command_names();
-// The closest of `candidates` to `word` (an unambiguous prefix, or at most two edits); empty
-// when none is close.
-std::string_view suggest(std::string_view word, std::span<const std::string_view> candidates);
 
 // Reply lines, each ending in '\n': {"id":N,"ok":true,...fields} or
 // {"id":N,"ok":false,"error":"...","error_kind":"invalid"}. `fields` must be an object.

@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "app/control_server.hpp"
 #include "app/daemon.hpp"
 #include "app/daemon_options.hpp"
 #include "app/event_log.hpp"
@@ -51,12 +52,18 @@ scooter::config::Config load(const std::string& file, const std::vector<std::str
 }
 
 // The non-real-time side of the daemon: writes the loop's events to the log, keeps the
-// systemd status line current and applies SIGHUP reloads.
+// systemd status line current (from the control server's snapshot: the server is the one
+// reader of the loop's status) and applies SIGHUP reloads.
 class Supervisor {
  public:
-  Supervisor(scooter::app::Daemon& daemon, scooter::rt::SystemdNotifier& notifier,
-             const Arguments& args, scooter::config::Config config)
-      : daemon_(daemon), notifier_(notifier), args_(args), config_(std::move(config)) {}
+  Supervisor(scooter::app::Daemon& daemon, const scooter::app::ControlServer& control,
+             scooter::rt::SystemdNotifier& notifier, const Arguments& args,
+             scooter::config::Config config)
+      : daemon_(daemon),
+        control_(control),
+        notifier_(notifier),
+        args_(args),
+        config_(std::move(config)) {}
 
   void run(const std::atomic<bool>& stop) {
     auto next_status = std::chrono::steady_clock::now();
@@ -78,11 +85,7 @@ class Supervisor {
   }
 
  private:
-  void update_status() {
-    if (daemon_.read_status(status_)) {
-      notifier_.status(scooter::app::status_line(status_));
-    }
-  }
+  void update_status() { notifier_.status(scooter::app::status_line(control_.status())); }
 
   void reload() {
     notifier_.reloading();
@@ -107,10 +110,10 @@ class Supervisor {
   }
 
   scooter::app::Daemon& daemon_;
+  const scooter::app::ControlServer& control_;
   scooter::rt::SystemdNotifier& notifier_;
   const Arguments& args_;
   scooter::config::Config config_;
-  scooter::app::DaemonStatus status_;
 };
 
 int run_daemon(const Arguments& args) {
@@ -146,9 +149,19 @@ int run_daemon(const Arguments& args) {
   backends.watchdog = &watchdog;
   scooter::app::Daemon daemon(options, backends, clock);
 
-  // The supervisor thread starts before the real-time set-up, so it keeps normal scheduling.
+  // The control server's and the supervisor's threads start before the real-time set-up, so
+  // they keep normal scheduling.
+  std::unique_ptr<scooter::app::ControlServer> control;
+  try {
+    control = std::make_unique<scooter::app::ControlServer>(
+        daemon, scooter::app::control_server_options(config));
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return kExitSoftware;
+  }
+  control->start();
   std::atomic<bool> supervisor_stop{false};
-  Supervisor supervisor(daemon, notifier, args, config);
+  Supervisor supervisor(daemon, *control, notifier, args, config);
   std::thread supervisor_thread([&] { supervisor.run(supervisor_stop); });
 
   const scooter::rt::RtSetupResult rt = scooter::rt::apply_rt_setup(options.rt);
@@ -162,8 +175,9 @@ int run_daemon(const Arguments& args) {
   daemon.send_safe_outputs();
   daemon.request_booted();
   notifier.ready();
-  spdlog::info("ready: {:.0f} Hz loop, CAN {}", 1e9 / static_cast<double>(options.executive.period_ns),
-               options.can_uri);
+  spdlog::info("ready: {:.0f} Hz loop, CAN {}, control socket {}",
+               1e9 / static_cast<double>(options.executive.period_ns), options.can_uri,
+               control->socket_path());
 
   std::atomic<bool> stop_after{false};
   std::thread timer;
@@ -183,6 +197,7 @@ int run_daemon(const Arguments& args) {
   if (timer.joinable()) timer.join();
   supervisor_stop = true;
   supervisor_thread.join();
+  control.reset();  // stops serving and removes the socket
 
   scooter::rt::ExecutiveStats stats;
   daemon.executive().stats(stats);
