@@ -1,0 +1,359 @@
+// The control socket end to end, in separate processes: scooter-canbus, scooterd with
+// config/hil.toml, and scooterctl, with this program as the ECU on the mock bus. Drives the
+// daemon with scooterctl (status, unknown command, teach, stop, reset, refusals) and with raw
+// malformed and oversized requests; checks the daemon is unaffected, goes to FAULT when the
+// ECU falls silent and back to IDLE after a reset; then SIGTERM -> scooterd exits 0.
+// Usage: control_hil_test SCOOTERD SCOOTERCTL SCOOTER_CANBUS HIL_TOML
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "drivers/can_bus.hpp"
+#include "drivers/can_protocol.hpp"
+
+extern char** environ;
+
+namespace {
+
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+int g_failures = 0;
+
+void check(bool ok, const std::string& what) {
+  std::printf("%s: %s\n", ok ? "ok  " : "FAIL", what.c_str());
+  std::fflush(stdout);
+  if (!ok) ++g_failures;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+pid_t spawn(const std::vector<std::string>& args, const std::string& out, const std::string& err) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out.c_str(),
+                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err.c_str(),
+                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  return rc == 0 ? pid : -1;
+}
+
+// Exit status, or -1 when it did not end within the limit (then it is killed).
+int wait_exit(pid_t pid, std::chrono::milliseconds limit) {
+  const auto end = std::chrono::steady_clock::now() + limit;
+  int status = 0;
+  while (std::chrono::steady_clock::now() < end) {
+    if (waitpid(pid, &status, WNOHANG) == pid) {
+      return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    }
+    std::this_thread::sleep_for(5ms);
+  }
+  kill(pid, SIGKILL);
+  waitpid(pid, &status, 0);
+  return -1;
+}
+
+bool connectable(const std::string& path, int type) {
+  const int fd = socket(AF_UNIX, type | SOCK_CLOEXEC, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::strncpy(a.sun_path, path.c_str(), sizeof(a.sun_path) - 1);
+  const bool ok = connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) == 0;
+  close(fd);
+  return ok;
+}
+
+bool eventually(const std::function<bool()>& done, std::chrono::seconds limit) {
+  const auto end = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < end) {
+    if (done()) return true;
+    std::this_thread::sleep_for(50ms);
+  }
+  return done();
+}
+
+struct Run {
+  int code = -1;
+  std::string out;
+  std::string err;
+};
+
+class Rig {
+ public:
+  Rig(std::string scooterctl, std::string dir)
+      : ctl_(std::move(scooterctl)), dir_(std::move(dir)) {}
+
+  Run ctl(std::vector<std::string> args) {
+    args.insert(args.begin(), {ctl_, "--socket", socket()});
+    const std::string out = dir_ + "/ctl.out";
+    const std::string err = dir_ + "/ctl.err";
+    const pid_t pid = spawn(args, out, err);
+    Run run;
+    run.code = pid < 0 ? -1 : wait_exit(pid, 30s);
+    run.out = slurp(out);
+    run.err = slurp(err);
+    return run;
+  }
+
+  std::string mode() {
+    const Run r = ctl({"status", "--json"});
+    if (r.code != 0) return "?";
+    const json s = json::parse(r.out, nullptr, false);
+    return s.is_object() ? s.value("mode", std::string("?")) : "?";
+  }
+
+  std::string socket() const { return dir_ + "/control.sock"; }
+
+ private:
+  std::string ctl_;
+  std::string dir_;
+};
+
+// A raw connection for requests scooterctl would never send.
+class Raw {
+ public:
+  explicit Raw(const std::string& path) {
+    fd_ = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::strncpy(a.sun_path, path.c_str(), sizeof(a.sun_path) - 1);
+    ok_ = connect(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) == 0;
+  }
+  ~Raw() { close(fd_); }
+  bool ok() const { return ok_; }
+  void send_all(const std::string& bytes) {
+    size_t sent = 0;
+    while (sent < bytes.size()) {
+      const ssize_t n = ::send(fd_, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL);
+      if (n <= 0) return;
+      sent += static_cast<size_t>(n);
+    }
+  }
+  // The next reply line, or nullopt at end of file / after 10 s.
+  std::optional<json> line() {
+    const auto end = std::chrono::steady_clock::now() + 10s;
+    while (std::chrono::steady_clock::now() < end) {
+      if (const size_t nl = buffer_.find('\n'); nl != std::string::npos) {
+        json j = json::parse(buffer_.substr(0, nl), nullptr, false);
+        buffer_.erase(0, nl + 1);
+        return j;
+      }
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, 50) <= 0) continue;
+      char chunk[4096];
+      const ssize_t n = recv(fd_, chunk, sizeof(chunk), 0);
+      if (n <= 0) {
+        eof_ = n == 0;
+        return std::nullopt;
+      }
+      buffer_.append(chunk, static_cast<size_t>(n));
+    }
+    return std::nullopt;
+  }
+  bool eof() const { return eof_; }
+
+ private:
+  int fd_ = -1;
+  bool ok_ = false;
+  bool eof_ = false;
+  std::string buffer_;
+};
+
+// The vehicle's side: ODOMETRY and HEAD_STATE at 100 Hz while `on`.
+class FakeEcu {
+ public:
+  explicit FakeEcu(const std::string& can_path)
+      : bus_(scooter::drivers::open_can_bus("unix:" + can_path)) {
+    thread_ = std::thread([this] { run(); });
+  }
+  ~FakeEcu() {
+    stop_ = true;
+    thread_.join();
+  }
+  void set_on(bool on) { on_ = on; }
+  uint64_t drive_commands() const { return drive_commands_; }
+
+ private:
+  void run() {
+    scooter::drivers::CanEncoder encoder;
+    std::vector<scooter::drivers::CanFrame> rx(64);
+    while (!stop_) {
+      const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                              std::chrono::steady_clock::now().time_since_epoch())
+                              .count();
+      bus_->service(now);
+      const size_t n = bus_->read(rx);
+      for (size_t i = 0; i < n; ++i) {
+        if (rx[i].id == encoder.ids().drive_command) ++drive_commands_;
+      }
+      if (on_) {
+        bus_->write(encoder(scooter::drivers::Odometry{}));
+        bus_->write(encoder(scooter::drivers::HeadState{}));
+      }
+      std::this_thread::sleep_for(10ms);
+    }
+  }
+
+  std::unique_ptr<scooter::drivers::CanBus> bus_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> on_{true};
+  std::atomic<uint64_t> drive_commands_{0};
+};
+
+bool contains(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 5) {
+    std::fprintf(stderr, "usage: %s SCOOTERD SCOOTERCTL SCOOTER_CANBUS HIL_TOML\n", argv[0]);
+    return 2;
+  }
+  char pattern[] = "/tmp/scooter-control-hil-XXXXXX";
+  if (mkdtemp(pattern) == nullptr) {
+    std::perror("mkdtemp");
+    return 1;
+  }
+  const std::string dir = pattern;
+  const std::string can_path = dir + "/can.sock";
+  Rig rig(argv[2], dir);
+
+  const pid_t broker = spawn({argv[3], can_path}, dir + "/broker.out", dir + "/broker.err");
+  check(broker > 0 && eventually([&] { return connectable(can_path, SOCK_SEQPACKET); }, 20s),
+        "scooter-canbus listens");
+  auto ecu = std::make_unique<FakeEcu>(can_path);
+  const pid_t daemon = spawn({argv[1], "--config", argv[4], "--set", "can.uri=unix:" + can_path,
+                              "--set", "control.socket=" + rig.socket()},
+                             dir + "/scooterd.out", dir + "/scooterd.err");
+  check(daemon > 0 && eventually([&] { return connectable(rig.socket(), SOCK_STREAM); }, 30s),
+        "scooterd serves its control socket");
+  struct stat st {};
+  check(stat(rig.socket().c_str(), &st) == 0 && (st.st_mode & 0777) == 0660,
+        "the control socket has mode 0660");
+  check(eventually([&] { return rig.mode() == "IDLE"; }, 30s),
+        "scooterd reaches IDLE with the ECU");
+
+  Run r = rig.ctl({"status"});
+  check(r.code == 0 && contains(r.out, "mode       IDLE"),
+        "scooterctl status (readable): " + r.out);
+  r = rig.ctl({"bogus"});
+  check(r.code == 2 && contains(r.err, "unknown command 'bogus'"),
+        "an unknown scooterctl command is a usage error (2): " + r.err);
+  r = rig.ctl({"send", R"({"id":1,"cmd":"bogus"})"});
+  check(r.code == 1 && contains(r.err, "unknown command \"bogus\""),
+        "an unknown request is refused by the daemon (1): " + r.err);
+  r = rig.ctl({"teach", "start"});
+  check(r.code == 0, "teach start: " + r.out + r.err);
+  check(eventually([&] { return rig.mode() == "TEACH"; }, 10s), "the daemon is in TEACH");
+  r = rig.ctl({"stop"});
+  check(r.code == 0 && eventually([&] { return rig.mode() == "IDLE"; }, 10s), "stop -> IDLE");
+  r = rig.ctl({"reset"});
+  check(r.code == 1 && contains(r.err, "nothing to reset"), "reset in IDLE is refused: " + r.err);
+  r = rig.ctl({"repeat"});
+  check(r.code == 1 && contains(r.err, "no valid map loaded"), "repeat without a map: " + r.err);
+  r = rig.ctl({"goto", "1.5", "-2", "-90"});
+  check(r.code == 1 && contains(r.err, "refused by the daemon"), "goto without a map: " + r.err);
+  r = rig.ctl({"map", "save", dir + "/lab.map"});
+  check(r.code == 1 && contains(r.err, "map save/load not available"), "map save: " + r.err);
+  r = rig.ctl({"stats"});
+  check(r.code == 0 && contains(r.out, "sense") && contains(r.out, "deadline misses"),
+        "scooterctl stats: " + r.out);
+  r = rig.ctl({"watch", "--count", "2"});
+  check(r.code == 0 && contains(r.out, "IDLE"), "scooterctl watch: " + r.out);
+
+  {
+    Raw raw(rig.socket());
+    raw.send_all("{oops\n");
+    auto reply = raw.line();
+    check(reply && (*reply)["ok"] == false &&
+              contains((*reply)["error"].get<std::string>(), "malformed JSON"),
+          "malformed JSON -> an error reply");
+    raw.send_all(R"({"id":2,"cmd":"status","extra":1})"
+                 "\n");
+    reply = raw.line();
+    check(reply && (*reply)["id"] == 2 &&
+              contains((*reply)["error"].get<std::string>(), "takes no arguments"),
+          "an unknown argument -> an error reply on the same connection");
+    raw.send_all(R"({"id":3,"cmd":"status"})"
+                 "\n");
+    reply = raw.line();
+    check(reply && (*reply)["ok"] == true && (*reply)["status"]["mode"] == "IDLE",
+          "the connection is kept after errors");
+  }
+  {
+    Raw raw(rig.socket());
+    std::thread writer([&] { raw.send_all(std::string(100 * 1024, 'x')); });
+    const auto reply = raw.line();
+    writer.join();
+    check(reply && (*reply)["error_kind"] == "too_long", "a 100 KiB line -> an error reply");
+    check(!raw.line() && raw.eof(), "... and the connection is closed cleanly (end of file)");
+  }
+  check(rig.mode() == "IDLE", "the daemon is unaffected by the bad requests");
+
+  ecu->set_on(false);
+  check(eventually([&] { return rig.mode() == "FAULT"; }, 10s), "ECU silent -> FAULT");
+  r = rig.ctl({"reset"});
+  check(r.code == 1 && contains(r.err, "odometry stale"), "reset while still stale: " + r.err);
+  ecu->set_on(true);
+  check(eventually([&] { return rig.ctl({"reset"}).code == 0; }, 10s),
+        "ECU back -> reset accepted");
+  check(eventually([&] { return rig.mode() == "IDLE"; }, 10s), "... and IDLE again");
+
+  {
+    const std::string missing = dir + "/nobody.sock";
+    const pid_t pid =
+        spawn({argv[2], "--socket", missing, "status"}, dir + "/u.out", dir + "/u.err");
+    check(wait_exit(pid, 20s) == 3, "no daemon at the socket -> exit 3: " + slurp(dir + "/u.err"));
+  }
+
+  kill(daemon, SIGTERM);
+  const int daemon_exit = wait_exit(daemon, 20s);
+  check(daemon_exit == 0, "SIGTERM -> scooterd exits 0 (got " + std::to_string(daemon_exit) + ")");
+  check(!std::filesystem::exists(rig.socket()), "scooterd removed its control socket");
+  check(ecu->drive_commands() > 0, "the ECU received drive commands");
+  ecu.reset();
+  kill(broker, SIGTERM);
+  wait_exit(broker, 20s);
+
+  if (g_failures != 0) {
+    std::printf("--- scooterd stderr ---\n%s\n", slurp(dir + "/scooterd.err").c_str());
+  }
+  std::filesystem::remove_all(dir);
+  std::printf("%s\n", g_failures == 0 ? "PASS" : "FAIL");
+  return g_failures == 0 ? 0 : 1;
+}

@@ -1,0 +1,318 @@
+// The control protocol's parser and replies: every valid request becomes the right command or
+// query, and every malformed one an error whose message says what, where and what was expected.
+#include "app/control_protocol.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <string>
+
+namespace scooter::app {
+namespace {
+
+using nlohmann::json;
+using ::testing::HasSubstr;
+using ::testing::Not;
+using Kind = DaemonCommand::Kind;
+
+ParsedRequest parse(std::string_view line) {
+  return parse_request(line);
+}
+
+// The error text of a request that must be refused as invalid.
+std::string invalid(std::string_view line) {
+  const ParsedRequest r = parse(line);
+  EXPECT_EQ(r.kind, ParsedRequest::Kind::kError) << line;
+  EXPECT_EQ(r.error_kind, ErrorKind::kInvalid) << line;
+  return r.error;
+}
+
+TEST(ControlProtocol, QueriesAreAnsweredByTheServer) {
+  const ParsedRequest status = parse(R"({"id":7,"cmd":"status"})");
+  ASSERT_EQ(status.kind, ParsedRequest::Kind::kQuery);
+  EXPECT_EQ(status.query, Query::kStatus);
+  ASSERT_TRUE(status.id.has_value());
+  EXPECT_EQ(*status.id, 7u);
+  EXPECT_EQ(parse(R"({"cmd":"stats"})").query, Query::kStats);
+  EXPECT_EQ(parse(R"({"cmd":"watch"})").query, Query::kWatch);
+  EXPECT_FALSE(parse(R"({"cmd":"stats"})").id.has_value());
+}
+
+TEST(ControlProtocol, CommandsBecomeDaemonCommands) {
+  const ParsedRequest start = parse(R"({"id":1,"cmd":"teach","action":"start"})");
+  ASSERT_EQ(start.kind, ParsedRequest::Kind::kCommand);
+  EXPECT_EQ(start.command.kind, Kind::kTeachStart);
+  EXPECT_EQ(start.name, "teach start");
+  EXPECT_EQ(parse(R"({"cmd":"teach","action":"stop"})").command.kind, Kind::kTeachStop);
+  EXPECT_EQ(parse(R"({"cmd":"repeat"})").command.kind, Kind::kRepeat);
+  EXPECT_EQ(parse(R"({"cmd":"stop"})").command.kind, Kind::kStop);
+  EXPECT_EQ(parse(R"({"cmd":"reset"})").command.kind, Kind::kReset);
+  EXPECT_EQ(parse(R"({"cmd":"reset"})").kind, ParsedRequest::Kind::kCommand);
+}
+
+TEST(ControlProtocol, GotoCarriesTheGoalInSiUnits) {
+  const ParsedRequest g = parse(R"({"cmd":"goto","x":3.0,"y":-1.5,"heading_deg":90})");
+  ASSERT_EQ(g.kind, ParsedRequest::Kind::kCommand) << g.error;
+  EXPECT_EQ(g.command.kind, Kind::kGoto);
+  EXPECT_DOUBLE_EQ(g.command.x_m, 3.0);
+  EXPECT_DOUBLE_EQ(g.command.y_m, -1.5);
+  EXPECT_TRUE(g.command.has_heading);
+  EXPECT_NEAR(g.command.heading_rad, std::numbers::pi / 2, 1e-12);
+  const ParsedRequest no_heading = parse(R"({"cmd":"goto","x":1,"y":2})");
+  ASSERT_EQ(no_heading.kind, ParsedRequest::Kind::kCommand) << no_heading.error;
+  EXPECT_FALSE(no_heading.command.has_heading);
+  EXPECT_DOUBLE_EQ(no_heading.command.x_m, 1.0);  // integers are numbers too
+}
+
+TEST(ControlProtocol, TeleopCarriesSpeedSteeringAndTheDeadMan) {
+  const ParsedRequest t = parse(R"({"cmd":"teleop","speed":0.3,"steering_deg":-10})");
+  ASSERT_EQ(t.kind, ParsedRequest::Kind::kCommand) << t.error;
+  EXPECT_EQ(t.command.kind, Kind::kTeleop);
+  EXPECT_DOUBLE_EQ(t.command.speed_m_s, 0.3);
+  EXPECT_NEAR(t.command.steering_rad, -10.0 * std::numbers::pi / 180.0, 1e-12);
+  EXPECT_EQ(t.command.timeout_ns, 300'000'000);
+  const ParsedRequest shorter = parse(R"({"cmd":"teleop","speed":0,"timeout_ms":100})");
+  ASSERT_EQ(shorter.kind, ParsedRequest::Kind::kCommand) << shorter.error;
+  EXPECT_EQ(shorter.command.timeout_ns, 100'000'000);
+  EXPECT_DOUBLE_EQ(shorter.command.steering_rad, 0.0);
+}
+
+TEST(ControlProtocol, MalformedJsonSaysWhereAndWhatIsExpected) {
+  const std::string e = invalid(R"({"cmd":"status")");
+  EXPECT_THAT(e, HasSubstr("malformed JSON"));
+  EXPECT_THAT(e, HasSubstr("column"));
+  EXPECT_THAT(e, HasSubstr("expected one JSON object per line"));
+  EXPECT_THAT(invalid("status"), HasSubstr("malformed JSON"));
+  EXPECT_THAT(invalid(""), HasSubstr("malformed JSON"));
+  EXPECT_THAT(invalid("{\"cmd\":\"st\xff\"}"), HasSubstr("malformed JSON"));  // not UTF-8
+  EXPECT_THAT(invalid(R"({"cmd":"status"} {"cmd":"stats"})"), HasSubstr("malformed JSON"));
+}
+
+TEST(ControlProtocol, NumbersBeyondADoubleAreMalformed) {
+  EXPECT_THAT(invalid(R"({"cmd":"goto","x":1e400,"y":0})"), HasSubstr("malformed JSON"));
+}
+
+TEST(ControlProtocol, ARequestMustBeAnObject) {
+  EXPECT_THAT(invalid("[1,2]"), HasSubstr("a request must be a JSON object like"));
+  EXPECT_THAT(invalid("[1,2]"), HasSubstr("got array [1,2]"));
+  EXPECT_THAT(invalid("42"), HasSubstr("got 42"));
+  EXPECT_THAT(invalid(R"("status")"), HasSubstr("got string \"status\""));
+}
+
+TEST(ControlProtocol, TheIdMustBeANonNegativeInteger) {
+  EXPECT_THAT(invalid(R"({"id":-1,"cmd":"status"})"),
+              HasSubstr("'id' must be a non-negative integer (it is echoed in the reply), got -1"));
+  EXPECT_THAT(invalid(R"({"id":"a","cmd":"status"})"), HasSubstr("got string \"a\""));
+  EXPECT_THAT(invalid(R"({"id":1.5,"cmd":"status"})"), HasSubstr("got 1.5"));
+  EXPECT_EQ(*parse(R"({"id":18446744073709551615,"cmd":"status"})").id,
+            std::numeric_limits<uint64_t>::max());
+}
+
+TEST(ControlProtocol, TheIdIsEchoedEvenWhenTheRestIsWrong) {
+  const ParsedRequest r = parse(R"({"id":9,"cmd":"fly"})");
+  EXPECT_EQ(r.kind, ParsedRequest::Kind::kError);
+  ASSERT_TRUE(r.id.has_value());
+  EXPECT_EQ(*r.id, 9u);
+}
+
+TEST(ControlProtocol, MissingOrNonStringCommandListsTheCommands) {
+  const std::string missing = invalid(R"({"id":1})");
+  EXPECT_THAT(missing, HasSubstr("missing 'cmd'"));
+  EXPECT_THAT(missing,
+              HasSubstr("status, stats, watch, teach, map, goto, repeat, stop, reset, teleop"));
+  EXPECT_THAT(invalid(R"({"cmd":3})"), HasSubstr("'cmd' must be a string"));
+  EXPECT_THAT(invalid(R"({"cmd":3})"), HasSubstr("got 3"));
+}
+
+TEST(ControlProtocol, UnknownCommandSuggestsTheNearestOne) {
+  const std::string e = invalid(R"({"cmd":"stauts"})");
+  EXPECT_THAT(e, HasSubstr("unknown command \"stauts\" (did you mean 'status'?)"));
+  EXPECT_THAT(e, HasSubstr("expected one of status"));
+  EXPECT_THAT(invalid(R"({"cmd":"telop"})"), HasSubstr("did you mean 'teleop'?"));
+  EXPECT_THAT(invalid(R"({"cmd":"RESET"})"), HasSubstr("did you mean 'reset'?"));
+  EXPECT_THAT(invalid(R"({"cmd":"fly"})"), Not(HasSubstr("did you mean")));
+}
+
+TEST(ControlProtocol, UnknownArgumentsAreNamedWithTheCommand) {
+  const std::string e = invalid(R"({"cmd":"teleop","speeed":0.2})");
+  EXPECT_THAT(e, HasSubstr("unknown argument 'speeed' for 'teleop' (did you mean 'speed'?)"));
+  EXPECT_THAT(e, HasSubstr("expected speed, steering_deg, timeout_ms"));
+  EXPECT_THAT(invalid(R"({"cmd":"stop","force":true})"),
+              HasSubstr("'stop' takes no arguments, got 'force'"));
+  EXPECT_THAT(invalid(R"({"cmd":"status","verbose":1})"), HasSubstr("'status' takes no arguments"));
+}
+
+TEST(ControlProtocol, TeachNeedsAStartOrStopAction) {
+  EXPECT_THAT(invalid(R"({"cmd":"teach"})"),
+              HasSubstr("'teach' needs 'action' (\"start\" or \"stop\"), e.g. "));
+  EXPECT_THAT(invalid(R"({"cmd":"teach","action":1})"),
+              HasSubstr("'action' of 'teach' must be a string: \"start\" or \"stop\", got 1"));
+  EXPECT_THAT(invalid(R"({"cmd":"teach","action":"strat"})"),
+              HasSubstr("'action' of 'teach' is \"strat\": expected \"start\" or \"stop\" (did you "
+                        "mean \"start\"?)"));
+}
+
+TEST(ControlProtocol, GotoArgumentsAreCheckedForPresenceTypeAndRange) {
+  EXPECT_THAT(invalid(R"({"cmd":"goto","x":1})"),
+              HasSubstr("'goto' needs 'y' (a number, m), e.g. "));
+  EXPECT_THAT(invalid(R"({"cmd":"goto","x":"3","y":1})"),
+              HasSubstr("'x' of 'goto' must be a number (m), got string \"3\""));
+  EXPECT_THAT(invalid(R"({"cmd":"goto","x":true,"y":1})"),
+              HasSubstr("'x' of 'goto' must be a number (m), got boolean true"));
+  EXPECT_THAT(invalid(R"({"cmd":"goto","x":null,"y":1})"), HasSubstr("got null"));
+  EXPECT_THAT(invalid(R"({"cmd":"goto","x":1,"y":20000})"),
+              HasSubstr("'y' of 'goto' is 20000 m: out of range, expected -10000 to 10000 m"));
+  EXPECT_THAT(
+      invalid(R"({"cmd":"goto","x":1,"y":2,"heading_deg":400})"),
+      HasSubstr("'heading_deg' of 'goto' is 400 deg: out of range, expected -360 to 360 deg"));
+}
+
+TEST(ControlProtocol, NonFiniteNumbersAreRefused) {
+  json request = {{"cmd", "goto"}, {"x", std::nan("")}, {"y", 1.0}};
+  const ParsedRequest nan = interpret_request(request);
+  EXPECT_EQ(nan.kind, ParsedRequest::Kind::kError);
+  EXPECT_THAT(nan.error, HasSubstr("'x' of 'goto' must be a finite number (m), got nan"));
+  request = {{"cmd", "teleop"}, {"speed", std::numeric_limits<double>::infinity()}};
+  EXPECT_THAT(interpret_request(request).error,
+              HasSubstr("'speed' of 'teleop' must be a finite number (m/s), got inf"));
+}
+
+TEST(ControlProtocol, TeleopLimitsComeFromTheConfiguration) {
+  ProtocolLimits limits;
+  limits.max_speed_m_s = 0.8;
+  limits.max_steering_deg = 35.0;
+  EXPECT_THAT(parse_request(R"({"cmd":"teleop","speed":1.2})", limits).error,
+              HasSubstr("'speed' of 'teleop' is 1.2 m/s: out of range, expected -0.8 to 0.8 m/s "
+                        "(robot.max_speed_m_s)"));
+  EXPECT_THAT(parse_request(R"({"cmd":"teleop","speed":0.1,"steering_deg":-36})", limits).error,
+              HasSubstr("expected -35 to 35 deg (robot.max_steer_deg)"));
+  EXPECT_THAT(invalid(R"({"cmd":"teleop","speed":0.1,"timeout_ms":500})"),
+              HasSubstr("'timeout_ms' of 'teleop' is 500 ms: out of range, expected 1 to 300 ms "
+                        "(the dead man)"));
+  EXPECT_THAT(invalid(R"({"cmd":"teleop"})"), HasSubstr("'teleop' needs 'speed' (a number, m/s)"));
+}
+
+TEST(ControlProtocol, MapRequestsAreCheckedThenAnsweredUnavailable) {
+  const ParsedRequest save = parse(R"({"id":3,"cmd":"map","action":"save","path":"/tmp/a.map"})");
+  EXPECT_EQ(save.kind, ParsedRequest::Kind::kError);
+  EXPECT_EQ(save.error_kind, ErrorKind::kUnavailable);
+  EXPECT_EQ(save.error, "map save/load not available: no map in this build");
+  EXPECT_EQ(parse(R"({"cmd":"map","action":"load","path":"x"})").error_kind,
+            ErrorKind::kUnavailable);
+  EXPECT_THAT(invalid(R"({"cmd":"map","action":"save"})"), HasSubstr("'map' needs 'path'"));
+  EXPECT_THAT(
+      invalid(R"({"cmd":"map","action":"save","path":""})"),
+      HasSubstr("'path' of 'map' must be a non-empty string (a file path), got string \"\""));
+  EXPECT_THAT(invalid(R"({"cmd":"map","action":"sav","path":"x"})"),
+              HasSubstr("expected \"save\" or \"load\" (did you mean \"save\"?)"));
+}
+
+TEST(ControlProtocol, OverlongLinesAreRefusedBeforeParsing) {
+  const std::string line(kMaxRequestBytes + 1, ' ');
+  const ParsedRequest r = parse(line);
+  EXPECT_EQ(r.kind, ParsedRequest::Kind::kError);
+  EXPECT_EQ(r.error_kind, ErrorKind::kTooLong);
+  EXPECT_THAT(r.error, HasSubstr("longer than 65536 bytes"));
+}
+
+TEST(ControlProtocol, DeeplyNestedJsonIsJustAnotherBadRequest) {
+  const std::string deep = std::string(20000, '[') + std::string(20000, ']');
+  EXPECT_THAT(invalid(deep), HasSubstr("a request must be a JSON object"));
+}
+
+TEST(ControlProtocol, RepliesAreOneJsonObjectPerLine) {
+  const std::string ok = reply_ok(5, {{"cmd", "stop"}});
+  ASSERT_FALSE(ok.empty());
+  EXPECT_EQ(ok.back(), '\n');
+  EXPECT_EQ(ok.find('\n'), ok.size() - 1);
+  const json parsed_ok = json::parse(ok);
+  EXPECT_EQ(parsed_ok["id"], 5);
+  EXPECT_EQ(parsed_ok["ok"], true);
+  EXPECT_EQ(parsed_ok["cmd"], "stop");
+  EXPECT_EQ(ok.rfind("{\"id\":5,\"ok\":true", 0), 0u);  // id and ok first, for people reading
+
+  const json error = json::parse(reply_error(std::nullopt, ErrorKind::kBusy, "daemon busy\nx"));
+  EXPECT_TRUE(error["id"].is_null());
+  EXPECT_EQ(error["ok"], false);
+  EXPECT_EQ(error["error"], "daemon busy\nx");  // escaped: still one line
+  EXPECT_EQ(error["error_kind"], "busy");
+  EXPECT_EQ(refusal_message("teach start", "teach starts only from IDLE"),
+            "'teach start' refused by the daemon: teach starts only from IDLE");
+}
+
+TEST(ControlProtocol, StatusJsonNamesModeHealthAndCause) {
+  DaemonStatus s;
+  s.mode = Mode::kFault;
+  s.health_bits = (1u << static_cast<int>(Health::kOdometryStale)) |
+                  (1u << static_cast<int>(Health::kHeadStale));
+  s.action = Action::kBrakeAndLatch;
+  s.cause = Health::kOdometryStale;
+  s.cycles = 12;
+  s.odometry_age_ns = -1;
+  const auto j = status_to_json(s, 2'000'000);
+  EXPECT_EQ(j["mode"], "FAULT");
+  EXPECT_EQ(j["cause"], "odometry stale");
+  EXPECT_EQ(j["action"], "brake-and-latch");
+  EXPECT_EQ(j["health"], json::array({"odometry stale", "head state stale"}));
+  EXPECT_TRUE(j["odometry_age_ms"].is_null());
+  EXPECT_DOUBLE_EQ(j["status_age_ms"].get<double>(), 2.0);
+  EXPECT_THAT(j["line"].get<std::string>(), HasSubstr("FAULT: odometry stale"));
+
+  DaemonStatus fine;
+  fine.mode = Mode::kIdle;
+  fine.odometry_age_ns = 3'000'000;
+  const auto k = status_to_json(fine, -1);
+  EXPECT_TRUE(k["cause"].is_null());
+  EXPECT_TRUE(k["status_age_ms"].is_null());
+  EXPECT_DOUBLE_EQ(k["odometry_age_ms"].get<double>(), 3.0);
+  EXPECT_TRUE(k["health"].empty());
+}
+
+TEST(ControlProtocol, StatsJsonHasEveryStageAndTheCanCounters) {
+  rt::ExecutiveStats st;
+  st.period_ns = 50'000'000;
+  st.cycles = 100;
+  st.deadline_misses = 2;
+  st.stage_count = 2;
+  const char* names[] = {"sense", "actuate"};
+  for (size_t i = 0; i < 2; ++i) {
+    std::snprintf(st.stages[i].name_chars.data(), st.stages[i].name_chars.size(), "%s", names[i]);
+    st.stages[i].budget_ns = 1'000'000;
+    st.stages[i].duration.p50_ns = 100'000;
+    st.stages[i].duration.p99_ns = 400'000;
+    st.stages[i].duration.max_ns = 1'200'000;
+    st.stages[i].overruns = 1;
+  }
+  DaemonStatus s;
+  s.can_bus.rx_frames = 500;
+  s.can_rx.odometry.bad_crc = 3;
+  const auto j = stats_to_json(st, s, 20480);
+  ASSERT_EQ(j["stages"].size(), 2u);
+  EXPECT_EQ(j["stages"][0]["name"], "sense");
+  EXPECT_DOUBLE_EQ(j["stages"][0]["budget_ms"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(j["stages"][1]["p99_ms"].get<double>(), 0.4);
+  EXPECT_DOUBLE_EQ(j["stages"][1]["max_ms"].get<double>(), 1.2);
+  EXPECT_EQ(j["stages"][1]["overruns"], 1);
+  EXPECT_EQ(j["deadline_misses"], 2);
+  EXPECT_EQ(j["can"]["rx_frames"], 500);
+  EXPECT_EQ(j["can"]["odometry"]["bad_crc"], 3);
+  EXPECT_EQ(j["can"]["rejected"], 3);
+  EXPECT_TRUE(j["camera"].is_null());
+  EXPECT_DOUBLE_EQ(j["process"]["peak_rss_mb"].get<double>(), 20.0);
+}
+
+TEST(ControlSuggest, PrefersAnUnambiguousPrefixThenFewEdits) {
+  const std::array<std::string_view, 4> words = {"status", "stats", "stop", "watch"};
+  EXPECT_EQ(suggest("wat", words), "watch");
+  EXPECT_EQ(suggest("stauts", words), "status");  // a swap of neighbours is one edit
+  EXPECT_EQ(suggest("stp", words), "stop");
+  EXPECT_EQ(suggest("st", words), "");  // ambiguous prefix, too short to guess
+  EXPECT_EQ(suggest("teleport", words), "");
+  EXPECT_EQ(suggest("", words), "");
+}
+
+}  // namespace
+}  // namespace scooter::app
