@@ -338,7 +338,8 @@ int main(int argc, char** argv) {
     const std::string missing = dir + "/nobody.sock";
     const pid_t pid =
         spawn({argv[2], "--socket", missing, "status"}, dir + "/u.out", dir + "/u.err");
-    check(wait_exit(pid, 20s) == 3, "no daemon at the socket -> exit 3: " + slurp(dir + "/u.err"));
+    const int code = wait_exit(pid, 20s);
+    check(code == 3, "no daemon at the socket -> exit 3: " + slurp(dir + "/u.err"));
   }
 
   kill(daemon, SIGTERM);
