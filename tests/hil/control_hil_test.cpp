@@ -204,6 +204,8 @@ class FakeEcu {
   }
   void set_on(bool on) { on_ = on; }
   uint64_t drive_commands() const { return drive_commands_; }
+  uint64_t enabled_drive_commands() const { return enabled_drive_commands_; }
+  bool last_drive_enabled() const { return last_drive_enabled_; }
 
  private:
   void run() {
@@ -216,7 +218,11 @@ class FakeEcu {
       bus_->service(now);
       const size_t n = bus_->read(rx);
       for (size_t i = 0; i < n; ++i) {
-        if (rx[i].id == encoder.ids().drive_command) ++drive_commands_;
+        if (rx[i].id != encoder.ids().drive_command) continue;
+        ++drive_commands_;
+        const bool enabled = scooter::drivers::decode_drive_command(rx[i]).enable;
+        last_drive_enabled_ = enabled;
+        if (enabled) ++enabled_drive_commands_;
       }
       if (on_) {
         bus_->write(encoder(scooter::drivers::Odometry{}));
@@ -231,6 +237,8 @@ class FakeEcu {
   std::atomic<bool> stop_{false};
   std::atomic<bool> on_{true};
   std::atomic<uint64_t> drive_commands_{0};
+  std::atomic<uint64_t> enabled_drive_commands_{0};
+  std::atomic<bool> last_drive_enabled_{false};
 };
 
 bool contains(const std::string& text, const std::string& part) {
@@ -324,6 +332,15 @@ int main(int argc, char** argv) {
     check(!raw.line() && raw.eof(), "... and the connection is closed cleanly (end of file)");
   }
   check(rig.mode() == "IDLE", "the daemon is unaffected by the bad requests");
+
+  r = rig.ctl({"send", R"({"cmd":"teleop","speed":0.2,"steering_deg":5})"});
+  check(r.code == 0, "teleop in IDLE is accepted: " + r.out + r.err);
+  check(eventually([&] { return ecu->enabled_drive_commands() > 0; }, 5s),
+        "the ECU receives enabled drive commands");
+  check(eventually([&] { return !ecu->last_drive_enabled(); }, 5s),
+        "... until the dead man expires (no request for 300 ms)");
+  r = rig.ctl({"send", R"({"cmd":"teleop","speed":9})"});
+  check(r.code == 1 && contains(r.err, "robot.max_speed_m_s"), "teleop too fast: " + r.err);
 
   ecu->set_on(false);
   check(eventually([&] { return rig.mode() == "FAULT"; }, 10s), "ECU silent -> FAULT");
