@@ -234,8 +234,11 @@ class ControlServer::Worker {
         const short events = events_of(*c);
         fds.push_back({events != 0 ? c->fd : -1, events, 0});
       }
-      const int timeout_ms =
-          static_cast<int>(std::max<int64_t>(1, o_.poll_interval_ns / 1'000'000));
+      // Wake often while an answer or a watch update is due; otherwise only to keep the
+      // snapshots fresh for the supervisor (a request wakes poll at once).
+      const bool busy = !pending_.empty() || watchers() > 0 || closing() > 0;
+      const int64_t interval_ns = busy ? o_.poll_interval_ns : o_.idle_poll_interval_ns;
+      const int timeout_ms = static_cast<int>(std::max<int64_t>(1, interval_ns / 1'000'000));
       const int n = poll(fds.data(), fds.size(), timeout_ms);
       if (n < 0 && errno != EINTR) {
         spdlog::error("control socket: poll failed: {}", errno_text(errno));
@@ -258,6 +261,15 @@ class ControlServer::Worker {
   }
 
  private:
+  size_t watchers() const {
+    return static_cast<size_t>(
+        std::count_if(clients_.begin(), clients_.end(), [](const auto& c) { return c->watching; }));
+  }
+  size_t closing() const {
+    return static_cast<size_t>(
+        std::count_if(clients_.begin(), clients_.end(), [](const auto& c) { return c->closing; }));
+  }
+
   static short events_of(const Client& c) {
     short events = 0;
     if (!c.peer_closed) events |= POLLIN;

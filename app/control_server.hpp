@@ -32,8 +32,10 @@ struct ControlServerOptions {
   // After an oversized line: how long the rest of the client's input is read and discarded
   // (so the client reads the error and then end-of-file, not a reset) before closing.
   int64_t close_drain_ns = 1'000'000'000;
-  // How often the thread wakes to collect the loop's answers when no client is active.
+  // How often the thread wakes to collect the loop's answers while one is awaited (or a watch
+  // update or a close is due), and otherwise to refresh the status and statistics snapshots.
   int64_t poll_interval_ns = 5'000'000;
+  int64_t idle_poll_interval_ns = 100'000'000;
 };
 
 // control.socket and the teleop/goal limits from robot.max_speed_m_s and robot.max_steer_deg.
