@@ -61,7 +61,14 @@ std::string dumped(const json& value) {
 }
 
 // The same with its type: 'string "3"', 'array [1,2]', '-1'.
+// Nested containers are not dumped: dump() recurses, and a 64 KiB line of '[' nests 64k deep,
+// enough to overflow the server thread's stack.
 std::string show(const json& value) {
+  if (value.is_structured()) {
+    const bool flat =
+        std::none_of(value.begin(), value.end(), [](const json& e) { return e.is_structured(); });
+    if (!flat) return fmt::format("{} of {} nested values", value.type_name(), value.size());
+  }
   const std::string text = dumped(value);
   if (value.is_string()) return "string " + text;
   if (value.is_number()) return text;

@@ -221,6 +221,9 @@ TEST(ControlProtocol, OverlongLinesAreRefusedBeforeParsing) {
 TEST(ControlProtocol, DeeplyNestedJsonIsJustAnotherBadRequest) {
   const std::string deep = std::string(20000, '[') + std::string(20000, ']');
   EXPECT_THAT(invalid(deep), HasSubstr("a request must be a JSON object"));
+  EXPECT_THAT(invalid(deep), HasSubstr("got array of 1 nested values"));
+  const std::string deep_arg = R"({"cmd":"goto","x":)" + deep + R"(,"y":0})";
+  EXPECT_THAT(invalid(deep_arg), HasSubstr("'x' of 'goto' must be a number (m), got array of 1"));
 }
 
 TEST(ControlProtocol, RepliesAreOneJsonObjectPerLine) {
