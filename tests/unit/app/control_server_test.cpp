@@ -272,6 +272,15 @@ TEST_F(ControlServerTest, UnknownCommandIsAnsweredWithASuggestion) {
             "map save/load not available: no map in this build");
 }
 
+TEST_F(ControlServerTest, ADeeplyNestedRequestIsAnsweredAndTheServerLives) {
+  start_server();
+  RawClient client(socket_);
+  const std::string deep = std::string(30000, '[') + std::string(30000, ']');
+  const json r = request(client, deep);
+  EXPECT_EQ(r["error_kind"], "invalid");
+  EXPECT_EQ(request(client, R"({"id":2,"cmd":"status"})")["ok"], true);
+}
+
 TEST_F(ControlServerTest, OversizedLineIsAnsweredThenTheConnectionClosedCleanly) {
   start_server();
   ASSERT_TRUE(reach_idle());
