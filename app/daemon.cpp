@@ -318,6 +318,11 @@ void Daemon::publish_status(int64_t now_ns) {
   s.pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   s.map_points = map_.size();
   s.stereo_pairs = stereo_pairs_;
+  s.deadline_misses = deadline_misses_;
+  s.can_state = vehicle_.bus_state();
+  s.can_bus = vehicle_.bus_stats();
+  s.can_rx = vehicle_.counts();
+  s.can_write_failures = vehicle_.write_failures();
   status_.publish();
 }
 

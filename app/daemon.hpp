@@ -55,6 +55,12 @@ struct DaemonStatus {
   double pan_rad = 0.0;           // the head's reported pan angle
   uint64_t map_points = 0;
   uint64_t stereo_pairs = 0;  // pairs processed
+  uint64_t deadline_misses = 0;
+  // The bus as the loop sees it (scooterctl stats): only the loop may ask the bus.
+  drivers::BusState can_state = drivers::BusState::kOk;
+  drivers::CanStats can_bus;
+  drivers::CanReceiverCounts can_rx;
+  uint64_t can_write_failures = 0;
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
