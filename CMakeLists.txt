@@ -33,4 +33,8 @@ endforeach()
 if(SCOOTER_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+elseif(SCOOTER_FUZZ)
+  add_subdirectory(tests/fuzz)  # the fuzz build (scripts/fuzz) has no other tests
 endif()
+
+include(cmake/Packaging.cmake)

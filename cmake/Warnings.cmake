@@ -3,7 +3,10 @@ function(scooter_target_defaults target)
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Wunused
     -Woverloaded-virtual -Wdouble-promotion -Wformat=2
-    -Wimplicit-fallthrough -Wmisleading-indentation -Wduplicated-cond -Wlogical-op)
+    -Wimplicit-fallthrough -Wmisleading-indentation)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")  # g++ only; clang (the fuzz build) lacks them
+    target_compile_options(${target} PRIVATE -Wduplicated-cond -Wlogical-op)
+  endif()
   if(SCOOTER_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

@@ -13,3 +13,6 @@ scooter_add_library(sim
     Eigen3::Eigen opencv_core opencv_imgproc fmt::fmt
   PRIVATE_DEPS
     tomlplusplus::tomlplusplus)
+
+install(DIRECTORY worlds/ DESTINATION ${CMAKE_INSTALL_DATADIR}/scooterd/worlds
+        FILES_MATCHING PATTERN "*.toml" PATTERN "README.md")
