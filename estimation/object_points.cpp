@@ -58,7 +58,7 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
   // Vote: 3-D point of each match (height from the row), floor and ceiling removed.
   enum class Fate { kKeep, kInvalid, kFar, kFloor, kCeiling };
   auto fate = [&](const StereoMatch& m) {
-    const double d = m.disparity_px;
+    const double d = static_cast<double>(m.disparity_px);
     if (!(d > 0.0) || m.x_right < 0 || m.x_right >= cam.width) return Fate::kInvalid;
     const double z = fb / d;
     if (z > params_.max_range_m) return Fate::kFar;
@@ -124,8 +124,9 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
     if (fate(m) != Fate::kKeep) continue;
     for (int c = std::max(0, m.x_right - 1); c <= std::min(cam.width - 1, m.x_right + 1); ++c) {
       const auto x = static_cast<size_t>(c);
-      if (selected_[x] < 0 || std::abs(double{m.disparity_px} - selected_[x]) > 1.0) continue;
-      sum_[x] += double{m.disparity_px};
+      if (selected_[x] < 0 || std::abs(static_cast<double>(m.disparity_px) - selected_[x]) > 1.0)
+        continue;
+      sum_[x] += static_cast<double>(m.disparity_px);
       ++count_[x];
     }
   }
