@@ -26,7 +26,7 @@ function(scooter_add_gtest name)
   endif()
 endfunction()
 
-foreach(dir support unit drivers scenario hil fuzz bench)
+foreach(dir support unit drivers scenario hil packaging fuzz bench)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

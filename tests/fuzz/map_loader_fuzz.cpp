@@ -77,7 +77,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
     contents = scooter::estimation::decode_map(bytes, "fuzz.map");
   } catch (const scooter::estimation::MapFileError& e) {
-    FUZZ_CHECK(std::string_view(e.what()).starts_with("fuzz.map"), "a refusal names the source");
+    FUZZ_CHECK(std::string_view(e.what()).starts_with("map file fuzz.map: "),
+               "a refusal names the source");
     scooter::fuzz::note("refused: %s", e.what());
     return 0;
   }
