@@ -141,4 +141,30 @@ write(d, "kernel_messages.bin",
       bytes([15]) + bytes(15) +                                            # short message
       kernel_message(0x110 | 0x80000000, odometry[0]) +                    # extended frame
       kernel_message(0x111, head[0], dlc=9))                               # len over 8
+# --- libFuzzer dictionaries of the TOML targets: syntax and the key names of the seeds ----
+TOML_SYNTAX = ["[", "]", "[[", "]]", "=", "\"", "'", "\"\"\"", ",", "{", "}", ".", "#", "\n",
+               "true", "false", "nan", "inf", "-inf", "+inf", "0x", "1e308", "-0.0",
+               "1979-05-27T07:32:00Z", "9223372036854775807", "-9223372036854775808"]
+
+
+def write_dict(target):
+    words = set(TOML_SYNTAX)
+    folder = os.path.join(CORPUS, target)
+    for name in os.listdir(folder):
+        for line in open(os.path.join(folder, name), encoding="utf-8"):
+            line = line.strip()
+            if line.startswith("["):
+                words.add(line.split("#")[0].strip())
+            elif "=" in line and not line.startswith("#"):
+                words.add(line.split("=")[0].strip())
+    os.makedirs(os.path.join(HERE, "dict"), exist_ok=True)
+    with open(os.path.join(HERE, "dict", target + ".dict"), "w") as f:
+        f.write("# libFuzzer dictionary of %s, written by make_seeds.py\n" % target)
+        for word in sorted(words):
+            escaped = word.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\x0A")
+            f.write('"%s"\n' % escaped)
+
+
+write_dict("config_loader")
+write_dict("world_loader")
 print("seed corpora written to", CORPUS)
