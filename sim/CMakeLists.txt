@@ -28,3 +28,6 @@ scooter_add_executable(scooter-sim
   SOURCES scooter_sim/scooter_sim_main.cpp
   DEPS scooter::sim_runner CLI11::CLI11
   INSTALL)
+
+install(DIRECTORY worlds/ DESTINATION ${CMAKE_INSTALL_DATADIR}/scooterd/worlds
+        FILES_MATCHING PATTERN "*.toml" PATTERN "README.md")
