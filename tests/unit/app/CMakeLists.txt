@@ -5,5 +5,5 @@ scooter_add_gtest(app_daemon_allocation_test
   LIBS scooter::app scooter_alloc_guard)
 scooter_add_gtest(app_control_protocol_test SOURCES control_protocol_test.cpp LIBS scooter::app)
 scooter_add_gtest(app_control_server_test SOURCES control_server_test.cpp LIBS scooter::app
-                  LABELS unit concurrency TIMEOUT 240)
+                  TIMEOUT 240)
 scooter_add_gtest(app_scooterctl_test SOURCES scooterctl_test.cpp LIBS scooter::ctl)
