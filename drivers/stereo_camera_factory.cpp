@@ -5,12 +5,13 @@
 #include <cctype>
 #include <stdexcept>
 
+#include "drivers/mock/shm_stereo_camera.hpp"
 #include "drivers/v4l2/v4l2_stereo_camera.hpp"
 
 namespace scooter::drivers {
 namespace {
 
-constexpr const char* kKnownSchemes = "v4l2, v4l2:LEFT,RIGHT, v4l2:DEVICE";
+constexpr const char* kKnownSchemes = "v4l2, v4l2:LEFT,RIGHT, v4l2:DEVICE, shm:NAME";
 
 std::vector<std::string> split_paths(std::string_view list) {
   std::vector<std::string> paths;
@@ -82,6 +83,22 @@ std::unique_ptr<StereoCamera> open_stereo_camera(std::string_view uri, const Cam
   const std::string_view rest =
       colon == std::string_view::npos ? std::string_view() : uri.substr(colon + 1);
   if (scheme == "v4l2") return open_v4l2(uri, rest, options, trigger);
+  if (scheme == "shm") {
+    if (rest.empty()) {
+      throw std::runtime_error("camera URI '" + std::string(uri) + "': expected shm:NAME");
+    }
+    mock::ShmCameraOptions shm;
+    shm.name = std::string(rest);
+    shm.width = options.width;
+    shm.height = options.height;
+    shm.stall_timeout_ns = static_cast<int64_t>(options.stall_timeout_ms * 1e6);
+    shm.reopen_backoff_min_ns = static_cast<int64_t>(options.reopen_backoff_ms * 1e6);
+    try {
+      return std::make_unique<mock::ShmStereoCamera>(shm);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error("camera URI '" + std::string(uri) + "': " + e.what());
+    }
+  }
   throw std::runtime_error("camera URI '" + std::string(uri) + "': unknown scheme '" +
                            std::string(scheme) + "', expected one of: " + kKnownSchemes);
 }

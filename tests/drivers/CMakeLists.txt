@@ -75,3 +75,4 @@ scooter_add_gtest(shm_process_test SOURCES shm_process_test.cpp LIBS scooter::dr
                   LABELS drivers)
 scooter_add_gtest(gpio_debounce_test SOURCES gpio_debounce_test.cpp LIBS scooter::drivers
                   LABELS drivers)
+scooter_add_gtest(drivers_camera_factory_test SOURCES camera_factory_test.cpp LIBS scooter::drivers)
