@@ -438,9 +438,10 @@ TEST_F(ControlServerTest, StatsCarryStagesAndCanCounters) {
   const json r = request(client, R"({"cmd":"stats"})");
   ASSERT_EQ(r["ok"], true);
   const json& st = r["stats"];
-  ASSERT_EQ(st["stages"].size(), 3u);
+  ASSERT_EQ(st["stages"].size(), 4u);  // no camera: no stereo and map stages
   EXPECT_EQ(st["stages"][0]["name"], "sense");
-  EXPECT_EQ(st["stages"][2]["name"], "actuate");
+  EXPECT_EQ(st["stages"][1]["name"], "predict");
+  EXPECT_EQ(st["stages"][3]["name"], "actuate");
   EXPECT_GT(st["can"]["rx_frames"].get<uint64_t>(), 0u);
   EXPECT_GT(st["can"]["odometry"]["accepted"].get<uint64_t>(), 0u);
   EXPECT_GT(st["process"]["peak_rss_mb"].get<double>(), 0.0);
