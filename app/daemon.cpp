@@ -12,6 +12,22 @@ constexpr size_t kEventQueueCapacity = 256;
 constexpr size_t kCommandQueueCapacity = 64;
 constexpr int64_t kBootGraceNs = 1'000'000'000;
 
+// The HEARTBEAT mode byte (DESIGN.md section 4) carries Mode's numbering; keep them in step.
+static_assert(static_cast<uint8_t>(Mode::kBoot) ==
+              static_cast<uint8_t>(drivers::HeartbeatMode::kBoot));
+static_assert(static_cast<uint8_t>(Mode::kIdle) ==
+              static_cast<uint8_t>(drivers::HeartbeatMode::kIdle));
+static_assert(static_cast<uint8_t>(Mode::kTeach) ==
+              static_cast<uint8_t>(drivers::HeartbeatMode::kTeach));
+static_assert(static_cast<uint8_t>(Mode::kRepeat) ==
+              static_cast<uint8_t>(drivers::HeartbeatMode::kRepeat));
+static_assert(static_cast<uint8_t>(Mode::kExplore) ==
+              static_cast<uint8_t>(drivers::HeartbeatMode::kExplore));
+static_assert(static_cast<uint8_t>(Mode::kFault) ==
+              static_cast<uint8_t>(drivers::HeartbeatMode::kFault));
+static_assert(static_cast<uint8_t>(Mode::kEstop) ==
+              static_cast<uint8_t>(drivers::HeartbeatMode::kEstop));
+
 drivers::HeartbeatMode heartbeat_mode(Mode mode) {
   return static_cast<drivers::HeartbeatMode>(static_cast<uint8_t>(mode));
 }
