@@ -1,5 +1,6 @@
 // scooter-sim: runs the daemon's own stack against the simulated scooter (DESIGN.md section 9):
-// in-process and lockstep on a virtual clock, deterministic for a seed, faster than real time.
+// in-process and lockstep on a virtual clock, deterministic for a seed, faster than real time;
+// or --serve, the simulated scooter in real time for a separate scooterd (serve.hpp).
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
@@ -15,6 +16,7 @@
 #include "scooter_version.hpp"
 #include "sim/scooter_sim/lockstep.hpp"
 #include "sim/scooter_sim/report.hpp"
+#include "sim/scooter_sim/serve.hpp"
 #include "sim/world.hpp"
 
 namespace {
@@ -46,8 +48,13 @@ int main(int argc, char** argv) {
   double duration_s = 0.0;
   bool quiet = false;
   bool serve = false;
+  std::string can_uri;
+  std::string camera_uri;
 
-  CLI::App app{"scooter-sim: the daemon's stack against a simulated scooter, in lockstep"};
+  CLI::App app{
+      "scooter-sim: the daemon's stack against a simulated scooter, in lockstep; or, with "
+      "--serve, the simulated scooter (plant, mock ECU and head, renderer) in real time on the "
+      "mock CAN bus and the shm frame ring, for a separately started scooterd"};
   app.set_version_flag("--version", std::string("scooter-sim ") + scooter::kVersion);
   app.add_option("-w,--world", world_file, "World file (sim/worlds/*.toml)")
       ->required()
@@ -56,9 +63,12 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("--set", overrides, "Override a configuration key (repeatable)")
       ->type_name("KEY=VALUE");
-  app.add_option("--scenario", scenario, "What to run")
-      ->check(CLI::IsMember({"teach", "repeat", "teach-repeat", "explore"}))
-      ->capture_default_str();
+  auto* scenario_option =
+      app.add_option("--scenario", scenario,
+                     "What to run (--serve: 'teach' lets the simulated person drive; "
+                     "without it the ECU obeys DRIVE_COMMAND)")
+          ->check(CLI::IsMember({"teach", "repeat", "teach-repeat", "explore"}))
+          ->capture_default_str();
   app.add_option("--seed", seed, "Random seed of noise and the person")->capture_default_str();
   app.add_option("--gaze", gaze, "Gaze policy in repeat")
       ->check(CLI::IsMember({"planned", "forward", "sweep"}))
@@ -74,18 +84,39 @@ int main(int argc, char** argv) {
                  "Stop after this much simulated time, s (0: scenario end)")
       ->check(CLI::NonNegativeNumber);
   app.add_flag("-q,--quiet", quiet, "Print only warnings and the summary");
-  app.add_flag("--serve", serve, "Real-time HIL mode on the mock bus and shm cameras");
+  app.add_flag("--serve", serve,
+               "Real-time HIL mode: plant + mock ECU + renderer on the mock CAN bus (starting "
+               "a broker when none listens) and the shm frame ring, until SIGINT/SIGTERM or "
+               "--duration");
+  app.add_option("--can", can_uri,
+                 "--serve: the mock CAN bus, unix:PATH (default: can.uri of --config/--set, "
+                 "else unix:/run/scooter/can.sock as in config/hil.toml)");
+  app.add_option("--camera", camera_uri,
+                 "--serve: the frame ring, shm:NAME (default: camera.uri of --config/--set, "
+                 "else shm:scooter as in config/hil.toml)");
   CLI11_PARSE(app, argc, argv);
+
+  if (serve) {
+    scooter::rt::setup_logging(quiet ? spdlog::level::warn : spdlog::level::info,
+                               scooter::rt::LogTarget::kStderr);
+    scooter::sim::ServeCommandLine cl{world_file, config_file,
+                                      overrides,  can_uri,
+                                      camera_uri, scenario_option->count() > 0 ? scenario : "",
+                                      seed,       duration_s,
+                                      quiet,      {}};
+    for (const char* name : {"--gaze", "--map", "--report", "--plot", "--timing"}) {
+      if (app.count(name) > 0) cl.lockstep_only.emplace_back(name);
+    }
+    return scooter::sim::serve_main(cl);
+  }
+  if (!can_uri.empty() || !camera_uri.empty()) {
+    std::fprintf(stderr, "scooter-sim: --can and --camera apply only with --serve\n");
+    return kExitUsage;
+  }
 
   scooter::rt::setup_logging(quiet ? spdlog::level::warn : spdlog::level::info,
                              scooter::rt::LogTarget::kStderr);
   try {
-    if (serve) {
-      std::fprintf(stderr,
-                   "scooter-sim: --serve (real-time HIL mode) is not available in this "
-                   "build yet; run without it for the lockstep simulation\n");
-      return kExitUsage;
-    }
     if (!map_file.empty()) {
       std::fprintf(stderr, "scooter-sim: --map is not available yet: this build builds no map\n");
       return kExitUsage;
