@@ -33,3 +33,22 @@ add_test(NAME ControlHil.ScooterctlAndBadRequestsAgainstARunningScooterd
                  $<TARGET_FILE:scooter-canbus> ${PROJECT_SOURCE_DIR}/config/hil.toml)
 set_tests_properties(ControlHil.ScooterctlAndBadRequestsAgainstARunningScooterd
                      PROPERTIES LABELS "hil" TIMEOUT 300)
+
+# scooter-sim --serve in real time: this program as the daemon on the mock bus (DRIVE_COMMANDs,
+# bad frames, the ECU's 100 ms timeout, the shm ring), scooter-sim with a broker of its own,
+# and scooterd driving the simulated scooter until it is killed.
+add_executable(serve_hil_test serve_hil_test.cpp)
+scooter_target_defaults(serve_hil_test)
+target_link_libraries(serve_hil_test PRIVATE scooter::drivers nlohmann_json::nlohmann_json)
+add_dependencies(serve_hil_test scooter-sim scooter-canbus scooterd)
+foreach(test IN ITEMS "drive:ItDrivesOnDriveCommandsIgnoresBadFramesAndBrakesAfterTheTimeout"
+                      "own-broker:ItStartsABrokerWhenNoneListensAndRemovesItsSocket"
+                      "scooterd:ScooterdTeleopDrivesItAndKillingScooterdBrakesIt")
+  string(REPLACE ":" ";" parts "${test}")
+  list(GET parts 0 mode)
+  list(GET parts 1 name)
+  add_test(NAME ServeHil.${name}
+           COMMAND serve_hil_test ${mode} $<TARGET_FILE:scooter-canbus> $<TARGET_FILE:scooter-sim>
+                   $<TARGET_FILE:scooterd> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(ServeHil.${name} PROPERTIES LABELS hil TIMEOUT 120 SKIP_RETURN_CODE 77)
+endforeach()
