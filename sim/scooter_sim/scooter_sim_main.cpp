@@ -94,6 +94,17 @@ int main(int argc, char** argv) {
   app.add_option("--camera", camera_uri,
                  "--serve: the frame ring, shm:NAME (default: camera.uri of --config/--set, "
                  "else shm:scooter as in config/hil.toml)");
+  app.footer(
+      "--serve (hardware-in-the-loop, real time): runs until SIGINT/SIGTERM (exit 0) or "
+      "--duration of simulated time, printing progress lines (sim time, speed, odometry travel, "
+      "frames written, late cycles) unless --quiet; it removes the frame ring, and the broker "
+      "socket if it started the broker. Takes --world, --config, --set, --can, --camera, "
+      "--scenario teach, --seed, --duration, --quiet. Example (docs/simulation.md):\n"
+      "  scooter-canbus /tmp/can.sock &\n"
+      "  scooter-sim --serve --world sim/worlds/lab.toml --can unix:/tmp/can.sock "
+      "--camera shm:scooter &\n"
+      "  scooterd --config config/hil.toml --set can.uri=unix:/tmp/can.sock "
+      "--set control.socket=/tmp/control.sock");
   CLI11_PARSE(app, argc, argv);
 
   if (serve) {

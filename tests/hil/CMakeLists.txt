@@ -52,3 +52,8 @@ foreach(test IN ITEMS "drive:ItDrivesOnDriveCommandsIgnoresBadFramesAndBrakesAft
                    $<TARGET_FILE:scooterd> ${PROJECT_SOURCE_DIR})
   set_tests_properties(ServeHil.${name} PROPERTIES LABELS hil TIMEOUT 120 SKIP_RETURN_CODE 77)
 endforeach()
+
+add_test(NAME ServeHil.BadCanCameraAndOptionsAreUsageErrors
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/serve_usage_test.sh $<TARGET_FILE:scooter-sim>
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(ServeHil.BadCanCameraAndOptionsAreUsageErrors PROPERTIES LABELS hil TIMEOUT 60)
