@@ -82,6 +82,11 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
     frame_.right.create(options.stereo.camera.height, options.stereo.camera.width, CV_8UC1);
     executive_.add_stage({"stereo", options.budgets.stereo_ns, false},
                          [this](const rt::Deadline& d) { stereo(d); });
+    if (options.localization != LocalizationMethod::kOff) {
+      localizer_ = std::make_unique<estimation::RangeProfileLocalizer>(options.localizer);
+      executive_.add_stage({"localize", options.budgets.localize_ns, false},
+                           [this](const rt::Deadline& d) { localize(d); });
+    }
     executive_.add_stage({"map", options.budgets.map_ns, false},
                          [this](const rt::Deadline& d) { build_map(d); });
   }
@@ -266,10 +271,64 @@ void Daemon::stereo(const rt::Deadline&) {
   observation_fresh_ = true;
 }
 
+namespace {
+int64_t clock_now(const void* clock) {
+  return static_cast<const rt::Clock*>(clock)->now_ns();
+}
+}  // namespace
+
+void Daemon::localize(const rt::Deadline& deadline) {
+  // Kidono et al. section 2.5: the observed range profile against the one the map predicts
+  // around the predicted pose; the fix corrects the pose (EKF update or region reset).
+  fix_fresh_ = false;
+  fix_applied_ = false;
+  fix_nis_ = 0.0;
+  track_teach_run();
+  if (!observation_fresh_ || map_.size() == 0 || !is_localizing(modes_.mode())) return;
+  const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
+  const estimation::PoseEstimate predicted = robot_.pose();
+  fix_ = localizer_->localize(map_, observation_.profile, predicted, search);
+  if (!fix_.valid) return;
+  fix_fresh_ = true;
+  ++fixes_;
+  if (options_.localization == LocalizationMethod::kReset) {
+    if (!fix_.accepted) return;
+    robot_.set_pose(estimation::apply_fix_region_reset(predicted, fix_));
+    fix_applied_ = true;
+    ++fixes_applied_;
+  } else {
+    const estimation::EkfUpdate update =
+        estimation::apply_fix_ekf(predicted, fix_, options_.localization_gate_chi2);
+    fix_nis_ = update.nis;
+    if (!update.applied) return;
+    robot_.set_pose(update.pose);
+    fix_applied_ = true;
+    ++fixes_applied_;
+  }
+}
+
+void Daemon::track_teach_run() {
+  const bool teaching = modes_.mode() == Mode::kTeach;
+  if (teaching && !teaching_) {
+    // A new teach run builds a new map.
+    map_.clear();
+    viewpoints_.clear();
+  }
+  if (teaching_ && !teaching) {
+    // The run is over: what was never seen from a second viewpoint is not kept. Both walk
+    // preallocated storage in place (no allocation); once per teach run.
+    pruned_at_teach_end_ = map_.prune_tentative();
+    viewpoints_.prune(map_);
+  }
+  teaching_ = teaching;
+}
+
 void Daemon::build_map(const rt::Deadline&) {
   // Kidono et al. section 2.4: in TEACH every observation is integrated at the current pose
   // estimate, and the viewpoint is recorded with the points it saw (section 3.2.1).
-  if (!observation_fresh_ || modes_.mode() != Mode::kTeach) return;
+  track_teach_run();
+  const bool teaching = modes_.mode() == Mode::kTeach;
+  if (!observation_fresh_ || !teaching) return;
   const estimation::PoseEstimate pose = robot_.pose();
   map_.integrate(observation_, pose);
   viewpoints_.add(observation_.timestamp_ns, pose, observation_.pan_rad, map_.last_seen());
@@ -334,6 +393,9 @@ void Daemon::publish_status(int64_t now_ns) {
   s.pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   s.map_points = map_.size();
   s.stereo_pairs = stereo_pairs_;
+  s.fixes = fixes_;
+  s.fixes_applied = fixes_applied_;
+  s.last_alpha = fix_.alpha;
   s.deadline_misses = deadline_misses_;
   s.can_state = vehicle_.bus_state();
   s.can_bus = vehicle_.bus_stats();

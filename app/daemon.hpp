@@ -19,6 +19,7 @@
 #include "estimation/object_map.hpp"
 #include "estimation/observation.hpp"
 #include "estimation/pose.hpp"
+#include "estimation/range_profile_localizer.hpp"
 #include "estimation/stereo_pipeline.hpp"
 #include "estimation/viewpoint_history.hpp"
 #include "rt/clock.hpp"
@@ -54,7 +55,10 @@ struct DaemonStatus {
   estimation::PoseEstimate pose;  // the loop's estimate of the front wheel's pose
   double pan_rad = 0.0;           // the head's reported pan angle
   uint64_t map_points = 0;
-  uint64_t stereo_pairs = 0;  // pairs processed
+  uint64_t stereo_pairs = 0;   // pairs processed
+  uint64_t fixes = 0;          // range-profile fixes computed
+  uint64_t fixes_applied = 0;  // of those, used to correct the pose
+  double last_alpha = 0.0;     // distinctiveness of the newest fix (Kidono Eq. 17)
   uint64_t deadline_misses = 0;
   // The bus as the loop sees it (scooterctl stats): only the loop may ask the bus.
   drivers::BusState can_state = drivers::BusState::kOk;
@@ -101,6 +105,15 @@ class Daemon {
   const estimation::ViewpointHistory& viewpoints() const { return viewpoints_; }
   const estimation::StereoObservation& last_observation() const { return observation_; }
   uint64_t stereo_pairs() const { return stereo_pairs_; }
+  // The loop's thread: localization (Kidono et al. section 2.5).
+  const estimation::LocalizationFix& last_fix() const { return fix_; }
+  bool fix_fresh() const { return fix_fresh_; }      // a fix was computed this cycle
+  bool fix_applied() const { return fix_applied_; }  // and it corrected the pose
+  double fix_nis() const { return fix_nis_; }        // EKF: its normalized innovation squared
+  uint64_t fixes() const { return fixes_; }
+  uint64_t fixes_applied() const { return fixes_applied_; }
+  // Tentative points the end of the last teach run dropped from the map.
+  uint64_t pruned_at_teach_end() const { return pruned_at_teach_end_; }
 
   // The loop's thread: mode and health.
   Mode mode() const { return modes_.mode(); }
@@ -128,7 +141,9 @@ class Daemon {
   void sense(const rt::Deadline& deadline);
   void predict(const rt::Deadline& deadline);
   void stereo(const rt::Deadline& deadline);
+  void localize(const rt::Deadline& deadline);
   void build_map(const rt::Deadline& deadline);
+  void track_teach_run();  // a new teach run clears the map, its end prunes it
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -157,6 +172,15 @@ class Daemon {
   int64_t last_pair_ns_ = 0;
   uint64_t stereo_pairs_ = 0;
   uint64_t stereo_failures_ = 0;
+  bool teaching_ = false;  // the map stage saw TEACH last cycle
+  uint64_t pruned_at_teach_end_ = 0;
+  std::unique_ptr<estimation::RangeProfileLocalizer> localizer_;
+  estimation::LocalizationFix fix_;
+  bool fix_fresh_ = false;
+  bool fix_applied_ = false;
+  double fix_nis_ = 0.0;
+  uint64_t fixes_ = 0;
+  uint64_t fixes_applied_ = 0;
   estimation::ObjectMap map_;
   estimation::ViewpointHistory viewpoints_;
   drivers::DriveCommand drive_{};

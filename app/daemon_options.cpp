@@ -13,6 +13,18 @@ int64_t ms_to_ns(double ms) {
 
 }  // namespace
 
+const char* to_string(LocalizationMethod method) {
+  switch (method) {
+    case LocalizationMethod::kEkf:
+      return "ekf";
+    case LocalizationMethod::kReset:
+      return "reset";
+    case LocalizationMethod::kOff:
+      return "off";
+  }
+  return "unknown";
+}
+
 DaemonOptions daemon_options(const config::Config& c) {
   DaemonOptions o;
   o.log_level = c.get_string("log.level");
@@ -70,6 +82,26 @@ DaemonOptions daemon_options(const config::Config& c) {
   st.max_disparity_px = static_cast<int>(c.get_int("stereo.max_disparity_px"));
   st.max_range_m = c.get_double("stereo.max_range_m");
   o.map.max_range_m = st.max_range_m;
+  o.map.capacity = static_cast<std::size_t>(c.get_int("map.capacity"));
+  o.map.gate_chi2 = c.get_double("map.gate_chi2");
+  o.map.max_gate_radius_m = c.get_double("map.max_gate_radius_m");
+  o.map.interpolation = c.get_bool("map.interpolation");
+  o.map.delete_after_misses = static_cast<int>(c.get_int("map.delete_after_misses"));
+  o.map.verify_baseline_m = c.get_double("map.verify_baseline_m");
+  o.map.max_integration_range_m = c.get_double("map.max_integration_range_m");
+  const std::string method = c.get_string("localization.method");
+  o.localization = method == "reset" ? LocalizationMethod::kReset
+                   : method == "off" ? LocalizationMethod::kOff
+                                     : LocalizationMethod::kEkf;
+  o.localizer.subdivisions = static_cast<int>(c.get_int("localization.subdivisions"));
+  o.localizer.max_levels = static_cast<int>(c.get_int("localization.max_levels"));
+  o.localizer.min_alpha = c.get_double("localization.min_alpha");
+  o.localizer.measurement_inflation = c.get_double("localization.measurement_inflation");
+  o.localizer.max_range_m = c.get_double("localization.max_range_m");
+  o.localizer.min_fix_sigma_m = c.get_double("localization.min_fix_sigma_m");
+  o.localizer.min_fix_sigma_rad = c.get_double("localization.min_fix_sigma_deg") * kRad;
+  o.localizer.max_residual_m = c.get_double("localization.max_residual_m");
+  o.localization_gate_chi2 = c.get_double("localization.gate_chi2");
   o.camera_fps = c.get_double("camera.fps");
   ReloadableOptions& r = o.reloadable;
   r.odometry_stale_ns = ms_to_ns(c.get_double("safety.odometry_stale_ms"));

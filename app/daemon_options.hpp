@@ -10,6 +10,7 @@
 #include "drivers/gpio_backend.hpp"
 #include "estimation/motion_model.hpp"
 #include "estimation/object_map.hpp"
+#include "estimation/range_profile_localizer.hpp"
 #include "estimation/stereo_params.hpp"
 #include "estimation/viewpoint_history.hpp"
 #include "rt/executive.hpp"
@@ -27,6 +28,14 @@ struct StageBudgets {
   int64_t control_ns = 500'000;
   int64_t actuate_ns = 1'000'000;
 };
+
+// How the localize stage uses a range-profile fix (Kidono et al. section 2.5).
+enum class LocalizationMethod : uint8_t {
+  kEkf,    // a measurement update with the covariance of the similarity surface
+  kReset,  // the paper's: the pose becomes the fix, the region circumscribes the subregion
+  kOff,    // odometry only (no localize stage)
+};
+const char* to_string(LocalizationMethod method);
 
 // The keys SIGHUP may change while the loop runs (schema: reloadable).
 struct ReloadableOptions {
@@ -51,6 +60,9 @@ struct DaemonOptions {
   estimation::MotionParams motion;
   estimation::StereoParams stereo;
   estimation::MapParams map;
+  estimation::LocalizerParams localizer;
+  LocalizationMethod localization = LocalizationMethod::kEkf;
+  double localization_gate_chi2 = 16.27;
   estimation::ViewpointParams viewpoints;
   double camera_fps = 20.0;
   ReloadableOptions reloadable;

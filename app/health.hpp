@@ -45,6 +45,10 @@ std::string_view to_string(Mode mode);
 constexpr bool is_autonomous(Mode mode) {
   return mode == Mode::kRepeat || mode == Mode::kExplore;
 }
+// True for the modes in which the pose is localized against the map.
+constexpr bool is_localizing(Mode mode) {
+  return mode == Mode::kTeach || is_autonomous(mode);
+}
 
 // The set of raised flags with their change events. No allocation; safe in the loop.
 class HealthFlags {

@@ -71,6 +71,11 @@ ObjectMap::ObjectMap(const MapParams& params) : params_(params) {
           "visibility_margin_m must be >= 0");
   require(std::isfinite(params.max_range_m) && params.max_range_m > 0.0,
           "max_range_m must be > 0, got " + std::to_string(params.max_range_m));
+  require(std::isfinite(params.verify_baseline_m) && params.verify_baseline_m >= 0.0,
+          "verify_baseline_m must be >= 0, got " + std::to_string(params.verify_baseline_m));
+  require(
+      std::isfinite(params.max_integration_range_m) && params.max_integration_range_m > 0.0,
+      "max_integration_range_m must be > 0, got " + std::to_string(params.max_integration_range_m));
 
   inv_cell_ = 1.0 / params.cell_size_m;
   slots_.resize(params.capacity);
@@ -141,6 +146,9 @@ std::optional<PointId> ObjectMap::add(const MapPoint& point) {
   slot.confirmed_in = observation_;
   slot.seen_in = 0;
   slot.misses = 0;
+  slot.found_from = camera_;
+  slot.found_at = point.position;
+  slot.found_covariance = point.covariance;
   link(s);
   ++size_;
   max_point_variance_ =
@@ -158,6 +166,17 @@ bool ObjectMap::erase(PointId id) {
   if (find(id) == nullptr) return false;
   release(static_cast<int32_t>(id.slot));
   return true;
+}
+
+std::size_t ObjectMap::prune_tentative() {
+  std::size_t pruned = 0;
+  for (std::size_t i = 0; i < slots_.size(); ++i) {
+    if (slots_[i].live && slots_[i].point.tentative) {
+      release(static_cast<int32_t>(i));
+      ++pruned;
+    }
+  }
+  return pruned;
 }
 
 void ObjectMap::release(int32_t s) {
@@ -215,6 +234,15 @@ bool ObjectMap::try_fuse(const Eigen::Vector2d& xo, const Eigen::Matrix2d& cov_o
   Eigen::Matrix2d fused = (Eigen::Matrix2d::Identity() - gain) * slot.point.covariance;
   slot.point.covariance = 0.5 * (fused + fused.transpose());
   ++slot.point.observations;
+  // Seen again from elsewhere, and still where it was first found: a real surface point.
+  if (slot.point.tentative &&
+      (camera_ - slot.found_from).squaredNorm() >=
+          params_.verify_baseline_m * params_.verify_baseline_m &&
+      mahalanobis_squared(slot.point.position - slot.found_at, slot.found_covariance) <=
+          params_.gate_chi2) {
+    slot.point.tentative = false;
+    ++stats.verified;
+  }
   if (cell_of(slot.point.position.x()) != slot.cell_x ||
       cell_of(slot.point.position.y()) != slot.cell_y) {
     unlink(best);
@@ -298,6 +326,8 @@ bool ObjectMap::try_interpolate(const Eigen::Vector2d& xo, const Eigen::Matrix2d
   const Eigen::Matrix2d cov = (Eigen::Matrix2d::Identity() - gain) * best_cov;
   fused.covariance = 0.5 * (cov + cov.transpose());
   fused.observations = 1;
+  // On a surface two verified points already vouch for.
+  fused.tentative = slots_[best_a].point.tentative || slots_[best_b].point.tentative;
   const auto id = add(fused);
   if (!id) {
     ++stats.dropped_full;
@@ -324,11 +354,17 @@ IntegrationStats ObjectMap::integrate(const StereoObservation& observation,
   rot << c, -s, s, c;
   Eigen::Matrix2d drot;  // d rot / d theta
   drot << -s, -c, c, -s;
+  camera_ = pose.mean.head<2>() + rot * observation.profile.origin;
 
   for (const ObjectPoint& op : observation.points) {
     if (!op.position.allFinite() || !op.covariance.allFinite() ||
         !positive_definite(op.covariance)) {
       ++stats.dropped_invalid;
+      continue;
+    }
+    if ((op.position - observation.profile.origin).squaredNorm() >
+        params_.max_integration_range_m * params_.max_integration_range_m) {
+      ++stats.skipped_far;
       continue;
     }
     // Kidono Eq. (5): Lambda = R Lambda_r R^T + Lambda_l, the robot's pose uncertainty
@@ -342,10 +378,11 @@ IntegrationStats ObjectMap::integrate(const StereoObservation& observation,
     cov_o = 0.5 * (cov_o + cov_o.transpose()).eval();
 
     if (try_fuse(xo, cov_o, stats)) continue;
-    if (try_interpolate(xo, cov_o, stats)) continue;
+    if (params_.interpolation && try_interpolate(xo, cov_o, stats)) continue;
     MapPoint fresh;
     fresh.position = xo;
     fresh.covariance = cov_o;
+    fresh.tentative = params_.verify_baseline_m > 0.0;
     const auto id = add(fresh);
     if (!id) {
       ++stats.dropped_full;
@@ -424,7 +461,8 @@ void ObjectMap::delete_missed(const StereoObservation& observation, const PoseEs
     const Eigen::Vector2d u = rot * (v / r);
     const double sigma = std::sqrt(u.dot((m.covariance + pose_pos_cov) * u));
     if (r >= observed - params_.visibility_margin_m - 3.0 * sigma) return;
-    if (++slot.misses < params_.delete_after_misses) return;
+    const int limit = slot.point.tentative ? 1 : params_.delete_after_misses;
+    if (++slot.misses < limit) return;
     release(static_cast<int32_t>(id.slot));
     ++stats.deleted;
   });

@@ -30,6 +30,11 @@ struct MapParams {
                                                   // front of what was observed in its direction
   bool invalid_direction_is_free = false;  // count a direction with no object as seen-through
   double max_range_m = 6.0;                // points farther than this are not expected seen
+  bool interpolation = true;               // Eq. (7-8) on (off: unmatched points are added)
+  double verify_baseline_m = 0.5;          // a new point is tentative until an observation
+                                           // from a camera this far from the one that found
+                                           // it corresponds to it, still within its first gate
+  double max_integration_range_m = 6.0;    // observed points farther from the camera are skipped
 };
 
 // Stable handle of a map point. The generation changes when a slot is reused, so the id
@@ -44,6 +49,11 @@ struct MapPoint {
   Eigen::Vector2d position = Eigen::Vector2d::Zero();    // world, m
   Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();  // world, m^2
   uint32_t observations = 1;                             // observations fused into it
+  // Not yet seen again from another viewpoint (MapParams::verify_baseline_m). Stereo false
+  // matches on repetitive texture are consistent from one place but move with the camera,
+  // so they stay tentative: one miss deletes a tentative point, and a finished teach run
+  // drops the rest (prune_tentative). Localization uses verified points only.
+  bool tentative = false;
 };
 
 struct IntegrationStats {
@@ -53,6 +63,8 @@ struct IntegrationStats {
   uint32_t deleted = 0;          // missed by N consecutive observations
   uint32_t dropped_invalid = 0;  // NaN/inf or a covariance that is not positive definite
   uint32_t dropped_full = 0;     // map at capacity
+  uint32_t skipped_far = 0;      // beyond max_integration_range_m from the camera
+  uint32_t verified = 0;         // tentative points seen again from another viewpoint
   bool rejected_pose = false;    // the pose was not finite: nothing integrated
 };
 
@@ -70,6 +82,9 @@ class ObjectMap {
   std::optional<PointId> insert(const MapPoint& point);
   bool erase(PointId id);
   void clear();
+  // Deletes the tentative points: what a teach run leaves when it ends, before the map is
+  // saved. Returns how many.
+  std::size_t prune_tentative();
 
   const MapPoint* find(PointId id) const;
   std::size_t size() const { return size_; }
@@ -115,6 +130,10 @@ class ObjectMap {
     uint64_t seen_in = 0;       // last observation that listed it in last_seen()
     uint16_t misses = 0;
     bool live = false;
+    // Where a tentative point was found from, and where it was then (its first gate).
+    Eigen::Vector2d found_from = Eigen::Vector2d::Zero();
+    Eigen::Vector2d found_at = Eigen::Vector2d::Zero();
+    Eigen::Matrix2d found_covariance = Eigen::Matrix2d::Zero();
   };
 
   int32_t cell_of(double v) const;
@@ -140,6 +159,7 @@ class ObjectMap {
   std::size_t size_ = 0;
   uint64_t observation_ = 0;
   double max_point_variance_ = 0.0;  // largest eigenvalue of any point ever inserted
+  Eigen::Vector2d camera_ = Eigen::Vector2d::Zero();  // this observation's camera, world
   std::vector<PointId> seen_;
   std::size_t seen_count_ = 0;
 };

@@ -78,12 +78,20 @@ RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : pa
           "surface_min_orientation_rad must be >= 0");
   require(params.orientation_refine_steps >= 1, "orientation_refine_steps must be >= 1");
   require(params.max_scored_directions >= 2, "max_scored_directions must be >= 2");
+  require(params.min_scored_directions >= 2, "min_scored_directions must be >= 2");
   require(params.max_nearby_points > 0, "max_nearby_points must be > 0");
   require(params.max_profile_bins >= 4, "max_profile_bins must be >= 4");
   require(std::isfinite(params.min_alpha), "min_alpha must be finite");
   require(std::isfinite(params.measurement_inflation) && params.measurement_inflation > 0.0,
           "measurement_inflation must be > 0");
+  require(std::isfinite(params.max_residual_m) && params.max_residual_m > 0.0,
+          "max_residual_m must be > 0");
+  require(std::isfinite(params.min_fix_sigma_m) && params.min_fix_sigma_m >= 0.0,
+          "min_fix_sigma_m must be >= 0");
+  require(std::isfinite(params.min_fix_sigma_rad) && params.min_fix_sigma_rad >= 0.0,
+          "min_fix_sigma_rad must be >= 0");
   nearby_.reserve(params.max_nearby_points);
+  scored_.reserve(params.max_scored_directions);
   bins_.resize(params.max_profile_bins);
   exact_.resize(params.max_profile_bins);
   left_event_.resize(params.max_profile_bins);
@@ -119,7 +127,7 @@ void RangeProfileLocalizer::gather(const ObjectMap& map, const Frame& frame, Loc
   hi.array() += slack;
   const double reach2 = reach * reach;
   map.for_each_in_box(lo, hi, [&](PointId, const MapPoint& m) {
-    if ((m.position - camera).squaredNorm() > reach2) return;
+    if (m.tentative || (m.position - camera).squaredNorm() > reach2) return;
     if (nearby_.size() == nearby_.capacity()) {
       fix.nearby_truncated = true;
       return;
@@ -201,15 +209,18 @@ double RangeProfileLocalizer::score_at(const RangeProfile& observed, const Frame
   const double inv_bin = 1.0 / params_.profile_bin_rad;
   const int last = frame.bin_count - 1;
   double sum = 0.0;
-  const std::size_t n = observed.bearing_rad.size();
-  for (std::size_t k = 0; k < n; k += frame.stride) {
+  for (const uint32_t k : scored_) {
     const double f = (observed.bearing_rad[k] + offset_rad - frame.rel_lo) * inv_bin - 0.5;
     const double fl = std::floor(f);
     const int i0 = std::clamp(static_cast<int>(fl), 0, last);
     const int i1 = std::min(i0 + 1, last);
     const double t = std::clamp(f - fl, 0.0, 1.0);
     const double predicted = (1.0 - t) * bins_[i0] + t * bins_[i1];
-    sum += std::abs(std::min(observed.range_m[k], frame.range) - predicted);
+    // Eq. (11), each direction's difference capped: a direction the map does not know yet
+    // (teach) or where a box moved (repeat) then costs the same at every candidate instead
+    // of drowning the directions that do match.
+    sum += std::min(std::abs(std::min(observed.range_m[k], frame.range) - predicted),
+                    params_.max_residual_m);
   }
   return sum;
 }
@@ -263,8 +274,22 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
   frame.orient_count = count;
   frame.orient_step = count > 1 ? 2.0 * frame.orient_half / (count - 1) : 0.0;
   if (count == 1) frame.orient_half = 0.0;
-  frame.stride = (n_obs + params_.max_scored_directions - 1) / params_.max_scored_directions;
-  const double n_scored = static_cast<double>((n_obs + frame.stride - 1) / frame.stride);
+  // The directions scored: those where the observation saw an object (a direction with
+  // none says little: a plain wall looks the same as open space), evenly thinned out.
+  const bool have_valid = observed.valid.size() == n_obs;
+  std::size_t valid_count = 0;
+  for (std::size_t k = 0; k < n_obs; ++k) valid_count += !have_valid || observed.valid[k];
+  if (valid_count < params_.min_scored_directions) {
+    fix.reason = "too few observed directions with an object in range";
+    return fix;
+  }
+  frame.stride = (valid_count + params_.max_scored_directions - 1) / params_.max_scored_directions;
+  scored_.clear();
+  for (std::size_t k = 0, v = 0; k < n_obs; ++k) {
+    if (have_valid && !observed.valid[k]) continue;
+    if (v++ % frame.stride == 0) scored_.push_back(static_cast<uint32_t>(k));
+  }
+  const double n_scored = static_cast<double>(scored_.size());
   const double bin = params_.profile_bin_rad;
   frame.rel_lo = observed.bearing_rad.front() - frame.orient_half - bin;
   const double rel_hi = observed.bearing_rad.back() + frame.orient_half + bin;
@@ -448,6 +473,10 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
   fix.measurement_covariance.topLeftCorner<2, 2>() =
       0.5 * (position_cov + position_cov.transpose());
   fix.measurement_covariance(2, 2) = orientation_var;
+  // No fix is better than the map it was matched against: a floor on its uncertainty.
+  fix.measurement_covariance(0, 0) += params_.min_fix_sigma_m * params_.min_fix_sigma_m;
+  fix.measurement_covariance(1, 1) += params_.min_fix_sigma_m * params_.min_fix_sigma_m;
+  fix.measurement_covariance(2, 2) += params_.min_fix_sigma_rad * params_.min_fix_sigma_rad;
 
   fix.valid = true;
   fix.accepted = fix.alpha >= params_.min_alpha;

@@ -28,18 +28,19 @@ struct SearchDeadline {
 };
 
 struct LocalizerParams {
-  int subdivisions = 3;                           // n x n subregions per level (paper: 3 x 3)
-  double region_sigma = 3.0;                      // the uncertainty region is +-3 sigma
-  double min_region_halfwidth_m = 0.02;           // never search a smaller region
-  int max_levels = 5;                             // coarse-to-fine levels (1 = the paper's search)
-  double min_subregion_m = 0.004;                 // do not refine below this subregion size
-  double orientation_sigma = 3.0;                 // orientations within +-3 sigma_theta
-  double min_orientation_halfwidth_rad = 0.0175;  // 1 deg
-  double orientation_step_rad = 0.0044;           // 0.25 deg
+  int subdivisions = 3;                          // n x n subregions per level (paper: 3 x 3)
+  double region_sigma = 3.0;                     // the uncertainty region is +-3 sigma
+  double min_region_halfwidth_m = 0.10;          // never search a smaller region
+  int max_levels = 5;                            // coarse-to-fine levels (1 = the paper's search)
+  double min_subregion_m = 0.004;                // do not refine below this subregion size
+  double orientation_sigma = 3.0;                // orientations within +-3 sigma_theta
+  double min_orientation_halfwidth_rad = 0.035;  // 2 deg
+  double orientation_step_rad = 0.0044;          // 0.25 deg
   int max_orientations = 121;
   int orientation_refine_steps = 3;         // finer levels search +-this many steps around the
                                             // coarser level's best orientation
   std::size_t max_scored_directions = 240;  // observed directions used in Eq. (11), evenly
+  std::size_t min_scored_directions = 40;   // fewer directions with an object: no fix
   double profile_bin_rad = 0.0044;          // resolution of the predicted range profile
   double point_gap_m = 0.15;                // largest gap between neighbouring points of a surface
   double surface_tolerance_m = 0.3;         // range step between neighbouring samples of a surface
@@ -51,7 +52,10 @@ struct LocalizerParams {
   double min_alpha = 0.0;                       // fixes less distinct than this are not accepted
   double surface_min_spacing_m = 0.02;          // fit the similarity surface on no finer a grid
   double surface_min_orientation_rad = 0.0175;  // and over no less than +-1 deg
-  double measurement_inflation = 4.0;           // neighbouring columns see the same surface: their
+  double max_residual_m = 0.5;                  // Eq. (11) per-direction difference capped at this
+  double min_fix_sigma_m = 0.03;       // added to a fix's position standard deviation (EKF)
+  double min_fix_sigma_rad = 0.0087;   // and to its heading's (0.5 deg)
+  double measurement_inflation = 4.0;  // neighbouring columns see the same surface: their
                                        // errors are correlated, so the surface is optimistic
 };
 
@@ -105,6 +109,7 @@ class RangeProfileLocalizer {
 
   LocalizerParams params_;
   std::vector<Eigen::Vector2d> nearby_;
+  std::vector<uint32_t> scored_;  // observed directions scored by Eq. (11)
   std::vector<double> bins_;
   std::vector<double> exact_;
   std::vector<int> left_event_;

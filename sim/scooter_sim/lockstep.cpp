@@ -11,7 +11,9 @@
 #include "app/daemon.hpp"
 #include "app/event_log.hpp"
 #include "drivers/mock/can_loopback.hpp"
+#include "estimation/map_file.hpp"
 #include "estimation/motion_model.hpp"
+#include "rt/atomic_file.hpp"
 #include "rt/clock.hpp"
 #include "sim/ground_truth.hpp"
 #include "sim/mock_ecu.hpp"
@@ -86,6 +88,20 @@ PlantOptions plant_options(const config::Config& config, uint64_t seed) {
   return o;
 }
 
+CameraModel camera_model(const estimation::StereoParams& st) {
+  CameraModel model;
+  model.focal_px = st.camera.focal_px;
+  model.cx_px = st.camera.cx_px;
+  model.cy_px = st.camera.cy_px;
+  model.width = st.camera.width;
+  model.height = st.camera.height;
+  model.baseline_m = st.camera.baseline_m;
+  model.head_offset_x_m = st.head_offset_m.x();
+  model.head_offset_y_m = st.head_offset_m.y();
+  model.camera_height_m = st.camera_height_m;
+  return model;
+}
+
 LockstepResult run_lockstep(const World& world, const config::Config& config,
                             const LockstepOptions& options, const ProgressFunction& progress) {
   if (options.scenario != Scenario::kTeach) {
@@ -120,18 +136,8 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
   std::unique_ptr<StereoRenderer> renderer;
   std::unique_ptr<SimStereoCamera> camera;
   if (config.get_string("camera.uri") == "sim") {
-    CameraModel model;
-    const auto& st = daemon_opts.stereo;
-    model.focal_px = st.camera.focal_px;
-    model.cx_px = st.camera.cx_px;
-    model.cy_px = st.camera.cy_px;
-    model.width = st.camera.width;
-    model.height = st.camera.height;
-    model.baseline_m = st.camera.baseline_m;
-    model.head_offset_x_m = st.head_offset_m.x();
-    model.head_offset_y_m = st.head_offset_m.y();
-    model.camera_height_m = st.camera_height_m;
-    renderer = std::make_unique<StereoRenderer>(world, Phase::kTeach, model);
+    renderer =
+        std::make_unique<StereoRenderer>(world, Phase::kTeach, camera_model(daemon_opts.stereo));
     camera = std::make_unique<SimStereoCamera>(
         *renderer, static_cast<int64_t>(std::llround(1e9 / daemon_opts.camera_fps)));
     std::string error;
@@ -193,6 +199,19 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
       s.estimate_sigma_xy_m = std::sqrt(std::max(0.0, cov(0, 0) + cov(1, 1)));
       s.clearance_m = truth.clearance(plant.footprint());
       s.mode = static_cast<int>(daemon.mode());
+      s.pan_rad = plant.pan();
+      if (daemon.fix_fresh()) {
+        const estimation::LocalizationFix& f = daemon.last_fix();
+        s.fix = true;
+        s.fix_accepted = f.accepted;
+        s.fix_applied = daemon.fix_applied();
+        s.fix_pose = to_pose(f.pose);
+        s.fix_alpha = f.alpha;
+        s.fix_similarity = f.similarity;
+        s.fix_nis = daemon.fix_nis();
+        s.fix_sigma_xy_m = std::sqrt(
+            std::max(0.0, f.measurement_covariance(0, 0) + f.measurement_covariance(1, 1)));
+      }
       teach.min_clearance_m = std::min(teach.min_clearance_m, s.clearance_m);
       const double e = distance(s.estimate, s.truth);
       error_sum += e;
@@ -212,6 +231,24 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     }
   }
   if (!person.finished()) teach.faults.push_back("teach route not completed in time");
+
+  // The person lets go of the handlebar: the ODOMETRY manual bit clears, the daemon leaves
+  // TEACH and keeps the verified part of its map.
+  ecu.set_manual(false);
+  for (int cycles = 0; cycles < 3 && t < end_cap_ns + 10 * kNsPerS;) {
+    clock.set(t);
+    ecu.receive(t);
+    plant.step(options.plant_dt_s);
+    t += dt_ns;
+    clock.set(t);
+    ecu.publish(t);
+    if (t >= daemon.executive().next_release_ns()) {
+      daemon.step();
+      app::DaemonEvent event;
+      while (daemon.next_event(event)) app::log_event(event);
+      ++cycles;
+    }
+  }
 
   teach.duration_s = static_cast<double>(t) / kNsPerS;
   teach.collisions = plant.collisions();
@@ -234,6 +271,22 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     teach.map_error_mean_m =
         teach.map_points > 0 ? sum / static_cast<double>(teach.map_points) : 0.0;
     teach.stereo_pairs = daemon.stereo_pairs();
+    teach.map_points_pruned = daemon.pruned_at_teach_end();
+    teach.localization = app::to_string(daemon_opts.localization);
+    teach.fixes = daemon.fixes();
+    teach.fixes_applied = daemon.fixes_applied();
+    if (!options.map_file.empty()) {
+      std::vector<estimation::TaughtPathPose> path;
+      for (const TrajectorySample& sample : teach.trajectory) {
+        if (sample.mode != static_cast<int>(app::Mode::kTeach)) continue;
+        path.push_back(
+            {static_cast<int64_t>(std::llround(sample.t_s * 1e9)),
+             Eigen::Vector3d(sample.estimate.x, sample.estimate.y, sample.estimate.theta)});
+      }
+      const auto bytes =
+          estimation::encode_map(estimation::snapshot(daemon.map(), daemon.viewpoints(), path));
+      rt::write_file_atomically(options.map_file, bytes);
+    }
   }
 
   rt::ExecutiveStats stats;

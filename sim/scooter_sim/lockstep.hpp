@@ -13,6 +13,7 @@
 #include "app/daemon_options.hpp"
 #include "config/config.hpp"
 #include "sim/plant.hpp"
+#include "sim/renderer.hpp"
 #include "sim/world.hpp"
 
 namespace scooter::sim {
@@ -27,6 +28,7 @@ struct LockstepOptions {
   double max_duration_s = 0.0;     // 0: until the scenario ends (with a generous cap)
   bool real_stage_timing = false;  // time stages with the real clock (not deterministic)
   double plant_dt_s = 0.01;        // the ECU's 100 Hz
+  std::string map_file;            // teach: the map is saved here (docs/map-format.md)
 };
 
 // One sample per daemon cycle.
@@ -38,6 +40,12 @@ struct TrajectorySample {
   double estimate_sigma_xy_m = 0.0;
   double clearance_m = 0.0;
   int mode = 0;
+  double pan_rad = 0.0;  // true pan
+  // The range-profile fix of this cycle, if one was computed.
+  bool fix = false, fix_accepted = false, fix_applied = false;
+  Pose2 fix_pose;
+  double fix_alpha = 0.0, fix_similarity = 0.0, fix_nis = 0.0;
+  double fix_sigma_xy_m = 0.0;  // of its measurement covariance
 };
 
 struct MapPointSample {
@@ -61,6 +69,10 @@ struct PhaseResult {
   uint64_t map_points = 0;
   double map_error_mean_m = 0.0;  // mean distance of a map point to the nearest true surface
   uint64_t stereo_pairs = 0;
+  uint64_t map_points_pruned = 0;  // tentative points dropped when the teach run ended
+  std::string localization;        // ekf | reset | off
+  uint64_t fixes = 0;              // range-profile fixes computed
+  uint64_t fixes_applied = 0;      // fixes that corrected the pose
   std::vector<MapPointSample> map;
 };
 
@@ -95,5 +107,8 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
 
 // The plant's options from the configuration (robot geometry and limits) and the seed.
 PlantOptions plant_options(const config::Config& config, uint64_t seed);
+
+// The renderer's camera: the rectified camera model the daemon's stereo stage is set up with.
+CameraModel camera_model(const estimation::StereoParams& stereo);
 
 }  // namespace scooter::sim

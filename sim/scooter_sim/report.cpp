@@ -38,6 +38,10 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   teach["odom_error_final_m"] = number_or_null(t.ran, t.odom_error_final_m);
   teach["map_error_mean_m"] = number_or_null(t.map_built, t.map_error_mean_m);
   teach["stereo_pairs"] = t.map_built ? Json(t.stereo_pairs) : Json(nullptr);
+  teach["map_points_pruned"] = t.map_built ? Json(t.map_points_pruned) : Json(nullptr);
+  teach["localization"] = t.map_built ? Json(t.localization) : Json(nullptr);
+  teach["fixes"] = t.map_built ? Json(t.fixes) : Json(nullptr);
+  teach["fixes_applied"] = t.map_built ? Json(t.fixes_applied) : Json(nullptr);
   teach["final_error_m"] = number_or_null(t.ran, t.final_error_m);
   teach["duration_s"] = number_or_null(t.ran, t.duration_s);
   teach["collisions"] = t.ran ? Json(t.collisions) : Json(nullptr);
@@ -176,6 +180,30 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
   std::vector<uint8_t> png;
   cv::imencode(".png", img, png);
   return png;
+}
+
+std::string trace_csv(const LockstepResult& result) {
+  std::string out =
+      "phase,t_s,mode,true_x,true_y,true_theta,odom_x,odom_y,odom_theta,est_x,est_y,est_theta,"
+      "est_sigma_xy_m,loc_error_m,clearance_m,pan_rad,fix,fix_accepted,fix_applied,fix_x,fix_y,"
+      "fix_theta,fix_error_m,fix_alpha,fix_similarity,fix_nis,fix_sigma_xy_m\n";
+  char line[512];
+  for (const TrajectorySample& s : result.teach.trajectory) {
+    const double error = std::hypot(s.estimate.x - s.truth.x, s.estimate.y - s.truth.y);
+    const double fix_error =
+        s.fix ? std::hypot(s.fix_pose.x - s.truth.x, s.fix_pose.y - s.truth.y) : 0.0;
+    std::snprintf(line, sizeof line,
+                  "teach,%.3f,%d,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%.4f,%.4f,%.3f,%.4f,"
+                  "%d,%d,%d,%.4f,%.4f,%.5f,%.4f,%.3f,%.3f,%.3f,%.4f\n",
+                  s.t_s, s.mode, s.truth.x, s.truth.y, s.truth.theta, s.odometry.x, s.odometry.y,
+                  s.odometry.theta, s.estimate.x, s.estimate.y, s.estimate.theta,
+                  s.estimate_sigma_xy_m, error, s.clearance_m, s.pan_rad, s.fix ? 1 : 0,
+                  s.fix_accepted ? 1 : 0, s.fix_applied ? 1 : 0, s.fix_pose.x, s.fix_pose.y,
+                  s.fix_pose.theta, fix_error, s.fix_alpha, s.fix_similarity, s.fix_nis,
+                  s.fix_sigma_xy_m);
+    out += line;
+  }
+  return out;
 }
 
 }  // namespace scooter::sim

@@ -17,4 +17,8 @@ nlohmann::ordered_json make_report(const World& world, const LockstepOptions& op
 // with a legend and a scale bar. PNG bytes.
 std::vector<uint8_t> render_plot(const World& world, const LockstepResult& result);
 
+// One CSV line per daemon cycle of every phase (header first): time, mode, truth, odometry
+// and estimate poses, the estimate's sigma, clearance, pan and the localization fix.
+std::string trace_csv(const LockstepResult& result);
+
 }  // namespace scooter::sim

@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
   std::string map_file;
   std::string report_file;
   std::string plot_file;
+  std::string trace_file;
   std::string timing = "virtual";
   double duration_s = 0.0;
   bool quiet = false;
@@ -76,6 +77,9 @@ int main(int argc, char** argv) {
   app.add_option("--map", map_file, "Map file: teach saves it, repeat loads it");
   app.add_option("--report", report_file, "Write the JSON report here");
   app.add_option("--plot", plot_file, "Write a PNG picture of the run here");
+  app.add_option("--trace", trace_file,
+                 "Write one CSV line per daemon cycle here: truth, odometry, estimate, "
+                 "localization fix");
   app.add_option("--timing", timing,
                  "Stage times: 'virtual' (deterministic report, no durations) or 'real'")
       ->check(CLI::IsMember({"virtual", "real"}))
@@ -115,7 +119,7 @@ int main(int argc, char** argv) {
                                       camera_uri, scenario_option->count() > 0 ? scenario : "",
                                       seed,       duration_s,
                                       quiet,      {}};
-    for (const char* name : {"--gaze", "--map", "--report", "--plot", "--timing"}) {
+    for (const char* name : {"--gaze", "--map", "--report", "--plot", "--trace", "--timing"}) {
       if (app.count(name) > 0) cl.lockstep_only.emplace_back(name);
     }
     return scooter::sim::serve_main(cl);
@@ -128,10 +132,6 @@ int main(int argc, char** argv) {
   scooter::rt::setup_logging(quiet ? spdlog::level::warn : spdlog::level::info,
                              scooter::rt::LogTarget::kStderr);
   try {
-    if (!map_file.empty()) {
-      std::fprintf(stderr, "scooter-sim: --map is not available yet: this build builds no map\n");
-      return kExitUsage;
-    }
     scooter::config::ConfigSources sources;
     if (!config_file.empty()) sources.file = config_file;
     sources.overrides = overrides;
@@ -144,6 +144,7 @@ int main(int argc, char** argv) {
     options.scenario = parse_scenario(scenario);
     options.seed = seed;
     options.gaze = gaze;
+    options.map_file = map_file;
     options.max_duration_s = duration_s;
     options.real_stage_timing = timing == "real";
     const auto progress = [quiet](const scooter::sim::Progress& p) {
@@ -161,6 +162,11 @@ int main(int argc, char** argv) {
       scooter::rt::write_file_atomically(
           report_file, {reinterpret_cast<const uint8_t*>(text.data()), text.size()});
     }
+    if (!trace_file.empty()) {
+      const std::string csv = scooter::sim::trace_csv(result);
+      scooter::rt::write_file_atomically(
+          trace_file, {reinterpret_cast<const uint8_t*>(csv.data()), csv.size()});
+    }
     if (!plot_file.empty()) {
       const std::vector<uint8_t> png = scooter::sim::render_plot(world, result);
       scooter::rt::write_file_atomically(plot_file, png);
@@ -168,12 +174,13 @@ int main(int argc, char** argv) {
     const auto& t = result.teach;
     std::printf(
         "%s seed %llu %s: %.1f m in %.1f s sim (%.2f s wall, %.0fx), localization error mean "
-        "%.3f m max %.3f m, odometry final %.3f m, collisions %llu, faults %zu\n",
+        "%.3f m max %.3f m, odometry final %.3f m, map %llu points error mean %.3f m, collisions "
+        "%llu, faults %zu\n",
         world.name.c_str(), static_cast<unsigned long long>(seed), scenario.c_str(), t.distance_m,
         result.sim_time_s, result.wall_time_s,
         result.wall_time_s > 0 ? result.sim_time_s / result.wall_time_s : 0.0, t.loc_error_mean_m,
-        t.loc_error_max_m, t.odom_error_final_m, static_cast<unsigned long long>(t.collisions),
-        t.faults.size());
+        t.loc_error_max_m, t.odom_error_final_m, static_cast<unsigned long long>(t.map_points),
+        t.map_error_mean_m, static_cast<unsigned long long>(t.collisions), t.faults.size());
     return t.faults.empty() ? 0 : kExitFailure;
   } catch (const scooter::config::ConfigError& e) {
     std::fprintf(stderr, "scooter-sim: %s\n", e.what());

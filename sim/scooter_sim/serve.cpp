@@ -56,21 +56,6 @@ bool broker_listening(const std::string& path) {
   return ok;
 }
 
-CameraModel camera_model(const app::DaemonOptions& d) {
-  CameraModel model;
-  const auto& st = d.stereo;
-  model.focal_px = st.camera.focal_px;
-  model.cx_px = st.camera.cx_px;
-  model.cy_px = st.camera.cy_px;
-  model.width = st.camera.width;
-  model.height = st.camera.height;
-  model.baseline_m = st.camera.baseline_m;
-  model.head_offset_x_m = st.head_offset_m.x();
-  model.head_offset_y_m = st.head_offset_m.y();
-  model.camera_height_m = st.camera_height_m;
-  return model;
-}
-
 // Where the camera was when the loop last stepped, for the render thread.
 struct PoseSample {
   Pose2 pose;
@@ -308,7 +293,7 @@ ServeSummary run_serve(const World& world, const config::Config& config,
   }
 
   const int64_t frame_period_ns = static_cast<int64_t>(std::llround(1e9 / daemon.camera_fps));
-  FrameStreamer streamer(world, camera_model(daemon), summary.camera_name, frame_period_ns);
+  FrameStreamer streamer(world, camera_model(daemon.stereo), summary.camera_name, frame_period_ns);
   spdlog::info("serve: {}x{} stereo pairs at {:.1f} fps into /dev/shm{}",
                daemon.stereo.camera.width, daemon.stereo.camera.height, daemon.camera_fps,
                streamer.object());

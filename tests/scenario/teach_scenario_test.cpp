@@ -45,11 +45,18 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
   size_t teaching = 0;
   for (const auto& s : t.trajectory) teaching += s.mode == 2 ? 1 : 0;
   EXPECT_GT(teaching, t.trajectory.size() / 2);
-  // Its prediction integrates the CAN odometry like dead reckoning does (up to the frames'
-  // 0.1 mm / 0.01 deg quantization), and both drift from the truth.
+  // Dead reckoning drifts; range-profile localization against the map being built keeps
+  // the estimate closer to the truth (EKF, the default).
   const TrajectorySample& last = t.trajectory.back();
-  EXPECT_LT(std::hypot(last.estimate.x - last.odometry.x, last.estimate.y - last.odometry.y), 0.05);
-  EXPECT_GT(t.odom_error_final_m, 0.0);
+  EXPECT_GT(t.odom_error_final_m, 0.05);
+  double odometry_error = 0.0;
+  for (const auto& s : t.trajectory)
+    odometry_error += std::hypot(s.odometry.x - s.truth.x, s.odometry.y - s.truth.y);
+  odometry_error /= static_cast<double>(t.trajectory.size());
+  EXPECT_LT(t.loc_error_mean_m, 0.9 * odometry_error);
+  EXPECT_EQ(t.localization, "ekf");
+  EXPECT_GT(t.fixes, 200u);
+  EXPECT_GT(t.fixes_applied, t.fixes / 2);
   // Its covariance grows with the distance travelled.
   EXPECT_GT(last.estimate_sigma_xy_m, t.trajectory.front().estimate_sigma_xy_m);
   EXPECT_GT(run.result.cycles, 100u);
@@ -57,9 +64,9 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
   EXPECT_TRUE(t.map_built);
   EXPECT_GT(t.stereo_pairs, 400u);
   EXPECT_GT(t.map_points, 300u);
-  // A regression bound, not the bar (0.05 m): without localization in the loop the
-  // map carries the odometry drift and the stereo outliers (docs/results.md).
-  EXPECT_LT(t.map_error_mean_m, 0.5);
+  // A regression bound, not the bar (0.05 m; docs/results.md has the figures).
+  EXPECT_LT(t.map_error_mean_m, 0.1);
+  EXPECT_GT(t.map_points_pruned, 0u);  // the tentative points were dropped at the end
 }
 
 TEST(TeachScenario, SameWorldSeedAndConfigGiveAByteIdenticalReport) {

@@ -337,5 +337,90 @@ TEST(ViewpointHistory, RefusesAndCountsWhenFull) {
   EXPECT_EQ(history.size(), 2u);
 }
 
+// Points found in one place stay tentative until another viewpoint confirms them.
+TEST(MapVerification, ARealPointSeenFromHalfAMetreAwayIsVerified) {
+  ObjectMap map(small_params());  // verify_baseline_m 0.5
+  // A wall point at (3, 1) seen from three places along the x axis.
+  for (double x : {0.0, 0.25, 0.6}) {
+    map.integrate(points_at({{3.0 - x, 1.0}}, 0.01), exact_pose(x, 0, 0));
+  }
+  ASSERT_EQ(map.size(), 1u);
+  bool tentative = true;
+  map.for_each([&](PointId, const MapPoint& m) { tentative = m.tentative; });
+  EXPECT_FALSE(tentative);
+  EXPECT_EQ(map.prune_tentative(), 0u);
+  EXPECT_EQ(map.size(), 1u);
+}
+
+TEST(MapVerification, AFalseMatchThatMovesWithTheCameraStaysTentativeAndIsPruned) {
+  ObjectMap map(small_params());
+  // A stereo ghost: always 1.0 m ahead of the camera, so it moves with the robot. Each
+  // observation lies within the previous one's gate, but never where it was first found.
+  IntegrationStats last;
+  for (int i = 0; i <= 30; ++i) {
+    const double x = 0.02 * i;
+    last = map.integrate(points_at({{1.0, 0.5}}, 0.01), exact_pose(x, 0, 0));
+  }
+  EXPECT_EQ(last.verified, 0u);
+  size_t tentative = 0;
+  map.for_each([&](PointId, const MapPoint& m) { tentative += m.tentative ? 1 : 0; });
+  EXPECT_EQ(tentative, map.size());
+  EXPECT_EQ(map.prune_tentative(), tentative);
+  EXPECT_EQ(map.size(), 0u);
+}
+
+TEST(MapVerification, ATentativePointIsDeletedByOneMissAVerifiedOneByN) {
+  MapParams params = small_params();
+  params.verify_baseline_m = 0.0;  // every point verified at once
+  ObjectMap verified_map(params);
+  params.verify_baseline_m = 0.5;
+  ObjectMap tentative_map(params);
+  StereoObservation found = points_at({{2.0, 0.0}}, 0.01);
+  for (ObjectMap* map : {&verified_map, &tentative_map}) map->integrate(found, exact_pose(0, 0, 0));
+  // Then the robot sees through it: an object at 4 m straight ahead, nothing at 2 m.
+  StereoObservation through = points_at({{4.0, 0.0}}, 0.01);
+  for (double b = -0.3; b <= 0.3; b += 0.01) {
+    through.profile.bearing_rad.push_back(b);
+    through.profile.range_m.push_back(4.0);
+    through.profile.valid.push_back(true);
+  }
+  const auto first_v = verified_map.integrate(through, exact_pose(0, 0, 0));
+  const auto first_t = tentative_map.integrate(through, exact_pose(0, 0, 0));
+  EXPECT_EQ(first_t.deleted, 1u);
+  EXPECT_EQ(first_v.deleted, 0u);
+  uint32_t deleted = first_v.deleted;
+  for (int i = 1; i < params.delete_after_misses; ++i)
+    deleted += verified_map.integrate(through, exact_pose(0, 0, 0)).deleted;
+  EXPECT_EQ(deleted, 1u);
+}
+
+TEST(MapIntegration, PointsBeyondTheIntegrationRangeAreSkippedAndCounted) {
+  MapParams params = small_params();
+  params.max_integration_range_m = 3.0;
+  ObjectMap map(params);
+  const auto stats = map.integrate(points_at({{2.0, 0.0}, {3.5, 0.0}}, 0.01), exact_pose(0, 0, 0));
+  EXPECT_EQ(stats.added, 1u);
+  EXPECT_EQ(stats.skipped_far, 1u);
+  EXPECT_EQ(map.size(), 1u);
+}
+
+TEST(MapParamsCheck, BadVerificationAndRangeAreNamed) {
+  MapParams p = small_params();
+  p.verify_baseline_m = -1.0;
+  EXPECT_THROW(
+      {
+        try {
+          ObjectMap map(p);
+        } catch (const std::invalid_argument& e) {
+          EXPECT_NE(std::string(e.what()).find("verify_baseline_m"), std::string::npos);
+          throw;
+        }
+      },
+      std::invalid_argument);
+  p = small_params();
+  p.max_integration_range_m = 0.0;
+  EXPECT_THROW(ObjectMap map(p), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace scooter::estimation

@@ -174,6 +174,24 @@ TEST(FixUse, RegionResetCircumscribesTheChosenSubregion) {
   EXPECT_LT(reset.covariance(2, 2), predicted.covariance(2, 2));
 }
 
+TEST(RangeProfileLocalizer, AProfileWithTooFewObservedDirectionsGivesNoFix) {
+  Room room;
+  RangeProfileLocalizer localizer({});  // min_scored_directions 40
+  testing::CameraModel camera;
+  std::mt19937 rng(5);
+  const Eigen::Vector3d truth(4.5, 1.0, -0.4);
+  auto obs = testing::observe(room.scene, truth, camera, &rng);
+  const auto predicted = offset_prediction(truth, {-0.07, 0.05, -1.0 * kDeg}, 0.06, 1.5 * kDeg);
+  ASSERT_TRUE(localizer.localize(room.map, obs.profile, predicted).valid);
+  // Keep only 30 directions with an object: the rest saw nothing.
+  obs.profile.valid.assign(obs.profile.bearing_rad.size(), false);
+  for (size_t k = 0; k < 30; ++k) obs.profile.valid[k * 3] = true;
+  const auto fix = localizer.localize(room.map, obs.profile, predicted);
+  EXPECT_FALSE(fix.valid);
+  EXPECT_FALSE(fix.accepted);
+  EXPECT_NE(std::string(fix.reason).find("too few observed directions"), std::string::npos);
+}
+
 TEST(FixUse, EkfUpdateMovesTowardsTheFixAndShrinksTheCovariance) {
   Room room;
   RangeProfileLocalizer localizer({});
@@ -187,7 +205,9 @@ TEST(FixUse, EkfUpdateMovesTowardsTheFixAndShrinksTheCovariance) {
   EXPECT_TRUE(fix.surface_curvature_ok);
   const auto update = apply_fix_ekf(predicted, fix);
   ASSERT_TRUE(update.applied);
-  EXPECT_LT(position_error(update.pose.mean, truth), 0.04);
+  // From 8.6 cm; the fix's floor uncertainty (min_fix_sigma_m, 3 cm) keeps some of the
+  // prediction.
+  EXPECT_LT(position_error(update.pose.mean, truth), 0.05);
   EXPECT_LT(update.pose.covariance.trace(), 0.5 * predicted.covariance.trace());
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(update.pose.covariance);
   EXPECT_GT(eig.eigenvalues().minCoeff(), 0.0);

@@ -63,7 +63,7 @@ class VisionTool : public ::testing::Test {
 
 TEST_F(VisionTool, WritesDisparityCsvsAndOverlayThatAgreeWithTheScene) {
   const ToolRun r = run_tool("--left " + path("left.png") + " --right " + path("right.png") +
-                         " --focal-px 250 --baseline-m 0.24 --dense --out " + path("out"));
+                             " --focal-px 250 --baseline-m 0.24 --dense --out " + path("out"));
   ASSERT_EQ(r.code, 0) << r.output;
   const cv::Mat disparity = cv::imread(path("out/disparity.png"), cv::IMREAD_UNCHANGED);
   ASSERT_EQ(disparity.type(), CV_16UC1);
@@ -103,7 +103,7 @@ TEST_F(VisionTool, WritesDisparityCsvsAndOverlayThatAgreeWithTheScene) {
 
 TEST_F(VisionTool, BadInputsEndWithAClearMessageAndNonZeroStatus) {
   ToolRun r = run_tool("--left " + path("nope.png") + " --right " + path("right.png") +
-                   " --focal-px 250 --baseline-m 0.24 --out " + path("out"));
+                       " --focal-px 250 --baseline-m 0.24 --out " + path("out"));
   EXPECT_EQ(r.code, 66);
   EXPECT_NE(r.output.find("nope.png: no such file"), std::string::npos) << r.output;
   r = run_tool("--left " + path("left.png") + " --right " + path("small.png") +

@@ -1,0 +1,181 @@
+// The stereo stage on the simulator's worlds: images rendered by sim::StereoRenderer at
+// poses along each world's teach route and at several pan angles, processed by the daemon's
+// StereoPipeline with the configured camera, every object point compared with the true
+// surfaces (sim::GroundTruth). Pose and pan are exact here, so what it measures is the
+// stereo stage alone. Not a test: prints the table of docs/results.md.
+//   build/dev/tests/bench/stereo/sim_stereo_accuracy [--config FILE] [--verbose] [WORLD...]
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <numbers>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "app/daemon_options.hpp"
+#include "config/loader.hpp"
+#include "estimation/stereo_pipeline.hpp"
+#include "sim/ground_truth.hpp"
+#include "sim/renderer.hpp"
+#include "sim/scooter_sim/lockstep.hpp"
+#include "sim/world.hpp"
+
+using namespace scooter;
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct Tally {
+  long pairs = 0, points = 0, within_3_sigma = 0, beyond_10cm = 0, beyond_20cm = 0;
+  double error_sum = 0.0;
+  long by_range[7] = {}, far_by_range[7] = {};
+  void add(const Tally& o) {
+    pairs += o.pairs;
+    points += o.points;
+    within_3_sigma += o.within_3_sigma;
+    beyond_10cm += o.beyond_10cm;
+    beyond_20cm += o.beyond_20cm;
+    error_sum += o.error_sum;
+    for (int i = 0; i < 7; ++i) {
+      by_range[i] += o.by_range[i];
+      far_by_range[i] += o.far_by_range[i];
+    }
+  }
+};
+
+// Poses every `step` metres along the route, heading along the leg.
+std::vector<sim::Pose2> route_poses(const sim::World& world, double step) {
+  std::vector<sim::Pose2> poses;
+  for (size_t i = 0; i + 1 < world.route.size(); ++i) {
+    const Eigen::Vector2d a = world.route[i], b = world.route[i + 1];
+    const double length = (b - a).norm();
+    const double heading = std::atan2(b.y() - a.y(), b.x() - a.x());
+    for (double s = 0.0; s < length; s += step) {
+      const Eigen::Vector2d p = a + (b - a) * (s / length);
+      poses.push_back({p.x(), p.y(), heading});
+    }
+  }
+  return poses;
+}
+
+void print_row(const char* name, const Tally& t) {
+  const double n = static_cast<double>(std::max(1L, t.points));
+  std::printf("| %s | %ld | %ld | %.1f %% | %.1f %% | %.1f %% | %.3f m |\n", name, t.pairs,
+              t.points, 100.0 * t.within_3_sigma / n, 100.0 * t.beyond_10cm / n,
+              100.0 * t.beyond_20cm / n, t.error_sum / n);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string config_file;
+  bool verbose = false;
+  std::vector<std::string> worlds;
+  std::vector<sim::Pose2> poses;  // --pose X Y DEG: only these (diagnosis)
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--config") == 0 && i + 1 < argc) {
+      config_file = argv[++i];
+    } else if (std::strcmp(argv[i], "--pose") == 0 && i + 3 < argc) {
+      poses.push_back(
+          {std::atof(argv[i + 1]), std::atof(argv[i + 2]), std::atof(argv[i + 3]) * kDeg});
+      i += 3;
+    } else if (std::strcmp(argv[i], "--verbose") == 0) {
+      verbose = true;
+    } else if (argv[i][0] == '-') {
+      std::fprintf(stderr,
+                   "usage: %s [--config FILE] [--verbose] [--pose X Y DEG]... [WORLD.toml...]\n",
+                   argv[0]);
+      return 2;
+    } else {
+      worlds.emplace_back(argv[i]);
+    }
+  }
+  const std::string root = SCOOTER_SOURCE_ROOT;
+  if (worlds.empty()) {
+    for (const char* w : {"lab", "corridor", "partition", "exploration_room"})
+      worlds.push_back(root + "/sim/worlds/" + w + ".toml");
+  }
+  config::ConfigSources sources;
+  if (!config_file.empty()) sources.file = config_file;
+  const config::Config config = config::load_config(sources);
+  const app::DaemonOptions options = app::daemon_options(config);
+  estimation::StereoPipeline pipeline(options.stereo);
+  estimation::StereoObservation obs;
+  pipeline.prepare(obs);
+  cv::Mat left, right;
+
+  std::printf(
+      "| world | pairs | object points | within 3 sigma | > 10 cm from surface | > 20 cm | "
+      "mean distance |\n|---|---|---|---|---|---|---|\n");
+  Tally all;
+  for (const std::string& file : worlds) {
+    const sim::World world = sim::load_world(file);
+    const sim::GroundTruth truth(world, sim::Phase::kTeach);
+    sim::StereoRenderer renderer(world, sim::Phase::kTeach, sim::camera_model(options.stereo));
+    Tally t;
+    for (const sim::Pose2& pose : poses.empty() ? route_poses(world, 0.5) : poses) {
+      for (double pan_deg : {-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0}) {
+        const double pan = pan_deg * kDeg;
+        renderer.render(pose, pan, left, right);
+        if (pipeline.process(left, right, pan, 0, obs) != estimation::StereoStatus::kOk) continue;
+        ++t.pairs;
+        const Eigen::Rotation2Dd rot(pose.theta);
+        for (const estimation::ObjectPoint& p : obs.points) {
+          const Eigen::Vector2d w = Eigen::Vector2d(pose.x, pose.y) + rot * p.position;
+          const double e = truth.distance_to_surface(w);
+          // Mahalanobis distance to the nearest true surface point, along the error direction.
+          const Eigen::Matrix2d cov =
+              rot.toRotationMatrix() * p.covariance * rot.toRotationMatrix().transpose();
+          const Eigen::Vector2d head =
+              Eigen::Vector2d(pose.x, pose.y) + rot * options.stereo.head_offset_m;
+          const double range = (w - head).norm();
+          const Eigen::Vector2d ray = (w - head) / std::max(range, 1e-9);
+          const double sigma_along = std::sqrt(ray.dot(cov * ray));
+          ++t.points;
+          t.error_sum += e;
+          t.within_3_sigma += e <= 3.0 * sigma_along;
+          t.beyond_10cm += e > 0.10;
+          t.beyond_20cm += e > 0.20;
+          const int bin = std::clamp(static_cast<int>(range), 0, 6);
+          ++t.by_range[bin];
+          t.far_by_range[bin] += e > 0.20;
+          if (verbose && e > 0.20 && std::getenv("SIM_STEREO_DUMP") != nullptr) {
+            std::string dump = std::getenv("SIM_STEREO_DUMP");
+            cv::Mat vis;
+            cv::cvtColor(left, vis, cv::COLOR_GRAY2BGR);
+            cv::line(vis, {p.column, 0}, {p.column, vis.rows - 1}, {0, 0, 255});
+            for (const auto& m : pipeline.matcher().matches()) {
+              if (std::abs(m.x_right - p.column) <= 1)
+                std::printf("    match row %d disp %.2f cost %d\n", m.y, double{m.disparity_px},
+                            m.cost);
+            }
+            cv::imwrite(dump + "_left.png", vis);
+            cv::imwrite(dump + "_right.png", right);
+            return 0;
+          }
+          if (verbose && e > 0.20) {
+            std::printf(
+                "  outlier %s pose (%.2f %.2f %.0f deg) pan %.0f col %d disp %.2f range %.2f "
+                "err %.2f sigma %.3f world (%.2f %.2f)\n",
+                world.name.c_str(), pose.x, pose.y, pose.theta / kDeg, pan_deg, p.column,
+                double{p.disparity_px}, range, e, sigma_along, w.x(), w.y());
+          }
+        }
+      }
+    }
+    print_row(world.name.c_str(), t);
+    if (verbose) {
+      for (int i = 0; i < 7; ++i)
+        std::printf("    range %d-%d m: %ld points, %ld beyond 20 cm\n", i, i + 1, t.by_range[i],
+                    t.far_by_range[i]);
+    }
+    all.add(t);
+  }
+  print_row("all", all);
+  return 0;
+}
