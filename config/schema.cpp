@@ -98,6 +98,22 @@ constexpr KeySpec kSchema[] = {
   real("head.pan_max_deg", 90.0, -180.0, 180.0, "deg", kRestart, "Left-most pan angle (+ = left)"),
   real("head.max_rate_deg_s", 90.0, 1.0, 1000.0, "deg/s", kHup, "Largest pan rate commanded"),
 
+  text("gaze.policy", "planned", "planned|forward|sweep", kRestart, "Gaze policy in repeat: planned (minimize the predicted localization uncertainty, Kidono et al. 2002 sec. 3.2.2), forward (pan 0) or sweep (the teach swing); scooter-sim --gaze overrides it"),
+  real("gaze.coarse_step_deg", 10.0, 0.1, 90.0, "deg", kRestart, "Step of the coarse grid of pan candidates over the reachable range"),
+  real("gaze.fine_step_deg", 1.0, 0.01, 90.0, "deg", kRestart, "Finest step of the coarse-to-fine refinement about the best pan so far (below gaze.coarse_step_deg)"),
+  integer("gaze.max_candidates", 64, 1, 100000, "", kRestart, "Most pan candidates evaluated per viewpoint (the stage also stops at its deadline)"),
+  integer("gaze.max_points", 20000, 1, 10000000, "points", kRestart, "Map points in range and observable considered per viewpoint (preallocated)"),
+  real("gaze.fov_margin_sigma", 1.0, 0.0, 10.0, "", kRestart, "Image border kept free for the viewpoint's heading uncertainty, in sigmas of heading"),
+  boolean("gaze.fuse_prior", false, kRestart, "Minimize the uncertainty after observing (observation fused with the predicted position covariance) instead of the paper's U(psi) of the observation alone"),
+  real("gaze.arc_nearby_m", 1.0, 0.01, 20.0, "m", kRestart, "Entering an arc, map points within this distance of it are its nearby points; the nearest is looked at when observable"),
+  real("gaze.observable_tolerance_deg", 3.0, 0.0, 90.0, "deg", kRestart, "Half-width of the observable ray from a map point to each teach viewpoint that saw it (observable areas, sec. 3.2.1)"),
+  integer("gaze.bridge_viewpoints", 40, 0, 100000, "viewpoints", kRestart, "Two teach sightings of a point with at most this many viewpoints between them that did not have it in view (the head looked elsewhere) still bound an observable span; 0 = only consecutive viewpoints"),
+  real("gaze.observation_interval_s", 0.5, 0.01, 60.0, "s", kRestart, "Time between planned viewpoints along the path (one every speed x interval metres)"),
+  real("gaze.covariance_step_m", 0.05, 0.001, 10.0, "m", kRestart, "Step of the pose-covariance propagation along the path to the viewpoints"),
+  boolean("gaze.accumulate_covariance", false, kRestart, "Grow the viewpoints' pose covariance along the whole path (no localization on the way) instead of over one interval from the start covariance"),
+  real("gaze.sweep_period_s", 9.6, 0.1, 600.0, "s", kRestart, "Period of the sweep baseline (0 -> +amplitude -> 0 -> -amplitude -> 0)"),
+  real("gaze.sweep_amplitude_deg", 60.0, 0.0, 180.0, "deg", kRestart, "Amplitude of the sweep baseline"),
+
   real("safety.odometry_stale_ms", 50.0, 1.0, 10000.0, "ms", kHup, "No valid ODOMETRY for this long is a fault"),
   real("safety.head_stale_ms", 100.0, 1.0, 10000.0, "ms", kHup, "No valid HEAD_STATE for this long is a fault"),
   real("safety.camera_stale_ms", 1000.0, 1.0, 60000.0, "ms", kHup, "No stereo pair for this long while driving is a fault"),
@@ -118,6 +134,7 @@ constexpr SectionSpec kSections[] = {
   {"robot", "The scooter's geometry and motion limits."},
   {"motion", "The motion-uncertainty model of the pose prediction (Moon et al. section 2.1)."},
   {"head", "The pan head."},
+  {"gaze", "Gaze selection in repeat (Kidono et al. 2002 sec. 3.2): observable areas of the map points, the pan candidates and their anytime search, the viewpoints along the path, the baselines."},
   {"safety", "Thresholds of the health checks that raise faults (DESIGN.md section 10)."},
   {"control", "The control interface used by scooterctl."},
   {"paths", "Where the daemon keeps its files."},
@@ -125,6 +142,7 @@ constexpr SectionSpec kSections[] = {
 
 constexpr KeyOrder kKeyOrders[] = {
   {"head.pan_min_deg", "head.pan_max_deg"},
+  {"gaze.fine_step_deg", "gaze.coarse_step_deg"},
 };
 
 constexpr std::string_view kCanIds[] = {

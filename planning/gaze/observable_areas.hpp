@@ -23,6 +23,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <cstdint>
+#include <numbers>
 #include <span>
 #include <vector>
 
@@ -33,8 +34,8 @@
 namespace scooter::planning {
 
 struct ObservableAreaParams {
-  double tolerance_rad = 0.05;  // half-width added to every ray and span (about 3 deg)
-  int bridge_viewpoints = 40;   // most viewpoints between two sightings that bound a span
+  double tolerance_rad = 3.0 * std::numbers::pi / 180.0;  // half-width added to rays and spans
+  int bridge_viewpoints = 40;  // most viewpoints between two sightings that bound a span
 };
 
 struct ObservableSector {

@@ -9,3 +9,4 @@ if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(gaze_alloc_test SOURCES gaze_alloc_test.cpp
                     LIBS scooter::gaze scooter_alloc_guard)
 endif()
+scooter_add_gtest(gaze_config_test SOURCES gaze_config_test.cpp LIBS scooter::gaze scooter::config)
