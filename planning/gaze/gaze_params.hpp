@@ -30,8 +30,9 @@ struct GazeParams {
   double coarse_step_rad = 10.0 * kDeg;
   double fine_step_rad = 1.0 * kDeg;
   int max_candidates = 64;
-  // Map points considered per viewpoint (in range and observable), preallocated; points
-  // beyond this are left out and the choice says so (GazeChoice::points_truncated).
+  // Map points considered per viewpoint (in range and observable), preallocated. With more
+  // in range a uniform subsample is used (every 2^k-th point, GazeChoice::decimation) and its
+  // information scaled by 2^k, so the cost of a viewpoint stays bounded in a dense map.
   std::size_t max_points = 20'000;
   // Image border kept free for heading uncertainty: this many sigma of the viewpoint's
   // heading, in pixels (f * sigma_theta each).

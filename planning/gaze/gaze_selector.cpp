@@ -56,7 +56,10 @@ GazeSelector::GazeSelector(const estimation::ObjectMap& map, const ObservableAre
                            const estimation::StereoParams& stereo, const GazeParams& params)
     : map_(map), areas_(areas), view_(stereo), params_(params) {
   params_.validate();
+  staging_.resize(params_.max_points);
+  staging_bin_.resize(params_.max_points);
   candidates_.resize(params_.max_points);
+  bin_start_.resize(kBins + 1);
   evaluated_.reserve(static_cast<std::size_t>(params_.max_candidates));
 }
 
@@ -66,9 +69,15 @@ std::pair<double, double> GazeSelector::reachable(double current_pan_rad, double
   return {std::max(params_.pan_min_rad, from - reach), std::min(params_.pan_max_rad, from + reach)};
 }
 
-bool GazeSelector::prepare(const estimation::PoseEstimate& viewpoint) {
+int GazeSelector::bin_of(double bearing_rad) const {
+  const int bin = static_cast<int>(std::floor((bearing_rad + kPi) * (kBins / (2.0 * kPi))));
+  return std::clamp(bin, 0, kBins - 1);
+}
+
+bool GazeSelector::prepare(const estimation::PoseEstimate& viewpoint,
+                           const SearchDeadline* deadline) {
   candidate_count_ = 0;
-  truncated_ = false;
+  stride_ = 1;
   if (!viewpoint.mean.allFinite() || !viewpoint.covariance.allFinite()) return false;
   theta_ = viewpoint.mean.z();
   camera_ = view_.camera_position(viewpoint.mean);
@@ -81,75 +90,140 @@ bool GazeSelector::prepare(const estimation::PoseEstimate& viewpoint) {
     if (det > 0.0 && p(0, 0) > 0.0) prior_information_ = p.inverse();
   }
 
+  // The points in range and observable from the viewpoint (sec. 3.2.1), binned by their
+  // body-frame bearing so that a pan only visits the bins its field of view covers.
   const double range = view_.stereo().max_range_m;
   const Eigen::Vector2d half(range, range);
-  map_.for_each_in_box(camera_ - half, camera_ + half,
-                       [&](estimation::PointId id, const estimation::MapPoint& point) {
-                         const Eigen::Vector2d rel = point.position - camera_;
-                         if (rel.squaredNorm() > range * range) return;
-                         if (!areas_.observable(id, camera_)) return;
-                         if (candidate_count_ == candidates_.size()) {
-                           truncated_ = true;
-                           return;
-                         }
-                         Candidate& c = candidates_[candidate_count_++];
-                         c.position = point.position;
-                         c.covariance = point.covariance;
-                         c.bearing_rad =
-                             estimation::wrap_angle(std::atan2(rel.y(), rel.x()) - theta_);
-                       });
-  std::sort(candidates_.begin(), candidates_.begin() + static_cast<long>(candidate_count_),
-            [](const Candidate& a, const Candidate& b) { return a.bearing_rad < b.bearing_rad; });
+  std::size_t staged = 0;
+  std::size_t in_range = 0;
+  bool expired = false;
+  map_.for_each_in_box(
+      camera_ - half, camera_ + half, [&](estimation::PointId id, const estimation::MapPoint& p) {
+        if (expired) return;
+        const double rx = p.position.x() - camera_.x(), ry = p.position.y() - camera_.y();
+        if (rx * rx + ry * ry > range * range) return;
+        if ((in_range & 1023u) == 1023u && deadline != nullptr && deadline->expired()) {
+          expired = true;
+          return;
+        }
+        if (in_range++ % static_cast<std::size_t>(stride_) != 0) return;
+        const double to_point = std::atan2(ry, rx);
+        if (!areas_.observable_at_bearing(id, to_point + kPi)) return;
+        if (staged == staging_.size()) {
+          // Full: keep every other point and from now on every 2 stride-th point in range.
+          for (std::size_t i = 0; 2 * i < staged; ++i) {
+            staging_[i] = staging_[2 * i];
+            staging_bin_[i] = staging_bin_[2 * i];
+          }
+          staged = (staged + 1) / 2;
+          stride_ *= 2;
+          if ((in_range - 1) % static_cast<std::size_t>(stride_) != 0) return;
+        }
+        staging_[staged] = {rx, ry, p.covariance(0, 0), p.covariance(0, 1), p.covariance(1, 1)};
+        staging_bin_[staged] =
+            static_cast<uint16_t>(bin_of(estimation::wrap_angle(to_point - theta_)));
+        ++staged;
+      });
+  if (expired) return false;
+  std::fill(bin_start_.begin(), bin_start_.end(), 0u);
+  for (std::size_t i = 0; i < staged; ++i) ++bin_start_[staging_bin_[i] + 1u];
+  for (int b = 0; b < kBins; ++b) bin_start_[b + 1] += bin_start_[b];
+  for (std::size_t i = 0; i < staged; ++i) {
+    // bin_start_[b] is used as the fill cursor of bin b, then restored below.
+    candidates_[bin_start_[staging_bin_[i]]++] = staging_[i];
+  }
+  for (int b = kBins; b > 0; --b) bin_start_[b] = bin_start_[b - 1];
+  bin_start_[0] = 0;
+  candidate_count_ = staged;
   return true;
 }
 
 bool GazeSelector::evaluate_prepared(double pan_rad, const SearchDeadline* deadline,
                                      GazeEvaluation& out) const {
   // Kidono et al. 2002, Eq. (14): observing point i constrains the robot position to
-  // Lambda_l = Lambda_m + Lambda_e(psi), both in the world frame (Lambda_e from the image
-  // position the point will have at psi, view_model.hpp). Eq. (15): the constraints fuse
-  // by maximum likelihood like Eq. (10), U^-1 = sum Lambda_l^-1; U is the covariance of the
-  // robot's (x, y) position that the observation alone gives.
-  Eigen::Matrix2d information = prior_information_;
-  int seen = 0;
+  // Lambda_l = Lambda_m + Lambda_e(psi), both in the world frame, Lambda_e from the image
+  // position the point will have at psi (the stereo model of view_model.hpp, inlined
+  // here). Eq. (15): the constraints fuse by maximum likelihood like Eq. (10),
+  // U^-1 = sum Lambda_l^-1: U is the covariance of the robot's (x, y) position that the
+  // observation alone gives. The sum is formed in the head frame (R^T Lambda_l R for the
+  // optical axis rotation R): |U| does not change under a rotation, and Lambda_e is
+  // natively there.
   const double axis = theta_ + pan_rad;
-  const double half = view_.half_field_of_view_rad();
-  const auto begin = candidates_.begin();
-  const auto end = candidates_.begin() + static_cast<long>(candidate_count_);
-  auto by_bearing = [](const Candidate& c, double b) { return c.bearing_rad < b; };
+  const double c = std::cos(axis), s = std::sin(axis);
+  const auto& st = view_.stereo();
+  const auto& cam = st.camera;
+  const double fb = cam.focal_px * cam.baseline_m, b = cam.baseline_m;
+  const double sigma2 = st.sigma_disparity_px * st.sigma_disparity_px;
+  const double range = st.max_range_m;
+  const double dmin = st.min_disparity_px, dmax = st.max_disparity_px;
+  const double col_lo = margin_px_ - cam.cx_px, col_hi = (cam.width - 1) - margin_px_ - cam.cx_px;
+  double i00 = 0.0, i11 = 0.0, i01 = 0.0;  // sum of Lambda_l^-1, head frame
+  int seen = 0;
   std::size_t visited = 0;
-  auto visit = [&](double lo, double hi) {
-    for (auto it = std::lower_bound(begin, end, lo, by_bearing); it != end && it->bearing_rad <= hi;
-         ++it) {
-      if ((++visited & 255u) == 0 && deadline != nullptr && deadline->expired()) return false;
-      Eigen::Matrix2d lambda_e;
-      if (!view_.predict(it->position, camera_, axis, margin_px_, &lambda_e)) continue;
-      const Eigen::Matrix2d lambda_l = it->covariance + lambda_e;
-      const double det = lambda_l(0, 0) * lambda_l(1, 1) - lambda_l(0, 1) * lambda_l(1, 0);
+  auto visit_bin = [&](int bin) {
+    const Candidate* it = candidates_.data() + bin_start_[static_cast<std::size_t>(bin)];
+    const Candidate* end = candidates_.data() + bin_start_[static_cast<std::size_t>(bin) + 1];
+    for (; it != end; ++it) {
+      const double forward = c * it->rx + s * it->ry;
+      const double left = -s * it->rx + c * it->ry;
+      if (!(forward > 0.0) || forward > range) continue;
+      const double d = fb / forward;
+      if (d < dmin || d > dmax) continue;
+      // Inverse of Eq. (2): the image positions relative to the principal point.
+      const double xr = -(left / b + 0.5) * d;
+      const double xl = xr + d;
+      if (xr < col_lo || xr > col_hi || xl < col_lo || xl > col_hi) continue;
+      // Eq. (3)-(4): sigma^2 J J^T with J = d stereo_position / d [X_l, X_r].
+      const double inv_d2 = 1.0 / (d * d);
+      const double k = fb * inv_d2;
+      const double e00 = 2.0 * sigma2 * k * k;
+      const double e01 = -sigma2 * k * b * (xr + xl) * inv_d2;
+      const double e11 = sigma2 * b * b * (xr * xr + xl * xl) * inv_d2 * inv_d2;
+      // Lambda_m into the head frame.
+      const double m00 = c * c * it->mxx + 2.0 * c * s * it->mxy + s * s * it->myy;
+      const double m11 = s * s * it->mxx - 2.0 * c * s * it->mxy + c * c * it->myy;
+      const double m01 = -c * s * it->mxx + (c * c - s * s) * it->mxy + c * s * it->myy;
+      const double l00 = m00 + e00, l01 = m01 + e01, l11 = m11 + e11;
+      const double det = l00 * l11 - l01 * l01;
       if (!(det > 0.0)) continue;
-      information(0, 0) += lambda_l(1, 1) / det;
-      information(1, 1) += lambda_l(0, 0) / det;
-      information(0, 1) -= lambda_l(0, 1) / det;
-      information(1, 0) -= lambda_l(1, 0) / det;
+      const double inv_det = 1.0 / det;
+      i00 += l11 * inv_det;
+      i11 += l00 * inv_det;
+      i01 -= l01 * inv_det;
       ++seen;
     }
-    return true;
+    // The clock is read about every 2048 points, not per point.
+    visited +=
+        bin_start_[static_cast<std::size_t>(bin) + 1] - bin_start_[static_cast<std::size_t>(bin)];
+    if (visited < 2048 || deadline == nullptr) return true;
+    visited = 0;
+    return !deadline->expired();
   };
-  // The window [pan - half, pan + half] of body-frame bearings, split where it wraps.
-  const double lo = pan_rad - half, hi = pan_rad + half;
-  bool complete = visit(std::max(lo, -kPi), std::min(hi, kPi));
-  if (complete && lo < -kPi) complete = visit(lo + 2.0 * kPi, kPi);
-  if (complete && hi > kPi) complete = visit(-kPi, hi - 2.0 * kPi);
-  if (!complete) return false;
-  const double det = information.determinant();
-  out.points_in_view = seen;
+  // The bins of body-frame bearings [pan - half, pan + half], wrapping at +-pi.
+  const double half = view_.half_field_of_view_rad();
+  const int first = static_cast<int>(std::floor((pan_rad - half + kPi) * (kBins / (2.0 * kPi))));
+  const int last = static_cast<int>(std::floor((pan_rad + half + kPi) * (kBins / (2.0 * kPi))));
+  for (int i = first; i <= last; ++i) {
+    if (!visit_bin(((i % kBins) + kBins) % kBins)) return false;
+  }
+  // A subsample stands for all the points: its information counts stride times.
+  const double w = static_cast<double>(stride_);
+  const Eigen::Matrix2d& q = prior_information_;
+  const double q00 = c * c * q(0, 0) + 2.0 * c * s * q(0, 1) + s * s * q(1, 1);
+  const double q11 = s * s * q(0, 0) - 2.0 * c * s * q(0, 1) + c * c * q(1, 1);
+  const double q01 = -c * s * q(0, 0) + (c * c - s * s) * q(0, 1) + c * s * q(1, 1);
+  i00 = q00 + w * i00;
+  i11 = q11 + w * i11;
+  i01 = q01 + w * i01;
+  const double det = i00 * i11 - i01 * i01;
+  out.points_in_view = seen * stride_;
   out.log_det_u = det > 0.0 ? -std::log(det) : kInf;  // |U| = 1 / |U^-1|
   return true;
 }
 
 GazeEvaluation GazeSelector::evaluate(const estimation::PoseEstimate& viewpoint, double pan_rad) {
   GazeEvaluation out;
-  if (!std::isfinite(pan_rad) || !prepare(viewpoint)) return out;
+  if (!std::isfinite(pan_rad) || !prepare(viewpoint, nullptr)) return out;
   evaluate_prepared(pan_rad, nullptr, out);
   return out;
 }
@@ -198,12 +272,17 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
   choice.reachable_min_rad = lo;
   choice.reachable_max_rad = hi;
   choice.pan_rad = std::clamp(current, lo, hi);
-  if (!finite_request || !prepare(request.viewpoint)) {
+  if (!finite_request || !request.viewpoint.mean.allFinite() ||
+      !request.viewpoint.covariance.allFinite()) {
     choice.rule = GazeRule::kRejected;
     return choice;
   }
-  choice.points_considered = static_cast<int>(candidate_count_);
-  choice.points_truncated = truncated_;
+  if (!prepare(request.viewpoint, &deadline)) {
+    choice.cut_by_deadline = true;  // the deadline expired while gathering: stay
+    return choice;
+  }
+  choice.points_considered = static_cast<int>(candidate_count_) * stride_;
+  choice.decimation = stride_;
 
   auto finish_at = [&](double pan, GazeRule rule) {
     choice.pan_rad = pan;

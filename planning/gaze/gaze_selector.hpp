@@ -52,7 +52,7 @@ const char* to_string(GazeRule rule);
 struct GazeChoice {
   double pan_rad = 0.0;
   double log_det_u = std::numeric_limits<double>::infinity();  // log|U(pan)|, +inf = nothing seen
-  int points_in_view = 0;        // map points expected seen at pan_rad
+  int points_in_view = 0;        // map points expected seen at pan_rad (x decimation)
   int candidates_evaluated = 0;  // pans at which U was evaluated
   bool cut_by_deadline = false;
   GazeRule rule = GazeRule::kMinUncertainty;
@@ -60,13 +60,13 @@ struct GazeChoice {
   bool bad_arc = false;                 // entering_arc was not a finite arc: rule not applied
   double reachable_min_rad = 0.0;       // pans the head can reach before the viewpoint
   double reachable_max_rad = 0.0;
-  int points_considered = 0;      // in range and observable from the viewpoint
-  bool points_truncated = false;  // more than GazeParams::max_points were
+  int points_considered = 0;  // in range and observable from the viewpoint (x decimation)
+  int decimation = 1;         // 1, or the subsampling stride when max_points was exceeded
 };
 
 struct GazeEvaluation {
   double log_det_u = std::numeric_limits<double>::infinity();
-  int points_in_view = 0;
+  int points_in_view = 0;  // (x decimation)
 };
 
 class GazeSelector {
@@ -94,29 +94,35 @@ class GazeSelector {
   const ViewModel& view() const { return view_; }
 
  private:
+  // A map point in range and observable, relative to the viewpoint's stereo centre.
   struct Candidate {
-    Eigen::Vector2d position;
-    Eigen::Matrix2d covariance;  // Lambda_m, world
-    double bearing_rad;          // from the stereo centre, body frame, (-pi, pi]
+    double rx, ry;         // point - camera, world, m
+    double mxx, mxy, myy;  // Lambda_m, world, m^2
   };
+  static constexpr int kBins = 720;  // body-frame bearing bins of 0.5 deg over (-pi, pi]
 
-  bool prepare(const estimation::PoseEstimate& viewpoint);
+  bool prepare(const estimation::PoseEstimate& viewpoint, const SearchDeadline* deadline);
   bool evaluate_prepared(double pan_rad, const SearchDeadline* deadline, GazeEvaluation& out) const;
   bool nearest_point_pan(const ArcInfo& arc, double lo, double hi, GazeChoice& choice) const;
+  int bin_of(double bearing_rad) const;
 
   const estimation::ObjectMap& map_;
   const ObservableAreas& areas_;
   ViewModel view_;
   GazeParams params_;
 
-  // Per viewpoint (prepare).
-  std::vector<Candidate> candidates_;  // capacity max_points, sorted by bearing
+  // Per viewpoint (prepare): the candidates grouped by bearing bin (a counting sort, so
+  // gathering is linear in the points in range).
+  std::vector<Candidate> staging_;     // capacity max_points, in gathering order
+  std::vector<uint16_t> staging_bin_;  // bin of each staged candidate
+  std::vector<Candidate> candidates_;  // the same, grouped by bin
+  std::vector<uint32_t> bin_start_;    // kBins + 1 offsets into candidates_
   std::size_t candidate_count_ = 0;
-  bool truncated_ = false;
+  int stride_ = 1;  // decimation
   Eigen::Vector2d camera_ = Eigen::Vector2d::Zero();
   double theta_ = 0.0;
   double margin_px_ = 0.0;
-  Eigen::Matrix2d prior_information_ = Eigen::Matrix2d::Zero();
+  Eigen::Matrix2d prior_information_ = Eigen::Matrix2d::Zero();  // world
   std::vector<double> evaluated_;  // pans tried in this select(), capacity max_candidates
 };
 

@@ -163,8 +163,17 @@ const ObservableAreas::Row* ObservableAreas::row(estimation::PointId id) const {
 bool ObservableAreas::observable(estimation::PointId id, const Eigen::Vector2d& from) const {
   const Row* r = row(id);
   if (r == nullptr) return false;
-  const double b = normalized(std::atan2(from.y() - r->y, from.x() - r->x));
-  for (uint32_t i = r->first; i < r->first + r->count; ++i) {
+  return in_sectors(*r, std::atan2(from.y() - r->y, from.x() - r->x));
+}
+
+bool ObservableAreas::observable_at_bearing(estimation::PointId id, double bearing_rad) const {
+  const Row* r = row(id);
+  return r != nullptr && in_sectors(*r, bearing_rad);
+}
+
+bool ObservableAreas::in_sectors(const Row& r, double bearing_rad) const {
+  const double b = normalized(bearing_rad);
+  for (uint32_t i = r.first; i < r.first + r.count; ++i) {
     double d = b - static_cast<double>(sectors_[i].start_rad);
     if (d < 0.0) d += kTwoPi;
     if (d <= static_cast<double>(sectors_[i].width_rad)) return true;

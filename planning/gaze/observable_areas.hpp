@@ -54,6 +54,9 @@ class ObservableAreas {
   // Is point `id` expected observable from world position `from` (the stereo centre)?
   // False for an id the areas do not know (deleted, reused slot, never seen). Allocation-free.
   bool observable(estimation::PointId id, const Eigen::Vector2d& from) const;
+  // The same for a world-frame bearing from the point (saves the atan2 when the caller has
+  // the bearing from the other end: bearing from the point = bearing to it + pi).
+  bool observable_at_bearing(estimation::PointId id, double bearing_rad) const;
 
   // The merged sectors of a point (empty when unknown), for tests and plots.
   std::span<const ObservableSector> sectors(estimation::PointId id) const;
@@ -74,6 +77,7 @@ class ObservableAreas {
     double x = 0.0, y = 0.0;  // the point's position when the areas were built
   };
   const Row* row(estimation::PointId id) const;
+  bool in_sectors(const Row& r, double bearing_rad) const;
 
   ObservableAreaParams params_;
   std::vector<Row> rows_;  // one per map slot

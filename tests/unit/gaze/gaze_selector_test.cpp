@@ -233,6 +233,27 @@ TEST(GazeSelection, MaxCandidatesBoundsTheEvaluations) {
   EXPECT_FALSE(choice.cut_by_deadline);
 }
 
+TEST(GazeSelection, MorePointsThanMaxPointsAreDecimatedUniformly) {
+  WallScene scene(2.0, -3.0, 8.0, /*spacing=*/0.02);  // 551 points
+  const ObservableAreas areas(scene.map, scene.history, ViewModel(testing::stereo_params()), {});
+  GazeSelector all(scene.map, areas, testing::stereo_params(), {});
+  GazeParams small;
+  small.max_points = 100;
+  GazeSelector some(scene.map, areas, testing::stereo_params(), small);
+  GazeRequest request;
+  request.viewpoint = pose(1.0, 0.0, 0.0);
+  request.time_to_viewpoint_s = 2.0;
+  const GazeChoice full = all.select(request);
+  const GazeChoice sub = some.select(request);
+  EXPECT_EQ(full.decimation, 1);
+  EXPECT_EQ(sub.decimation, 8);  // 483 points in range: every 8th fits in 100
+  EXPECT_NEAR(sub.points_considered, full.points_considered, 0.1 * full.points_considered);
+  EXPECT_NEAR(sub.points_in_view, full.points_in_view, 0.2 * full.points_in_view);
+  // The subsample's information, scaled, stands for the whole: nearly the same |U| and pan.
+  EXPECT_NEAR(sub.log_det_u, full.log_det_u, 0.3);
+  EXPECT_NEAR(sub.pan_rad, full.pan_rad, 10.0 * kDeg);
+}
+
 TEST(GazeSelection, EnteringAnArcLooksAtTheNearestPointWhenObservable) {
   HandMap h;
   // A right turn about (1, -1), radius 1, from (1, 0) to (2, -1); a point 0.72 m off the
