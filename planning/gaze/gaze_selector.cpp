@@ -90,40 +90,42 @@ bool GazeSelector::prepare(const estimation::PoseEstimate& viewpoint,
     if (det > 0.0 && p(0, 0) > 0.0) prior_information_ = p.inverse();
   }
 
-  // The points in range and observable from the viewpoint (sec. 3.2.1), binned by their
-  // body-frame bearing so that a pan only visits the bins its field of view covers.
-  const double range = view_.stereo().max_range_m;
+  // The points in range and observable from the viewpoint (sec. 3.2.1), from the areas'
+  // point store, binned by their body-frame bearing so that a pan only visits the bins its
+  // field of view covers.
+  // The stereo stage limits the depth along the optical axis (object_points.cpp), so a
+  // point near the image border is seen out to max_range / cos(angle off the axis).
+  const double range = view_.stereo().max_range_m /
+                       std::cos(std::min(view_.half_field_of_view_rad(), 80.0 * kPi / 180.0));
   const Eigen::Vector2d half(range, range);
   std::size_t staged = 0;
   std::size_t in_range = 0;
   bool expired = false;
-  map_.for_each_in_box(
-      camera_ - half, camera_ + half, [&](estimation::PointId id, const estimation::MapPoint& p) {
-        if (expired) return;
-        const double rx = p.position.x() - camera_.x(), ry = p.position.y() - camera_.y();
-        if (rx * rx + ry * ry > range * range) return;
-        if ((in_range & 1023u) == 1023u && deadline != nullptr && deadline->expired()) {
-          expired = true;
-          return;
-        }
-        if (in_range++ % static_cast<std::size_t>(stride_) != 0) return;
-        const double to_point = std::atan2(ry, rx);
-        if (!areas_.observable_at_bearing(id, to_point + kPi)) return;
-        if (staged == staging_.size()) {
-          // Full: keep every other point and from now on every 2 stride-th point in range.
-          for (std::size_t i = 0; 2 * i < staged; ++i) {
-            staging_[i] = staging_[2 * i];
-            staging_bin_[i] = staging_bin_[2 * i];
-          }
-          staged = (staged + 1) / 2;
-          stride_ *= 2;
-          if ((in_range - 1) % static_cast<std::size_t>(stride_) != 0) return;
-        }
-        staging_[staged] = {rx, ry, p.covariance(0, 0), p.covariance(0, 1), p.covariance(1, 1)};
-        staging_bin_[staged] =
-            static_cast<uint16_t>(bin_of(estimation::wrap_angle(to_point - theta_)));
-        ++staged;
-      });
+  areas_.for_each_in_box(camera_ - half, camera_ + half, [&](const AreaPoint& p) {
+    if (expired) return;
+    const double rx = p.x - camera_.x(), ry = p.y - camera_.y();
+    if (rx * rx + ry * ry > range * range) return;
+    if ((in_range & 1023u) == 1023u && deadline != nullptr && deadline->expired()) {
+      expired = true;
+      return;
+    }
+    if (in_range++ % static_cast<std::size_t>(stride_) != 0) return;
+    const double to_point = std::atan2(ry, rx);
+    if (!areas_.observable_at_bearing(p, to_point + kPi)) return;
+    if (staged == staging_.size()) {
+      // Full: keep every other point and from now on every 2 stride-th point in range.
+      for (std::size_t i = 0; 2 * i < staged; ++i) {
+        staging_[i] = staging_[2 * i];
+        staging_bin_[i] = staging_bin_[2 * i];
+      }
+      staged = (staged + 1) / 2;
+      stride_ *= 2;
+      if ((in_range - 1) % static_cast<std::size_t>(stride_) != 0) return;
+    }
+    staging_[staged] = {rx, ry, p.cxx, p.cxy, p.cyy};
+    staging_bin_[staged] = static_cast<uint16_t>(bin_of(estimation::wrap_angle(to_point - theta_)));
+    ++staged;
+  });
   if (expired) return false;
   std::fill(bin_start_.begin(), bin_start_.end(), 0u);
   for (std::size_t i = 0; i < staged; ++i) ++bin_start_[staging_bin_[i] + 1u];
@@ -249,10 +251,8 @@ bool GazeSelector::nearest_point_pan(const ArcInfo& arc, double lo, double hi,
                          }
                        });
   if (!found) return false;
+  if (!areas_.observable(nearest, camera_)) return false;
   const Eigen::Vector2d rel = position - camera_;
-  if (rel.norm() > view_.stereo().max_range_m || !areas_.observable(nearest, camera_)) {
-    return false;
-  }
   const double pan =
       std::clamp(estimation::wrap_angle(std::atan2(rel.y(), rel.x()) - theta_), lo, hi);
   if (!view_.predict(position, camera_, theta_ + pan, margin_px_, nullptr)) return false;

@@ -73,6 +73,12 @@ ObservableAreas::ObservableAreas(const estimation::ObjectMap& map,
     throw std::invalid_argument("observable area parameter bridge_viewpoints = " +
                                 std::to_string(params_.bridge_viewpoints) + ": expected >= 0");
   }
+  if (!std::isfinite(params_.cell_size_m) || params_.cell_size_m <= 0.0) {
+    std::ostringstream m;
+    m << "observable area parameter cell_size_m = " << params_.cell_size_m
+      << ": expected a finite size > 0 m";
+    throw std::invalid_argument(m.str());
+  }
   const std::size_t slots = map.capacity();
   rows_.assign(slots, Row{});
 
@@ -105,6 +111,7 @@ ObservableAreas::ObservableAreas(const estimation::ObjectMap& map,
 
   const double tol = params_.tolerance_rad;
   std::vector<Interval> intervals;
+  std::vector<AreaPoint> unsorted;
   map.for_each([&](estimation::PointId id, const estimation::MapPoint& point) {
     const uint32_t first = offset[id.slot], n = count[id.slot];
     if (n == 0) return;
@@ -139,41 +146,84 @@ ObservableAreas::ObservableAreas(const estimation::ObjectMap& map,
       intervals.push_back({normalized(lo - tol), std::abs(delta) + 2.0 * tol});
     }
     merge_on_circle(intervals);
-    Row& r = rows_[id.slot];
-    r.generation = id.generation;
-    r.first = static_cast<uint32_t>(sectors_.size());
-    r.count = static_cast<uint32_t>(intervals.size());
-    r.sightings = n;
-    r.x = m.x();
-    r.y = m.y();
+    AreaPoint a;
+    a.x = m.x();
+    a.y = m.y();
+    a.cxx = point.covariance(0, 0);
+    a.cxy = point.covariance(0, 1);
+    a.cyy = point.covariance(1, 1);
+    a.first_sector = static_cast<uint32_t>(sectors_.size());
+    a.sector_count = static_cast<uint32_t>(intervals.size());
+    a.id = id;
     for (const Interval& i : intervals) {
       sectors_.push_back({static_cast<float>(i.start), static_cast<float>(i.width)});
     }
-    ++points_;
+    unsorted.push_back(a);
+    rows_[id.slot].sightings = n;
   });
   sectors_.shrink_to_fit();
+
+  // The point store, sorted by grid cell (counting sort). A sparse, wide map gets coarser
+  // cells so that the grid stays within a few cells per point.
+  if (unsorted.empty()) return;
+  double x0 = unsorted[0].x, x1 = x0, y0 = unsorted[0].y, y1 = y0;
+  for (const AreaPoint& a : unsorted) {
+    x0 = std::min(x0, a.x);
+    x1 = std::max(x1, a.x);
+    y0 = std::min(y0, a.y);
+    y1 = std::max(y1, a.y);
+  }
+  double cell = params_.cell_size_m;
+  const double max_cells = 4.0 * static_cast<double>(unsorted.size()) + 4096.0;
+  const double area = (x1 - x0 + cell) * (y1 - y0 + cell);
+  if (area / (cell * cell) > max_cells) cell = std::sqrt(area / max_cells);
+  origin_x_ = x0;
+  origin_y_ = y0;
+  inv_cell_ = 1.0 / cell;
+  nx_ = static_cast<int>(std::floor((x1 - x0) * inv_cell_)) + 1;
+  ny_ = static_cast<int>(std::floor((y1 - y0) * inv_cell_)) + 1;
+  const std::size_t cells = static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_);
+  cell_start_.assign(cells + 1, 0);
+  auto cell_of = [&](const AreaPoint& a) {
+    return static_cast<std::size_t>(cell_y(a.y)) * static_cast<std::size_t>(nx_) +
+           static_cast<std::size_t>(cell_x(a.x));
+  };
+  for (const AreaPoint& a : unsorted) ++cell_start_[cell_of(a) + 1];
+  for (std::size_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
+  store_.resize(unsorted.size());
+  std::vector<uint32_t> cursor(cell_start_.begin(), cell_start_.end() - 1);
+  for (const AreaPoint& a : unsorted) {
+    const uint32_t at = cursor[cell_of(a)]++;
+    store_[at] = a;
+    rows_[a.id.slot].generation = a.id.generation;
+    rows_[a.id.slot].index = at;
+  }
 }
 
-const ObservableAreas::Row* ObservableAreas::row(estimation::PointId id) const {
+const AreaPoint* ObservableAreas::find(estimation::PointId id) const {
   if (id.generation == 0 || id.slot >= rows_.size()) return nullptr;
   const Row& r = rows_[id.slot];
-  return r.generation == id.generation && r.count > 0 ? &r : nullptr;
+  return r.generation == id.generation ? &store_[r.index] : nullptr;
 }
 
 bool ObservableAreas::observable(estimation::PointId id, const Eigen::Vector2d& from) const {
-  const Row* r = row(id);
-  if (r == nullptr) return false;
-  return in_sectors(*r, std::atan2(from.y() - r->y, from.x() - r->x));
+  const AreaPoint* p = find(id);
+  return p != nullptr &&
+         in_sectors(p->first_sector, p->sector_count, std::atan2(from.y() - p->y, from.x() - p->x));
 }
 
 bool ObservableAreas::observable_at_bearing(estimation::PointId id, double bearing_rad) const {
-  const Row* r = row(id);
-  return r != nullptr && in_sectors(*r, bearing_rad);
+  const AreaPoint* p = find(id);
+  return p != nullptr && in_sectors(p->first_sector, p->sector_count, bearing_rad);
 }
 
-bool ObservableAreas::in_sectors(const Row& r, double bearing_rad) const {
+bool ObservableAreas::observable_at_bearing(const AreaPoint& point, double bearing_rad) const {
+  return in_sectors(point.first_sector, point.sector_count, bearing_rad);
+}
+
+bool ObservableAreas::in_sectors(uint32_t first, uint32_t count, double bearing_rad) const {
   const double b = normalized(bearing_rad);
-  for (uint32_t i = r.first; i < r.first + r.count; ++i) {
+  for (uint32_t i = first; i < first + count; ++i) {
     double d = b - static_cast<double>(sectors_[i].start_rad);
     if (d < 0.0) d += kTwoPi;
     if (d <= static_cast<double>(sectors_[i].width_rad)) return true;
@@ -182,18 +232,18 @@ bool ObservableAreas::in_sectors(const Row& r, double bearing_rad) const {
 }
 
 std::span<const ObservableSector> ObservableAreas::sectors(estimation::PointId id) const {
-  const Row* r = row(id);
-  if (r == nullptr) return {};
-  return {sectors_.data() + r->first, r->count};
+  const AreaPoint* p = find(id);
+  if (p == nullptr) return {};
+  return {sectors_.data() + p->first_sector, p->sector_count};
 }
 
 uint32_t ObservableAreas::sightings(estimation::PointId id) const {
-  const Row* r = row(id);
-  return r == nullptr ? 0 : r->sightings;
+  return find(id) == nullptr ? 0 : rows_[id.slot].sightings;
 }
 
 std::size_t ObservableAreas::memory_bytes() const {
-  return rows_.capacity() * sizeof(Row) + sectors_.capacity() * sizeof(ObservableSector);
+  return rows_.capacity() * sizeof(Row) + sectors_.capacity() * sizeof(ObservableSector) +
+         store_.capacity() * sizeof(AreaPoint) + cell_start_.capacity() * sizeof(uint32_t);
 }
 
 }  // namespace scooter::planning

@@ -6,6 +6,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <random>
 #include <string>
 
 #include "estimation/object_points.hpp"
@@ -88,6 +89,45 @@ TEST(GazeUncertainty, TwoPointsSumTheirInformationInTheWorldFrame) {
   const Eigen::Matrix2d info = (pa.covariance + lambda_e(3.0, 0.0, axis)).inverse() +
                                (pb.covariance + lambda_e(2.0, 0.5, axis)).inverse();
   EXPECT_NEAR(e.log_det_u, -std::log(info.determinant()), 1e-9);
+}
+
+TEST(GazeUncertainty, AgreesWithTheViewModelForManyPointsAndPans) {
+  // The selector's inlined head-frame kernel against ViewModel::predict and the world-frame
+  // formula, for anisotropic map covariances and points across the image borders.
+  HandMap h;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 300; ++i) {
+    est::MapPoint p = map_point(6.0 * u(rng), 6.0 * u(rng));
+    const double a = 0.01 + 0.02 * std::abs(u(rng)), b = 0.01 + 0.02 * std::abs(u(rng));
+    const Eigen::Matrix2d r = Eigen::Rotation2Dd(3.0 * u(rng)).toRotationMatrix();
+    p.covariance = r * Eigen::Vector2d(a * a, b * b).asDiagonal() * r.transpose();
+    h.add(p);
+  }
+  const auto areas = h.areas();
+  GazeSelector selector(h.map, areas, testing::stereo_params(), {});
+  const est::PoseEstimate vp = pose(0.1, -0.1, 0.4, 0.05, 0.01);
+  const double margin_px = 1.0 * 400.0 * 0.01;  // fov_margin_sigma * f * sigma_theta
+  for (double pan_deg = -90.0; pan_deg <= 90.0; pan_deg += 7.5) {
+    const double axis = 0.4 + pan_deg * kDeg;
+    const Eigen::Vector2d camera = selector.view().camera_position(vp.mean);
+    Eigen::Matrix2d info = Eigen::Matrix2d::Zero();
+    int visible = 0;
+    for (const est::PointId id : h.ids) {
+      const est::MapPoint* p = h.map.find(id);
+      Eigen::Matrix2d lambda_e;
+      if (!areas.observable(id, camera) ||
+          !selector.view().predict(p->position, camera, axis, margin_px, &lambda_e))
+        continue;
+      info += (p->covariance + lambda_e).inverse();
+      ++visible;
+    }
+    const auto e = selector.evaluate(vp, pan_deg * kDeg);
+    EXPECT_EQ(e.points_in_view, visible) << pan_deg;
+    if (visible > 0) {
+      EXPECT_NEAR(e.log_det_u, -std::log(info.determinant()), 1e-6) << pan_deg;
+    }
+  }
 }
 
 TEST(GazeUncertainty, MoreAndCloserPointsGiveSmallerU) {
@@ -280,8 +320,14 @@ TEST(GazeSelection, EnteringAnArcWithTheNearestPointUnobservableMinimizesU) {
   HandMap h;
   h.add(map_point(4.0, 1.0));
   h.add(map_point(3.0, 2.5));
+  // The arc's nearest point was seen in teach only from (2, 3.4), straight above it: not
+  // observable from the viewpoint below it.
+  const est::PointId hidden = *h.map.insert(map_point(2.0, 0.4));
+  const est::PointId only[] = {hidden};
+  h.history.add(0, pose(2.0, 3.4, -90.0 * kDeg), 0.0, only);
   const auto areas = h.areas();
-  const est::PointId hidden = *h.map.insert(map_point(2.0, 0.4));  // not in the teach history
+  ASSERT_EQ(areas.sightings(hidden), 1u);
+  ASSERT_FALSE(areas.observable(hidden, {0.2, 0.0}));
   GazeSelector selector(h.map, areas, testing::stereo_params(), {});
   const ArcInfo arc{{1.0, -1.0}, 1.0, 90.0 * kDeg, -90.0 * kDeg};
   GazeRequest request;

@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <numbers>
+#include <vector>
 
 #include "tests/unit/gaze/gaze_scene.hpp"
 
@@ -132,6 +134,39 @@ TEST(ObservableAreas, UnknownDeletedAndUnseenPointsAreNotObservable) {
   EXPECT_GT(areas.memory_bytes(), 0u);
 }
 
+TEST(ObservableAreas, PointStoreVisitsEveryPointInTheBoxOnce) {
+  est::ObjectMap map{est::MapParams{}};
+  est::ViewpointHistory history{est::ViewpointParams{}};
+  std::vector<est::PointId> ids;
+  for (int i = 0; i < 400; ++i) {
+    ids.push_back(*map.insert(map_point(0.37 * (i % 20) - 3.0, 0.53 * (i / 20) - 5.0)));
+  }
+  history.add(0, pose(0.0, 0.0, 0.0), 0.0, ids);
+  const ObservableAreas areas(map, history, ViewModel(testing::stereo_params()), {});
+  EXPECT_EQ(areas.points(), 400u);
+  const Eigen::Vector2d lo(-1.0, -2.0), hi(1.5, 3.0);
+  std::vector<uint32_t> visited;
+  areas.for_each_in_box(lo, hi, [&](const AreaPoint& p) {
+    visited.push_back(p.id.slot);
+    const est::MapPoint* m = map.find(p.id);
+    ASSERT_NE(m, nullptr);
+    EXPECT_EQ(m->position, Eigen::Vector2d(p.x, p.y));
+    EXPECT_EQ(m->covariance(0, 1), p.cxy);
+  });
+  std::sort(visited.begin(), visited.end());
+  EXPECT_EQ(std::adjacent_find(visited.begin(), visited.end()), visited.end());  // once each
+  std::size_t inside = 0;
+  map.for_each([&](est::PointId id, const est::MapPoint& m) {
+    const bool in =
+        (m.position.array() >= lo.array()).all() && (m.position.array() <= hi.array()).all();
+    if (!in) return;
+    ++inside;
+    EXPECT_TRUE(std::binary_search(visited.begin(), visited.end(), id.slot)) << id.slot;
+  });
+  EXPECT_GT(inside, 20u);
+  EXPECT_LT(visited.size(), 2 * inside + 100);  // a superset, not the whole map
+}
+
 TEST(ObservableAreas, BadParametersAreNamed) {
   Fixture f;
   ObservableAreaParams p;
@@ -143,6 +178,18 @@ TEST(ObservableAreas, BadParametersAreNamed) {
         } catch (const std::invalid_argument& e) {
           EXPECT_NE(std::string(e.what()).find("tolerance_rad = -0.1"), std::string::npos)
               << e.what();
+          throw;
+        }
+      },
+      std::invalid_argument);
+  p = {};
+  p.cell_size_m = 0.0;
+  EXPECT_THROW(
+      {
+        try {
+          ObservableAreas(f.map, f.history, f.view, p);
+        } catch (const std::invalid_argument& e) {
+          EXPECT_NE(std::string(e.what()).find("cell_size_m = 0"), std::string::npos) << e.what();
           throw;
         }
       },
