@@ -141,7 +141,8 @@ Row run(std::size_t tiles, std::size_t per_tile, int viewpoints) {
     t_gather.push_back(t3 - t2);
     t_fast.push_back(t1 - t0);
     t_slow.push_back(t2 - t1);
-    loss.push_back(a.log_det_u - b.log_det_u);
+    // Quality: the exact |U| (every point) at the chosen pan against the exhaustive best.
+    loss.push_back(slow.evaluate(request.viewpoint, a.pan_rad).log_det_u - b.log_det_u);
     row.considered += a.points_considered;
     row.in_view += a.points_in_view;
     row.candidates += a.candidates_evaluated;
@@ -152,7 +153,9 @@ Row run(std::size_t tiles, std::size_t per_tile, int viewpoints) {
     const pl::GazeChoice c = fast.select(request, deadline);
     if (c.cut_by_deadline) ++cut;
     if (c.candidates_evaluated == 0) ++none;
-    if (std::isfinite(c.log_det_u)) cut_loss.push_back(c.log_det_u - b.log_det_u);
+    if (c.candidates_evaluated > 0) {
+      cut_loss.push_back(slow.evaluate(request.viewpoint, c.pan_rad).log_det_u - b.log_det_u);
+    }
   }
   const double n = viewpoints;
   row.considered /= n;
