@@ -92,9 +92,9 @@ bool GazeSelector::prepare(const estimation::PoseEstimate& viewpoint,
 
   // The points in range and observable from the viewpoint (sec. 3.2.1), from the areas'
   // point store, binned by their body-frame bearing so that a pan only visits the bins its
-  // field of view covers.
-  // The stereo stage limits the depth along the optical axis (object_points.cpp), so a
-  // point near the image border is seen out to max_range / cos(angle off the axis).
+  // field of view covers. The stereo stage limits the depth along the optical axis
+  // (object_points.cpp), so a point near the image border is seen out to
+  // max_range / cos(angle off the axis).
   const double range = view_.stereo().max_range_m /
                        std::cos(std::min(view_.half_field_of_view_rad(), 80.0 * kPi / 180.0));
   const Eigen::Vector2d half(range, range);
@@ -121,6 +121,7 @@ bool GazeSelector::prepare(const estimation::PoseEstimate& viewpoint,
       staged = (staged + 1) / 2;
       stride_ *= 2;
       if ((in_range - 1) % static_cast<std::size_t>(stride_) != 0) return;
+      if (staged == staging_.size()) return;  // max_points = 1
     }
     staging_[staged] = {rx, ry, p.cxx, p.cxy, p.cyy};
     staging_bin_[staged] = static_cast<uint16_t>(bin_of(estimation::wrap_angle(to_point - theta_)));
@@ -277,8 +278,27 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
     choice.rule = GazeRule::kRejected;
     return choice;
   }
+  // The baselines' pan does not depend on the map; U is evaluated at it for the report.
+  switch (params_.policy) {
+    case GazePolicy::kForward:
+      choice.pan_rad = std::clamp(0.0, lo, hi);
+      choice.rule = GazeRule::kForward;
+      break;
+    case GazePolicy::kSweep: {
+      // The teach sweep's triangle: 0 -> +A -> 0 -> -A -> 0 over one period.
+      double phase = std::fmod(request.time_s / params_.sweep_period_s, 1.0);
+      if (phase < 0.0) phase += 1.0;
+      const double p = 4.0 * phase;
+      const double tri = p < 1.0 ? p : (p < 3.0 ? 2.0 - p : p - 4.0);
+      choice.pan_rad = std::clamp(params_.sweep_amplitude_rad * tri, lo, hi);
+      choice.rule = GazeRule::kSweep;
+      break;
+    }
+    case GazePolicy::kPlanned:
+      break;
+  }
   if (!prepare(request.viewpoint, &deadline)) {
-    choice.cut_by_deadline = true;  // the deadline expired while gathering: stay
+    choice.cut_by_deadline = true;  // expired while gathering: stay (or the baseline's pan)
     return choice;
   }
   choice.points_considered = static_cast<int>(candidate_count_) * stride_;
@@ -294,21 +314,7 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
     choice.candidates_evaluated = 1;
     return choice;
   };
-
-  switch (params_.policy) {
-    case GazePolicy::kForward:
-      return finish_at(std::clamp(0.0, lo, hi), GazeRule::kForward);
-    case GazePolicy::kSweep: {
-      // The teach sweep's triangle: 0 -> +A -> 0 -> -A -> 0 over one period.
-      double phase = std::fmod(request.time_s / params_.sweep_period_s, 1.0);
-      if (phase < 0.0) phase += 1.0;
-      const double p = 4.0 * phase;
-      const double tri = p < 1.0 ? p : (p < 3.0 ? 2.0 - p : p - 4.0);
-      return finish_at(std::clamp(params_.sweep_amplitude_rad * tri, lo, hi), GazeRule::kSweep);
-    }
-    case GazePolicy::kPlanned:
-      break;
-  }
+  if (params_.policy != GazePolicy::kPlanned) return finish_at(choice.pan_rad, choice.rule);
 
   if (request.entering_arc != nullptr) {
     if (!finite_arc(*request.entering_arc)) {

@@ -259,6 +259,33 @@ TEST(GazeSelection, TheDeadlineCutsTheSearchAndKeepsTheBestSoFar) {
   EXPECT_EQ(none.pan_rad, 0.0);  // the head stays where it is
 }
 
+TEST(GazeSelection, ADeadlineThatExpiresWhileGatheringKeepsTheHeadOrTheBaselinePan) {
+  WallScene scene(2.0, -3.0, 8.0, /*spacing=*/0.005);  // over 1024 points in range
+  const ObservableAreas areas(scene.map, scene.history, ViewModel(testing::stereo_params()), {});
+  GazeRequest request;
+  request.viewpoint = pose(1.0, 0.0, 0.0);
+  request.current_pan_rad = 30.0 * kDeg;
+  request.time_to_viewpoint_s = 2.0;
+  TickClock late;
+  late.now = 100;
+  const SearchDeadline expired{50, &TickClock::read, &late};
+  GazeSelector planned(scene.map, areas, testing::stereo_params(), {});
+  const GazeChoice p = planned.select(request, expired);
+  EXPECT_TRUE(p.cut_by_deadline);
+  EXPECT_EQ(p.candidates_evaluated, 0);
+  EXPECT_NEAR(p.pan_rad, 30.0 * kDeg, 1e-12);
+  GazeParams forward_params;
+  forward_params.policy = GazePolicy::kForward;
+  GazeSelector forward(scene.map, areas, testing::stereo_params(), forward_params);
+  const GazeChoice f = forward.select(request, expired);
+  EXPECT_TRUE(f.cut_by_deadline);
+  EXPECT_EQ(f.rule, GazeRule::kForward);
+  EXPECT_EQ(f.pan_rad, 0.0);
+  // Without the deadline the same calls gather everything.
+  EXPECT_FALSE(planned.select(request).cut_by_deadline);
+  EXPECT_GT(forward.select(request).points_in_view, 100);
+}
+
 TEST(GazeSelection, MaxCandidatesBoundsTheEvaluations) {
   WallScene scene;
   const ObservableAreas areas(scene.map, scene.history, ViewModel(testing::stereo_params()), {});
@@ -292,6 +319,12 @@ TEST(GazeSelection, MorePointsThanMaxPointsAreDecimatedUniformly) {
   // The subsample's information, scaled, stands for the whole: nearly the same |U| and pan.
   EXPECT_NEAR(sub.log_det_u, full.log_det_u, 0.3);
   EXPECT_NEAR(sub.pan_rad, full.pan_rad, 10.0 * kDeg);
+  GazeParams one;
+  one.max_points = 1;  // the smallest store still gives an answer from one point
+  GazeSelector single(scene.map, areas, testing::stereo_params(), one);
+  const GazeChoice tiny = single.select(request);
+  EXPECT_GE(tiny.decimation, 256);
+  EXPECT_LE(tiny.points_considered, 483 + tiny.decimation);
 }
 
 TEST(GazeSelection, EnteringAnArcLooksAtTheNearestPointWhenObservable) {
