@@ -1,0 +1,480 @@
+// Hybrid-A* with Dubins analytic expansion and Dubins shortcutting, over the planning grid
+// (Kidono, Miura, Shirai 2002, section 3.1: the shortest path of lines and min-radius arcs
+// outside the enlarged object regions).
+#include "planning/planner.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <queue>
+#include <utility>
+
+#include "estimation/pose.hpp"
+
+namespace scooter::planning {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+bool finite(const Pose2& p) {
+  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.heading);
+}
+
+// Joins consecutive lines of one heading and arcs of one circle and direction.
+void append_merged(Path& path, std::vector<Segment>& out, const Segment& s) {
+  (void)path;
+  if (!(s.length > 1e-9)) return;
+  if (!out.empty()) {
+    Segment& last = out.back();
+    const Eigen::Vector2d end = last.end_pose().position();
+    if ((end - s.start).norm() < 1e-6 && last.kind == s.kind) {
+      if (s.kind == Segment::Kind::kLine &&
+          std::abs(estimation::wrap_angle(last.start_heading - s.start_heading)) < 1e-9) {
+        last.length += s.length;
+        return;
+      }
+      if (s.kind == Segment::Kind::kArc && (last.center - s.center).norm() < 1e-6 &&
+          std::abs(last.radius - s.radius) < 1e-9 && (last.sweep >= 0.0) == (s.sweep >= 0.0)) {
+        last.sweep += s.sweep;
+        last.length = last.radius * std::abs(last.sweep);
+        return;
+      }
+    }
+  }
+  out.push_back(s);
+}
+
+}  // namespace
+
+double min_turning_radius(double wheelbase_m, double max_steer_rad) {
+  return wheelbase_m / std::sin(max_steer_rad);
+}
+
+const char* plan_status_name(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::kOk: return "ok";
+    case PlanStatus::kInvalidInput: return "invalid_input";
+    case PlanStatus::kStartOutsideMap: return "start_outside_map";
+    case PlanStatus::kStartInObstacle: return "start_in_obstacle";
+    case PlanStatus::kGoalOutsideMap: return "goal_outside_map";
+    case PlanStatus::kGoalInObstacle: return "goal_in_obstacle";
+    case PlanStatus::kNoPath: return "no_path";
+    case PlanStatus::kLimitReached: return "limit_reached";
+    case PlanStatus::kTooManySegments: return "too_many_segments";
+  }
+  return "unknown";
+}
+
+const char* replan_reason_name(ReplanReason reason) {
+  switch (reason) {
+    case ReplanReason::kNone: return "none";
+    case ReplanReason::kDeviation: return "deviation";
+    case ReplanReason::kBlocked: return "blocked";
+  }
+  return "unknown";
+}
+
+Planner::Planner(const GridMap& grid, const PlannerParams& params)
+    : grid_(grid), params_(params) {
+  params_.heading_bins = std::max(8, params_.heading_bins);
+  params_.lattice_resolution_m = std::max(params_.lattice_resolution_m, grid.resolution());
+  params_.collision_step_m = std::max(params_.collision_step_m, 0.25 * grid.resolution());
+  params_.turning_radius_m =
+      std::max(params_.turning_radius_m, params_.footprint.wheelbase_m * (1.0 + 1e-9));
+  heading_bin_ = kTwoPi / params_.heading_bins;
+  // A primitive turns exactly one heading bin on the arc and leaves its lattice cell.
+  step_m_ = std::max(params_.turning_radius_m * heading_bin_,
+                     std::sqrt(2.0) * params_.lattice_resolution_m * 1.01);
+  lorigin_ = grid.origin();
+  const Eigen::Vector2d ext = grid.extent_max() - grid.origin();
+  lnx_ = std::max(1, static_cast<int>(std::ceil(ext.x() / params_.lattice_resolution_m)));
+  lny_ = std::max(1, static_cast<int>(std::ceil(ext.y() / params_.lattice_resolution_m)));
+  const std::size_t n = static_cast<std::size_t>(lnx_) * lny_ * params_.heading_bins;
+  stamp_.assign(n, 0);
+  best_g_.assign(n, 0.0f);
+  h2d_.assign(static_cast<std::size_t>(lnx_) * lny_, 0.0f);
+}
+
+Pose2 Planner::body_pose(const Pose2& p, double kappa) const {
+  const double lk = std::clamp(params_.footprint.wheelbase_m * kappa, -1.0, 1.0);
+  return {p.x, p.y, p.heading - std::asin(lk)};
+}
+
+double Planner::footprint_excess(const Pose2& body, bool escape) const {
+  const GridParams& gp = grid_.params();
+  const double a = escape ? 0.0 : gp.motion_error_m;
+  const double half_w = 0.5 * gp.robot_width_m;
+  const double core_thr = half_w + a;
+  const FootprintParams& fp = params_.footprint;
+  const Eigen::Vector2d dir(std::cos(body.heading), std::sin(body.heading));
+  const Eigen::Vector2d nrm(-dir.y(), dir.x());
+  const Eigen::Vector2d p = body.position();
+  const Eigen::Vector2d front = p + fp.front_overhang_m * dir;
+  const Eigen::Vector2d rear = p - (fp.length_m - fp.front_overhang_m) * dir;
+  double excess = kInf;
+  // Corners first: cheap and the likeliest to touch when hugging an obstacle.
+  const Eigen::Vector2d side = half_w * nrm;
+  const Eigen::Vector2d corners[4] = {front + side, front - side, rear + side, rear - side};
+  for (const Eigen::Vector2d& c : corners) {
+    excess = std::min(excess, grid_.clearance(c) - a);
+    if (excess <= 0.0) return excess;
+  }
+  // The core by sphere tracing: clearance d at q bounds it at q' by d - |q - q'| - 1.5 res
+  // (two cells of discretization), so the next sample may skip that far.
+  const double core_len = std::max(0.0, fp.length_m - 2.0 * half_w);
+  const Eigen::Vector2d c0 = fp.length_m > 2.0 * half_w ? Eigen::Vector2d(rear + half_w * dir)
+                                                        : Eigen::Vector2d(0.5 * (front + rear));
+  const double res = grid_.resolution();
+  double u = 0.0;
+  for (;;) {
+    const double e = grid_.clearance(c0 + u * dir) - core_thr;
+    excess = std::min(excess, e);
+    if (e <= 0.0) return e;
+    if (u >= core_len) break;
+    u = std::min(core_len, u + std::max(0.5 * res, e - 1.5 * res));
+  }
+  return excess;
+}
+
+double Planner::pen(double excess) const {
+  if (params_.clearance_cost_weight <= 0.0 || params_.clearance_cost_range_m <= 0.0) return 0.0;
+  return params_.clearance_cost_weight *
+         std::max(0.0, 1.0 - excess / params_.clearance_cost_range_m);
+}
+
+bool Planner::segment_free(const Segment& seg, double* cost, double escape_until,
+                           double s_offset) const {
+  const int n = std::max(1, static_cast<int>(std::ceil(seg.length / params_.collision_step_m)));
+  const double du = seg.length / n;
+  const double kappa = seg.curvature();
+  for (int i = 0; i <= n; ++i) {
+    const double u = du * i;
+    const bool escape = s_offset + u < escape_until;
+    const double e = footprint_excess(body_pose(seg.pose_at(u), kappa), escape);
+    if (e <= 0.0) return false;
+    if (cost != nullptr && i > 0) *cost += du * (1.0 + pen(e));
+  }
+  return true;
+}
+
+bool Planner::path_free(const Path& path, double s0, double s1) const {
+  if (path.empty()) return true;
+  s0 = std::clamp(s0, 0.0, path.length());
+  s1 = std::clamp(s1, s0, path.length());
+  const double step = params_.collision_step_m;
+  for (double s = s0;; s = std::min(s1, s + step)) {
+    const Pose2 p = path.pose_at(s);
+    if (!footprint_free(body_pose(p, path.curvature_at(s)))) return false;
+    if (s >= s1) break;
+  }
+  return true;
+}
+
+std::size_t Planner::lattice_key(const Pose2& p, bool* inside) const {
+  const int ix = static_cast<int>(std::floor((p.x - lorigin_.x()) / params_.lattice_resolution_m));
+  const int iy = static_cast<int>(std::floor((p.y - lorigin_.y()) / params_.lattice_resolution_m));
+  *inside = ix >= 0 && iy >= 0 && ix < lnx_ && iy < lny_;
+  if (!*inside) return 0;
+  double h = std::fmod(p.heading, kTwoPi);
+  if (h < 0.0) h += kTwoPi;
+  int ih = static_cast<int>(std::lround(h / heading_bin_)) % params_.heading_bins;
+  return (static_cast<std::size_t>(iy) * lnx_ + ix) * params_.heading_bins + ih;
+}
+
+// Dijkstra on the lattice's x, y cells from the goal: the obstacle-aware half of the
+// heuristic (Dolgov et al. 2010). A cell is passable when the front wheel could stand there
+// in some free pose: its clearance exceeds the core threshold less the front wheel's
+// distance to the core (a relaxation, so the heuristic stays a lower bound).
+void Planner::compute_heuristic(const Eigen::Vector2d& goal) {
+  const GridParams& gp = grid_.params();
+  const double half_w = 0.5 * gp.robot_width_m;
+  const double wheel_to_core = std::max(0.0, half_w - params_.footprint.front_overhang_m);
+  const double thr = std::max(0.0, grid_.inflation() - wheel_to_core -
+                                       0.5 * params_.lattice_resolution_m - grid_.resolution());
+  const double r = params_.lattice_resolution_m;
+  std::fill(h2d_.begin(), h2d_.end(), std::numeric_limits<float>::infinity());
+  auto passable = [&](int ix, int iy) {
+    const Eigen::Vector2d c = lorigin_ + Eigen::Vector2d(ix + 0.5, iy + 0.5) * r;
+    return grid_.clearance(c) > thr;
+  };
+  const int gx = static_cast<int>(std::floor((goal.x() - lorigin_.x()) / r));
+  const int gy = static_cast<int>(std::floor((goal.y() - lorigin_.y()) / r));
+  if (gx < 0 || gy < 0 || gx >= lnx_ || gy >= lny_) return;
+  using Item = std::pair<float, int32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  h2d_[static_cast<std::size_t>(gy) * lnx_ + gx] = 0.0f;
+  open.push({0.0f, gy * lnx_ + gx});
+  static constexpr int kDx[8] = {1, -1, 0, 0, 1, 1, -1, -1};
+  static constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
+  const float diag = static_cast<float>(std::sqrt(2.0) * r), straight = static_cast<float>(r);
+  while (!open.empty()) {
+    const auto [d, idx] = open.top();
+    open.pop();
+    if (d > h2d_[idx]) continue;
+    const int ix = idx % lnx_, iy = idx / lnx_;
+    for (int k = 0; k < 8; ++k) {
+      const int nx = ix + kDx[k], ny = iy + kDy[k];
+      if (nx < 0 || ny < 0 || nx >= lnx_ || ny >= lny_) continue;
+      const int32_t nidx = ny * lnx_ + nx;
+      const float nd = d + (k < 4 ? straight : diag);
+      if (nd >= h2d_[nidx] || !passable(nx, ny)) continue;
+      h2d_[nidx] = nd;
+      open.push({nd, nidx});
+    }
+  }
+}
+
+double Planner::heuristic(const Pose2& p, const Goal& goal) const {
+  const double r = params_.lattice_resolution_m;
+  const int ix = static_cast<int>(std::floor((p.x - lorigin_.x()) / r));
+  const int iy = static_cast<int>(std::floor((p.y - lorigin_.y()) / r));
+  if (ix < 0 || iy < 0 || ix >= lnx_ || iy >= lny_) return kInf;
+  // The 2-D distance is from cell centres: take off a cell diagonal to stay below the truth.
+  const double h2 =
+      std::max(0.0, static_cast<double>(h2d_[static_cast<std::size_t>(iy) * lnx_ + ix]) -
+                        std::sqrt(2.0) * r);
+  double hd;
+  if (goal.heading) {
+    hd = dubins_shortest(p, {goal.x, goal.y, *goal.heading}, params_.turning_radius_m).length();
+  } else {
+    hd = std::hypot(goal.x - p.x, goal.y - p.y);
+  }
+  return std::max(h2, hd);
+}
+
+bool Planner::dubins_piece(const Pose2& from, const Pose2& to, double escape_until,
+                           Piece* out) const {
+  const DubinsPath d = dubins_shortest(from, to, params_.turning_radius_m);
+  if (!d.valid) return false;
+  Path tmp;
+  tmp.reserve(3);
+  d.append_to(tmp);
+  double cost = 0.0, s = 0.0;
+  for (const Segment& seg : tmp.segments()) {
+    if (!segment_free(seg, &cost, escape_until, s)) return false;
+    s += seg.length;
+  }
+  out->from = from;
+  out->to = to;
+  out->segments = tmp.segments();
+  out->cost = cost;
+  return true;
+}
+
+bool Planner::analytic_expansion(const Pose2& p, const Goal& goal, double g_escape,
+                                 Piece* out) const {
+  if (goal.heading) return dubins_piece(p, {goal.x, goal.y, *goal.heading}, g_escape, out);
+  // Any final heading: the turn-then-straight headings (exact shortest when the goal lies
+  // outside both turning circles) and a few others, shortest first.
+  const double r = params_.turning_radius_m;
+  double cand[10];
+  int n = 0;
+  for (double sigma : {1.0, -1.0}) {
+    const Eigen::Vector2d c =
+        p.position() + sigma * r * Eigen::Vector2d(-std::sin(p.heading), std::cos(p.heading));
+    const Eigen::Vector2d v = Eigen::Vector2d(goal.x, goal.y) - c;
+    const double dist = v.norm();
+    if (dist > r) {
+      const double l = std::sqrt(dist * dist - r * r);
+      cand[n++] = std::atan2(v.y(), v.x()) + sigma * std::atan2(r, l);
+    }
+  }
+  for (int k = 0; k < 8; ++k) cand[n++] = k * kTwoPi / 8.0;
+  std::pair<double, double> order[10];
+  for (int i = 0; i < n; ++i) {
+    order[i] = {dubins_shortest(p, {goal.x, goal.y, cand[i]}, r).length(), cand[i]};
+  }
+  for (int i = 1; i < n; ++i) {  // insertion sort (std::sort on 10 trips -Warray-bounds)
+    for (int j = i; j > 0 && order[j].first < order[j - 1].first; --j) {
+      std::swap(order[j], order[j - 1]);
+    }
+  }
+  for (int i = 0; i < std::min(n, 3); ++i) {
+    if (dubins_piece(p, {goal.x, goal.y, order[i].second}, g_escape, out)) return true;
+  }
+  return false;
+}
+
+void Planner::shorten(std::vector<Piece>& pieces, PlanStats& stats) const {
+  for (int pass = 0; pass < params_.shortcut_passes; ++pass) {
+    bool changed = false;
+    std::vector<Piece> out;
+    out.reserve(pieces.size());
+    Piece cand;
+    for (std::size_t i = 0; i < pieces.size();) {
+      const double escape = i == 0 ? params_.start_escape_m : -1.0;
+      double chain = pieces[i].cost;
+      std::size_t best_j = i;
+      Piece best;
+      int failures = 0;
+      for (std::size_t j = i + 1; j < pieces.size(); ++j) {
+        chain += pieces[j].cost;
+        if (dubins_piece(pieces[i].from, pieces[j].to, escape, &cand) &&
+            cand.cost < chain - 1e-6) {
+          best_j = j;
+          best = cand;
+          failures = 0;
+        } else if (++failures > params_.shortcut_max_failures) {
+          break;
+        }
+      }
+      if (best_j > i) {
+        out.push_back(std::move(best));
+        ++stats.shortcuts;
+        changed = true;
+        i = best_j + 1;
+      } else {
+        out.push_back(std::move(pieces[i]));
+        ++i;
+      }
+    }
+    pieces = std::move(out);
+    if (!changed) break;
+  }
+}
+
+PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  PlanResult result;
+  auto done = [&](PlanStatus status) {
+    result.status = status;
+    result.stats.time_ms =
+        std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    return std::move(result);
+  };
+  Pose2 start = start_in;
+  if (!finite(start) || !std::isfinite(goal.x) || !std::isfinite(goal.y) ||
+      (goal.heading && !std::isfinite(*goal.heading))) {
+    return done(PlanStatus::kInvalidInput);
+  }
+  start.heading = estimation::wrap_angle(start.heading);
+  if (!grid_.contains(start.position())) return done(PlanStatus::kStartOutsideMap);
+  if (footprint_excess(start, true) <= 0.0) return done(PlanStatus::kStartInObstacle);
+  const Eigen::Vector2d goal_xy(goal.x, goal.y);
+  if (!grid_.contains(goal_xy)) return done(PlanStatus::kGoalOutsideMap);
+  {
+    bool free = false;
+    if (goal.heading) {
+      free = footprint_free({goal.x, goal.y, *goal.heading});
+    } else {
+      for (int k = 0; k < 16 && !free; ++k) free = footprint_free({goal.x, goal.y, k * kTwoPi / 16});
+    }
+    if (!free) return done(PlanStatus::kGoalInObstacle);
+  }
+
+  compute_heuristic(goal_xy);
+  if (++generation_ == 0) {  // wrapped: clear the stamps once every 2^32 plans
+    std::fill(stamp_.begin(), stamp_.end(), 0);
+    generation_ = 1;
+  }
+  nodes_.clear();
+  nodes_.push_back({start, 0.0, -1, 0.0});
+  using Item = std::pair<double, int32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  {
+    bool inside = false;
+    const std::size_t key = lattice_key(start, &inside);
+    stamp_[key] = generation_;
+    best_g_[key] = 0.0f;
+    open.push({heuristic(start, goal), 0});
+  }
+  const double r = params_.turning_radius_m;
+  const double weight = std::max(1.0, params_.heuristic_weight);
+  Piece tail;
+  int32_t last = -1;
+  int countdown = 0;
+  PlanStatus failure = PlanStatus::kNoPath;
+  while (!open.empty()) {
+    const auto [f, idx] = open.top();
+    open.pop();
+    const Node node = nodes_[idx];
+    bool inside = false;
+    const std::size_t key = lattice_key(node.pose, &inside);
+    if (node.g > static_cast<double>(best_g_[key]) + 1e-4) continue;  // a better one came later
+    if (++result.stats.expansions > params_.max_expansions) {
+      failure = PlanStatus::kLimitReached;
+      break;
+    }
+    if ((result.stats.expansions & 255) == 0 && params_.time_limit_ms > 0.0 &&
+        std::chrono::duration<double, std::milli>(Clock::now() - t0).count() >
+            params_.time_limit_ms) {
+      failure = PlanStatus::kLimitReached;
+      break;
+    }
+    // Dubins analytic expansion, more often as the goal comes nearer.
+    const double h = heuristic(node.pose, goal);
+    if (--countdown <= 0) {
+      ++result.stats.analytic_attempts;
+      if (analytic_expansion(node.pose, goal, params_.start_escape_m - node.travel, &tail)) {
+        last = idx;
+        break;
+      }
+      countdown = std::max(1, static_cast<int>(h / (4.0 * step_m_)));
+    }
+    for (int turn = -1; turn <= 1; ++turn) {
+      const Segment seg = turn == 0 ? Segment::line(node.pose.position(), node.pose.heading, step_m_)
+                                    : Segment::arc_from(node.pose, r, turn * step_m_ / r);
+      Pose2 child = seg.end_pose();
+      bool child_inside = false;
+      const std::size_t ckey = lattice_key(child, &child_inside);
+      if (!child_inside) continue;
+      double cost = 0.0;
+      if (!segment_free(seg, &cost, params_.start_escape_m, node.travel)) continue;
+      const double g = node.g + cost;
+      if (stamp_[ckey] == generation_ && static_cast<double>(best_g_[ckey]) <= g) continue;
+      const double hc = heuristic(child, goal);
+      if (!std::isfinite(hc)) continue;
+      stamp_[ckey] = generation_;
+      best_g_[ckey] = static_cast<float>(g);
+      nodes_.push_back({child, g, idx, node.travel + step_m_});
+      open.push({g + weight * hc, static_cast<int32_t>(nodes_.size() - 1)});
+    }
+  }
+  if (last < 0) return done(failure);
+
+  // The chain start -> last node (one piece per primitive), then the analytic tail.
+  std::vector<Piece> pieces;
+  for (int32_t i = last; nodes_[i].parent >= 0; i = nodes_[i].parent) {
+    const Node& n = nodes_[i];
+    const Node& p = nodes_[n.parent];
+    Piece piece;
+    piece.from = p.pose;
+    piece.to = n.pose;
+    const double dh = estimation::wrap_angle(n.pose.heading - p.pose.heading);
+    if (std::abs(dh) < 1e-9) {
+      piece.segments.push_back(Segment::line(p.pose.position(), p.pose.heading, step_m_));
+    } else {
+      piece.segments.push_back(Segment::arc_from(p.pose, r, dh > 0 ? step_m_ / r : -step_m_ / r));
+    }
+    piece.cost = n.g - p.g;
+    pieces.push_back(std::move(piece));
+  }
+  std::reverse(pieces.begin(), pieces.end());
+  if (!tail.segments.empty()) pieces.push_back(tail);
+  for (const Piece& p : pieces) {
+    for (const Segment& s : p.segments) result.stats.search_length_m += s.length;
+  }
+  shorten(pieces, result.stats);
+
+  std::vector<Segment> merged;
+  for (const Piece& p : pieces) {
+    for (const Segment& s : p.segments) append_merged(result.path, merged, s);
+  }
+  if (merged.size() > params_.max_segments) return done(PlanStatus::kTooManySegments);
+  result.path.reserve(params_.max_segments);
+  for (const Segment& s : merged) result.path.append(s);
+  return done(PlanStatus::kOk);
+}
+
+ReplanReason replan_check(const Planner& planner, const Path& path, double s, double cross_track,
+                          const ReplanParams& params) {
+  if (!(std::abs(cross_track) <= params.max_deviation_m)) return ReplanReason::kDeviation;
+  if (!planner.path_free(path, s, s + params.lookahead_m)) return ReplanReason::kBlocked;
+  return ReplanReason::kNone;
+}
+
+}  // namespace scooter::planning

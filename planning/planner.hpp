@@ -1,0 +1,164 @@
+// The path planner: the shortest safe path of the front wheel's contact point made of lines
+// and arcs of the (scaled) minimum turning radius (Kidono, Miura, Shirai 2002, section 3.1).
+// Hybrid-A* over (x, y, tangent heading) with straight and min-radius primitives, Dubins
+// analytic expansion to the goal, then shortening by Dubins shortcuts where collision-free.
+// Failures are named results; the search is bounded by an expansion count and a time limit.
+//
+// Collision model (one rule everywhere): the body is the sim's footprint rectangle (width w,
+// length, front overhang ahead of the front wheel). Its core, the centre line shortened by
+// w/2 at both ends, must lie outside the enlarged regions (clearance > w/2 + a: the grid's
+// inflation), and its four corners must keep clearance > a. The core's stadium of radius
+// w/2 + a reaches the bumpers plus a; only the rectangle's corners are covered by the
+// corner checks instead. On an arc the body heading lags the path tangent by
+// asin(L kappa), so poses are checked with the body heading the tricycle has there.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "planning/dubins.hpp"
+#include "planning/grid_map.hpp"
+#include "planning/path.hpp"
+
+namespace scooter::planning {
+
+// The body; its width w and the motion error a are the grid's (GridParams), so the
+// inflation and the footprint can never disagree.
+struct FootprintParams {
+  double wheelbase_m = 1.0;        // L, front wheel to rear axle
+  double length_m = 1.3;           // bumper to bumper (sim::PlantOptions::length_m)
+  double front_overhang_m = 0.15;  // ahead of the front wheel
+};
+
+// L / sin(max_steer): the smallest radius the front wheel's contact point can drive.
+double min_turning_radius(double wheelbase_m, double max_steer_rad);
+
+struct PlannerParams {
+  FootprintParams footprint;
+  double turning_radius_m = 1.71;    // arcs of the path (>= min_turning_radius)
+  int heading_bins = 72;             // lattice heading resolution
+  double lattice_resolution_m = 0.1;  // lattice x, y resolution (closed set)
+  double collision_step_m = 0.1;     // poses checked along every segment at this spacing
+  double clearance_cost_weight = 0.5;  // extra cost per metre near the enlarged regions ...
+  double clearance_cost_range_m = 0.25;  // ... falling linearly to 0 at this excess clearance
+  double start_escape_m = 1.0;  // the first metres may leave an enlarged region the start is in
+  double heuristic_weight = 1.0;  // f = g + weight * h (1 = admissible)
+  std::size_t max_expansions = 200'000;
+  double time_limit_ms = 2000.0;  // <= 0: no time limit
+  int shortcut_passes = 3;
+  int shortcut_max_failures = 24;  // consecutive failed shortcuts before moving on
+  std::size_t max_segments = 256;  // longer results are refused (kTooManySegments)
+};
+
+struct Goal {
+  double x = 0.0;
+  double y = 0.0;
+  std::optional<double> heading;  // tangent heading at the goal; any when empty
+};
+
+enum class PlanStatus : uint8_t {
+  kOk,
+  kInvalidInput,     // a pose or goal that is not finite, or bad parameters
+  kStartOutsideMap,
+  kStartInObstacle,  // the footprint at the start overlaps an occupied cell
+  kGoalOutsideMap,
+  kGoalInObstacle,   // no heading puts a free footprint on the goal
+  kNoPath,           // the search space is exhausted
+  kLimitReached,     // expansion or time limit before a path was found
+  kTooManySegments,  // a path was found but has more than max_segments segments
+};
+const char* plan_status_name(PlanStatus status);
+
+struct PlanStats {
+  std::size_t expansions = 0;
+  std::size_t analytic_attempts = 0;
+  std::size_t shortcuts = 0;
+  double search_length_m = 0.0;  // before shortening
+  double time_ms = 0.0;
+};
+
+struct PlanResult {
+  PlanStatus status = PlanStatus::kNoPath;
+  Path path;
+  PlanStats stats;
+  bool ok() const { return status == PlanStatus::kOk; }
+};
+
+class Planner {
+ public:
+  // The grid must outlive the planner. Allocates the lattice's closed set.
+  Planner(const GridMap& grid, const PlannerParams& params);
+
+  PlanResult plan(const Pose2& start, const Goal& goal);
+
+  // Footprint free with margin a (the rule in the file comment); `escape` relaxes the
+  // margins to 0 (the start may sit closer than a). Returns the smallest excess clearance
+  // over the enlarged regions seen (< 0 = blocked).
+  double footprint_excess(const Pose2& body, bool escape = false) const;
+  bool footprint_free(const Pose2& body) const { return footprint_excess(body) > 0.0; }
+  // The body pose of the tricycle whose front wheel is at `p` on a segment of curvature
+  // kappa: heading p.heading - asin(L kappa).
+  Pose2 body_pose(const Pose2& p, double kappa) const;
+  // Every pose along the segment at collision_step spacing (both ends included) is free;
+  // cost (length weighted by the clearance penalty) is added to *cost when given.
+  bool segment_free(const Segment& segment, double* cost = nullptr, double escape_until = -1.0,
+                    double s_offset = 0.0) const;
+  // The part [s0, s1] of a path is free.
+  bool path_free(const Path& path, double s0, double s1) const;
+
+  const PlannerParams& params() const { return params_; }
+  const GridMap& grid() const { return grid_; }
+
+ private:
+  struct Node {
+    Pose2 pose;
+    double g = 0.0;
+    int32_t parent = -1;
+    double travel = 0.0;  // metres driven from the start
+  };
+  struct Piece {  // a stretch between two waypoints of the path being shortened
+    Pose2 from, to;
+    std::vector<Segment> segments;
+    double cost = 0.0;
+  };
+
+  std::size_t lattice_key(const Pose2& p, bool* inside) const;
+  void compute_heuristic(const Eigen::Vector2d& goal);
+  double heuristic(const Pose2& p, const Goal& goal) const;
+  // Collision-free Dubins path from p to the goal (any heading: the best candidate).
+  bool analytic_expansion(const Pose2& p, const Goal& goal, double g_escape, Piece* out) const;
+  bool dubins_piece(const Pose2& from, const Pose2& to, double escape_until, Piece* out) const;
+  void shorten(std::vector<Piece>& pieces, PlanStats& stats) const;
+  double pen(double excess) const;
+
+  const GridMap& grid_;
+  PlannerParams params_;
+  double step_m_;
+  double heading_bin_;
+  int lnx_, lny_;
+  Eigen::Vector2d lorigin_;
+  std::vector<uint32_t> stamp_;
+  std::vector<float> best_g_;
+  uint32_t generation_ = 0;
+  std::vector<float> h2d_;  // obstacle-aware distance to the goal per lattice cell
+  std::vector<Node> nodes_;
+};
+
+// When to plan again (issue 7 item 2): deviation beyond a limit, or the remaining path
+// blocked on a (possibly newer) grid.
+enum class ReplanReason : uint8_t { kNone, kDeviation, kBlocked };
+const char* replan_reason_name(ReplanReason reason);
+
+struct ReplanParams {
+  double max_deviation_m = 0.5;
+  double lookahead_m = 5.0;  // how much of the remaining path is checked
+};
+
+// The remaining path from progress s on: deviation |cross_track| > limit, or blocked on
+// the planner's grid within the lookahead. Allocation-free.
+ReplanReason replan_check(const Planner& planner, const Path& path, double s, double cross_track,
+                          const ReplanParams& params);
+
+}  // namespace scooter::planning
