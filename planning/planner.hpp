@@ -40,11 +40,11 @@ struct PlannerParams {
   double turning_radius_m = 1.71;    // arcs of the path (>= min_turning_radius)
   int heading_bins = 72;             // lattice heading resolution
   double lattice_resolution_m = 0.1;  // lattice x, y resolution (closed set)
-  double collision_step_m = 0.1;     // poses checked along every segment at this spacing
+  double collision_step_m = 0.05;    // poses checked along every segment at this spacing
   double clearance_cost_weight = 0.5;  // extra cost per metre near the enlarged regions ...
   double clearance_cost_range_m = 0.25;  // ... falling linearly to 0 at this excess clearance
   double start_escape_m = 1.0;  // the first metres may leave an enlarged region the start is in
-  double heuristic_weight = 1.0;  // f = g + weight * h (1 = admissible)
+  double heuristic_weight = 1.5;  // f = g + weight * h (1 = admissible; shortening recovers)
   std::size_t max_expansions = 200'000;
   double time_limit_ms = 2000.0;  // <= 0: no time limit
   int shortcut_passes = 3;

@@ -1,0 +1,199 @@
+// The planner: paths around a box and between walls, collision-free when sampled, close to
+// the Dubins bound in free space, and each failure named.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
+#include "planning/planner.hpp"
+#include "test_worlds.hpp"
+
+namespace scooter::planning {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+PlannerParams params() {
+  PlannerParams p;
+  p.turning_radius_m = 1.1 * min_turning_radius(1.0, 40.0 * kPi / 180.0);
+  return p;
+}
+
+// A closed room [0, w] x [0, h] with walls of object points.
+estimation::ObjectMap room(double w, double h) {
+  estimation::ObjectMap map(test::map_params());
+  test::add_wall(map, {0, 0}, {w, 0});
+  test::add_wall(map, {w, 0}, {w, h});
+  test::add_wall(map, {w, h}, {0, h});
+  test::add_wall(map, {0, h}, {0, 0});
+  return map;
+}
+
+// Every pose along the path (5 mm apart) has a free footprint with its body heading, the
+// curvature stays within the turning radius, and the path is continuous in position and
+// tangent.
+void expect_drivable(const Planner& planner, const Path& path) {
+  ASSERT_FALSE(path.empty());
+  for (double s = 0.0; s <= path.length(); s += 0.005) {
+    const Pose2 p = path.pose_at(s);
+    const double kappa = path.curvature_at(s);
+    EXPECT_LE(std::abs(kappa), 1.0 / planner.params().turning_radius_m + 1e-9);
+    ASSERT_GT(planner.footprint_excess(planner.body_pose(p, kappa), s < 1.0), 0.0)
+        << "collision at s = " << s << " (" << p.x << ", " << p.y << ")";
+  }
+  for (std::size_t i = 1; i < path.size(); ++i) {
+    const Pose2 a = path.segment(i - 1).end_pose();
+    const Segment& b = path.segment(i);
+    EXPECT_LT((a.position() - b.start).norm(), 1e-6) << i;
+    EXPECT_LT(std::abs(std::remainder(a.heading - b.start_heading, 2 * kPi)), 1e-6) << i;
+  }
+}
+
+TEST(Planner, EmptyRoomPathIsWithinFivePercentOfDubins) {
+  const estimation::ObjectMap map = room(14, 10);
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  const Pose2 start{2.0, 2.5, 0.0};
+  for (const Pose2& goal : {Pose2{11.0, 7.0, kPi / 2}, Pose2{10.0, 3.0, 0.0},
+                            Pose2{4.0, 7.0, kPi}}) {
+    const PlanResult r = planner.plan(start, {goal.x, goal.y, goal.heading});
+    ASSERT_TRUE(r.ok()) << plan_status_name(r.status);
+    const double dubins = dubins_shortest(start, goal, planner.params().turning_radius_m).length();
+    EXPECT_LE(r.path.length(), 1.05 * dubins) << goal.x << "," << goal.y;
+    EXPECT_GE(r.path.length(), dubins - 1e-6);
+    const Pose2 end = r.path.end_pose();
+    EXPECT_NEAR(end.x, goal.x, 1e-6);
+    EXPECT_NEAR(end.y, goal.y, 1e-6);
+    expect_drivable(planner, r.path);
+  }
+}
+
+TEST(Planner, GoalWithoutHeadingIsReachedByANearlyStraightPath) {
+  const estimation::ObjectMap map = room(14, 10);
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  const PlanResult r = planner.plan({2.0, 5.0, 0.0}, {11.0, 6.0, std::nullopt});
+  ASSERT_TRUE(r.ok()) << plan_status_name(r.status);
+  const double euclid = std::hypot(9.0, 1.0);
+  EXPECT_LE(r.path.length(), 1.02 * euclid);
+  EXPECT_NEAR(r.path.end_pose().x, 11.0, 1e-6);
+  expect_drivable(planner, r.path);
+}
+
+TEST(Planner, GoesAroundABoxCloseToTheShortestWay) {
+  estimation::ObjectMap map = room(14, 10);
+  test::add_box(map, {6.0, 3.0}, {8.0, 7.0});
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  const PlanResult r = planner.plan({2.0, 5.0, 0.0}, {12.0, 5.0, 0.0});
+  ASSERT_TRUE(r.ok()) << plan_status_name(r.status);
+  std::printf("box: %zu expansions, %zu analytic, %.1f ms, search %.2f m, path %.2f m\n",
+              r.stats.expansions, r.stats.analytic_attempts, r.stats.time_ms,
+              r.stats.search_length_m, r.path.length());
+  expect_drivable(planner, r.path);
+  // Around a 4 m tall box from its mid-height: at least 10 m; a detour bounded well below
+  // going around the room.
+  EXPECT_GT(r.path.length(), 10.5);
+  EXPECT_LT(r.path.length(), 14.0) << "search " << r.stats.search_length_m;
+  EXPECT_LT(r.path.length(), r.stats.search_length_m + 1e-9);  // shortening never lengthens
+  EXPECT_LE(r.path.size(), 12u);  // lines and arcs, not a polyline
+}
+
+TEST(Planner, PassesBetweenWallsThroughAGap) {
+  // A wall across the room with a 1.6 m gap; the robot (0.6 m + 2 x 0.2 m) fits.
+  estimation::ObjectMap map = room(14, 10);
+  test::add_wall(map, {7.0, 0.0}, {7.0, 4.2});
+  test::add_wall(map, {7.0, 5.8}, {7.0, 10.0});
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  const PlanResult r = planner.plan({2.0, 2.0, 0.0}, {12.0, 8.0, 0.0});
+  ASSERT_TRUE(r.ok()) << plan_status_name(r.status);
+  expect_drivable(planner, r.path);
+  // It crosses x = 7 inside the gap.
+  bool crossed = false;
+  for (double s = 0.0; s < r.path.length(); s += 0.01) {
+    const Pose2 p = r.path.pose_at(s);
+    if (std::abs(p.x - 7.0) < 0.01) {
+      crossed = true;
+      EXPECT_GT(p.y, 4.2 + 0.5);
+      EXPECT_LT(p.y, 5.8 - 0.5);
+    }
+  }
+  EXPECT_TRUE(crossed);
+  // A gap narrower than w + 2a = 1.0 m: no path, named, not a hang.
+  estimation::ObjectMap closed = room(14, 10);
+  test::add_wall(closed, {7.0, 0.0}, {7.0, 4.6});
+  test::add_wall(closed, {7.0, 5.4}, {7.0, 10.0});
+  const GridMap grid2 = test::build_grid(closed);
+  Planner planner2(grid2, params());
+  const PlanResult none = planner2.plan({2.0, 2.0, 0.0}, {12.0, 8.0, 0.0});
+  // The 2-D heuristic's relaxation lets the gap through, so the lattice search either runs
+  // dry or meets its expansion limit: both are named refusals.
+  EXPECT_TRUE(none.status == PlanStatus::kNoPath || none.status == PlanStatus::kLimitReached)
+      << plan_status_name(none.status);
+}
+
+TEST(Planner, NamesEveryFailure) {
+  estimation::ObjectMap map = room(14, 10);
+  test::add_box(map, {6.0, 3.0}, {8.0, 7.0});
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  EXPECT_EQ(planner.plan({6.0, 5.0, kPi / 2}, {12, 5, std::nullopt}).status,
+            PlanStatus::kStartInObstacle);
+  EXPECT_EQ(planner.plan({2.0, 5.0, 0.0}, {6.0, 5.0, std::nullopt}).status,
+            PlanStatus::kGoalInObstacle);
+  EXPECT_EQ(planner.plan({2.0, 5.0, 0.0}, {40.0, 5.0, std::nullopt}).status,
+            PlanStatus::kGoalOutsideMap);
+  EXPECT_EQ(planner.plan({-30.0, 5.0, 0.0}, {12.0, 5.0, std::nullopt}).status,
+            PlanStatus::kStartOutsideMap);
+  EXPECT_EQ(planner.plan({std::nan(""), 5.0, 0.0}, {12.0, 5.0, std::nullopt}).status,
+            PlanStatus::kInvalidInput);
+  // A goal sealed off by a ring of walls: the search runs dry.
+  estimation::ObjectMap sealed = room(14, 10);
+  test::add_box(sealed, {9.5, 3.0}, {13.0, 7.0});
+  const GridMap grid2 = test::build_grid(sealed);
+  Planner p2(grid2, params());
+  EXPECT_EQ(p2.plan({2.0, 5.0, 0.0}, {11.25, 5.0, std::nullopt}).status, PlanStatus::kNoPath);
+  // The expansion limit stops it with its own name.
+  PlannerParams tight = params();
+  tight.max_expansions = 10;
+  Planner p3(grid, tight);
+  EXPECT_EQ(p3.plan({2.0, 5.0, 0.0}, {12.0, 5.0, std::nullopt}).status,
+            PlanStatus::kLimitReached);
+  EXPECT_STREQ(plan_status_name(PlanStatus::kGoalInObstacle), "goal_in_obstacle");
+}
+
+TEST(Planner, StartCloserThanTheMarginMayDriveOut) {
+  // Parked with the rear bumper 0.15 m from a wall: inside the margin a, clear of the wall
+  // itself. The planner drives out of it; a start through the wall is refused.
+  const estimation::ObjectMap map = room(14, 10);
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  const PlanResult r = planner.plan({1.3, 5.0, 0.0}, {10.0, 5.0, 0.0});
+  ASSERT_TRUE(r.ok()) << plan_status_name(r.status);
+  EXPECT_EQ(planner.plan({1.1, 5.0, 0.0}, {10.0, 5.0, 0.0}).status, PlanStatus::kStartInObstacle);
+}
+
+TEST(Replan, DeviationAndBlockedPath) {
+  const estimation::ObjectMap map = room(14, 10);
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  Path straight;
+  straight.append(Segment::line({2.0, 5.0}, 0.0, 8.0));
+  ReplanParams rp;
+  EXPECT_EQ(replan_check(planner, straight, 0.0, 0.1, rp), ReplanReason::kNone);
+  EXPECT_EQ(replan_check(planner, straight, 0.0, 0.6, rp), ReplanReason::kDeviation);
+  // A box appears on the path (a newer grid).
+  estimation::ObjectMap moved = room(14, 10);
+  test::add_box(moved, {6.0, 4.5}, {6.5, 5.5});
+  const GridMap grid2 = test::build_grid(moved);
+  Planner planner2(grid2, params());
+  EXPECT_EQ(replan_check(planner2, straight, 0.0, 0.0, rp), ReplanReason::kBlocked);
+  // Beyond the lookahead it is not yet a reason.
+  rp.lookahead_m = 1.0;
+  EXPECT_EQ(replan_check(planner2, straight, 0.0, 0.0, rp), ReplanReason::kNone);
+}
+
+}  // namespace
+}  // namespace scooter::planning
