@@ -15,7 +15,7 @@ const char* dubins_word_name(DubinsWord word);
 
 struct DubinsPath {
   Pose2 start;
-  double radius = 1.0;                    // m
+  double radius = 1.0;  // m
   DubinsWord word = DubinsWord::kLSL;
   std::array<double, 3> lengths{0, 0, 0};  // metres of each piece
   bool valid = false;

@@ -10,10 +10,14 @@ namespace scooter::planning {
 
 const char* follow_status_name(FollowStatus status) {
   switch (status) {
-    case FollowStatus::kNoPath: return "no_path";
-    case FollowStatus::kTracking: return "tracking";
-    case FollowStatus::kArrived: return "arrived";
-    case FollowStatus::kMissedGoal: return "missed_goal";
+    case FollowStatus::kNoPath:
+      return "no_path";
+    case FollowStatus::kTracking:
+      return "tracking";
+    case FollowStatus::kArrived:
+      return "arrived";
+    case FollowStatus::kMissedGoal:
+      return "missed_goal";
   }
   return "unknown";
 }
@@ -117,8 +121,8 @@ FollowerOutput PathFollower::step(const FollowerInput& in) {
   target = std::min(target, std::sqrt(2.0 * params_.accel_m_s2 * to_stop));
   const double steer_error = std::abs(steer - in.steer_rad);
   const double factor = std::clamp(1.0 - steer_error / params_.steer_error_slowdown_rad, 0.0, 1.0);
-  target = std::min(target, params_.min_speed_m_s +
-                                std::max(0.0, target - params_.min_speed_m_s) * factor);
+  target = std::min(target,
+                    params_.min_speed_m_s + std::max(0.0, target - params_.min_speed_m_s) * factor);
   target = std::clamp(target, params_.min_speed_m_s, params_.max_speed_m_s);
   const double dv = params_.accel_m_s2 * dt;
   const double speed = std::clamp(target, last_speed_ - dv, last_speed_ + dv);

@@ -14,8 +14,8 @@
 namespace scooter::planning {
 
 struct FollowerParams {
-  double wheelbase_m = 1.0;                                 // L
-  double max_steer_rad = 40.0 * std::numbers::pi / 180.0;   // |steering| limit
+  double wheelbase_m = 1.0;                                // L
+  double max_steer_rad = 40.0 * std::numbers::pi / 180.0;  // |steering| limit
   double steer_rate_rad_s = 60.0 * std::numbers::pi / 180.0;
   double max_speed_m_s = 1.0;
   double accel_m_s2 = 0.5;          // acceleration and deceleration of the commanded speed
@@ -25,9 +25,9 @@ struct FollowerParams {
   double heading_gain = 1.0;        // 1 = Stanley's heading term
   double preview_s = 0.25;          // feed-forward curvature taken v * preview ahead
   double steer_error_slowdown_rad = 20.0 * std::numbers::pi / 180.0;  // speed at min here
-  double min_speed_m_s = 0.1;       // creep speed short of the goal
-  double goal_tolerance_m = 0.05;   // arrived within this distance of the path's end
-  double window_behind_m = 0.5;     // projection search around the last progress
+  double min_speed_m_s = 0.1;      // creep speed short of the goal
+  double goal_tolerance_m = 0.05;  // arrived within this distance of the path's end
+  double window_behind_m = 0.5;    // projection search around the last progress
   double window_ahead_m = 2.0;
 };
 

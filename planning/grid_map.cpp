@@ -49,7 +49,9 @@ double min_quadratic_over_box(const Eigen::Matrix2d& a, const Eigen::Vector2d& m
                               const Eigen::Vector2d& lo, const Eigen::Vector2d& hi) {
   if (m.x() >= lo.x() && m.x() <= hi.x() && m.y() >= lo.y() && m.y() <= hi.y()) return 0.0;
   const double axx = a(0, 0), axy = a(0, 1), ayy = a(1, 1);
-  auto q = [&](double dx, double dy) { return axx * dx * dx + 2.0 * axy * dx * dy + ayy * dy * dy; };
+  auto q = [&](double dx, double dy) {
+    return axx * dx * dx + 2.0 * axy * dx * dy + ayy * dy * dy;
+  };
   double best = std::numeric_limits<double>::infinity();
   for (double xe : {lo.x(), hi.x()}) {
     const double dx = xe - m.x();
@@ -64,17 +66,24 @@ double min_quadratic_over_box(const Eigen::Matrix2d& a, const Eigen::Vector2d& m
   return best;
 }
 
-bool finite_positive(double v) { return std::isfinite(v) && v > 0.0; }
+bool finite_positive(double v) {
+  return std::isfinite(v) && v > 0.0;
+}
 
 }  // namespace
 
 const char* grid_error_name(GridError error) {
   switch (error) {
-    case GridError::kNone: return "none";
-    case GridError::kBadParams: return "bad_params";
-    case GridError::kEmptyMap: return "empty_map";
-    case GridError::kNotFinite: return "not_finite";
-    case GridError::kTooLarge: return "too_large";
+    case GridError::kNone:
+      return "none";
+    case GridError::kBadParams:
+      return "bad_params";
+    case GridError::kEmptyMap:
+      return "empty_map";
+    case GridError::kNotFinite:
+      return "not_finite";
+    case GridError::kTooLarge:
+      return "too_large";
   }
   return "unknown";
 }
@@ -129,7 +138,8 @@ void GridMap::finish() {
     for (int iy = 0; iy < ny_; ++iy) {
       // The ring of cells just outside the grid counts as occupied.
       const double border = std::min({ix + 1, nx_ - ix, iy + 1, ny_ - iy});
-      distance_[index(ix, iy)] = static_cast<float>(std::sqrt(std::min(d[iy], border * border)) * res_);
+      distance_[index(ix, iy)] =
+          static_cast<float>(std::sqrt(std::min(d[iy], border * border)) * res_);
     }
   }
 }
@@ -146,8 +156,8 @@ GridMap::Build GridMap::from_map(const estimation::ObjectMap& map, const GridPar
     return out;
   };
   if (!finite_positive(params.resolution_m) || params.resolution_m > 1.0) {
-    return fail(GridError::kBadParams, "resolution_m must be in (0, 1] m, got " +
-                                           std::to_string(params.resolution_m));
+    return fail(GridError::kBadParams,
+                "resolution_m must be in (0, 1] m, got " + std::to_string(params.resolution_m));
   }
   if (!(params.margin_m >= 0.0) || !std::isfinite(params.margin_m)) {
     return fail(GridError::kBadParams,
@@ -178,9 +188,9 @@ GridMap::Build GridMap::from_map(const estimation::ObjectMap& map, const GridPar
     hi = hi.cwiseMax(p.position + half);
   });
   if (bad > 0) {
-    return fail(GridError::kNotFinite,
-                std::to_string(bad) + " object point(s) with a position or covariance that is "
-                                      "not finite");
+    return fail(GridError::kNotFinite, std::to_string(bad) +
+                                           " object point(s) with a position or covariance that is "
+                                           "not finite");
   }
   lo -= Eigen::Vector2d::Constant(params.margin_m);
   hi += Eigen::Vector2d::Constant(params.margin_m);

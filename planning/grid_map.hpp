@@ -17,10 +17,10 @@
 namespace scooter::planning {
 
 struct GridParams {
-  double resolution_m = 0.05;  // cell edge
-  double margin_m = 1.0;       // free border around the map's points
-  double sigma_scale = 3.0;    // the ellipse (x - m)^T C^-1 (x - m) <= sigma_scale^2
-  double robot_width_m = 0.6;  // w
+  double resolution_m = 0.05;   // cell edge
+  double margin_m = 1.0;        // free border around the map's points
+  double sigma_scale = 3.0;     // the ellipse (x - m)^T C^-1 (x - m) <= sigma_scale^2
+  double robot_width_m = 0.6;   // w
   double motion_error_m = 0.2;  // a
   std::size_t max_cells = 16'000'000;
 
@@ -71,14 +71,14 @@ class GridMap {
   }
   bool in_grid(int ix, int iy) const { return ix >= 0 && iy >= 0 && ix < nx_ && iy < ny_; }
 
-  bool occupied(int ix, int iy) const {
-    return !in_grid(ix, iy) || occupied_[index(ix, iy)] != 0;
-  }
+  bool occupied(int ix, int iy) const { return !in_grid(ix, iy) || occupied_[index(ix, iy)] != 0; }
   // Distance from the cell's centre to the nearest occupied cell's centre (m); 0 outside.
   double clearance(int ix, int iy) const {
     return in_grid(ix, iy) ? static_cast<double>(distance_[index(ix, iy)]) : 0.0;
   }
-  double clearance(const Eigen::Vector2d& p) const { return clearance(cell_x(p.x()), cell_y(p.y())); }
+  double clearance(const Eigen::Vector2d& p) const {
+    return clearance(cell_x(p.x()), cell_y(p.y()));
+  }
   // In an enlarged obstacle region (clearance <= w/2 + a) or outside the grid.
   bool blocked(int ix, int iy) const { return clearance(ix, iy) <= inflation_; }
   bool blocked(const Eigen::Vector2d& p) const { return clearance(p) <= inflation_; }

@@ -18,7 +18,9 @@ double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return a.x() * b.y() - a.y() * b.x();
 }
 
-Eigen::Vector2d unit(double heading) { return {std::cos(heading), std::sin(heading)}; }
+Eigen::Vector2d unit(double heading) {
+  return {std::cos(heading), std::sin(heading)};
+}
 
 // The projection onto a given point of the segment at u, with the signed offset measured
 // against the tangent there (exact in the interior, where p - q is along the normal).
@@ -56,8 +58,8 @@ Segment Segment::arc(const Eigen::Vector2d& center, double radius, double start_
   s.sweep = sweep;
   s.length = radius * std::abs(sweep);
   const double sigma = sweep >= 0.0 ? 1.0 : -1.0;
-  s.start = center + sigma * radius * Eigen::Vector2d(std::sin(start_heading),
-                                                      -std::cos(start_heading));
+  s.start =
+      center + sigma * radius * Eigen::Vector2d(std::sin(start_heading), -std::cos(start_heading));
   return s;
 }
 

@@ -40,7 +40,7 @@ struct Segment {
   // The arc leaving `start` with tangent `heading` and signed curvature 1/radius * sign.
   static Segment arc_from(const Pose2& start, double radius, double sweep);
 
-  double curvature() const;  // signed, 1/m (+ = left)
+  double curvature() const;       // signed, 1/m (+ = left)
   Pose2 pose_at(double u) const;  // u = arc length from the segment start, clamped
   Pose2 end_pose() const { return pose_at(length); }
 };

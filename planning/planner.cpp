@@ -55,30 +55,41 @@ double min_turning_radius(double wheelbase_m, double max_steer_rad) {
 
 const char* plan_status_name(PlanStatus status) {
   switch (status) {
-    case PlanStatus::kOk: return "ok";
-    case PlanStatus::kInvalidInput: return "invalid_input";
-    case PlanStatus::kStartOutsideMap: return "start_outside_map";
-    case PlanStatus::kStartInObstacle: return "start_in_obstacle";
-    case PlanStatus::kGoalOutsideMap: return "goal_outside_map";
-    case PlanStatus::kGoalInObstacle: return "goal_in_obstacle";
-    case PlanStatus::kNoPath: return "no_path";
-    case PlanStatus::kLimitReached: return "limit_reached";
-    case PlanStatus::kTooManySegments: return "too_many_segments";
+    case PlanStatus::kOk:
+      return "ok";
+    case PlanStatus::kInvalidInput:
+      return "invalid_input";
+    case PlanStatus::kStartOutsideMap:
+      return "start_outside_map";
+    case PlanStatus::kStartInObstacle:
+      return "start_in_obstacle";
+    case PlanStatus::kGoalOutsideMap:
+      return "goal_outside_map";
+    case PlanStatus::kGoalInObstacle:
+      return "goal_in_obstacle";
+    case PlanStatus::kNoPath:
+      return "no_path";
+    case PlanStatus::kLimitReached:
+      return "limit_reached";
+    case PlanStatus::kTooManySegments:
+      return "too_many_segments";
   }
   return "unknown";
 }
 
 const char* replan_reason_name(ReplanReason reason) {
   switch (reason) {
-    case ReplanReason::kNone: return "none";
-    case ReplanReason::kDeviation: return "deviation";
-    case ReplanReason::kBlocked: return "blocked";
+    case ReplanReason::kNone:
+      return "none";
+    case ReplanReason::kDeviation:
+      return "deviation";
+    case ReplanReason::kBlocked:
+      return "blocked";
   }
   return "unknown";
 }
 
-Planner::Planner(const GridMap& grid, const PlannerParams& params)
-    : grid_(grid), params_(params) {
+Planner::Planner(const GridMap& grid, const PlannerParams& params) : grid_(grid), params_(params) {
   params_.heading_bins = std::max(8, params_.heading_bins);
   params_.lattice_resolution_m = std::max(params_.lattice_resolution_m, grid.resolution());
   params_.collision_step_m = std::max(params_.collision_step_m, 0.25 * grid.resolution());
@@ -268,9 +279,10 @@ bool Planner::analytic_expansion(const Pose2& p, const Goal& goal, double g_esca
                                  Piece* out) const {
   if (goal.heading) return dubins_piece(p, {goal.x, goal.y, *goal.heading}, g_escape, out);
   // Any final heading: the turn-then-straight headings (exact shortest when the goal lies
-  // outside both turning circles) and a few others, shortest first.
+  // outside both turning circles) and 8 others; the three shortest are checked.
   const double r = params_.turning_radius_m;
-  double cand[10];
+  constexpr int kFixed = 8;
+  double cand[kFixed + 2];
   int n = 0;
   for (double sigma : {1.0, -1.0}) {
     const Eigen::Vector2d c =
@@ -282,17 +294,18 @@ bool Planner::analytic_expansion(const Pose2& p, const Goal& goal, double g_esca
       cand[n++] = std::atan2(v.y(), v.x()) + sigma * std::atan2(r, l);
     }
   }
-  for (int k = 0; k < 8; ++k) cand[n++] = k * kTwoPi / 8.0;
-  std::pair<double, double> order[10];
+  for (int k = 0; k < kFixed; ++k) cand[n++] = k * kTwoPi / kFixed;
+  std::pair<double, double> order[kFixed + 2];
   for (int i = 0; i < n; ++i) {
     order[i] = {dubins_shortest(p, {goal.x, goal.y, cand[i]}, r).length(), cand[i]};
   }
-  for (int i = 1; i < n; ++i) {  // insertion sort (std::sort on 10 trips -Warray-bounds)
+  for (int i = 1; i < n; ++i) {  // insertion sort (std::sort here trips -Warray-bounds)
     for (int j = i; j > 0 && order[j].first < order[j - 1].first; --j) {
       std::swap(order[j], order[j - 1]);
     }
   }
-  for (int i = 0; i < std::min(n, 3); ++i) {
+  const int tries = std::min(n, 3);
+  for (int i = 0; i < tries; ++i) {
     if (dubins_piece(p, {goal.x, goal.y, order[i].second}, g_escape, out)) return true;
   }
   return false;
@@ -312,8 +325,7 @@ void Planner::shorten(std::vector<Piece>& pieces, PlanStats& stats) const {
       int failures = 0;
       for (std::size_t j = i + 1; j < pieces.size(); ++j) {
         chain += pieces[j].cost;
-        if (dubins_piece(pieces[i].from, pieces[j].to, escape, &cand) &&
-            cand.cost < chain - 1e-6) {
+        if (dubins_piece(pieces[i].from, pieces[j].to, escape, &cand) && cand.cost < chain - 1e-6) {
           best_j = j;
           best = cand;
           failures = 0;
@@ -342,8 +354,7 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
   PlanResult result;
   auto done = [&](PlanStatus status) {
     result.status = status;
-    result.stats.time_ms =
-        std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    result.stats.time_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     return std::move(result);
   };
   Pose2 start = start_in;
@@ -361,7 +372,8 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
     if (goal.heading) {
       free = footprint_free({goal.x, goal.y, *goal.heading});
     } else {
-      for (int k = 0; k < 16 && !free; ++k) free = footprint_free({goal.x, goal.y, k * kTwoPi / 16});
+      for (int k = 0; k < 16 && !free; ++k)
+        free = footprint_free({goal.x, goal.y, k * kTwoPi / 16});
     }
     if (!free) return done(PlanStatus::kGoalInObstacle);
   }
@@ -416,8 +428,9 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
       countdown = std::max(1, static_cast<int>(h / (4.0 * step_m_)));
     }
     for (int turn = -1; turn <= 1; ++turn) {
-      const Segment seg = turn == 0 ? Segment::line(node.pose.position(), node.pose.heading, step_m_)
-                                    : Segment::arc_from(node.pose, r, turn * step_m_ / r);
+      const Segment seg = turn == 0
+                              ? Segment::line(node.pose.position(), node.pose.heading, step_m_)
+                              : Segment::arc_from(node.pose, r, turn * step_m_ / r);
       Pose2 child = seg.end_pose();
       bool child_inside = false;
       const std::size_t ckey = lattice_key(child, &child_inside);

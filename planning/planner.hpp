@@ -37,13 +37,13 @@ double min_turning_radius(double wheelbase_m, double max_steer_rad);
 
 struct PlannerParams {
   FootprintParams footprint;
-  double turning_radius_m = 1.71;    // arcs of the path (>= min_turning_radius)
-  int heading_bins = 72;             // lattice heading resolution
-  double lattice_resolution_m = 0.1;  // lattice x, y resolution (closed set)
-  double collision_step_m = 0.05;    // poses checked along every segment at this spacing
-  double clearance_cost_weight = 0.5;  // extra cost per metre near the enlarged regions ...
+  double turning_radius_m = 1.71;        // arcs of the path (>= min_turning_radius)
+  int heading_bins = 72;                 // lattice heading resolution
+  double lattice_resolution_m = 0.1;     // lattice x, y resolution (closed set)
+  double collision_step_m = 0.05;        // poses checked along every segment at this spacing
+  double clearance_cost_weight = 0.5;    // extra cost per metre near the enlarged regions ...
   double clearance_cost_range_m = 0.25;  // ... falling linearly to 0 at this excess clearance
-  double start_escape_m = 1.0;  // the first metres may leave an enlarged region the start is in
+  double start_escape_m = 1.0;    // the first metres may leave an enlarged region the start is in
   double heuristic_weight = 1.5;  // f = g + weight * h (1 = admissible; shortening recovers)
   std::size_t max_expansions = 200'000;
   double time_limit_ms = 2000.0;  // <= 0: no time limit
@@ -60,7 +60,7 @@ struct Goal {
 
 enum class PlanStatus : uint8_t {
   kOk,
-  kInvalidInput,     // a pose or goal that is not finite, or bad parameters
+  kInvalidInput,  // a pose or goal that is not finite, or bad parameters
   kStartOutsideMap,
   kStartInObstacle,  // the footprint at the start overlaps an occupied cell
   kGoalOutsideMap,
@@ -111,13 +111,16 @@ class Planner {
   const PlannerParams& params() const { return params_; }
   const GridMap& grid() const { return grid_; }
 
- private:
+  // The lattice nodes of the last search (diagnostics: where the search spent its effort).
   struct Node {
     Pose2 pose;
     double g = 0.0;
     int32_t parent = -1;
     double travel = 0.0;  // metres driven from the start
   };
+  const std::vector<Node>& last_search() const { return nodes_; }
+
+ private:
   struct Piece {  // a stretch between two waypoints of the path being shortened
     Pose2 from, to;
     std::vector<Segment> segments;

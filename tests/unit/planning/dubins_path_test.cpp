@@ -15,7 +15,9 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-double heading_diff(double a, double b) { return std::abs(estimation::wrap_angle(a - b)); }
+double heading_diff(double a, double b) {
+  return std::abs(estimation::wrap_angle(a - b));
+}
 
 TEST(Dubins, StraightLineWhenGoalIsAheadOnTheSameHeading) {
   const DubinsPath d = dubins_shortest({0, 0, 0}, {5, 0, 0}, 1.0);
@@ -120,7 +122,8 @@ TEST(PathProjection, ExactOnLeftAndRightArcs) {
   p.append(left);
   // A point inside the circle at angle 45 degrees along: left of the path.
   const double phi = kPi / 4;
-  const Eigen::Vector2d q = Eigen::Vector2d(0, 2) + 1.7 * Eigen::Vector2d(std::sin(phi), -std::cos(phi));
+  const Eigen::Vector2d q =
+      Eigen::Vector2d(0, 2) + 1.7 * Eigen::Vector2d(std::sin(phi), -std::cos(phi));
   const Projection r = p.project(q);
   EXPECT_NEAR(r.s, 2.0 * phi, 1e-12);
   EXPECT_NEAR(r.cross_track, 0.3, 1e-12);

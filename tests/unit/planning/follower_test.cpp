@@ -1,5 +1,7 @@
 // The Stanley follower in closed loop with an exact tricycle (front wheel reference,
 // steering rate limit and lag), on a line-arc-line path.
+#include "planning/follower.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,7 +10,6 @@
 #include <numbers>
 
 #include "estimation/motion_model.hpp"
-#include "planning/follower.hpp"
 #include "planning/planner.hpp"
 
 namespace scooter::planning {

@@ -1,12 +1,12 @@
 // The planning grid: ellipse occupancy, the distance transform and the inflation geometry.
+#include "planning/grid_map.hpp"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
-
 #include <cmath>
 #include <limits>
 
-#include "planning/grid_map.hpp"
 #include "test_worlds.hpp"
 
 namespace scooter::planning {
@@ -65,7 +65,7 @@ TEST(GridMap, DistanceTransformIsEuclideanAndInflationIsHalfWidthPlusMotionError
   const Eigen::Vector2d c = grid.cell_center(100, 100);
   EXPECT_TRUE(grid.blocked(c + Eigen::Vector2d(0.49, 0.0)));
   EXPECT_FALSE(grid.blocked(c + Eigen::Vector2d(0.56, 0.0)));
-  EXPECT_TRUE(grid.blocked(c + Eigen::Vector2d(0.34, 0.34)));  // 0.48 m diagonally
+  EXPECT_TRUE(grid.blocked(c + Eigen::Vector2d(0.34, 0.34)));   // 0.48 m diagonally
   EXPECT_FALSE(grid.blocked(c + Eigen::Vector2d(0.38, 0.38)));  // 0.54 m
   // Outside the grid counts as occupied.
   EXPECT_TRUE(grid.blocked(Eigen::Vector2d(-1.0, 5.0)));

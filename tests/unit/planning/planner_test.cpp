@@ -1,12 +1,13 @@
 // The planner: paths around a box and between walls, collision-free when sampled, close to
 // the Dubins bound in free space, and each failure named.
+#include "planning/planner.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 #include <numbers>
 
-#include "planning/planner.hpp"
 #include "test_worlds.hpp"
 
 namespace scooter::planning {
@@ -55,8 +56,8 @@ TEST(Planner, EmptyRoomPathIsWithinFivePercentOfDubins) {
   const GridMap grid = test::build_grid(map);
   Planner planner(grid, params());
   const Pose2 start{2.0, 2.5, 0.0};
-  for (const Pose2& goal : {Pose2{11.0, 7.0, kPi / 2}, Pose2{10.0, 3.0, 0.0},
-                            Pose2{4.0, 7.0, kPi}}) {
+  for (const Pose2& goal :
+       {Pose2{11.0, 7.0, kPi / 2}, Pose2{10.0, 3.0, 0.0}, Pose2{4.0, 7.0, kPi}}) {
     const PlanResult r = planner.plan(start, {goal.x, goal.y, goal.heading});
     ASSERT_TRUE(r.ok()) << plan_status_name(r.status);
     const double dubins = dubins_shortest(start, goal, planner.params().turning_radius_m).length();
@@ -97,7 +98,7 @@ TEST(Planner, GoesAroundABoxCloseToTheShortestWay) {
   EXPECT_GT(r.path.length(), 10.5);
   EXPECT_LT(r.path.length(), 14.0) << "search " << r.stats.search_length_m;
   EXPECT_LT(r.path.length(), r.stats.search_length_m + 1e-9);  // shortening never lengthens
-  EXPECT_LE(r.path.size(), 12u);  // lines and arcs, not a polyline
+  EXPECT_LE(r.path.size(), 12u);                               // lines and arcs, not a polyline
 }
 
 TEST(Planner, PassesBetweenWallsThroughAGap) {
@@ -159,8 +160,7 @@ TEST(Planner, NamesEveryFailure) {
   PlannerParams tight = params();
   tight.max_expansions = 10;
   Planner p3(grid, tight);
-  EXPECT_EQ(p3.plan({2.0, 5.0, 0.0}, {12.0, 5.0, std::nullopt}).status,
-            PlanStatus::kLimitReached);
+  EXPECT_EQ(p3.plan({2.0, 5.0, 0.0}, {12.0, 5.0, std::nullopt}).status, PlanStatus::kLimitReached);
   EXPECT_STREQ(plan_status_name(PlanStatus::kGoalInObstacle), "goal_in_obstacle");
 }
 

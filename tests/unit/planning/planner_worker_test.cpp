@@ -1,12 +1,13 @@
 // The planning thread: requests posted and results taken without blocking, the newest
 // request wins, and shutdown while planning is clean (run under TSan: label concurrency).
+#include "planning/planner_worker.hpp"
+
 #include <gtest/gtest.h>
 
 #include <chrono>
 #include <memory>
 #include <thread>
 
-#include "planning/planner_worker.hpp"
 #include "test_worlds.hpp"
 
 namespace scooter::planning {
