@@ -16,9 +16,11 @@ scooter_add_library(app
     event_log.cpp
     health.cpp
     mode_machine.cpp
+    repeat_plan.cpp
     vehicle_link.cpp
   DEPS
-    scooter::config scooter::drivers scooter::estimation scooter::rt scooter::ctl fmt::fmt
+    scooter::config scooter::drivers scooter::estimation scooter::planning scooter::gaze
+    scooter::rt scooter::ctl fmt::fmt
     nlohmann_json::nlohmann_json)
 
 scooter_add_executable(scooterd

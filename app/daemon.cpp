@@ -11,6 +11,7 @@ namespace {
 constexpr size_t kEventQueueCapacity = 256;
 constexpr size_t kCommandQueueCapacity = 64;
 constexpr int64_t kBootGraceNs = 1'000'000'000;
+constexpr std::size_t kGazeRecordCapacity = 8192;
 
 // The HEARTBEAT mode byte (DESIGN.md section 4) carries Mode's numbering; keep them in step.
 static_assert(static_cast<uint8_t>(Mode::kBoot) ==
@@ -27,6 +28,11 @@ static_assert(static_cast<uint8_t>(Mode::kFault) ==
               static_cast<uint8_t>(drivers::HeartbeatMode::kFault));
 static_assert(static_cast<uint8_t>(Mode::kEstop) ==
               static_cast<uint8_t>(drivers::HeartbeatMode::kEstop));
+
+// For the anytime searches' deadlines (estimation::SearchDeadline).
+int64_t clock_now(const void* clock) {
+  return static_cast<const rt::Clock*>(clock)->now_ns();
+}
 
 drivers::HeartbeatMode heartbeat_mode(Mode mode) {
   return static_cast<drivers::HeartbeatMode>(static_cast<uint8_t>(mode));
@@ -71,6 +77,10 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
       results_(kCommandQueueCapacity),
       status_(DaemonStatus{}),
       reload_(options.reloadable) {
+  follower_ = std::make_unique<planning::PathFollower>(options.repeat.follower,
+                                                       options.repeat.planner.max_segments);
+  plan_result_.path.reserve(options.repeat.planner.max_segments);
+  gaze_records_.resize(kGazeRecordCapacity);
   executive_.add_stage({"sense", options.budgets.sense_ns, false},
                        [this](const rt::Deadline& d) { sense(d); });
   executive_.add_stage({"predict", options.budgets.predict_ns, false},
@@ -89,11 +99,40 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
     }
     executive_.add_stage({"map", options.budgets.map_ns, false},
                          [this](const rt::Deadline& d) { build_map(d); });
+    executive_.add_stage({"gaze", options.budgets.gaze_ns, false},
+                         [this](const rt::Deadline& d) { gaze(d); });
   }
   executive_.add_stage({"control", options.budgets.control_ns, false},
                        [this](const rt::Deadline& d) { control(d); });
   executive_.add_stage({"actuate", options.budgets.actuate_ns, true},
                        [this](const rt::Deadline& d) { actuate(d); });
+}
+
+Daemon::~Daemon() {
+  delete plan_;
+  delete offered_plan_.exchange(nullptr);
+  delete retired_plan_.exchange(nullptr);
+}
+
+bool Daemon::offer_repeat_plan(std::unique_ptr<RepeatPlan> plan) {
+  delete retired_plan_.exchange(nullptr, std::memory_order_acq_rel);  // freed off the loop
+  RepeatPlan* expected = nullptr;
+  if (!offered_plan_.compare_exchange_strong(expected, plan.get(), std::memory_order_acq_rel))
+    return false;
+  plan.release();
+  return true;
+}
+
+void Daemon::take_offered_plan() {
+  RepeatPlan* offered = offered_plan_.load(std::memory_order_acquire);
+  if (offered == nullptr || is_autonomous(modes_.mode())) return;  // not while driving on one
+  offered_plan_.store(nullptr, std::memory_order_release);
+  // The old plan goes back to an ordinary thread to be freed (the loop frees nothing).
+  RepeatPlan* old = retired_plan_.exchange(plan_, std::memory_order_acq_rel);
+  if (old != nullptr) retired_plan_.store(old, std::memory_order_release);  // still queued
+  plan_ = offered;
+  path_ready_ = false;
+  plan_pending_ = false;
 }
 
 void Daemon::emit(const DaemonEvent& event) {
@@ -161,6 +200,7 @@ void Daemon::sense(const rt::Deadline&) {
                               options_.reloadable.head_stale_ns);
   }
   if (executive_.last_cycle().deadline_missed) ++deadline_misses_;
+  take_offered_plan();
   vehicle_.sense(now);
   travel_m_ += vehicle_.state().travel_since_last_sense_m;
 
@@ -206,15 +246,23 @@ Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
   using Kind = DaemonCommand::Kind;
   ArmingState arming;
   arming.sensors_healthy = !health_.any();
-  arming.map_valid = false;  // no map can be loaded yet: repeat arrives with the map
+  arming.map_valid = plan_ != nullptr;
   switch (c.kind) {
     case Kind::kTeachStart:
       return modes_.teach_start();
     case Kind::kTeachStop:
       return modes_.teach_stop();
     case Kind::kRepeat:
-    case Kind::kGoto:
-      return modes_.repeat_start(arming);
+    case Kind::kGoto: {
+      if (plan_ == nullptr) return modes_.repeat_start(arming);  // refused: no valid map
+      if (c.kind == Kind::kGoto) {
+        const char* problem = plan_->goal_problem(c.x_m, c.y_m);
+        if (problem[0] != '\0') return {false, problem};
+      }
+      const Transition t = modes_.repeat_start(arming);
+      if (t.accepted) start_repeat(c);
+      return t;
+    }
     case Kind::kStop:
       return modes_.stop();
     case Kind::kReset: {
@@ -238,6 +286,101 @@ void Daemon::handle_commands(int64_t now_ns) {
   for (size_t i = 0; i < kCommandQueueCapacity && commands_.try_pop(command); ++i) {
     const Transition t = handle(command, now_ns);
     results_.try_push(CommandResult{command.id, t.accepted, t.reason});
+  }
+}
+
+void Daemon::start_repeat(const DaemonCommand& c) {
+  goal_ = planning::Goal{};
+  if (c.kind == DaemonCommand::Kind::kGoto) {
+    goal_.x = c.x_m;
+    goal_.y = c.y_m;
+    if (c.has_heading) goal_.heading = c.heading_rad;
+  } else {
+    goal_.x = plan_->default_goal().x();
+    goal_.y = plan_->default_goal().y();
+  }
+  const estimation::MotionState& x = robot_.mean;
+  plan_request_ = plan_->planner().post(planning::Pose2{x(0), x(1), x(2)}, goal_);
+  plan_pending_ = true;
+  path_ready_ = false;
+  arrived_ = false;
+  follower_->clear();
+  follow_ = planning::FollowerOutput{};
+  gaze_count_ = 0;
+  next_gaze_ns_ = 0;
+  have_gaze_ = false;
+  raise(Health::kNoPath, false, clock_.now_ns());
+  raise(Health::kCrossTrack, false, clock_.now_ns());
+}
+
+void Daemon::follow_path(int64_t now_ns) {
+  // The plan comes from the worker thread (non-blocking hand-over).
+  if (plan_pending_) {
+    uint64_t id = 0;
+    if (plan_->planner().try_take(plan_result_, &id) && id == plan_request_) {
+      plan_pending_ = false;
+      if (plan_result_.ok() && follower_->set_path(plan_result_.path)) {
+        path_ready_ = true;
+      } else {
+        raise(Health::kNoPath, true, now_ns);
+      }
+    }
+  }
+  if (!path_ready_) return;  // the safe command stands: zero speed, brake
+  const double period_s = static_cast<double>(options_.executive.period_ns) * 1e-9;
+  planning::FollowerInput in;
+  in.pose = planning::Pose2{robot_.mean(0), robot_.mean(1), robot_.mean(2)};
+  in.speed_m_s = vehicle_.state().travel_since_last_sense_m / period_s;
+  in.steer_rad = vehicle_.state().odometry.steering_rad;
+  in.dt_s = period_s;
+  follow_ = follower_->step(in);
+  raise(Health::kCrossTrack, std::abs(follow_.cross_track_m) > options_.cross_track_limit_m,
+        now_ns);
+  if (follow_.arrived) {
+    modes_.arrived();
+    arrived_ = true;
+    path_ready_ = false;
+    return;
+  }
+  drive_.enable = !follow_.brake;
+  drive_.brake = follow_.brake;
+  drive_.speed_m_s = std::min(follow_.speed_m_s, options_.reloadable.max_speed_m_s);
+  if (decision_.action == Action::kSlow) drive_.speed_m_s *= 0.5;
+  drive_.steering_rad = follow_.steer_rad;
+}
+
+void Daemon::gaze(const rt::Deadline& deadline) {
+  // Kidono et al. section 3.2.2: at each viewpoint along the path, the pan that minimizes the
+  // predicted position uncertainty |U| (or a baseline policy), chosen one observation
+  // interval ahead so the head can get there.
+  if (modes_.mode() != Mode::kRepeat || !path_ready_ || plan_ == nullptr) return;
+  const int64_t now = clock_.now_ns();
+  if (now < next_gaze_ns_) return;
+  const double interval_s = options_.repeat.viewpoints.observation_interval_s;
+  next_gaze_ns_ = now + static_cast<int64_t>(interval_s * 1e9);
+  const planning::Path& path = follower_->path();
+  const double speed = std::max(std::abs(follow_.speed_m_s), 0.1);
+  const double s = std::min(follow_.progress_m + speed * interval_s, path.length());
+  const planning::Pose2 ahead = path.pose_at(s);
+  planning::GazeRequest request;
+  request.viewpoint.mean = Eigen::Vector3d(ahead.x, ahead.y, ahead.heading);
+  request.viewpoint.covariance = robot_.pose().covariance;
+  request.current_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
+  request.time_to_viewpoint_s = interval_s;
+  request.time_s = static_cast<double>(now) * 1e-9;
+  const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
+  const planning::GazeChoice choice = plan_->gaze().select(request, search);
+  gaze_pan_rad_ = choice.pan_rad;
+  have_gaze_ = true;
+  if (gaze_count_ < gaze_records_.size()) {
+    GazeRecord& r = gaze_records_[gaze_count_++];
+    r.time_ns = now;
+    r.viewpoint = request.viewpoint;
+    r.pan_rad = choice.pan_rad;
+    r.log_det_u = choice.log_det_u;
+    r.log_det_u_forward = plan_->gaze().evaluate(request.viewpoint, 0.0).log_det_u;
+    r.points_in_view = choice.points_in_view;
+    r.rule = choice.rule;
   }
 }
 
@@ -271,12 +414,6 @@ void Daemon::stereo(const rt::Deadline&) {
   observation_fresh_ = true;
 }
 
-namespace {
-int64_t clock_now(const void* clock) {
-  return static_cast<const rt::Clock*>(clock)->now_ns();
-}
-}  // namespace
-
 void Daemon::localize(const rt::Deadline& deadline) {
   // Kidono et al. section 2.5: the observed range profile against the one the map predicts
   // around the predicted pose; the fix corrects the pose (EKF update or region reset).
@@ -284,10 +421,11 @@ void Daemon::localize(const rt::Deadline& deadline) {
   fix_applied_ = false;
   fix_nis_ = 0.0;
   track_teach_run();
-  if (!observation_fresh_ || map_.size() == 0 || !is_localizing(modes_.mode())) return;
+  const estimation::ObjectMap& map = active_map();
+  if (!observation_fresh_ || map.size() == 0 || !is_localizing(modes_.mode())) return;
   const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
   const estimation::PoseEstimate predicted = robot_.pose();
-  fix_ = localizer_->localize(map_, observation_.profile, predicted, search);
+  fix_ = localizer_->localize(map, observation_.profile, predicted, search);
   if (!fix_.valid) return;
   fix_fresh_ = true;
   ++fixes_;
@@ -354,7 +492,11 @@ void Daemon::control(const rt::Deadline&) {
     if (decision_.action == Action::kSlow) drive_.speed_m_s *= 0.5;
     drive_.steering_rad = teleop_.steering_rad;
   }
+  if (modes_.mode() == Mode::kRepeat && plan_ != nullptr && decision_.action < Action::kStop) {
+    follow_path(now);
+  }
   head_.target_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
+  if (modes_.mode() == Mode::kRepeat && have_gaze_) head_.target_pan_rad = gaze_pan_rad_;
   head_.max_rate_rad_s = options_.reloadable.head_max_rate_rad_s;
 }
 
@@ -392,6 +534,10 @@ void Daemon::publish_status(int64_t now_ns) {
   s.pose = robot_.pose();
   s.pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   s.map_points = map_.size();
+  s.repeat_ready = plan_ != nullptr;
+  s.cross_track_m = follow_.cross_track_m;
+  s.path_progress_m = follow_.progress_m;
+  s.path_length_m = path_ready_ ? follower_->path().length() : 0.0;
   s.stereo_pairs = stereo_pairs_;
   s.fixes = fixes_;
   s.fixes_applied = fixes_applied_;

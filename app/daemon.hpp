@@ -11,6 +11,7 @@
 #include "app/daemon_options.hpp"
 #include "app/health.hpp"
 #include "app/mode_machine.hpp"
+#include "app/repeat_plan.hpp"
 #include "app/vehicle_link.hpp"
 #include "drivers/can_bus.hpp"
 #include "drivers/gpio_lines.hpp"
@@ -42,6 +43,17 @@ struct DaemonEvent {
   uint64_t count = 0;             // kEventsDropped: how many
 };
 
+// One gaze decision of a repeat run (the report's Table 1-2 comparison).
+struct GazeRecord {
+  int64_t time_ns = 0;
+  estimation::PoseEstimate viewpoint;  // where the decision was for
+  double pan_rad = 0.0;
+  double log_det_u = 0.0;          // log|U| at the chosen pan (+inf: nothing expected seen)
+  double log_det_u_forward = 0.0;  // log|U| of a forward-looking camera at the same viewpoint
+  int points_in_view = 0;
+  planning::GazeRule rule = planning::GazeRule::kMinUncertainty;
+};
+
 // What other threads may read about the loop (sd_notify STATUS, scooterctl status).
 struct DaemonStatus {
   Mode mode = Mode::kBoot;
@@ -55,10 +67,14 @@ struct DaemonStatus {
   estimation::PoseEstimate pose;  // the loop's estimate of the front wheel's pose
   double pan_rad = 0.0;           // the head's reported pan angle
   uint64_t map_points = 0;
-  uint64_t stereo_pairs = 0;   // pairs processed
-  uint64_t fixes = 0;          // range-profile fixes computed
-  uint64_t fixes_applied = 0;  // of those, used to correct the pose
-  double last_alpha = 0.0;     // distinctiveness of the newest fix (Kidono Eq. 17)
+  bool repeat_ready = false;     // a repeat plan (map, grid) is installed
+  double cross_track_m = 0.0;    // REPEAT: the follower's cross-track error
+  double path_progress_m = 0.0;  // REPEAT: arc length along the path
+  double path_length_m = 0.0;    // REPEAT: the planned path's length (0: none yet)
+  uint64_t stereo_pairs = 0;     // pairs processed
+  uint64_t fixes = 0;            // range-profile fixes computed
+  uint64_t fixes_applied = 0;    // of those, used to correct the pose
+  double last_alpha = 0.0;       // distinctiveness of the newest fix (Kidono Eq. 17)
   uint64_t deadline_misses = 0;
   // The bus as the loop sees it (scooterctl stats): only the loop may ask the bus.
   drivers::BusState can_state = drivers::BusState::kOk;
@@ -78,6 +94,7 @@ struct DaemonBackends {
 
 class Daemon {
  public:
+  ~Daemon();
   // Builds the stages; start-up only (allocates). Throws std::invalid_argument for a missing
   // bus.
   Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt::Clock& clock);
@@ -121,6 +138,20 @@ class Daemon {
   const VehicleLink& vehicle() const { return vehicle_; }
   ModeMachine& modes() { return modes_; }
 
+  // Any one other thread: the teach result to repeat on (built there: it allocates). The
+  // loop installs it at its next cycle; false when one offered before was not taken yet.
+  bool offer_repeat_plan(std::unique_ptr<RepeatPlan> plan);
+  // The loop's thread (or a stopped loop): the installed plan, the path being followed.
+  const RepeatPlan* repeat_plan() const { return plan_; }
+  const planning::Path* repeat_path() const { return path_ready_ ? &follower_->path() : nullptr; }
+  bool planning_pending() const { return plan_ != nullptr && plan_pending_; }
+  // The planner's worker is still computing the requested path (lockstep waits for it).
+  bool planner_busy() { return planning_pending() && plan_->planner().busy(); }
+  const planning::PlanResult& last_plan() const { return plan_result_; }
+  const planning::FollowerOutput& follower_output() const { return follow_; }
+  std::span<const GazeRecord> gaze_records() const { return {gaze_records_.data(), gaze_count_}; }
+  bool arrived() const { return arrived_; }
+
   // Any one other thread (SIGHUP): new values for the reloadable keys; the loop takes them
   // at the start of its next cycle.
   void offer_reload(const ReloadableOptions& options) { reload_.write(options); }
@@ -143,7 +174,11 @@ class Daemon {
   void stereo(const rt::Deadline& deadline);
   void localize(const rt::Deadline& deadline);
   void build_map(const rt::Deadline& deadline);
-  void track_teach_run();  // a new teach run clears the map, its end prunes it
+  void gaze(const rt::Deadline& deadline);
+  void track_teach_run();
+  void take_offered_plan();
+  void start_repeat(const DaemonCommand& command);
+  void follow_path(int64_t now_ns);  // a new teach run clears the map, its end prunes it
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -182,6 +217,26 @@ class Daemon {
   uint64_t fixes_ = 0;
   uint64_t fixes_applied_ = 0;
   estimation::ObjectMap map_;
+  const estimation::ObjectMap& active_map() const {
+    return plan_ != nullptr && is_autonomous(modes_.mode()) ? plan_->map() : map_;
+  }
+  // Repeat (Kidono et al. section 3).
+  std::atomic<RepeatPlan*> offered_plan_{nullptr};
+  std::atomic<RepeatPlan*> retired_plan_{nullptr};
+  RepeatPlan* plan_ = nullptr;  // owned
+  std::unique_ptr<planning::PathFollower> follower_;
+  planning::PlanResult plan_result_;
+  planning::Goal goal_;
+  uint64_t plan_request_ = 0;
+  bool plan_pending_ = false;
+  bool path_ready_ = false;
+  bool arrived_ = false;
+  planning::FollowerOutput follow_;
+  int64_t next_gaze_ns_ = 0;
+  double gaze_pan_rad_ = 0.0;
+  bool have_gaze_ = false;
+  std::vector<GazeRecord> gaze_records_;  // preallocated
+  std::size_t gaze_count_ = 0;
   estimation::ViewpointHistory viewpoints_;
   drivers::DriveCommand drive_{};
   drivers::HeadCommand head_{};

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <string>
 
+#include "app/repeat_plan.hpp"
 #include "app/vehicle_link.hpp"
 #include "config/config.hpp"
 #include "drivers/gpio_backend.hpp"
@@ -63,6 +64,8 @@ struct DaemonOptions {
   estimation::LocalizerParams localizer;
   LocalizationMethod localization = LocalizationMethod::kEkf;
   double localization_gate_chi2 = 16.27;
+  RepeatOptions repeat;
+  double cross_track_limit_m = 1.0;  // safety.cross_track_limit_m
   estimation::ViewpointParams viewpoints;
   double camera_fps = 20.0;
   ReloadableOptions reloadable;

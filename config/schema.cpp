@@ -136,6 +136,7 @@ constexpr KeySpec kSchema[] = {
   real("planning.min_speed_m_s", 0.1, 0.0, 1.0, "m/s", kHup, "Creep speed short of the goal"),
   real("planning.goal_tolerance_m", 0.05, 0.005, 2.0, "m", kHup, "Arrived within this distance of the path's end"),
   real("planning.replan_deviation_m", 0.5, 0.01, 10.0, "m", kHup, "Plan again when the cross-track error exceeds this"),
+  real("planning.known_corridor_m", 2.0, 0.0, 1000.0, "m", kRestart, "Repeat plans only through space the teach run saw: its lines of sight, and within this distance of the taught path; the rest counts as an obstacle (a surface stereo could not see, like a plain partition, must not be driven through)"),
   real("planning.replan_lookahead_m", 5.0, 0.1, 100.0, "m", kHup, "Length of the remaining path checked for blocking"),
 
   real("head.pan_min_deg", -90.0, -180.0, 180.0, "deg", kRestart, "Right-most pan angle (+ = left)"),
@@ -161,6 +162,7 @@ constexpr KeySpec kSchema[] = {
   real("safety.odometry_stale_ms", 50.0, 1.0, 10000.0, "ms", kHup, "No valid ODOMETRY for this long is a fault"),
   real("safety.head_stale_ms", 100.0, 1.0, 10000.0, "ms", kHup, "No valid HEAD_STATE for this long is a fault"),
   real("safety.camera_stale_ms", 1000.0, 1.0, 60000.0, "ms", kHup, "No stereo pair for this long while driving is a fault"),
+  real("safety.cross_track_limit_m", 1.0, 0.05, 100.0, "m", kRestart, "A cross-track error over this while following a path is a fault"),
   integer("safety.deadline_miss_limit", 5, 1, 10000, "cycles", kHup, "This many deadline misses in a row is a fault"),
 
   text("control.socket", "/run/scooterd/control.sock", "", kRestart, "UNIX socket of the control interface (JSON lines, scooterctl)").checked(&is_socket_path, "a socket path of 1 to 107 bytes"),

@@ -148,7 +148,8 @@ std::size_t GridMap::occupied_count() const {
   return static_cast<std::size_t>(std::count(occupied_.begin(), occupied_.end(), uint8_t{1}));
 }
 
-GridMap::Build GridMap::from_map(const estimation::ObjectMap& map, const GridParams& params) {
+GridMap::Build GridMap::from_map(const estimation::ObjectMap& map, const GridParams& params,
+                                 std::span<const Eigen::Vector2d> include) {
   Build out;
   auto fail = [&](GridError e, const std::string& msg) {
     out.error = e;
@@ -191,6 +192,11 @@ GridMap::Build GridMap::from_map(const estimation::ObjectMap& map, const GridPar
     return fail(GridError::kNotFinite, std::to_string(bad) +
                                            " object point(s) with a position or covariance that is "
                                            "not finite");
+  }
+  for (const Eigen::Vector2d& p : include) {
+    if (!p.allFinite()) continue;
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
   }
   lo -= Eigen::Vector2d::Constant(params.margin_m);
   hi += Eigen::Vector2d::Constant(params.margin_m);

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -39,7 +40,10 @@ class GridMap {
   // The grid over the map's points plus the margin, every point's ellipse marked and the
   // distance transform computed. On failure the error names what is wrong.
   struct Build;
-  static Build from_map(const estimation::ObjectMap& map, const GridParams& params);
+  // `include`: places the grid must also cover (with the margin), e.g. the corners of the
+  // robot's footprint along the taught path, where the map may have seen nothing.
+  static Build from_map(const estimation::ObjectMap& map, const GridParams& params,
+                        std::span<const Eigen::Vector2d> include = {});
 
   // Marks every cell touched by the ellipse (x - mean)^T cov^-1 (x - mean) <= k^2,
   // k = params.sigma_scale: exact, by the minimum of the quadratic over each cell square.

@@ -178,4 +178,14 @@ void Plant::step(double dt) {
   head_.at_limit = std::abs(pan_) >= options_.pan_limit_rad - 1e-9;
 }
 
+void Plant::place(const Pose2& pose) {
+  pose_ = pose;
+  speed_ = 0.0;
+  steer_ = 0.0;
+  cmd_speed_ = 0.0;
+  cmd_steer_ = 0.0;
+  cmd_brake_ = true;
+  in_contact_ = collides(pose_);
+}
+
 }  // namespace scooter::sim

@@ -82,6 +82,11 @@ class Plant {
   // Advances the plant by dt seconds. Allocation-free.
   void step(double dt);
 
+  // Puts the scooter down at `pose`, at rest with the wheel straight (between teach and
+  // repeat: it was carried back to the start). The odometry does not count the carrying:
+  // travel and the wheel counter keep their values.
+  void place(const Pose2& pose);
+
   // Ground truth.
   const Pose2& pose() const { return pose_; }
   double speed() const { return speed_; }

@@ -7,9 +7,11 @@
 #include <limits>
 #include <numbers>
 #include <stdexcept>
+#include <thread>
 
 #include "app/daemon.hpp"
 #include "app/event_log.hpp"
+#include "app/repeat_plan.hpp"
 #include "drivers/mock/can_loopback.hpp"
 #include "estimation/map_file.hpp"
 #include "estimation/motion_model.hpp"
@@ -102,25 +104,46 @@ CameraModel camera_model(const estimation::StereoParams& st) {
   return model;
 }
 
+namespace {
+
+void finish_phase(PhaseResult& phase, double error_sum, size_t error_count) {
+  phase.loc_error_mean_m = error_count > 0 ? error_sum / static_cast<double>(error_count) : 0.0;
+  if (!phase.trajectory.empty()) {
+    const TrajectorySample& last = phase.trajectory.back();
+    phase.odom_error_final_m = distance(last.odometry, last.truth);
+    phase.final_error_m = distance(last.estimate, last.truth);
+  }
+  if (!std::isfinite(phase.min_clearance_m)) phase.min_clearance_m = 0.0;
+}
+
+}  // namespace
+
 LockstepResult run_lockstep(const World& world, const config::Config& config,
                             const LockstepOptions& options, const ProgressFunction& progress) {
-  if (options.scenario != Scenario::kTeach) {
-    throw std::runtime_error(std::string("scenario '") + to_string(options.scenario) +
-                             "' is not available yet: only 'teach' runs in this build "
-                             "(repeat needs the path planner and follower)");
+  if (options.scenario == Scenario::kExplore) {
+    throw std::runtime_error(
+        "scenario 'explore' is not available yet: exploration (issue 10) is not built");
+  }
+  const bool do_teach =
+      options.scenario == Scenario::kTeach || options.scenario == Scenario::kTeachRepeat;
+  const bool do_repeat =
+      options.scenario == Scenario::kRepeat || options.scenario == Scenario::kTeachRepeat;
+  if (options.scenario == Scenario::kRepeat && options.map_file.empty()) {
+    throw std::runtime_error("scenario 'repeat' needs --map FILE (a map saved by a teach run)");
   }
   const auto wall_start = std::chrono::steady_clock::now();
   LockstepResult result;
   PhaseResult& teach = result.teach;
-  teach.ran = true;
 
   const GroundTruth truth(world, Phase::kTeach);
+  const GroundTruth repeat_truth(world, Phase::kRepeat);
   const PlantOptions plant_opts = plant_options(config, options.seed);
-  Plant plant(plant_opts, world.start, &truth);
+  Plant plant(plant_opts, world.start, do_teach ? &truth : &repeat_truth);
   Person person(world.route, world.teach_speed_mps, world.teach_pan, plant_opts.wheelbase_m,
                 plant_opts.max_steer_rad, PersonOptions{.seed = options.seed});
 
   app::DaemonOptions daemon_opts = app::daemon_options(config);
+  daemon_opts.repeat.gaze.policy = planning::gaze_policy_from_string(options.gaze);
   rt::MonotonicClock wall_clock;
   if (options.real_stage_timing) daemon_opts.executive.stage_timer = &wall_clock;
   drivers::CanLoopbackHub hub(1024);
@@ -130,47 +153,44 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
   ecu_opts.ids = daemon_opts.vehicle.ids;
   ecu_opts.seed = options.seed;
   MockEcu ecu(plant, ecu_bus, ecu_opts);
-  ecu.set_manual(true);
+  ecu.set_manual(do_teach);
 
   // Cameras: rendered from the true pose with the camera model the daemon is configured with.
   std::unique_ptr<StereoRenderer> renderer;
   std::unique_ptr<SimStereoCamera> camera;
   if (config.get_string("camera.uri") == "sim") {
-    renderer =
-        std::make_unique<StereoRenderer>(world, Phase::kTeach, camera_model(daemon_opts.stereo));
+    renderer = std::make_unique<StereoRenderer>(world, do_teach ? Phase::kTeach : Phase::kRepeat,
+                                                camera_model(daemon_opts.stereo));
     camera = std::make_unique<SimStereoCamera>(
         *renderer, static_cast<int64_t>(std::llround(1e9 / daemon_opts.camera_fps)));
     std::string error;
     camera->start(&error);
   }
+  if (do_repeat && !camera) {
+    throw std::runtime_error("repeat needs the simulated cameras (camera.uri = \"sim\")");
+  }
 
   rt::VirtualClock clock(0);
   app::DaemonBackends backends{&daemon_bus, nullptr, camera.get(), nullptr};
   app::Daemon daemon(daemon_opts, backends, clock);
-  // The teach run starts at its origin: the map is built in the frame of the start pose.
+  // The run starts at its origin: the map is built (and repeated) in the frame of the start.
   estimation::PoseEstimate start;
   start.mean = Eigen::Vector3d(world.start.x, world.start.y, world.start.theta);
   daemon.set_pose(start);
   daemon.request_booted();
-  DeadReckoning odometry(daemon_opts.motion, world.start);
 
   const int64_t dt_ns = static_cast<int64_t>(std::llround(options.plant_dt_s * 1e9));
-  const double route_time_s = person.route_length_m() / std::max(0.05, world.teach_speed_mps);
-  const double cap_s =
-      options.max_duration_s > 0 ? options.max_duration_s : 3.0 * route_time_s + 30.0;
-  const int64_t end_cap_ns = static_cast<int64_t>(cap_s * 1e9);
-  int64_t finished_ns = -1;
-  double error_sum = 0.0;
-  size_t error_count = 0;
-  teach.min_clearance_m = std::numeric_limits<double>::infinity();
-  int64_t next_progress_ns = 0;
-  Pose2 last_pose = plant.pose();
-
   int64_t t = 0;
-  while (t < end_cap_ns) {
+  int64_t next_progress_ns = 0;
+
+  // One 10 ms step of the simulated scooter; the daemon's cycle when it is due.
+  auto advance = [&](bool person_drives, DeadReckoning& odometry, PhaseResult& phase,
+                     Pose2& last_pose) -> bool {
     clock.set(t);
-    const PersonCommand command = person.update(plant.pose(), options.plant_dt_s);
-    ecu.set_person_command(command, true);
+    if (person_drives) {
+      const PersonCommand command = person.update(plant.pose(), options.plant_dt_s);
+      ecu.set_person_command(command, true);
+    }
     ecu.receive(t);
     plant.step(options.plant_dt_s);
     t += dt_ns;
@@ -178,114 +198,227 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     ecu.publish(t);
     if (camera) camera->capture(t, plant.pose(), plant.pan());
     odometry.update(plant.odometry());
-    teach.distance_m += distance(plant.pose(), last_pose);
+    phase.distance_m += distance(plant.pose(), last_pose);
     last_pose = plant.pose();
-
-    if (t >= daemon.executive().next_release_ns()) {
-      daemon.step();
-      app::DaemonEvent event;
-      while (daemon.next_event(event)) {
-        if (event.kind == app::DaemonEvent::Kind::kModeChanged && event.mode == app::Mode::kFault) {
-          teach.faults.push_back(std::string(app::to_string(event.health)));
-        }
-        app::log_event(event);
+    if (t < daemon.executive().next_release_ns()) return false;
+    // The planner's worker runs in real time; lockstep waits for it so a seed gives the
+    // same run whatever the machine's speed.
+    while (daemon.planner_busy()) std::this_thread::sleep_for(std::chrono::microseconds(200));
+    daemon.step();
+    app::DaemonEvent event;
+    while (daemon.next_event(event)) {
+      if (event.kind == app::DaemonEvent::Kind::kModeChanged && event.mode == app::Mode::kFault) {
+        phase.faults.push_back(std::string(app::to_string(event.health)));
       }
-      TrajectorySample s;
-      s.t_s = static_cast<double>(t) / kNsPerS;
-      s.truth = plant.pose();
-      s.odometry = odometry.pose();
-      s.estimate = to_pose(daemon.robot_state().pose().mean);
-      const Eigen::Matrix3d& cov = daemon.robot_state().pose().covariance;
-      s.estimate_sigma_xy_m = std::sqrt(std::max(0.0, cov(0, 0) + cov(1, 1)));
-      s.clearance_m = truth.clearance(plant.footprint());
-      s.mode = static_cast<int>(daemon.mode());
-      s.pan_rad = plant.pan();
-      if (daemon.fix_fresh()) {
-        const estimation::LocalizationFix& f = daemon.last_fix();
-        s.fix = true;
-        s.fix_accepted = f.accepted;
-        s.fix_applied = daemon.fix_applied();
-        s.fix_pose = to_pose(f.pose);
-        s.fix_alpha = f.alpha;
-        s.fix_similarity = f.similarity;
-        s.fix_nis = daemon.fix_nis();
-        s.fix_sigma_xy_m = std::sqrt(
-            std::max(0.0, f.measurement_covariance(0, 0) + f.measurement_covariance(1, 1)));
+      app::log_event(event);
+    }
+    return true;
+  };
+  auto sample = [&](const GroundTruth& phase_truth, const DeadReckoning& odometry) {
+    TrajectorySample s;
+    s.t_s = static_cast<double>(t) / kNsPerS;
+    s.truth = plant.pose();
+    s.odometry = odometry.pose();
+    s.estimate = to_pose(daemon.robot_state().pose().mean);
+    const Eigen::Matrix3d& cov = daemon.robot_state().pose().covariance;
+    s.estimate_sigma_xy_m = std::sqrt(std::max(0.0, cov(0, 0) + cov(1, 1)));
+    s.clearance_m = phase_truth.clearance(plant.footprint());
+    s.mode = static_cast<int>(daemon.mode());
+    s.pan_rad = plant.pan();
+    if (daemon.fix_fresh()) {
+      const estimation::LocalizationFix& f = daemon.last_fix();
+      s.fix = true;
+      s.fix_accepted = f.accepted;
+      s.fix_applied = daemon.fix_applied();
+      s.fix_pose = to_pose(f.pose);
+      s.fix_alpha = f.alpha;
+      s.fix_similarity = f.similarity;
+      s.fix_nis = daemon.fix_nis();
+      s.fix_sigma_xy_m =
+          std::sqrt(std::max(0.0, f.measurement_covariance(0, 0) + f.measurement_covariance(1, 1)));
+    }
+    return s;
+  };
+  auto report_progress = [&](const char* phase, double distance_m) {
+    if (!progress || t < next_progress_ns) return;
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+    progress({phase, distance_m, static_cast<double>(t) / kNsPerS, wall});
+    next_progress_ns = t + 5 * kNsPerS;
+  };
+
+  estimation::MapContents taught;
+  if (do_teach) {
+    teach.ran = true;
+    DeadReckoning odometry(daemon_opts.motion, world.start);
+    const double route_time_s = person.route_length_m() / std::max(0.05, world.teach_speed_mps);
+    const double cap_s =
+        options.max_duration_s > 0 ? options.max_duration_s : 3.0 * route_time_s + 30.0;
+    const int64_t end_cap_ns = static_cast<int64_t>(cap_s * 1e9);
+    int64_t finished_ns = -1;
+    double error_sum = 0.0;
+    size_t error_count = 0;
+    teach.min_clearance_m = std::numeric_limits<double>::infinity();
+    Pose2 last_pose = plant.pose();
+    while (t < end_cap_ns) {
+      if (advance(true, odometry, teach, last_pose)) {
+        const TrajectorySample s = sample(truth, odometry);
+        teach.min_clearance_m = std::min(teach.min_clearance_m, s.clearance_m);
+        const double e = distance(s.estimate, s.truth);
+        error_sum += e;
+        ++error_count;
+        teach.loc_error_max_m = std::max(teach.loc_error_max_m, e);
+        teach.trajectory.push_back(s);
       }
-      teach.min_clearance_m = std::min(teach.min_clearance_m, s.clearance_m);
-      const double e = distance(s.estimate, s.truth);
-      error_sum += e;
-      ++error_count;
-      teach.loc_error_max_m = std::max(teach.loc_error_max_m, e);
-      teach.trajectory.push_back(s);
+      report_progress("teach", teach.distance_m);
+      if (person.finished() && std::abs(plant.speed()) < 1e-3) {
+        if (finished_ns < 0) finished_ns = t;
+        if (t - finished_ns >= kNsPerS) break;  // one more second at rest
+      }
     }
-    if (progress && t >= next_progress_ns) {
-      const double wall =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
-      progress({"teach", teach.distance_m, static_cast<double>(t) / kNsPerS, wall});
-      next_progress_ns = t + 5 * kNsPerS;
-    }
-    if (person.finished() && std::abs(plant.speed()) < 1e-3) {
-      if (finished_ns < 0) finished_ns = t;
-      if (t - finished_ns >= kNsPerS) break;  // one more second at rest
-    }
-  }
-  if (!person.finished()) teach.faults.push_back("teach route not completed in time");
+    if (!person.finished()) teach.faults.push_back("teach route not completed in time");
 
-  // The person lets go of the handlebar: the ODOMETRY manual bit clears, the daemon leaves
-  // TEACH and keeps the verified part of its map.
-  ecu.set_manual(false);
-  for (int cycles = 0; cycles < 3 && t < end_cap_ns + 10 * kNsPerS;) {
-    clock.set(t);
-    ecu.receive(t);
-    plant.step(options.plant_dt_s);
-    t += dt_ns;
-    clock.set(t);
-    ecu.publish(t);
-    if (t >= daemon.executive().next_release_ns()) {
-      daemon.step();
-      app::DaemonEvent event;
-      while (daemon.next_event(event)) app::log_event(event);
-      ++cycles;
+    // The person lets go of the handlebar: the ODOMETRY manual bit clears, the daemon leaves
+    // TEACH and keeps the verified part of its map.
+    ecu.set_manual(false);
+    for (int cycles = 0; cycles < 3;) {
+      if (advance(false, odometry, teach, last_pose)) ++cycles;
     }
-  }
-
-  teach.duration_s = static_cast<double>(t) / kNsPerS;
-  teach.collisions = plant.collisions();
-  teach.loc_error_mean_m = error_count > 0 ? error_sum / static_cast<double>(error_count) : 0.0;
-  if (!teach.trajectory.empty()) {
-    const TrajectorySample& last = teach.trajectory.back();
-    teach.odom_error_final_m = distance(last.odometry, last.truth);
-    teach.final_error_m = distance(last.estimate, last.truth);
-  }
-  if (!std::isfinite(teach.min_clearance_m)) teach.min_clearance_m = 0.0;
-  if (camera) {
-    teach.map_built = true;
-    teach.map_points = daemon.map().size();
-    double sum = 0.0;
-    daemon.map().for_each([&](estimation::PointId, const estimation::MapPoint& p) {
-      sum += truth.distance_to_surface(Eigen::Vector2d(p.position));
-      teach.map.push_back({p.position.x(), p.position.y(), p.covariance(0, 0), p.covariance(0, 1),
-                           p.covariance(1, 1)});
-    });
-    teach.map_error_mean_m =
-        teach.map_points > 0 ? sum / static_cast<double>(teach.map_points) : 0.0;
-    teach.stereo_pairs = daemon.stereo_pairs();
-    teach.map_points_pruned = daemon.pruned_at_teach_end();
-    teach.localization = app::to_string(daemon_opts.localization);
-    teach.fixes = daemon.fixes();
-    teach.fixes_applied = daemon.fixes_applied();
-    if (!options.map_file.empty()) {
+    teach.duration_s = static_cast<double>(t) / kNsPerS;
+    teach.collisions = plant.collisions();
+    finish_phase(teach, error_sum, error_count);
+    if (camera) {
+      teach.map_built = true;
+      teach.map_points = daemon.map().size();
+      double sum = 0.0;
+      daemon.map().for_each([&](estimation::PointId, const estimation::MapPoint& p) {
+        sum += truth.distance_to_surface(Eigen::Vector2d(p.position));
+        teach.map.push_back({p.position.x(), p.position.y(), p.covariance(0, 0), p.covariance(0, 1),
+                             p.covariance(1, 1)});
+      });
+      teach.map_error_mean_m =
+          teach.map_points > 0 ? sum / static_cast<double>(teach.map_points) : 0.0;
+      teach.stereo_pairs = daemon.stereo_pairs();
+      teach.map_points_pruned = daemon.pruned_at_teach_end();
+      teach.localization = app::to_string(daemon_opts.localization);
+      teach.fixes = daemon.fixes();
+      teach.fixes_applied = daemon.fixes_applied();
       std::vector<estimation::TaughtPathPose> path;
-      for (const TrajectorySample& sample : teach.trajectory) {
-        if (sample.mode != static_cast<int>(app::Mode::kTeach)) continue;
-        path.push_back(
-            {static_cast<int64_t>(std::llround(sample.t_s * 1e9)),
-             Eigen::Vector3d(sample.estimate.x, sample.estimate.y, sample.estimate.theta)});
+      for (const TrajectorySample& s : teach.trajectory) {
+        if (s.mode != static_cast<int>(app::Mode::kTeach)) continue;
+        path.push_back({static_cast<int64_t>(std::llround(s.t_s * 1e9)),
+                        Eigen::Vector3d(s.estimate.x, s.estimate.y, s.estimate.theta)});
       }
-      const auto bytes =
-          estimation::encode_map(estimation::snapshot(daemon.map(), daemon.viewpoints(), path));
-      rt::write_file_atomically(options.map_file, bytes);
+      taught = estimation::snapshot(daemon.map(), daemon.viewpoints(), path);
+      if (!options.map_file.empty()) {
+        rt::write_file_atomically(options.map_file, estimation::encode_map(taught));
+      }
+    }
+  }
+
+  if (do_repeat) {
+    PhaseResult& repeat = result.repeat;
+    repeat.ran = true;
+    if (!do_teach) {
+      const std::vector<uint8_t> bytes = rt::read_file(options.map_file);
+      taught = estimation::decode_map(bytes, options.map_file);
+    }
+    // The repeat plan is built off the loop (it allocates) and handed over.
+    daemon.offer_repeat_plan(std::make_unique<app::RepeatPlan>(
+        taught, daemon_opts.map, daemon_opts.viewpoints, daemon_opts.stereo, daemon_opts.repeat));
+    // The scooter is carried back to the start; the boxes may have moved, the light changed.
+    plant.set_obstacles(&repeat_truth);
+    plant.place(world.start);
+    if (renderer) renderer->set_phase(Phase::kRepeat);
+    daemon.set_pose(start);
+    DeadReckoning odometry(daemon_opts.motion, world.start);
+    const int64_t repeat_start_ns = t;
+    Pose2 last_pose = plant.pose();
+    double error_sum = 0.0;
+    size_t error_count = 0;
+    double cross_sum2 = 0.0;
+    size_t cross_count = 0;
+    double hint_s = 0.0;
+    repeat.min_clearance_m = std::numeric_limits<double>::infinity();
+    const uint64_t collisions_before = plant.collisions();
+    bool submitted = false;
+    bool left_repeat = false;
+    const double straight =
+        std::hypot(world.goal.x() - world.start.x, world.goal.y() - world.start.y);
+    const double cap_s = options.max_duration_s > 0
+                             ? options.max_duration_s
+                             : 60.0 + 6.0 * std::max(straight, 1.0) /
+                                          std::max(0.1, daemon_opts.repeat.follower.max_speed_m_s);
+    const int64_t end_ns = t + static_cast<int64_t>(cap_s * 1e9);
+    while (t < end_ns) {
+      if (!advance(false, odometry, repeat, last_pose)) continue;
+      if (!submitted && daemon.mode() == app::Mode::kIdle && daemon.repeat_plan() != nullptr) {
+        app::DaemonCommand go;
+        go.kind = app::DaemonCommand::Kind::kGoto;
+        go.id = 1;
+        go.x_m = world.goal.x();
+        go.y_m = world.goal.y();
+        daemon.submit(go);
+        submitted = true;
+      }
+      app::CommandResult answer;
+      bool refused = false;
+      while (daemon.next_result(answer)) {
+        if (answer.accepted) continue;
+        repeat.faults.push_back("repeat refused: " + std::string(answer.reason));
+        refused = true;
+      }
+      if (refused) {
+        left_repeat = true;
+        break;
+      }
+      const TrajectorySample s = sample(repeat_truth, odometry);
+      if (daemon.mode() == app::Mode::kRepeat) {
+        const double e = distance(s.estimate, s.truth);
+        error_sum += e;
+        ++error_count;
+        repeat.loc_error_max_m = std::max(repeat.loc_error_max_m, e);
+        repeat.min_clearance_m = std::min(repeat.min_clearance_m, s.clearance_m);
+        if (const planning::Path* path = daemon.repeat_path()) {
+          const planning::Projection pr =
+              path->project(Eigen::Vector2d(s.truth.x, s.truth.y), hint_s, 1.0, 3.0);
+          hint_s = pr.s;
+          cross_sum2 += pr.cross_track * pr.cross_track;
+          ++cross_count;
+          repeat.cross_track_max_m = std::max(repeat.cross_track_max_m, std::abs(pr.cross_track));
+        }
+      }
+      repeat.trajectory.push_back(s);
+      report_progress("repeat", repeat.distance_m);
+      if (submitted && daemon.mode() != app::Mode::kRepeat && error_count > 0) {
+        left_repeat = true;
+        break;
+      }
+      if (daemon.mode() == app::Mode::kFault) break;
+    }
+    if (!left_repeat) repeat.faults.push_back("repeat did not finish in time");
+    const planning::PlanResult& plan = daemon.last_plan();
+    repeat.plan_status = planning::plan_status_name(plan.status);
+    if (!plan.ok()) repeat.faults.push_back(std::string("no path: ") + repeat.plan_status);
+    repeat.planned_path_length_m = plan.ok() ? plan.path.length() : 0.0;
+    for (double u = 0.0; plan.ok() && u <= plan.path.length(); u += 0.05) {
+      const planning::Pose2 p = plan.path.pose_at(u);
+      result.planned_path.push_back({p.x, p.y, p.heading});
+    }
+    repeat.reached_goal = daemon.arrived();
+    repeat.duration_s = static_cast<double>(t - repeat_start_ns) / kNsPerS;
+    repeat.collisions = plant.collisions() - collisions_before;
+    finish_phase(repeat, error_sum, error_count);
+    repeat.final_error_m =
+        std::hypot(plant.pose().x - world.goal.x(), plant.pose().y - world.goal.y());
+    repeat.cross_track_rms_m = cross_count > 0 ? std::sqrt(cross_sum2 / cross_count) : 0.0;
+    repeat.localization = app::to_string(daemon_opts.localization);
+    repeat.fixes = daemon.fixes();
+    repeat.fixes_applied = daemon.fixes_applied();
+    for (const app::GazeRecord& g : daemon.gaze_records()) {
+      result.gaze.push_back({static_cast<double>(g.time_ns) / kNsPerS, to_pose(g.viewpoint.mean),
+                             g.pan_rad, g.log_det_u, g.log_det_u_forward, g.points_in_view,
+                             planning::to_string(g.rule)});
     }
   }
 
@@ -306,7 +439,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     }
     result.stages.push_back(timing);
   }
-  result.sim_time_s = teach.duration_s;
+  result.sim_time_s = static_cast<double>(t) / kNsPerS;
   result.wall_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return result;

@@ -74,6 +74,23 @@ struct PhaseResult {
   uint64_t fixes = 0;              // range-profile fixes computed
   uint64_t fixes_applied = 0;      // fixes that corrected the pose
   std::vector<MapPointSample> map;
+  // Repeat.
+  bool reached_goal = false;       // the daemon arrived (REPEAT -> IDLE at the path's end)
+  double cross_track_rms_m = 0.0;  // true front-wheel position against the planned path
+  double cross_track_max_m = 0.0;
+  double planned_path_length_m = 0.0;
+  std::string plan_status;  // the planner's answer
+};
+
+// One gaze decision of the repeat run (Kidono et al. Tables 1-2).
+struct GazeSample {
+  double t_s = 0.0;
+  Pose2 viewpoint;
+  double pan_rad = 0.0;
+  double log_det_u = 0.0;          // at the chosen pan
+  double log_det_u_forward = 0.0;  // of a forward-looking camera there
+  int points_in_view = 0;
+  std::string rule;
 };
 
 struct StageTiming {
@@ -85,6 +102,9 @@ struct StageTiming {
 
 struct LockstepResult {
   PhaseResult teach;
+  PhaseResult repeat;
+  std::vector<GazeSample> gaze;
+  std::vector<Pose2> planned_path;  // sampled every 5 cm, for the plot
   uint64_t cycles = 0;
   uint64_t deadline_misses = 0;
   std::vector<StageTiming> stages;

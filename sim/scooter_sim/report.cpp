@@ -49,19 +49,61 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   teach["faults"] = t.faults;
   report["teach"] = teach;
 
+  const PhaseResult& rp = r.repeat;
   Json repeat;
-  for (const char* key : {"reached_goal", "final_error_m", "loc_error_mean_m", "loc_error_max_m",
-                          "cross_track_rms_m", "cross_track_max_m", "min_clearance_m", "collisions",
-                          "path_length_m", "planned_path_length_m", "duration_s"}) {
-    repeat[key] = nullptr;
-  }
-  repeat["faults"] = Json::array();
+  repeat["reached_goal"] = rp.ran ? Json(rp.reached_goal) : Json(nullptr);
+  repeat["final_error_m"] = number_or_null(rp.ran, rp.final_error_m);
+  repeat["loc_error_mean_m"] = number_or_null(rp.ran, rp.loc_error_mean_m);
+  repeat["loc_error_max_m"] = number_or_null(rp.ran, rp.loc_error_max_m);
+  repeat["cross_track_rms_m"] = number_or_null(rp.ran, rp.cross_track_rms_m);
+  repeat["cross_track_max_m"] = number_or_null(rp.ran, rp.cross_track_max_m);
+  repeat["min_clearance_m"] = number_or_null(rp.ran, rp.min_clearance_m);
+  repeat["collisions"] = rp.ran ? Json(rp.collisions) : Json(nullptr);
+  repeat["path_length_m"] = number_or_null(rp.ran, rp.distance_m);
+  repeat["planned_path_length_m"] = number_or_null(rp.ran, rp.planned_path_length_m);
+  repeat["duration_s"] = number_or_null(rp.ran, rp.duration_s);
+  repeat["plan_status"] = rp.ran ? Json(rp.plan_status) : Json(nullptr);
+  repeat["odom_error_final_m"] = number_or_null(rp.ran, rp.odom_error_final_m);
+  repeat["fixes"] = rp.ran ? Json(rp.fixes) : Json(nullptr);
+  repeat["faults"] = rp.faults;
   report["repeat"] = repeat;
 
   Json gaze;
   gaze["policy"] = options.gaze;
-  gaze["viewpoints"] = nullptr;
-  gaze["mean_log_det_U"] = nullptr;
+  gaze["viewpoints"] = rp.ran ? Json(r.gaze.size()) : Json(nullptr);
+  {
+    // Kidono et al. Tables 1-2: the predicted |U| of the chosen pan against a forward camera.
+    double sum = 0.0, sum_forward = 0.0;
+    size_t finite = 0, lower = 0, compared = 0;
+    Json per = Json::array();
+    for (const GazeSample& g : r.gaze) {
+      if (std::isfinite(g.log_det_u)) {
+        sum += g.log_det_u;
+        ++finite;
+      }
+      if (std::isfinite(g.log_det_u) || std::isfinite(g.log_det_u_forward)) {
+        ++compared;
+        if (g.log_det_u < g.log_det_u_forward - 1e-9) ++lower;
+        if (std::isfinite(g.log_det_u_forward)) sum_forward += g.log_det_u_forward;
+      }
+      Json v;
+      v["t_s"] = g.t_s;
+      v["x"] = g.viewpoint.x;
+      v["y"] = g.viewpoint.y;
+      v["pan_deg"] = g.pan_rad * 180.0 / 3.141592653589793;
+      v["log_det_U"] = std::isfinite(g.log_det_u) ? Json(g.log_det_u) : Json(nullptr);
+      v["log_det_U_forward"] =
+          std::isfinite(g.log_det_u_forward) ? Json(g.log_det_u_forward) : Json(nullptr);
+      v["points_in_view"] = g.points_in_view;
+      v["rule"] = g.rule;
+      per.push_back(v);
+    }
+    gaze["mean_log_det_U"] =
+        rp.ran && finite > 0 ? Json(sum / static_cast<double>(finite)) : Json(nullptr);
+    gaze["lower_than_forward"] =
+        rp.ran && compared > 0 ? Json(static_cast<double>(lower) / compared) : Json(nullptr);
+    gaze["per_viewpoint"] = per;
+  }
   report["gaze"] = gaze;
 
   Json timing;
@@ -100,6 +142,7 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
   }
   for (const auto& p : world.route) grow(p.x(), p.y());
   for (const auto& s : r.teach.trajectory) grow(s.truth.x, s.truth.y);
+  for (const auto& s : r.repeat.trajectory) grow(s.truth.x, s.truth.y);
   if (!std::isfinite(x0)) x0 = y0 = 0, x1 = y1 = 1;
   const double margin = 0.5;
   x0 -= margin, y0 -= margin, x1 += margin, y1 += margin;
@@ -125,13 +168,29 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
   }
   for (const auto& p : world.route)
     cv::circle(img, px(p.x(), p.y()), 4, cv::Scalar(180, 180, 180), -1);
+  // Boxes moved between teach and repeat: where they are in repeat, dashed orange.
+  if (r.repeat.ran) {
+    for (const Surface& s : world.surfaces(Phase::kRepeat)) {
+      if (s.box < 0) continue;
+      bool moved = false;
+      for (const auto& m : world.moves) moved = moved || m.box == s.box;
+      if (!moved) continue;
+      const Eigen::Vector2d d = s.b - s.a;
+      const int dashes = std::max(1, static_cast<int>(d.norm() / 0.1));
+      for (int k = 0; k < dashes; k += 2) {
+        const Eigen::Vector2d a = s.a + d * (static_cast<double>(k) / dashes);
+        const Eigen::Vector2d b = s.a + d * (static_cast<double>(k + 1) / dashes);
+        cv::line(img, px(a.x(), a.y()), px(b.x(), b.y()), cv::Scalar(0, 140, 255), 3, cv::LINE_AA);
+      }
+    }
+  }
 
   for (const MapPointSample& m : r.teach.map) {
     cv::circle(img, px(m.x, m.y), 1, cv::Scalar(160, 60, 160), -1);
   }
 
-  const auto draw_track = [&](auto member, const cv::Scalar& colour, int thickness) {
-    const auto& tr = r.teach.trajectory;
+  const auto draw_track = [&](auto member, const cv::Scalar& colour, int thickness,
+                              const std::vector<TrajectorySample>& tr) {
     for (size_t i = 1; i < tr.size(); ++i) {
       const Pose2& a = tr[i - 1].*member;
       const Pose2& b = tr[i].*member;
@@ -139,9 +198,25 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
     }
   };
   const cv::Scalar kTruth(40, 160, 40), kOdometry(40, 40, 220), kEstimate(220, 120, 20);
-  draw_track(&TrajectorySample::odometry, kOdometry, 2);
-  draw_track(&TrajectorySample::estimate, kEstimate, 2);
-  draw_track(&TrajectorySample::truth, kTruth, 2);
+  const cv::Scalar kPlanned(0, 140, 255), kRepeatTruth(20, 90, 20), kGaze(150, 0, 150);
+  draw_track(&TrajectorySample::odometry, kOdometry, 2, r.teach.trajectory);
+  draw_track(&TrajectorySample::estimate, kEstimate, 2, r.teach.trajectory);
+  draw_track(&TrajectorySample::truth, kTruth, 2, r.teach.trajectory);
+  // Repeat: the planned lines and arcs, the driven path, and the gaze at each viewpoint.
+  for (size_t i = 1; i < r.planned_path.size(); ++i) {
+    const Pose2& a = r.planned_path[i - 1];
+    const Pose2& b = r.planned_path[i];
+    cv::line(img, px(a.x, a.y), px(b.x, b.y), kPlanned, 4, cv::LINE_AA);
+  }
+  draw_track(&TrajectorySample::estimate, kEstimate, 1, r.repeat.trajectory);
+  draw_track(&TrajectorySample::truth, kRepeatTruth, 2, r.repeat.trajectory);
+  for (const GazeSample& g : r.gaze) {
+    const double a = g.viewpoint.theta + g.pan_rad;
+    const double len = 0.6;
+    cv::arrowedLine(img, px(g.viewpoint.x, g.viewpoint.y),
+                    px(g.viewpoint.x + len * std::cos(a), g.viewpoint.y + len * std::sin(a)), kGaze,
+                    1, cv::LINE_AA, 0, 0.25);
+  }
   if (!world.route.empty()) {
     cv::circle(img, px(world.route.front().x(), world.route.front().y()), 8, kTruth, 2);
     cv::drawMarker(img, px(world.goal.x(), world.goal.y()), cv::Scalar(0, 0, 0),
@@ -170,11 +245,26 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
   cv::line(img, {20 + bar, ly + 34}, {20 + bar, ly + 46}, cv::Scalar(0, 0, 0), 2);
   cv::putText(img, "1 m", {30 + bar, ly + 46}, cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0),
               1, cv::LINE_AA);
-  const std::string caption = fmt::format(
+  if (r.repeat.ran) {
+    const auto entry2 = [&](int x, const cv::Scalar& colour, const std::string& text) {
+      cv::line(img, {x, ly + 40}, {x + 40, ly + 40}, colour, 3, cv::LINE_AA);
+      cv::putText(img, text, {x + 50, ly + 46}, cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0),
+                  1, cv::LINE_AA);
+    };
+    entry2(260, kPlanned, "planned (repeat)");
+    entry2(520, kRepeatTruth, "driven (repeat)");
+    entry2(760, kGaze, "gaze at viewpoints");
+  }
+  std::string caption = fmt::format(
       "{}: teach {:.1f} m, localization error mean {:.3f} m max {:.3f} m, odometry final "
       "error {:.3f} m",
       world.name, r.teach.distance_m, r.teach.loc_error_mean_m, r.teach.loc_error_max_m,
       r.teach.odom_error_final_m);
+  if (r.repeat.ran) {
+    caption += fmt::format("; repeat {} ({:.2f} m from goal), cross-track rms {:.3f} m",
+                           r.repeat.reached_goal ? "arrived" : "did not arrive",
+                           r.repeat.final_error_m, r.repeat.cross_track_rms_m);
+  }
   cv::putText(img, caption, {20, ly + 80}, cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0), 1,
               cv::LINE_AA);
   std::vector<uint8_t> png;

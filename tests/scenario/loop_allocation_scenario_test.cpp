@@ -3,12 +3,15 @@
 // simulator's own stepping runs outside the guarded scope only where it must).
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <string>
+#include <thread>
 
 #include "app/daemon.hpp"
 #include "config/loader.hpp"
 #include "drivers/mock/can_loopback.hpp"
+#include "estimation/map_file.hpp"
 #include "rt/clock.hpp"
 #include "sim/ground_truth.hpp"
 #include "sim/mock_ecu.hpp"
@@ -77,6 +80,100 @@ TEST(LoopAllocation, TeachCyclesWithStereoAndMapAllocateNothingAfterWarmUp) {
   }
   EXPECT_GT(daemon.stereo_pairs(), pairs + 30);
   EXPECT_GT(daemon.map().size(), 50u);
+}
+
+// The same for the repeat loop: localize on the taught map, follow the planned path, gaze
+// selection each viewpoint. Only the daemon's cycles are guarded (the simulator renders).
+TEST(LoopAllocation, RepeatCyclesWithLocalizationFollowerAndGazeAllocateNothing) {
+  const std::string src =
+      std::getenv("SCOOTER_SOURCE_DIR") ? std::getenv("SCOOTER_SOURCE_DIR") : ".";
+  const config::Config config = config::load_config(src + "/config/sim.toml");
+  const World world = load_world(src + "/sim/worlds/partition.toml");
+  const GroundTruth truth(world, Phase::kTeach);
+  const PlantOptions plant_opts = plant_options(config, 1);
+  Plant plant(plant_opts, world.start, &truth);
+  Person person(world.route, world.teach_speed_mps, world.teach_pan, plant_opts.wheelbase_m,
+                plant_opts.max_steer_rad);
+  app::DaemonOptions options = app::daemon_options(config);
+  drivers::CanLoopbackHub hub(1024);
+  auto& daemon_bus = hub.add_endpoint();
+  auto& ecu_bus = hub.add_endpoint();
+  MockEcu ecu(plant, ecu_bus, MockEcuOptions{});
+  ecu.set_manual(true);
+  StereoRenderer renderer(world, Phase::kTeach, camera_model(options.stereo));
+  SimStereoCamera camera(renderer, 50'000'000);
+  std::string error;
+  ASSERT_TRUE(camera.start(&error));
+  rt::VirtualClock clock(0);
+  app::Daemon daemon(options, app::DaemonBackends{&daemon_bus, nullptr, &camera, nullptr}, clock);
+  estimation::PoseEstimate start;
+  start.mean = Eigen::Vector3d(world.start.x, world.start.y, world.start.theta);
+  daemon.set_pose(start);
+  daemon.request_booted();
+
+  int64_t t = 0;
+  bool guarded = false;
+  uint64_t guarded_cycles = 0;
+  const auto cycles = [&](int n, bool person_drives) {
+    for (int i = 0; i < n * 5; ++i) {
+      clock.set(t);
+      if (person_drives) ecu.set_person_command(person.update(plant.pose(), 0.01), true);
+      ecu.receive(t);
+      plant.step(0.01);
+      t += 10'000'000;
+      clock.set(t);
+      ecu.publish(t);
+      camera.capture(t, plant.pose(), plant.pan());
+      if (t < daemon.executive().next_release_ns()) continue;
+      while (daemon.planner_busy()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      if (guarded) {
+        scooter::test::ExpectNoAllocations guard("a repeat cycle");
+        daemon.step();
+        ++guarded_cycles;
+      } else {
+        daemon.step();
+      }
+    }
+  };
+  for (int i = 0; i < 60 && !(person.finished() && std::abs(plant.speed()) < 1e-3); ++i)
+    cycles(10, true);
+  ecu.set_manual(false);
+  cycles(5, false);
+  ASSERT_EQ(daemon.mode(), app::Mode::kIdle);
+  ASSERT_GT(daemon.map().size(), 50u);
+  // The repeat plan is made off the loop, as scooterd's control thread would.
+  std::vector<estimation::TaughtPathPose> path;
+  for (size_t i = 0; i < daemon.viewpoints().size(); ++i)
+    path.push_back({daemon.viewpoints()[i].timestamp_ns, daemon.viewpoints()[i].pose.mean});
+  const estimation::MapContents taught =
+      estimation::snapshot(daemon.map(), daemon.viewpoints(), path);
+  ASSERT_TRUE(daemon.offer_repeat_plan(std::make_unique<app::RepeatPlan>(
+      taught, options.map, options.viewpoints, options.stereo, options.repeat)));
+  const GroundTruth repeat_truth(world, Phase::kRepeat);
+  plant.set_obstacles(&repeat_truth);
+  plant.place(world.start);
+  renderer.set_phase(Phase::kRepeat);
+  daemon.set_pose(start);
+  cycles(1, false);
+  app::DaemonCommand go;
+  go.kind = app::DaemonCommand::Kind::kGoto;
+  go.x_m = world.goal.x();
+  go.y_m = world.goal.y();
+  ASSERT_TRUE(daemon.submit(go));
+  cycles(20, false);  // warm-up: the plan arrives, the follower and gaze start
+  app::CommandResult answer;
+  ASSERT_TRUE(daemon.next_result(answer));
+  ASSERT_TRUE(answer.accepted) << answer.reason;
+  ASSERT_EQ(daemon.mode(), app::Mode::kRepeat);
+  ASSERT_NE(daemon.repeat_path(), nullptr);
+  const double progress = daemon.follower_output().progress_m;
+  const size_t decisions = daemon.gaze_records().size();
+  guarded = true;
+  cycles(40, false);
+  EXPECT_EQ(guarded_cycles, 40u);
+  EXPECT_GT(daemon.follower_output().progress_m, progress + 0.5);
+  EXPECT_GT(daemon.gaze_records().size(), decisions + 2);
+  EXPECT_GT(daemon.fixes(), 10u);
 }
 
 }  // namespace

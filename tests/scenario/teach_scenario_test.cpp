@@ -97,14 +97,21 @@ TEST(TeachScenario, TheReportHasEveryContractKeyWithNullForWhatWasNotComputed) {
   EXPECT_EQ(r["world"], run.world.name);
 }
 
-TEST(TeachScenario, RepeatIsRefusedClearlyUntilItExists) {
+TEST(TeachScenario, RepeatWithoutAMapAndExploreAreRefusedClearly) {
   const config::Config config = config::load_config(source_dir() + "/config/sim.toml");
   const World world = load_world(source_dir() + "/sim/worlds/lab.toml");
   LockstepOptions options;
   options.scenario = Scenario::kRepeat;
   try {
     run_lockstep(world, config, options, nullptr);
-    FAIL() << "repeat ran";
+    FAIL() << "repeat ran without a map";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("--map"), std::string::npos) << e.what();
+  }
+  options.scenario = Scenario::kExplore;
+  try {
+    run_lockstep(world, config, options, nullptr);
+    FAIL() << "explore ran";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("not available"), std::string::npos) << e.what();
   }

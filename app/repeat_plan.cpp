@@ -1,0 +1,120 @@
+// The repeat phase's prepared state (see repeat_plan.hpp).
+#include "app/repeat_plan.hpp"
+
+#include <Eigen/LU>
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+namespace scooter::app {
+
+RepeatPlan::RepeatPlan(const estimation::MapContents& contents,
+                       const estimation::MapParams& map_params,
+                       const estimation::ViewpointParams& viewpoint_params,
+                       const estimation::StereoParams& stereo, const RepeatOptions& options)
+    : map_(map_params), history_(viewpoint_params) {
+  if (contents.points.empty()) throw std::runtime_error("the map has no object points");
+  estimation::restore(contents, map_, history_);
+  // The grid covers the map and the footprint along the taught path: behind the robot the
+  // camera may never have looked (no points), and outside the grid counts as occupied.
+  std::vector<Eigen::Vector2d> include;
+  const planning::FootprintParams& fp = options.planner.footprint;
+  const double half_w = 0.5 * options.grid.robot_width_m;
+  auto add_footprint = [&](const Eigen::Vector3d& pose) {
+    const Eigen::Vector2d dir(std::cos(pose.z()), std::sin(pose.z()));
+    const Eigen::Vector2d nrm(-dir.y(), dir.x());
+    const Eigen::Vector2d front = pose.head<2>() + fp.front_overhang_m * dir;
+    const Eigen::Vector2d rear = pose.head<2>() - (fp.length_m - fp.front_overhang_m) * dir;
+    for (const Eigen::Vector2d& end : {front, rear}) {
+      include.push_back(end + half_w * nrm);
+      include.push_back(end - half_w * nrm);
+    }
+  };
+  for (const estimation::TaughtPathPose& p : contents.path) add_footprint(p.pose);
+  for (const estimation::StoredViewpoint& v : contents.viewpoints) add_footprint(v.pose.mean);
+  planning::GridMap::Build build = planning::GridMap::from_map(map_, options.grid, include);
+  if (!build.grid) throw std::runtime_error("cannot build the planning grid: " + build.message);
+  // Only what the teach run saw is free: the lines of sight from each viewpoint to the
+  // points it saw, and a corridor along the taught path. The rest is unknown and counts as
+  // occupied (an obstacle never seen, like a thin partition, must not be driven through).
+  const planning::GridMap& geometry = *build.grid;
+  planning::GridMap grid(geometry.origin(), geometry.nx(), geometry.ny(), options.grid);
+  map_.for_each([&](estimation::PointId, const estimation::MapPoint& p) {
+    grid.mark_ellipse(p.position, p.covariance);
+  });
+  std::vector<uint8_t>& known = known_;
+  known.assign(grid.cells(), 0);
+  const auto set_known = [&](const Eigen::Vector2d& q) {
+    const int ix = grid.cell_x(q.x()), iy = grid.cell_y(q.y());
+    if (ix < 0 || iy < 0 || ix >= grid.nx() || iy >= grid.ny()) return;
+    known[static_cast<std::size_t>(iy) * grid.nx() + ix] = 1;
+  };
+  const double res = grid.resolution();
+  for (const estimation::StoredViewpoint& v : contents.viewpoints) {
+    const double c = std::cos(v.pose.mean.z()), sn = std::sin(v.pose.mean.z());
+    const Eigen::Vector2d camera =
+        v.pose.mean.head<2>() +
+        Eigen::Vector2d(c * stereo.head_offset_m.x() - sn * stereo.head_offset_m.y(),
+                        sn * stereo.head_offset_m.x() + c * stereo.head_offset_m.y());
+    for (const uint32_t index : v.seen) {
+      if (index >= contents.points.size()) continue;
+      const Eigen::Vector2d d = contents.points[index].position - camera;
+      const double length = d.norm() - 0.1;  // stop short of the surface
+      for (double u = 0.0; u < length; u += 0.5 * res) set_known(camera + d * (u / d.norm()));
+    }
+  }
+  const double corridor = options.known_corridor_m;
+  const auto carve_corridor = [&](const Eigen::Vector3d& pose) {
+    const Eigen::Vector2d dir(std::cos(pose.z()), std::sin(pose.z()));
+    const Eigen::Vector2d rear = pose.head<2>() - (fp.length_m - fp.front_overhang_m) * dir;
+    const double length = fp.length_m;
+    for (double u = 0.0; u <= length; u += res) {
+      const Eigen::Vector2d centre = rear + u * dir;
+      for (double dx = -corridor; dx <= corridor; dx += res) {
+        for (double dy = -corridor; dy <= corridor; dy += res) {
+          if (dx * dx + dy * dy <= corridor * corridor) set_known(centre + Eigen::Vector2d(dx, dy));
+        }
+      }
+    }
+  };
+  for (const estimation::TaughtPathPose& p : contents.path) carve_corridor(p.pose);
+  for (int iy = 0; iy < grid.ny(); ++iy) {
+    for (int ix = 0; ix < grid.nx(); ++ix) {
+      if (!known[static_cast<std::size_t>(iy) * grid.nx() + ix]) grid.mark_cell(ix, iy);
+    }
+  }
+  grid.finish();
+  grid_ = std::make_shared<const planning::GridMap>(std::move(grid));
+  const planning::ViewModel view(stereo);
+  areas_ = std::make_unique<planning::ObservableAreas>(map_, history_, view, options.areas);
+  gaze_ = std::make_unique<planning::GazeSelector>(map_, *areas_, stereo, options.gaze);
+  worker_ = std::make_unique<planning::PlannerWorker>(grid_, options.planner);
+  if (!contents.path.empty()) {
+    default_goal_ = contents.path.back().pose;
+  } else if (!contents.viewpoints.empty()) {
+    default_goal_ = contents.viewpoints.back().pose.mean;
+  }
+}
+
+RepeatPlan::~RepeatPlan() = default;
+
+const char* RepeatPlan::goal_problem(double x, double y) const {
+  const Eigen::Vector2d goal(x, y);
+  if (!std::isfinite(x) || !std::isfinite(y)) return "goal is not finite";
+  if (!grid_->contains(goal)) return "goal is outside the map";
+  // On an object point's 3-sigma ellipse: on an obstacle the map knows.
+  bool on_point = false;
+  const Eigen::Vector2d r(0.5, 0.5);
+  map_.for_each_in_box(goal - r, goal + r, [&](estimation::PointId, const estimation::MapPoint& p) {
+    const Eigen::Vector2d d = goal - p.position;
+    on_point = on_point || d.dot(p.covariance.inverse() * d) <= 9.0 ||
+               d.norm() < 0.5 * grid_->resolution();
+  });
+  if (on_point) return "goal is inside an obstacle";
+  const int ix = grid_->cell_x(x), iy = grid_->cell_y(y);
+  if (known_[static_cast<std::size_t>(iy) * grid_->nx() + ix] == 0)
+    return "goal is where the teach run saw nothing (unknown space counts as an obstacle)";
+  return "";
+}
+
+}  // namespace scooter::app

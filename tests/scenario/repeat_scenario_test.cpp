@@ -1,0 +1,102 @@
+// Repeat in lockstep (issue 7): teach on the partition world, then the daemon plans the
+// shortest path of lines and arcs on the taught map, follows it with the Stanley follower,
+// localizes against the map and points the head where the map says localization gains most.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include "config/loader.hpp"
+#include "estimation/map_file.hpp"
+#include "rt/atomic_file.hpp"
+#include "sim/scooter_sim/lockstep.hpp"
+#include "sim/scooter_sim/report.hpp"
+#include "sim/world.hpp"
+
+namespace scooter::sim {
+namespace {
+
+std::string source_dir() {
+  const char* dir = std::getenv("SCOOTER_SOURCE_DIR");
+  return dir != nullptr ? dir : ".";
+}
+
+LockstepResult run(const std::string& world_name, Scenario scenario, const std::string& gaze,
+                   const std::string& map_file = "") {
+  const config::Config config = config::load_config(source_dir() + "/config/sim.toml");
+  const World world = load_world(source_dir() + "/sim/worlds/" + world_name + ".toml");
+  LockstepOptions options;
+  options.scenario = scenario;
+  options.seed = 1;
+  options.gaze = gaze;
+  options.map_file = map_file;
+  return run_lockstep(world, config, options, nullptr);
+}
+
+TEST(RepeatScenario, ThePartitionWorldIsRepeatedAlongThePlannedPathWithinTheBars) {
+  const LockstepResult r = run("partition", Scenario::kTeachRepeat, "planned");
+  const PhaseResult& rp = r.repeat;
+  ASSERT_TRUE(rp.ran);
+  EXPECT_TRUE(rp.faults.empty()) << rp.faults.front();
+  EXPECT_EQ(rp.plan_status, "ok");
+  // The bars of issue 7.
+  EXPECT_TRUE(rp.reached_goal);
+  EXPECT_LE(rp.final_error_m, 0.10);
+  EXPECT_LE(rp.cross_track_rms_m, 0.05);
+  EXPECT_EQ(rp.collisions, 0u);
+  EXPECT_GE(rp.min_clearance_m, 0.2);  // planning.motion_error_m
+  EXPECT_GT(rp.planned_path_length_m, 3.0);
+  EXPECT_LE(rp.distance_m, 1.05 * rp.planned_path_length_m);
+  // Localized on the taught map all the way.
+  EXPECT_GT(rp.fixes, 50u);
+  EXPECT_LT(rp.loc_error_mean_m, 0.05);
+  // Gaze: one decision per viewpoint, each at least as good as a forward camera, most better.
+  ASSERT_GT(r.gaze.size(), 5u);
+  size_t lower = 0;
+  for (const GazeSample& g : r.gaze) {
+    EXPECT_LE(g.log_det_u, g.log_det_u_forward + 1e-9) << "at t = " << g.t_s;
+    lower += g.log_det_u < g.log_det_u_forward - 1e-9 ? 1 : 0;
+  }
+  EXPECT_GE(10 * lower, 9 * r.gaze.size());
+}
+
+TEST(RepeatScenario, PlannedGazeLocalizesBetterThanAForwardCamera) {
+  const LockstepResult planned = run("partition", Scenario::kTeachRepeat, "planned");
+  const LockstepResult forward = run("partition", Scenario::kTeachRepeat, "forward");
+  ASSERT_TRUE(planned.repeat.reached_goal);
+  ASSERT_TRUE(forward.repeat.reached_goal);
+  for (const GazeSample& g : forward.gaze) EXPECT_NEAR(g.pan_rad, 0.0, 1e-12);
+  EXPECT_LT(planned.repeat.loc_error_mean_m, forward.repeat.loc_error_mean_m);
+}
+
+TEST(RepeatScenario, ATeachMapSavedToAFileIsRepeatedFromIt) {
+  const std::string file = ::testing::TempDir() + "/scooter_repeat_test.map";
+  std::filesystem::remove(file);
+  const LockstepResult teach = run("partition", Scenario::kTeach, "planned", file);
+  ASSERT_TRUE(std::filesystem::exists(file));
+  const estimation::MapContents saved = estimation::decode_map(rt::read_file(file), file);
+  EXPECT_EQ(saved.points.size(), teach.teach.map_points);
+  EXPECT_FALSE(saved.path.empty());
+  const LockstepResult repeat = run("partition", Scenario::kRepeat, "planned", file);
+  EXPECT_FALSE(repeat.teach.ran);
+  EXPECT_TRUE(repeat.repeat.reached_goal);
+  EXPECT_LE(repeat.repeat.final_error_m, 0.10);
+  std::filesystem::remove(file);
+}
+
+TEST(RepeatScenario, ACorruptMapFileIsRefusedWithItsReason) {
+  const std::string file = ::testing::TempDir() + "/scooter_corrupt.map";
+  const std::string junk = "not a map";
+  rt::write_file_atomically(file, {reinterpret_cast<const uint8_t*>(junk.data()), junk.size()});
+  try {
+    run("partition", Scenario::kRepeat, "planned", file);
+    FAIL() << "a corrupt map was repeated";
+  } catch (const estimation::MapFileError& e) {
+    EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(file);
+}
+
+}  // namespace
+}  // namespace scooter::sim
