@@ -293,6 +293,7 @@ void Daemon::localize(const rt::Deadline& deadline) {
   ++fixes_;
   if (options_.localization == LocalizationMethod::kReset) {
     if (!fix_.accepted) return;
+    if (options_.reset_when_due && !estimation::region_reset_due(predicted, fix_)) return;
     robot_.set_pose(estimation::apply_fix_region_reset(predicted, fix_));
     fix_applied_ = true;
     ++fixes_applied_;

@@ -101,7 +101,14 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.localizer.min_fix_sigma_m = c.get_double("localization.min_fix_sigma_m");
   o.localizer.min_fix_sigma_rad = c.get_double("localization.min_fix_sigma_deg") * kRad;
   o.localizer.max_residual_m = c.get_double("localization.max_residual_m");
+  o.localizer.bin_merge_m = c.get_double("localization.bin_merge_m");
+  o.localizer.unknown_at_mean = c.get_bool("localization.unknown_at_mean");
+  o.localizer.reset_to_first_level = c.get_bool("localization.reset_to_first_level");
+  o.localizer.fix_covariance = c.get_string("localization.fix_covariance") == "curvature"
+                                   ? estimation::FixCovariance::kCurvature
+                                   : estimation::FixCovariance::kSpread;
   o.localization_gate_chi2 = c.get_double("localization.gate_chi2");
+  o.reset_when_due = c.get_bool("localization.reset_when_due");
   o.camera_fps = c.get_double("camera.fps");
   ReloadableOptions& r = o.reloadable;
   r.odometry_stale_ns = ms_to_ns(c.get_double("safety.odometry_stale_ms"));

@@ -63,6 +63,7 @@ struct DaemonOptions {
   estimation::LocalizerParams localizer;
   LocalizationMethod localization = LocalizationMethod::kEkf;
   double localization_gate_chi2 = 16.27;
+  bool reset_when_due = true;  // region reset only when estimation::region_reset_due()
   estimation::ViewpointParams viewpoints;
   double camera_fps = 20.0;
   ReloadableOptions reloadable;

@@ -112,6 +112,11 @@ constexpr KeySpec kSchema[] = {
   real("localization.min_fix_sigma_deg", 0.5, 0.0, 10.0, "deg", kRestart, "EKF: added to a fix's heading standard deviation"),
   real("localization.max_residual_m", 0.5, 0.01, 10.0, "m", kRestart, "Eq. 11's per-direction difference is capped at this, so directions the map does not know yet do not drown the ones that match"),
   real("localization.max_range_m", 6.0, 0.1, 100.0, "m", kRestart, "Range of the range profiles compared (the paper's 6 m)"),
+  text("localization.fix_covariance", "spread", "spread|curvature", kRestart, "EKF: a fix's uncertainty from the likelihood-weighted spread of the first search level's candidates (a flat similarity surface, as along a corridor, carries no information) or from a quadratic fit of the surface's curvature"),
+  boolean("localization.unknown_at_mean", true, kRestart, "A direction with an object where the map has no point yet costs the mean difference of the directions the map knows (false: max_residual_m, which pulls teach fixes backwards, towards where the map is known)"),
+  boolean("localization.reset_to_first_level", true, kRestart, "Region reset: the uncertainty region circumscribes the subregion chosen at the first search level, as in the paper's one-level search (false: the finest level's, far smaller than a fix's real error)"),
+  boolean("localization.reset_when_due", true, kRestart, "Region reset: only when the predicted position region has grown larger than the one it resets to (the paper's once per viewpoint); false: at every fix"),
+  real("localization.bin_merge_m", 0.1, 0.0, 1.0, "m", kRestart, "A bin of the map's range profile takes the mean range of its map points within this of the nearest one (the nearest alone is biased towards the camera); 0 = the nearest"),
 
   real("head.pan_min_deg", -90.0, -180.0, 180.0, "deg", kRestart, "Right-most pan angle (+ = left)"),
   real("head.pan_max_deg", 90.0, -180.0, 180.0, "deg", kRestart, "Left-most pan angle (+ = left)"),

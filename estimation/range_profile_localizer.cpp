@@ -18,6 +18,9 @@ void require(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument("range-profile localizer: " + what);
 }
 
+// A bin of the map's profile with no map point near its direction.
+constexpr double kNoMapPoint = -1.0;
+
 Eigen::Matrix2d rotation(double theta) {
   Eigen::Matrix2d r;
   r << std::cos(theta), -std::sin(theta), std::sin(theta), std::cos(theta);
@@ -84,6 +87,8 @@ RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : pa
   require(std::isfinite(params.min_alpha), "min_alpha must be finite");
   require(std::isfinite(params.measurement_inflation) && params.measurement_inflation > 0.0,
           "measurement_inflation must be > 0");
+  require(std::isfinite(params.bin_merge_m) && params.bin_merge_m >= 0.0,
+          "bin_merge_m must be >= 0, got " + std::to_string(params.bin_merge_m));
   require(std::isfinite(params.max_residual_m) && params.max_residual_m > 0.0,
           "max_residual_m must be > 0");
   require(std::isfinite(params.min_fix_sigma_m) && params.min_fix_sigma_m >= 0.0,
@@ -91,6 +96,10 @@ RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : pa
   require(std::isfinite(params.min_fix_sigma_rad) && params.min_fix_sigma_rad >= 0.0,
           "min_fix_sigma_rad must be >= 0");
   nearby_.reserve(params.max_nearby_points);
+  point_bin_.resize(params.max_nearby_points);
+  point_range_.resize(params.max_nearby_points);
+  bin_sum_.resize(params.max_profile_bins);
+  bin_count_.resize(params.max_profile_bins);
   scored_.reserve(params.max_scored_directions);
   bins_.resize(params.max_profile_bins);
   exact_.resize(params.max_profile_bins);
@@ -99,6 +108,7 @@ RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : pa
   level_scores_.resize(per_level);
   level_orientations_.resize(per_level);
   first_level_scores_.resize(per_level);
+  orientation_scores_.resize(static_cast<std::size_t>(params.max_orientations | 1));
 }
 
 void RangeProfileLocalizer::gather(const ObjectMap& map, const Frame& frame, LocalizationFix& fix) {
@@ -153,14 +163,32 @@ void RangeProfileLocalizer::cast(const Eigen::Vector2d& camera, const Frame& fra
   constexpr double kEmpty = std::numeric_limits<double>::infinity();
   std::fill(exact_.begin(), exact_.begin() + count, kEmpty);
   const double range2 = range * range;
-  for (const Eigen::Vector2d& p : nearby_) {
-    const Eigen::Vector2d v = p - camera;
+  for (std::size_t i = 0; i < nearby_.size(); ++i) {
+    const Eigen::Vector2d v = nearby_[i] - camera;
     const double r2 = v.squaredNorm();
+    point_bin_[i] = -1;
     if (r2 > range2 || r2 < 1e-6) continue;
     const double rel = wrap_angle(std::atan2(v.y(), v.x()) - frame.predicted.z()) - frame.rel_lo;
     const int own = static_cast<int>(std::floor(rel * inv_bin));
     if (own < 0 || own > last) continue;
-    exact_[own] = std::min(exact_[own], std::sqrt(r2));
+    point_bin_[i] = own;
+    point_range_[i] = std::sqrt(r2);
+    exact_[own] = std::min(exact_[own], point_range_[i]);
+  }
+  // The nearest point of a bin is biased towards the camera (the minimum of noisy samples of
+  // one surface); the bin takes the mean of the points within bin_merge_m of the nearest.
+  if (params_.bin_merge_m > 0.0) {
+    std::fill(bin_sum_.begin(), bin_sum_.begin() + count, 0.0);
+    std::fill(bin_count_.begin(), bin_count_.begin() + count, 0);
+    for (std::size_t i = 0; i < nearby_.size(); ++i) {
+      const int own = point_bin_[i];
+      if (own < 0 || point_range_[i] > exact_[own] + params_.bin_merge_m) continue;
+      bin_sum_[own] += point_range_[i];
+      ++bin_count_[own];
+    }
+    for (int i = 0; i < count; ++i) {
+      if (bin_count_[i] > 1) exact_[i] = bin_sum_[i] / bin_count_[i];
+    }
   }
   std::copy(exact_.begin(), exact_.begin() + count, bins_.begin());
   const double tolerance = params_.surface_tolerance_m;
@@ -193,7 +221,7 @@ void RangeProfileLocalizer::cast(const Eigen::Vector2d& camera, const Frame& fra
     const int l = left_event_[i], r = next_filled;
     const int dl = l >= 0 ? i - l : count, dr = r >= 0 ? r - i : count;
     const int nearest = dl <= dr ? l : r;
-    double value = range;
+    double value = kNoMapPoint;
     if (nearest >= 0) {
       const double rn = bins_[nearest];
       if (std::min(dl, dr) * bin * rn <= 0.5 * params_.point_gap_m) value = std::min(rn, range);
@@ -205,24 +233,41 @@ void RangeProfileLocalizer::cast(const Eigen::Vector2d& camera, const Frame& fra
 // Kidono Eq. (11): S = sum over theta of |D_o(theta) - D_m(theta + offset)|, the map's
 // profile interpolated linearly between bin centres.
 double RangeProfileLocalizer::score_at(const RangeProfile& observed, const Frame& frame,
-                                       double offset_rad) const {
+                                       double offset_rad, std::size_t* known_out) const {
   const double inv_bin = 1.0 / params_.profile_bin_rad;
   const int last = frame.bin_count - 1;
   double sum = 0.0;
+  std::size_t unknown = 0;
   for (const uint32_t k : scored_) {
     const double f = (observed.bearing_rad[k] + offset_rad - frame.rel_lo) * inv_bin - 0.5;
     const double fl = std::floor(f);
     const int i0 = std::clamp(static_cast<int>(fl), 0, last);
     const int i1 = std::min(i0 + 1, last);
     const double t = std::clamp(f - fl, 0.0, 1.0);
-    const double predicted = (1.0 - t) * bins_[i0] + t * bins_[i1];
-    // Eq. (11), each direction's difference capped: a direction the map does not know yet
-    // (teach) or where a box moved (repeat) then costs the same at every candidate instead
-    // of drowning the directions that do match.
+    const double b0 = bins_[i0], b1 = bins_[i1];
+    if (b0 == kNoMapPoint || b1 == kNoMapPoint) {
+      ++unknown;
+      continue;
+    }
+    const double predicted = (1.0 - t) * b0 + t * b1;
+    // Eq. (11), each direction's difference capped: a direction where a box moved (repeat)
+    // or a false match costs the same at every candidate instead of drowning the rest.
     sum += std::min(std::abs(std::min(observed.range_m[k], frame.range) - predicted),
                     params_.max_residual_m);
   }
-  return sum;
+  // A direction with an object where the map has no point at all is one the map does not
+  // know yet: in teach the map always ends ahead of the robot. Charged the full residual,
+  // such directions pull every fix backwards (candidates behind the robot see more of the
+  // known map). They are charged unknown_cost_ instead, the mean residual of the known
+  // directions at the predicted pose: one constant for every candidate of the search, so
+  // a candidate gains by covering a direction only if it matches there better than that.
+  if (known_out != nullptr) *known_out = scored_.size() - unknown;
+  return sum + static_cast<double>(unknown) * unknown_cost_;
+}
+
+double RangeProfileLocalizer::score_at(const RangeProfile& observed, const Frame& frame,
+                                       double offset_rad) const {
+  return score_at(observed, frame, offset_rad, nullptr);
 }
 
 // Kidono Eq. (12): the best orientation for the candidate whose profile is in bins_.
@@ -237,6 +282,97 @@ double RangeProfileLocalizer::score(const RangeProfile& observed, const Frame& f
     }
   }
   return best;
+}
+
+// The fix's information from the spread of the likelihood over the candidates of the first
+// level, which spans the whole uncertainty region. S is a Laplace negative log-likelihood
+// with scale b = S*/N (the mean absolute residual), inflated for correlated neighbouring
+// columns, so candidate i weighs exp(-(S_i - S*) / (inflation b)). The weighted spread W
+// of the candidates is the likelihood seen through the window of the grid (spread U, a
+// Gaussian window as an approximation): the likelihood's information is W^-1 - U^-1, zero
+// where the similarity surface is flat across the region (along a corridor), never
+// negative. A peak inside one cell is resolved no finer than the cell (W + cell^2/12).
+Eigen::Matrix2d RangeProfileLocalizer::spread_information(double mean_residual,
+                                                          const Eigen::Vector2d& half) const {
+  const int n = params_.subdivisions;
+  if (n < 2) return Eigen::Matrix2d::Zero();
+  const double temperature = params_.measurement_inflation * std::max(mean_residual, 1e-4);
+  double best = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < n * n; ++i) best = std::min(best, level_scores_[i]);
+  double total = 0.0;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d second = Eigen::Matrix2d::Zero();
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) {
+      const Eigen::Vector2d local(-half(0) + (2 * a + 1) * half(0) / n,
+                                  -half(1) + (2 * b + 1) * half(1) / n);
+      const double w = std::exp(-(level_scores_[a * n + b] - best) / temperature);
+      total += w;
+      mean += w * local;
+      second += w * local * local.transpose();
+    }
+  }
+  mean /= total;
+  const Eigen::Vector2d cell = 2.0 * half / n;
+  Eigen::Matrix2d spread = second / total - mean * mean.transpose();
+  spread.diagonal() += cell.cwiseProduct(cell) / 12.0;
+  const Eigen::Vector2d window = cell.cwiseProduct(cell) * (n * n - 1) / 12.0;
+  Eigen::Matrix2d info = spread.inverse();
+  info.diagonal() -= window.cwiseInverse();
+  // Clamp to positive semi-definite: a direction the grid cannot tell apart carries nothing.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(0.5 * (info + info.transpose()));
+  const Eigen::Vector2d values = eigen.eigenvalues().cwiseMax(0.0);
+  return eigen.eigenvectors() * values.asDiagonal() * eigen.eigenvectors().transpose();
+}
+
+// The same for the orientation, over every orientation scored at the fix's position.
+double RangeProfileLocalizer::orientation_information(const RangeProfile& observed,
+                                                      const Frame& frame, double n_scored) const {
+  if (frame.orient_count < 3) return 0.0;
+  double best = std::numeric_limits<double>::infinity();
+  for (int j = 0; j < frame.orient_count; ++j) {
+    orientation_scores_[j] = score_at(observed, frame, -frame.orient_half + j * frame.orient_step);
+    best = std::min(best, orientation_scores_[j]);
+  }
+  const double temperature = params_.measurement_inflation * std::max(best / n_scored, 1e-4);
+  double total = 0.0, mean = 0.0, second = 0.0;
+  for (int j = 0; j < frame.orient_count; ++j) {
+    const double offset = -frame.orient_half + j * frame.orient_step;
+    const double w = std::exp(-(orientation_scores_[j] - best) / temperature);
+    total += w;
+    mean += w * offset;
+    second += w * offset * offset;
+  }
+  mean /= total;
+  const double step2 = frame.orient_step * frame.orient_step;
+  const double spread = second / total - mean * mean + step2 / 12.0;
+  const double window = step2 * (frame.orient_count * frame.orient_count - 1) / 12.0;
+  return std::max(1.0 / spread - 1.0 / window, 0.0);
+}
+
+// The fix's measurement in information form (flat directions have none), plus the floor
+// min_fix_sigma as a covariance added to it: (L^-1 + F)^-1 = L (I + F L)^-1.
+void RangeProfileLocalizer::set_spread_measurement(const Eigen::Matrix2d& position_info,
+                                                   double orientation_info,
+                                                   LocalizationFix& fix) const {
+  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+  info.topLeftCorner<2, 2>() = position_info;
+  info(2, 2) = orientation_info;
+  Eigen::Matrix3d floor = Eigen::Matrix3d::Zero();
+  floor.diagonal() << params_.min_fix_sigma_m * params_.min_fix_sigma_m,
+      params_.min_fix_sigma_m * params_.min_fix_sigma_m,
+      params_.min_fix_sigma_rad * params_.min_fix_sigma_rad;
+  info = info * (Eigen::Matrix3d::Identity() + floor * info).inverse();
+  fix.measurement_information = 0.5 * (info + info.transpose());
+  // For display: the covariance, with directions of no information shown as kFlatVariance.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(fix.measurement_information);
+  Eigen::Vector3d variance;
+  for (int i = 0; i < 3; ++i) {
+    const double v = eigen.eigenvalues()(i);
+    variance(i) = v > 1.0 / kFlatVariance ? 1.0 / v : kFlatVariance;
+  }
+  fix.measurement_covariance =
+      eigen.eigenvectors() * variance.asDiagonal() * eigen.eigenvectors().transpose();
 }
 
 LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const RangeProfile& observed,
@@ -319,6 +455,17 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
 
   const int n = params_.subdivisions;
   const Eigen::Vector2d offset_camera = frame.rot * frame.origin;
+  unknown_cost_ = params_.max_residual_m;
+  if (params_.unknown_at_mean) {
+    cast(predicted.mean.head<2>() + offset_camera, frame);
+    std::size_t known = 0;
+    const double s = score_at(observed, frame, 0.0, &known);  // unknown ones at the cap
+    const double unknown = static_cast<double>(scored_.size() - known);
+    if (known > 0) {
+      unknown_cost_ =
+          std::min((s - unknown * params_.max_residual_m) / known, params_.max_residual_m);
+    }
+  }
   Eigen::Vector2d centre = predicted.mean.head<2>();
   Eigen::Vector2d best_position = centre;
   int best_orientation = frame.orient_count / 2;
@@ -327,6 +474,8 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
   Eigen::Vector2d chosen_half = half;
   bool have_surface = false;
   Eigen::Matrix2d surface_cov_local = Eigen::Matrix2d::Zero();
+  Eigen::Matrix2d spread_info_local = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d first_chosen_half = half / n;
 
   for (int level = 0; level < params_.max_levels; ++level) {
     if (level > 0 &&
@@ -355,8 +504,10 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
       }
     }
     fix.positions += n * n;
-    if (level == 0)
+    if (level == 0) {
       std::copy(level_scores_.begin(), level_scores_.end(), first_level_scores_.begin());
+      spread_info_local = spread_information(level_best / n_scored, half);
+    }
 
     // The curvature of S over this level's grid: a least-squares quadratic in the local
     // axes, S = c + g^T d + d^T A d / 2, accumulated as fixed-size normal equations.
@@ -399,7 +550,8 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
     orient_last =
         std::min(frame.orient_count - 1, best_orientation + params_.orientation_refine_steps);
     centre = level_best_position;
-    chosen_half = half / n;                               // the chosen subregion
+    chosen_half = half / n;  // the chosen subregion
+    if (level == 0) first_chosen_half = chosen_half;
     half = chosen_half * (1.0 + params_.refine_overlap);  // next search: it and a margin
     fix.levels = level + 1;
   }
@@ -432,6 +584,10 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
                         frame.orient_step * frame.orient_step / 12.0;
     }
   }
+  double orientation_info = 0.0;
+  if (params_.fix_covariance == FixCovariance::kSpread) {
+    orientation_info = orientation_information(observed, frame, n_scored);
+  }
   const double theta = wrap_angle(predicted.mean.z() + offset);
   // The search ran over camera centres; the robot's front wheel is behind the camera.
   const Eigen::Vector2d camera = best_position + offset_camera;
@@ -459,13 +615,24 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
   // semi-axes sqrt(2) h; that ellipse is the region_sigma one.
   Eigen::Matrix2d region_local = Eigen::Matrix2d::Zero();
   for (int a = 0; a < 2; ++a) {
-    region_local(a, a) = std::pow(std::sqrt(2.0) * chosen_half(a) / params_.region_sigma, 2);
+    // The paper's search has one level; the refined subregion of the later levels is far
+    // smaller than the fix's real error, and a reset to it makes the next search region
+    // too small to contain the truth. So the first level's chosen subregion is the one.
+    const double h = params_.reset_to_first_level ? first_chosen_half(a) : chosen_half(a);
+    region_local(a, a) = std::pow(std::sqrt(2.0) * h / params_.region_sigma, 2);
   }
   fix.region_covariance.setZero();
   fix.region_covariance.topLeftCorner<2, 2>() = axes * region_local * axes.transpose();
   fix.region_covariance(2, 2) = frame.orient_step * frame.orient_step / 12.0;
 
   fix.surface_curvature_ok = have_surface;
+  if (params_.fix_covariance == FixCovariance::kSpread) {
+    set_spread_measurement(axes * spread_info_local * axes.transpose(), orientation_info, fix);
+    fix.valid = true;
+    fix.accepted = fix.alpha >= params_.min_alpha;
+    fix.reason = fix.accepted ? "" : "fix not distinct enough (alpha below min_alpha)";
+    return fix;
+  }
   fix.measurement_covariance.setZero();
   const Eigen::Matrix2d position_cov =
       have_surface ? Eigen::Matrix2d(axes * surface_cov_local * axes.transpose())
@@ -477,6 +644,7 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
   fix.measurement_covariance(0, 0) += params_.min_fix_sigma_m * params_.min_fix_sigma_m;
   fix.measurement_covariance(1, 1) += params_.min_fix_sigma_m * params_.min_fix_sigma_m;
   fix.measurement_covariance(2, 2) += params_.min_fix_sigma_rad * params_.min_fix_sigma_rad;
+  fix.measurement_information = fix.measurement_covariance.inverse();
 
   fix.valid = true;
   fix.accepted = fix.alpha >= params_.min_alpha;
@@ -510,17 +678,30 @@ std::vector<double> RangeProfileLocalizer::predicted_profile(
     const int i0 = std::clamp(static_cast<int>(std::floor(f)), 0, frame.bin_count - 1);
     const int i1 = std::min(i0 + 1, frame.bin_count - 1);
     const double t = std::clamp(f - std::floor(f), 0.0, 1.0);
-    out.push_back((1.0 - t) * bins_[i0] + t * bins_[i1]);
+    const double b0 = bins_[i0] == kNoMapPoint ? frame.range : bins_[i0];
+    const double b1 = bins_[i1] == kNoMapPoint ? frame.range : bins_[i1];
+    out.push_back((1.0 - t) * b0 + t * b1);
   }
   return out;
 }
 
-PoseEstimate apply_fix_region_reset(const PoseEstimate& predicted, const LocalizationFix& fix) {
-  if (!fix.accepted) return predicted;
+bool region_reset_due(const PoseEstimate& predicted, const LocalizationFix& fix) {
+  // The paper localizes once per viewpoint, after the motion has grown the region; a reset
+  // at every frame replaces the pose by each fix's noise and the map drifts with it.
+  return fix.region_covariance.topLeftCorner<2, 2>().determinant() <
+         predicted.covariance.topLeftCorner<2, 2>().determinant();
+}
+
+PoseEstimate apply_fix_region_reset(const PoseEstimate& predicted, const LocalizationFix& fix,
+                                    bool only_when_due) {
+  if (!fix.accepted || (only_when_due && !region_reset_due(predicted, fix))) return predicted;
   return {fix.pose, fix.region_covariance};
 }
 
-// A direct measurement z = (x, y, theta) with H = I: K = P (P + R)^-1, Joseph form.
+// A direct measurement z = (x, y, theta) with H = I and information L (possibly singular:
+// a direction without information is not corrected): P+ = (P^-1 + L)^-1 written as
+// P - P L (I + P L)^-1 P, the gain K = P+ L, and the NIS against S = P + L^-1, that is
+// v^T L (I + P L)^-1 v, which stays finite where L has no information.
 EkfUpdate apply_fix_ekf(const PoseEstimate& predicted, const LocalizationFix& fix,
                         double gate_chi2) {
   EkfUpdate out;
@@ -528,18 +709,19 @@ EkfUpdate apply_fix_ekf(const PoseEstimate& predicted, const LocalizationFix& fi
   if (!fix.accepted) return out;
   Eigen::Vector3d innovation = fix.pose - predicted.mean;
   innovation.z() = wrap_angle(innovation.z());
-  const Eigen::Matrix3d s = predicted.covariance + fix.measurement_covariance;
-  const Eigen::LDLT<Eigen::Matrix3d> s_ldlt(s);
-  if (s_ldlt.info() != Eigen::Success || !s_ldlt.isPositive()) return out;
-  out.nis = innovation.dot(s_ldlt.solve(innovation));
-  if (!(out.nis <= gate_chi2)) return out;
-  const Eigen::Matrix3d gain = s_ldlt.solve(predicted.covariance).transpose();  // P S^-1
+  const Eigen::Matrix3d& info = fix.measurement_information;
+  const Eigen::Matrix3d& p = predicted.covariance;
+  if (!info.allFinite() || !p.allFinite()) return out;
+  const Eigen::PartialPivLU<Eigen::Matrix3d> lu(Eigen::Matrix3d::Identity() + p * info);
+  if (!(std::abs(lu.determinant()) > 1e-12)) return out;
+  const Eigen::Matrix3d m = lu.inverse();  // (I + P L)^-1
+  out.nis = innovation.dot(info * (m * innovation));
+  if (!(out.nis <= gate_chi2) || !std::isfinite(out.nis)) return out;
+  const Eigen::Matrix3d posterior = m * p;  // (I + P L)^-1 P = (P^-1 + L)^-1
+  const Eigen::Matrix3d gain = posterior * info;
   out.pose.mean = predicted.mean + gain * innovation;
   out.pose.mean.z() = wrap_angle(out.pose.mean.z());
-  const Eigen::Matrix3d i_k = Eigen::Matrix3d::Identity() - gain;
-  Eigen::Matrix3d cov = i_k * predicted.covariance * i_k.transpose() +
-                        gain * fix.measurement_covariance * gain.transpose();
-  out.pose.covariance = 0.5 * (cov + cov.transpose());
+  out.pose.covariance = 0.5 * (posterior + posterior.transpose());
   out.applied = true;
   return out;
 }

@@ -27,6 +27,14 @@ struct SearchDeadline {
   bool expired() const { return now_ns != nullptr && now_ns(context) >= at_ns; }
 };
 
+// How a fix's uncertainty is derived from the similarity surface: the likelihood-weighted
+// spread of the first level's candidates (flat directions carry no information), or a
+// quadratic fit of the surface's curvature around the best candidate.
+enum class FixCovariance : uint8_t { kSpread, kCurvature };
+
+// A variance standing for "no information" where a covariance is shown (m^2 or rad^2).
+inline constexpr double kFlatVariance = 1.0e4;
+
 struct LocalizerParams {
   int subdivisions = 3;                          // n x n subregions per level (paper: 3 x 3)
   double region_sigma = 3.0;                     // the uncertainty region is +-3 sigma
@@ -42,17 +50,22 @@ struct LocalizerParams {
   std::size_t max_scored_directions = 240;  // observed directions used in Eq. (11), evenly
   std::size_t min_scored_directions = 40;   // fewer directions with an object: no fix
   double profile_bin_rad = 0.0044;          // resolution of the predicted range profile
-  double point_gap_m = 0.15;                // largest gap between neighbouring points of a surface
-  double surface_tolerance_m = 0.3;         // range step between neighbouring samples of a surface
-  double refine_overlap = 0.5;              // next level searches the chosen subregion grown by
-                                            // this fraction (0 = strictly inside it)
-  double max_range_m = 6.0;                 // the paper's 6 m
+  double bin_merge_m = 0.1;          // a bin's range: mean of its points within this of the nearest
+  double point_gap_m = 0.15;         // largest gap between neighbouring points of a surface
+  double surface_tolerance_m = 0.3;  // range step between neighbouring samples of a surface
+  double refine_overlap = 0.5;       // next level searches the chosen subregion grown by
+                                     // this fraction (0 = strictly inside it)
+  double max_range_m = 6.0;          // the paper's 6 m
   std::size_t max_nearby_points = 50'000;
   std::size_t max_profile_bins = 4096;
   double min_alpha = 0.0;                       // fixes less distinct than this are not accepted
   double surface_min_spacing_m = 0.02;          // fit the similarity surface on no finer a grid
   double surface_min_orientation_rad = 0.0175;  // and over no less than +-1 deg
   double max_residual_m = 0.5;                  // Eq. (11) per-direction difference capped at this
+  bool unknown_at_mean = true;  // a direction the map has no point in costs the mean residual
+                                // of the known ones at the prediction (false: max_residual_m)
+  FixCovariance fix_covariance = FixCovariance::kSpread;
+  bool reset_to_first_level = true;    // region reset: circumscribe the first level's subregion
   double min_fix_sigma_m = 0.03;       // added to a fix's position standard deviation (EKF)
   double min_fix_sigma_rad = 0.0087;   // and to its heading's (0.5 deg)
   double measurement_inflation = 4.0;  // neighbouring columns see the same surface: their
@@ -78,8 +91,10 @@ struct LocalizationFix {
   double orientation_halfwidth_rad = 0.0;
   // The paper's reset: the 3-sigma ellipse circumscribing the chosen subregion.
   Eigen::Matrix3d region_covariance = Eigen::Matrix3d::Zero();
-  // From the curvature of the similarity surface around the fix (for the EKF).
+  // The fix as a measurement (EKF): its information (inverse covariance; singular where the
+  // surface is flat) and its covariance (kFlatVariance along directions without information).
   Eigen::Matrix3d measurement_covariance = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d measurement_information = Eigen::Matrix3d::Zero();
   bool surface_curvature_ok = false;  // false: the region covariance was used instead
 };
 
@@ -106,9 +121,21 @@ class RangeProfileLocalizer {
   double score(const RangeProfile& observed, const Frame& frame, int first, int last,
                int* best_orientation);
   double score_at(const RangeProfile& observed, const Frame& frame, double offset_rad) const;
+  double score_at(const RangeProfile& observed, const Frame& frame, double offset_rad,
+                  std::size_t* known_out) const;
+  Eigen::Matrix2d spread_information(double mean_residual, const Eigen::Vector2d& half) const;
+  double orientation_information(const RangeProfile& observed, const Frame& frame,
+                                 double n_scored) const;
+  void set_spread_measurement(const Eigen::Matrix2d& position_info, double orientation_info,
+                              LocalizationFix& fix) const;
 
   LocalizerParams params_;
+  double unknown_cost_ = 0.0;  // Eq. (11) charge of a direction the map has no point in
   std::vector<Eigen::Vector2d> nearby_;
+  std::vector<int> point_bin_;  // per nearby point: its bin in the last cast, or -1
+  std::vector<double> point_range_;
+  std::vector<double> bin_sum_;
+  std::vector<int> bin_count_;
   std::vector<uint32_t> scored_;  // observed directions scored by Eq. (11)
   std::vector<double> bins_;
   std::vector<double> exact_;
@@ -116,18 +143,24 @@ class RangeProfileLocalizer {
   std::vector<double> level_scores_;
   std::vector<int> level_orientations_;
   std::vector<double> first_level_scores_;
+  mutable std::vector<double> orientation_scores_;
 };
 
 // The paper's use of a fix: the pose becomes the fix, the position uncertainty region is
 // reset to circumscribe the chosen subregion, orientation uncertainty to the search step.
-PoseEstimate apply_fix_region_reset(const PoseEstimate& predicted, const LocalizationFix& fix);
+// With only_when_due, the pose is returned unchanged unless region_reset_due().
+PoseEstimate apply_fix_region_reset(const PoseEstimate& predicted, const LocalizationFix& fix,
+                                    bool only_when_due = false);
+// True when the predicted position region is larger (determinant) than the one the reset
+// would set: the paper's once-per-viewpoint reset rather than one per frame.
+bool region_reset_due(const PoseEstimate& predicted, const LocalizationFix& fix);
 
 struct EkfUpdate {
   PoseEstimate pose;
   bool applied = false;
   double nis = 0.0;  // normalized innovation squared
 };
-// The fix as a direct measurement of (x, y, theta) with fix.measurement_covariance;
+// The fix as a direct measurement of (x, y, theta) with fix.measurement_information;
 // rejected (pose unchanged) when its NIS exceeds gate_chi2 (3 degrees of freedom).
 EkfUpdate apply_fix_ekf(const PoseEstimate& predicted, const LocalizationFix& fix,
                         double gate_chi2 = 16.27);

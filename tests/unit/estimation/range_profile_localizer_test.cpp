@@ -6,6 +6,7 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "tests/unit/estimation/synthetic_scene.hpp"
@@ -151,8 +152,152 @@ TEST(RangeProfileLocalizer, MeasurementCovarianceFollowsTheShapeOfTheSimilarityS
   const auto update = apply_fix_ekf(predicted, fix);
   ASSERT_TRUE(update.applied);
   EXPECT_LT(std::abs(update.pose.mean.y() - truth.y()), 0.03);
-  EXPECT_LT(update.pose.covariance(1, 1), 0.25 * predicted.covariance(1, 1));
+  // The spread model resolves a peak no finer than the first level's cell (2 sigma of the
+  // prior here), so one fix shrinks the across variance by about 3x, not more.
+  EXPECT_LT(update.pose.covariance(1, 1), 0.4 * predicted.covariance(1, 1));
   EXPECT_GT(update.pose.covariance(0, 0), 0.5 * predicted.covariance(0, 0));
+}
+
+// The spread model: along a featureless corridor the first level's candidates all score
+// alike, so the fix carries no information along it at all (the curvature fit gives some,
+// and an EKF fed fix after fix then shrinks the along variance and drifts).
+TEST(RangeProfileLocalizer, SpreadCovarianceHasNoInformationAlongAFeaturelessCorridor) {
+  testing::Scene corridor;
+  corridor.walls.push_back({{-60.0, 0.0}, {60.0, 0.0}});
+  corridor.walls.push_back({{-60.0, 2.0}, {60.0, 2.0}});
+  MapParams mp;
+  mp.capacity = 20'000;
+  ObjectMap map(mp);
+  testing::fill_map(map, corridor, 0.02, 0.01);
+  testing::CameraModel camera;
+  const Eigen::Vector3d truth(0.0, 1.0, 0.0);
+  const auto obs = testing::observe(corridor, truth, camera);
+  const auto predicted = offset_prediction(truth, {0.05, 0.05, 0.0}, 0.06, 1.0 * kDeg);
+  LocalizerParams spread;
+  spread.min_fix_sigma_m = 0.0;  // the information of the surface alone
+  RangeProfileLocalizer localizer(spread);
+  const auto fix = localizer.localize(map, obs.profile, predicted);
+  ASSERT_TRUE(fix.valid) << fix.reason;
+  const Eigen::Matrix3d& info = fix.measurement_information;
+  EXPECT_GT(info(1, 1), 100.0) << info;  // across: better than 10 cm
+  EXPECT_LT(std::abs(info(0, 0)), 1e-6 * info(1, 1)) << info;
+  EXPECT_GE(fix.measurement_covariance(0, 0), kFlatVariance * 0.99);
+  // Twenty fixes in a row leave the along-corridor variance where the prediction had it.
+  PoseEstimate pose = predicted;
+  for (int i = 0; i < 20; ++i) pose = apply_fix_ekf(pose, fix).pose;
+  EXPECT_NEAR(pose.covariance(0, 0), predicted.covariance(0, 0), 1e-9);
+  EXPECT_NEAR(pose.mean.x(), predicted.mean.x(), 1e-9);
+
+  LocalizerParams curvature = spread;
+  curvature.fix_covariance = FixCovariance::kCurvature;
+  RangeProfileLocalizer fitted(curvature);
+  const auto curved = fitted.localize(map, obs.profile, predicted);
+  ASSERT_TRUE(curved.valid);
+  PoseEstimate drifting = predicted;
+  for (int i = 0; i < 20; ++i) drifting = apply_fix_ekf(drifting, curved).pose;
+  EXPECT_LT(drifting.covariance(0, 0), 0.5 * predicted.covariance(0, 0));
+}
+
+// In teach the map ends ahead of the robot. Charging directions the map does not know the
+// full residual pulls the fix backwards (from there more of the known map is in view);
+// charging them the mean residual of the known directions does not.
+TEST(RangeProfileLocalizer, DirectionsTheMapDoesNotKnowYetDoNotPullTheFixBackwards) {
+  const testing::Scene scene = testing::l_shaped_room();
+  testing::CameraModel camera;
+  const Eigen::Vector3d truth(4.0, 1.0, 0.0);
+  MapParams mp;
+  mp.capacity = 20'000;
+  ObjectMap full(mp);
+  testing::fill_map(full, scene, 0.02, 0.01);
+  // Only what lies behind x = 6 m is mapped: the corridor ahead (to x = 10) is not.
+  ObjectMap behind(mp);
+  full.for_each([&](PointId, const MapPoint& m) {
+    if (m.position.x() < 6.0) behind.insert(m);
+  });
+  const auto obs = testing::observe(scene, truth, camera);
+  const auto predicted = offset_prediction(truth, Eigen::Vector3d::Zero(), 0.06, 1.0 * kDeg);
+  LocalizerParams at_mean, at_max;
+  at_max.unknown_at_mean = false;
+  RangeProfileLocalizer neutral(at_mean), pulled(at_max);
+  const auto fix_neutral = neutral.localize(behind, obs.profile, predicted);
+  const auto fix_pulled = pulled.localize(behind, obs.profile, predicted);
+  ASSERT_TRUE(fix_neutral.valid && fix_pulled.valid);
+  const double along_neutral = fix_neutral.pose.x() - truth.x();
+  const double along_pulled = fix_pulled.pose.x() - truth.x();
+  std::printf("along-track fix error: unknown at mean %+.3f m, at max_residual %+.3f m\n",
+              along_neutral, along_pulled);
+  EXPECT_LT(along_pulled, -0.1) << "the full charge should pull the fix back";
+  // Not all of the pull is gone (the map's cut edge at x = 6 m still shapes the profile
+  // near the corridor's mouth), but a clear part of it is.
+  EXPECT_LT(std::abs(along_neutral), std::abs(along_pulled) - 0.04);
+}
+
+// Points of one surface that share a bin: the nearest of them is biased towards the camera;
+// their mean is not.
+TEST(RangeProfileLocalizer, ABinTakesTheMeanOfItsPointsNotTheNearest) {
+  testing::Scene wall;
+  wall.walls.push_back({{4.0, -5.0}, {4.0, 5.0}});
+  MapParams mp;
+  mp.capacity = 20'000;
+  mp.max_gate_radius_m = 0.01;
+  ObjectMap map(mp);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 0.03);
+  for (int i = 0; i < 4000; ++i) {  // 4 points per cm of wall, range noise 3 cm
+    MapPoint p;
+    p.position = Eigen::Vector2d(4.0 + noise(rng), -1.0 + 2.0 * i / 4000.0);
+    p.covariance = Eigen::Matrix2d::Identity() * 1e-4;
+    map.insert(p);
+  }
+  std::vector<double> bearings;
+  for (int k = -20; k <= 20; ++k) bearings.push_back(k * 0.005);
+  auto mean_error = [&](double merge_m) {
+    LocalizerParams params;
+    params.bin_merge_m = merge_m;
+    RangeProfileLocalizer localizer(params);
+    const auto profile = localizer.predicted_profile(map, Eigen::Vector2d::Zero(), 0.0, bearings);
+    double sum = 0.0;
+    for (std::size_t k = 0; k < bearings.size(); ++k)
+      sum += profile[k] - 4.0 / std::cos(bearings[k]);
+    return sum / static_cast<double>(bearings.size());
+  };
+  EXPECT_LT(mean_error(0.0), -0.02);  // the nearest of ~10 samples: about -1.5 sigma
+  EXPECT_LT(std::abs(mean_error(0.15)), 0.01);
+}
+
+TEST(FixUse, RegionResetWaitsUntilThePredictedRegionIsLargerThanTheReset) {
+  PoseEstimate predicted;
+  predicted.mean << 1.0, 2.0, 0.1;
+  predicted.covariance.diagonal() << 1e-4, 1e-4, 1e-5;
+  LocalizationFix fix;
+  fix.valid = fix.accepted = true;
+  fix.pose << 1.05, 2.0, 0.1;
+  fix.region_covariance.diagonal() << 4e-4, 4e-4, 1e-6;  // larger than the prediction
+  EXPECT_FALSE(region_reset_due(predicted, fix));
+  EXPECT_EQ(apply_fix_region_reset(predicted, fix, true).mean, predicted.mean);
+  EXPECT_EQ(apply_fix_region_reset(predicted, fix, false).mean, fix.pose);  // every frame
+  predicted.covariance.diagonal() << 9e-4, 9e-4, 1e-5;  // the motion grew the region
+  EXPECT_TRUE(region_reset_due(predicted, fix));
+  const auto reset = apply_fix_region_reset(predicted, fix, true);
+  EXPECT_EQ(reset.mean, fix.pose);
+  EXPECT_EQ(reset.covariance, fix.region_covariance);
+}
+
+TEST(FixUse, EkfLeavesADirectionWithoutInformationToThePrediction) {
+  PoseEstimate predicted;
+  predicted.mean << 1.0, 2.0, 0.1;
+  predicted.covariance.diagonal() << 1e-2, 1e-2, 1e-3;
+  LocalizationFix fix;
+  fix.valid = fix.accepted = true;
+  fix.pose << 1.5, 2.1, 0.1;  // 0.5 m off along x, where it says nothing
+  fix.measurement_information.diagonal() << 0.0, 1e4, 1e4;
+  const auto update = apply_fix_ekf(predicted, fix);
+  ASSERT_TRUE(update.applied);
+  EXPECT_NEAR(update.pose.mean.x(), 1.0, 1e-9);
+  EXPECT_NEAR(update.pose.covariance(0, 0), 1e-2, 1e-12);
+  EXPECT_NEAR(update.pose.mean.y(), 2.0 + 0.1 * 1e-2 / (1e-2 + 1e-4), 1e-9);
+  EXPECT_NEAR(update.pose.covariance(1, 1), 1.0 / (1.0 / 1e-2 + 1e4), 1e-12);
+  EXPECT_NEAR(update.nis, 0.1 * 0.1 / (1e-2 + 1e-4), 1e-6);  // across only
 }
 
 TEST(FixUse, RegionResetCircumscribesTheChosenSubregion) {
@@ -205,10 +350,11 @@ TEST(FixUse, EkfUpdateMovesTowardsTheFixAndShrinksTheCovariance) {
   EXPECT_TRUE(fix.surface_curvature_ok);
   const auto update = apply_fix_ekf(predicted, fix);
   ASSERT_TRUE(update.applied);
-  // From 8.6 cm; the fix's floor uncertainty (min_fix_sigma_m, 3 cm) keeps some of the
-  // prediction.
-  EXPECT_LT(position_error(update.pose.mean, truth), 0.05);
-  EXPECT_LT(update.pose.covariance.trace(), 0.5 * predicted.covariance.trace());
+  // From 8.6 cm; the fix's floor uncertainty (min_fix_sigma_m, 3 cm) and the spread model's
+  // resolution (no finer than the first level's cell, 2 sigma of the prior) keep some of
+  // the prediction.
+  EXPECT_LT(position_error(update.pose.mean, truth), 0.065);
+  EXPECT_LT(update.pose.covariance.trace(), 0.6 * predicted.covariance.trace());
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(update.pose.covariance);
   EXPECT_GT(eig.eigenvalues().minCoeff(), 0.0);
 }
@@ -220,6 +366,7 @@ TEST(FixUse, EkfRejectsAFixFarOutsideThePrediction) {
   fix.valid = fix.accepted = true;
   fix.pose << 0.5, 0.0, 0.0;  // 50 sigma away
   fix.measurement_covariance.diagonal() << 1e-4, 1e-4, 1e-5;
+  fix.measurement_information = fix.measurement_covariance.inverse();
   const auto update = apply_fix_ekf(predicted, fix);
   EXPECT_FALSE(update.applied);
   EXPECT_GT(update.nis, 16.27);

@@ -114,10 +114,12 @@ TEST(TeachLoop, LocalizationKeepsThePoseFarBetterThanDeadReckoning) {
     EXPECT_LT(reset.map_error_mean_m, 0.08);
     // The odometry here is biased (3 % long, steering 0.5 deg off), which the motion model's
     // white noise does not describe: the EKF trusts its prediction too much and lags behind
-    // the fixes, so it gains less than the region reset (docs/results.md).
-    EXPECT_LT(ekf.loc_error_mean_m, 0.6 * odometry.loc_error_mean_m);
-    EXPECT_LT(2.0 * ekf.final_error_m, odometry.final_error_m);
-    EXPECT_LT(ekf.map_error_mean_m, 0.12);
+    // the fixes, so it gains less than the region reset (docs/results.md). Since each fix's
+    // information is now bounded by the first search level's cell (the spread model), it
+    // lags more than with the curvature fit: about 0.55x odometry, mean and final.
+    EXPECT_LT(ekf.loc_error_mean_m, 0.7 * odometry.loc_error_mean_m);
+    EXPECT_LT(ekf.final_error_m, 0.7 * odometry.final_error_m);
+    EXPECT_LT(ekf.map_error_mean_m, 0.14);
     for (const TeachResult* r : {&ekf, &reset}) EXPECT_EQ(r->viewpoints, 151u);
   }
 }
