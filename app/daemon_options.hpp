@@ -66,6 +66,7 @@ struct DaemonOptions {
   double localization_gate_chi2 = 16.27;
   RepeatOptions repeat;
   double cross_track_limit_m = 1.0;  // safety.cross_track_limit_m
+  bool reset_when_due = true;  // region reset only when estimation::region_reset_due()
   estimation::ViewpointParams viewpoints;
   double camera_fps = 20.0;
   ReloadableOptions reloadable;
