@@ -11,6 +11,7 @@ scooter_add_library(sim
     person.cpp
     mock_ecu.cpp
     sim_camera.cpp
+    fault_schedule.cpp
   DEPS
     scooter::drivers Eigen3::Eigen opencv_core opencv_imgproc fmt::fmt
   PRIVATE_DEPS

@@ -180,6 +180,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
   daemon.request_booted();
 
   const int64_t dt_ns = static_cast<int64_t>(std::llround(options.plant_dt_s * 1e9));
+  const FaultSchedule schedule(options.faults);
   int64_t t = 0;
   int64_t next_progress_ns = 0;
 
@@ -187,6 +188,11 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
   auto advance = [&](bool person_drives, DeadReckoning& odometry, PhaseResult& phase,
                      Pose2& last_pose) -> bool {
     clock.set(t);
+    schedule.apply(static_cast<double>(t) / kNsPerS, ecu, hub);
+    if (options.realtime) {
+      // As slow as the real scooter: the simulated time never runs ahead of the wall clock.
+      std::this_thread::sleep_until(wall_start + std::chrono::nanoseconds(t));
+    }
     if (person_drives) {
       const PersonCommand command = person.update(plant.pose(), options.plant_dt_s);
       ecu.set_person_command(command, true);

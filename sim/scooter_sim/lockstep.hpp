@@ -12,6 +12,7 @@
 
 #include "app/daemon_options.hpp"
 #include "config/config.hpp"
+#include "sim/fault_schedule.hpp"
 #include "sim/plant.hpp"
 #include "sim/renderer.hpp"
 #include "sim/world.hpp"
@@ -29,6 +30,8 @@ struct LockstepOptions {
   bool real_stage_timing = false;  // time stages with the real clock (not deterministic)
   double plant_dt_s = 0.01;        // the ECU's 100 Hz
   std::string map_file;            // teach: the map is saved here (docs/map-format.md)
+  std::vector<FaultEvent> faults;  // injected on this schedule (--fault)
+  bool realtime = false;           // pace the virtual clock to the wall clock (--realtime)
 };
 
 // One sample per daemon cycle.

@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -28,6 +29,9 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   // DESIGN.md's example names "gaze" twice (the policy, then the section); a JSON reader keeps
   // the last, so "gaze" is the section, carrying the policy, also given as "gaze_policy".
   report["gaze_policy"] = options.gaze;
+  Json injected = Json::array();
+  for (const FaultEvent& e : options.faults) injected.push_back(e.spec);
+  report["faults_injected"] = injected;
 
   const PhaseResult& t = r.teach;
   Json teach;
@@ -185,6 +189,24 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
     }
   }
 
+  // Map points with their 3-sigma ellipses (Kidono et al. Fig. 9).
+  for (const MapPointSample& m : r.teach.map) {
+    const Eigen::Matrix2d cov = (Eigen::Matrix2d() << m.cxx, m.cxy, m.cxy, m.cyy).finished();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+    if (eig.info() == Eigen::Success && eig.eigenvalues().minCoeff() > 0.0) {
+      const double a = 3.0 * std::sqrt(eig.eigenvalues()(1)) * scale;
+      const double b = 3.0 * std::sqrt(eig.eigenvalues()(0)) * scale;
+      const Eigen::Vector2d major = eig.eigenvectors().col(1);
+      // Image y points down: the angle flips sign.
+      const double angle = -std::atan2(major.y(), major.x()) * 180.0 / 3.141592653589793;
+      if (a >= 1.5) {
+        cv::ellipse(img, px(m.x, m.y),
+                    cv::Size(static_cast<int>(std::lround(a)),
+                             std::max(1, static_cast<int>(std::lround(b)))),
+                    angle, 0, 360, cv::Scalar(215, 170, 215), 1, cv::LINE_AA);
+      }
+    }
+  }
   for (const MapPointSample& m : r.teach.map) {
     cv::circle(img, px(m.x, m.y), 1, cv::Scalar(160, 60, 160), -1);
   }
@@ -236,7 +258,7 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
   entry(760, cv::Scalar(0, 0, 0), "walls / boxes (grey)");
   if (r.teach.map_built) {
     cv::circle(img, {1020, ly}, 4, cv::Scalar(160, 60, 160), -1);
-    cv::putText(img, fmt::format("map points ({})", r.teach.map_points), {1030, ly + 6},
+    cv::putText(img, fmt::format("map ({})", r.teach.map_points), {1030, ly + 6},
                 cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   }
   const int bar = static_cast<int>(std::lround(scale));  // 1 m
@@ -256,16 +278,15 @@ std::vector<uint8_t> render_plot(const World& world, const LockstepResult& r) {
     entry2(760, kGaze, "gaze at viewpoints");
   }
   std::string caption = fmt::format(
-      "{}: teach {:.1f} m, localization error mean {:.3f} m max {:.3f} m, odometry final "
-      "error {:.3f} m",
+      "{}: teach {:.1f} m, loc. error mean {:.3f} m max {:.3f} m, odometry final {:.3f} m",
       world.name, r.teach.distance_m, r.teach.loc_error_mean_m, r.teach.loc_error_max_m,
       r.teach.odom_error_final_m);
   if (r.repeat.ran) {
-    caption += fmt::format("; repeat {} ({:.2f} m from goal), cross-track rms {:.3f} m",
+    caption += fmt::format("; repeat {} ({:.2f} m off), cross-track rms {:.3f} m",
                            r.repeat.reached_goal ? "arrived" : "did not arrive",
                            r.repeat.final_error_m, r.repeat.cross_track_rms_m);
   }
-  cv::putText(img, caption, {20, ly + 80}, cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0), 1,
+  cv::putText(img, caption, {20, ly + 80}, cv::FONT_HERSHEY_SIMPLEX, 0.47, cv::Scalar(0, 0, 0), 1,
               cv::LINE_AA);
   std::vector<uint8_t> png;
   cv::imencode(".png", img, png);

@@ -45,6 +45,8 @@ int main(int argc, char** argv) {
   std::string report_file;
   std::string plot_file;
   std::string trace_file;
+  std::vector<std::string> fault_specs;
+  bool realtime = false;
   std::string timing = "virtual";
   double duration_s = 0.0;
   bool quiet = false;
@@ -77,6 +79,13 @@ int main(int argc, char** argv) {
   app.add_option("--map", map_file, "Map file: teach saves it, repeat loads it");
   app.add_option("--report", report_file, "Write the JSON report here");
   app.add_option("--plot", plot_file, "Write a PNG picture of the run here");
+  app.add_option("--fault", fault_specs,
+                 "Inject a fault: T:TARGET:MODE[:DURATION] in simulated seconds; TARGET odometry|"
+                 "head (MODE off|stuck|noisy), ecu (fault) or bus (off); repeatable. E.g. "
+                 "--fault 12:odometry:off:0.5");
+  app.add_flag("--realtime", realtime,
+               "Lockstep at the speed of the real scooter (the virtual clock follows the wall "
+               "clock)");
   app.add_option("--trace", trace_file,
                  "Write one CSV line per daemon cycle here: truth, odometry, estimate, "
                  "localization fix");
@@ -119,7 +128,8 @@ int main(int argc, char** argv) {
                                       camera_uri, scenario_option->count() > 0 ? scenario : "",
                                       seed,       duration_s,
                                       quiet,      {}};
-    for (const char* name : {"--gaze", "--map", "--report", "--plot", "--trace", "--timing"}) {
+    for (const char* name : {"--gaze", "--map", "--report", "--plot", "--trace", "--timing",
+                             "--fault", "--realtime"}) {
       if (app.count(name) > 0) cl.lockstep_only.emplace_back(name);
     }
     return scooter::sim::serve_main(cl);
@@ -145,6 +155,15 @@ int main(int argc, char** argv) {
     options.seed = seed;
     options.gaze = gaze;
     options.map_file = map_file;
+    options.realtime = realtime;
+    for (const std::string& spec : fault_specs) {
+      try {
+        options.faults.push_back(scooter::sim::parse_fault(spec));
+      } catch (const std::invalid_argument& e) {
+        std::fprintf(stderr, "scooter-sim: %s\n", e.what());
+        return kExitUsage;
+      }
+    }
     options.max_duration_s = duration_s;
     options.real_stage_timing = timing == "real";
     const auto progress = [quiet](const scooter::sim::Progress& p) {

@@ -123,5 +123,27 @@ TEST(TeachScenario, RepeatWithoutAMapAndExploreAreRefusedClearly) {
   }
 }
 
+TEST(TeachScenario, AnInjectedOdometryDropoutIsCaughtAsAFaultAndReported) {
+  const config::Config config = config::load_config(source_dir() + "/config/sim.toml");
+  const World world = load_world(source_dir() + "/sim/worlds/partition.toml");
+  LockstepOptions options;
+  options.scenario = Scenario::kTeach;
+  options.faults.push_back(parse_fault("6:odometry:off:0.5"));
+  const LockstepResult r = run_lockstep(world, config, options, nullptr);
+  // 0.5 s without ODOMETRY (safety.odometry_stale_ms 50): the daemon latches FAULT.
+  ASSERT_FALSE(r.teach.faults.empty());
+  EXPECT_NE(r.teach.faults.front().find("odometry"), std::string::npos) << r.teach.faults.front();
+  bool faulted_after = false, faulted_before = false;
+  for (const TrajectorySample& s : r.teach.trajectory) {
+    if (s.mode == 5 && s.t_s < 6.0) faulted_before = true;
+    if (s.mode == 5 && s.t_s > 6.0 && s.t_s < 6.5) faulted_after = true;
+  }
+  EXPECT_FALSE(faulted_before);
+  EXPECT_TRUE(faulted_after);
+  const auto report = make_report(world, options, r);
+  ASSERT_EQ(report["faults_injected"].size(), 1u);
+  EXPECT_EQ(report["faults_injected"][0], "6:odometry:off:0.5");
+}
+
 }  // namespace
 }  // namespace scooter::sim
