@@ -200,6 +200,7 @@ void Daemon::sense(const rt::Deadline&) {
                               options_.reloadable.head_stale_ns);
   }
   if (executive_.last_cycle().deadline_missed) ++deadline_misses_;
+  ++sense_cycles_;
   take_offered_plan();
   vehicle_.sense(now);
   travel_m_ += vehicle_.state().travel_since_last_sense_m;
@@ -301,6 +302,7 @@ void Daemon::start_repeat(const DaemonCommand& c) {
   }
   const estimation::MotionState& x = robot_.mean;
   plan_request_ = plan_->planner().post(planning::Pose2{x(0), x(1), x(2)}, goal_);
+  plan_posted_in_ = sense_cycles_;
   plan_pending_ = true;
   path_ready_ = false;
   arrived_ = false;
@@ -314,8 +316,10 @@ void Daemon::start_repeat(const DaemonCommand& c) {
 }
 
 void Daemon::follow_path(int64_t now_ns) {
-  // The plan comes from the worker thread (non-blocking hand-over).
-  if (plan_pending_) {
+  // The plan comes from the worker thread (non-blocking hand-over), at the earliest in the
+  // cycle after the request: the cycle it arrives in then never depends on how fast the
+  // worker was within one cycle (lockstep waits for the worker between cycles).
+  if (plan_pending_ && sense_cycles_ > plan_posted_in_) {
     uint64_t id = 0;
     if (plan_->planner().try_take(plan_result_, &id) && id == plan_request_) {
       plan_pending_ = false;

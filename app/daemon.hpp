@@ -228,6 +228,8 @@ class Daemon {
   planning::PlanResult plan_result_;
   planning::Goal goal_;
   uint64_t plan_request_ = 0;
+  uint64_t plan_posted_in_ = 0;  // sense_cycles_ when it was posted
+  uint64_t sense_cycles_ = 0;
   bool plan_pending_ = false;
   bool path_ready_ = false;
   bool arrived_ = false;

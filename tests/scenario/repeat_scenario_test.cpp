@@ -98,5 +98,26 @@ TEST(RepeatScenario, ACorruptMapFileIsRefusedWithItsReason) {
   std::filesystem::remove(file);
 }
 
+TEST(RepeatScenario, TeachRepeatIsDeterministicForAWorldSeedAndConfig) {
+  const config::Config config = config::load_config(source_dir() + "/config/sim.toml");
+  const World world = load_world(source_dir() + "/sim/worlds/partition.toml");
+  LockstepOptions options;
+  options.scenario = Scenario::kTeachRepeat;
+  options.seed = 2;
+  // The planner's worker runs in real time; lockstep waits for it, so the report is the same.
+  const std::string a =
+      make_report(world, options, run_lockstep(world, config, options, nullptr)).dump(2);
+  const std::string b =
+      make_report(world, options, run_lockstep(world, config, options, nullptr)).dump(2);
+  if (a != b) {
+    std::size_t line = 0, i = 0;
+    while (i < a.size() && i < b.size() && a[i] == b[i]) line += a[i++] == '\n';
+    ADD_FAILURE() << "the reports differ from line " << line + 1 << ": "
+                  << a.substr(a.rfind('\n', i) + 1, 120) << " | "
+                  << b.substr(b.rfind('\n', i) + 1, 120);
+  }
+  EXPECT_NE(a.find("\"reached_goal\": true"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace scooter::sim
