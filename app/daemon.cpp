@@ -126,10 +126,13 @@ bool Daemon::offer_repeat_plan(std::unique_ptr<RepeatPlan> plan) {
 void Daemon::take_offered_plan() {
   RepeatPlan* offered = offered_plan_.load(std::memory_order_acquire);
   if (offered == nullptr || is_autonomous(modes_.mode())) return;  // not while driving on one
+  // The old plan goes back to an ordinary thread to be freed (the loop frees nothing); while
+  // the previous one has not been freed yet, the new plan waits.
+  if (plan_ != nullptr) {
+    if (retired_plan_.load(std::memory_order_acquire) != nullptr) return;
+    retired_plan_.store(plan_, std::memory_order_release);
+  }
   offered_plan_.store(nullptr, std::memory_order_release);
-  // The old plan goes back to an ordinary thread to be freed (the loop frees nothing).
-  RepeatPlan* old = retired_plan_.exchange(plan_, std::memory_order_acq_rel);
-  if (old != nullptr) retired_plan_.store(old, std::memory_order_release);  // still queued
   plan_ = offered;
   path_ready_ = false;
   plan_pending_ = false;

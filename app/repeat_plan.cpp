@@ -63,18 +63,27 @@ RepeatPlan::RepeatPlan(const estimation::MapContents& contents,
       for (double u = 0.0; u < length; u += 0.5 * res) set_known(camera + d * (u / d.norm()));
     }
   }
+  // The corridor: a disc around every point of the footprint's centre line along the taught
+  // path, each grid cell the centre line passes carved once (poses come every cycle).
   const double corridor = options.known_corridor_m;
+  std::vector<Eigen::Vector2d> offsets;  // cells of the disc, relative to its centre
+  for (double dx = -corridor; dx <= corridor; dx += res) {
+    for (double dy = -corridor; dy <= corridor; dy += res) {
+      if (dx * dx + dy * dy <= corridor * corridor) offsets.emplace_back(dx, dy);
+    }
+  }
+  std::vector<uint8_t> centre_done(grid.cells(), 0);
   const auto carve_corridor = [&](const Eigen::Vector3d& pose) {
     const Eigen::Vector2d dir(std::cos(pose.z()), std::sin(pose.z()));
     const Eigen::Vector2d rear = pose.head<2>() - (fp.length_m - fp.front_overhang_m) * dir;
-    const double length = fp.length_m;
-    for (double u = 0.0; u <= length; u += res) {
+    for (double u = 0.0; u <= fp.length_m; u += res) {
       const Eigen::Vector2d centre = rear + u * dir;
-      for (double dx = -corridor; dx <= corridor; dx += res) {
-        for (double dy = -corridor; dy <= corridor; dy += res) {
-          if (dx * dx + dy * dy <= corridor * corridor) set_known(centre + Eigen::Vector2d(dx, dy));
-        }
-      }
+      const int ix = grid.cell_x(centre.x()), iy = grid.cell_y(centre.y());
+      if (ix < 0 || iy < 0 || ix >= grid.nx() || iy >= grid.ny()) continue;
+      uint8_t& done = centre_done[static_cast<std::size_t>(iy) * grid.nx() + ix];
+      if (done) continue;
+      done = 1;
+      for (const Eigen::Vector2d& d : offsets) set_known(centre + d);
     }
   };
   for (const estimation::TaughtPathPose& p : contents.path) carve_corridor(p.pose);

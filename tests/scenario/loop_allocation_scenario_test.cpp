@@ -42,14 +42,7 @@ TEST(LoopAllocation, TeachCyclesWithStereoAndMapAllocateNothingAfterWarmUp) {
   auto& ecu_bus = hub.add_endpoint();
   MockEcu ecu(plant, ecu_bus, MockEcuOptions{});
   ecu.set_manual(true);
-  CameraModel model;
-  model.focal_px = options.stereo.camera.focal_px;
-  model.cx_px = options.stereo.camera.cx_px;
-  model.cy_px = options.stereo.camera.cy_px;
-  model.baseline_m = options.stereo.camera.baseline_m;
-  model.head_offset_x_m = options.stereo.head_offset_m.x();
-  model.camera_height_m = options.stereo.camera_height_m;
-  StereoRenderer renderer(world, Phase::kTeach, model);
+  StereoRenderer renderer(world, Phase::kTeach, camera_model(options.stereo));
   SimStereoCamera camera(renderer, 50'000'000);
   std::string error;
   ASSERT_TRUE(camera.start(&error));
