@@ -1,7 +1,7 @@
 # estimation: pure computation on numbers (no OS or driver headers): the stereo stage
-# (edge-point matching, object points, range profile, dense disparity, calibration and
-# rectification), motion model, object map, viewpoint history, range-profile localization,
-# map file format.
+# (edge-point matching, object points, range profile, dense disparity, vertical segments,
+# calibration and rectification), motion model, object map, viewpoint history, range-profile
+# localization, map file format.
 scooter_add_library(estimation
   SOURCES
     stereo_params.cpp
@@ -10,6 +10,7 @@ scooter_add_library(estimation
     range_profile.cpp
     rectification.cpp
     dense_disparity.cpp
+    vertical_segments.cpp
     stereo_pipeline.cpp
     motion_model.cpp
     odometry_decoder.cpp

@@ -1,0 +1,524 @@
+// Vertical line segments and their stereo matching (Moon, Miura, Shirai, sec. 2.2-2.4, 3.3-3.4).
+//
+// Extraction walks the image once, row by row: the Sobel x-gradient of the row, its local
+// maxima along the row as edge pixels, and each edge pixel appended to the open segment that
+// ended within one column of it in the row above (or two rows above: one missing row is
+// bridged, so sensor noise does not cut a long edge in two). Matching is dynamic programming
+// over horizontal bands: every band row takes the segments of both images that cross it, in
+// column order, and finds the order-preserving assignment of least cost; a pair of segments is
+// matched when it wins the majority of the bands the right segment crosses.
+#include "estimation/vertical_segments.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+#include <stdexcept>
+
+#include "estimation/object_points.hpp"
+
+namespace scooter::estimation {
+namespace {
+
+constexpr int kSideOffsetPx = 3;  // side intensities are read this far from the edge pixel
+constexpr int kMaxGapRows = 1;    // rows without an edge pixel a segment may bridge
+// A segment's rows must hold edge pixels at least this densely (bridged rows are the rest).
+constexpr double kMinFill = 0.75;
+
+template <typename T>
+void require(bool ok, const char* field, T value, const char* expected) {
+  if (ok) return;
+  std::ostringstream message;
+  message << "vertical segment parameter " << field << " = " << value << ": expected " << expected;
+  throw std::invalid_argument(message.str());
+}
+
+StereoStatus check_image(const cv::Mat& m, const CameraModel& camera) {
+  if (m.empty()) return StereoStatus::kEmptyImage;
+  if (m.depth() != CV_8U) return StereoStatus::kUnsupportedDepth;
+  if (m.channels() != 1) return StereoStatus::kUnsupportedChannels;
+  if (m.cols != camera.width || m.rows != camera.height) return StereoStatus::kWrongSize;
+  return StereoStatus::kOk;
+}
+
+StereoStatus check_pair(const cv::Mat& left, const cv::Mat& right, const CameraModel& camera) {
+  if (left.empty() || right.empty()) return StereoStatus::kEmptyImage;
+  if (left.size() != right.size()) return StereoStatus::kSizeMismatch;
+  const StereoStatus l = check_image(left, camera);
+  return l != StereoStatus::kOk ? l : check_image(right, camera);
+}
+
+std::string describe(const cv::Mat& m) {
+  return std::to_string(m.cols) + "x" + std::to_string(m.rows) + " " + cv::typeToString(m.type());
+}
+
+}  // namespace
+
+void VerticalSegmentParams::validate() const {
+  require(min_length_px >= 3 && min_length_px <= 8192, "min_length_px", min_length_px,
+          "3..8192 rows");
+  require(link_gradient >= 1 && link_gradient <= 1020, "link_gradient", link_gradient,
+          "1..1020 (|Sobel x| of an 8-bit image)");
+  require(min_mean_gradient >= 1 && min_mean_gradient <= 1020, "min_mean_gradient",
+          min_mean_gradient, "1..1020 (|Sobel x| of an 8-bit image)");
+  require(std::isfinite(max_lean) && max_lean >= 0.0 && max_lean <= 1.0, "max_lean", max_lean,
+          "0..1 columns per row");
+  require(max_count >= 1 && max_count <= 100000, "max_count", max_count, "1..100000");
+  require(std::isfinite(intensity_tolerance) && intensity_tolerance > 0.0 &&
+              intensity_tolerance <= 255.0,
+          "intensity_tolerance", intensity_tolerance, "a grey-level difference in (0, 255]");
+  require(std::isfinite(max_match_cost) && max_match_cost >= 0.0 && max_match_cost <= 100.0,
+          "max_match_cost", max_match_cost, "0..100");
+  require(std::isfinite(min_length_similarity) && min_length_similarity >= 0.0 &&
+              min_length_similarity <= 1.0,
+          "min_length_similarity", min_length_similarity, "0..1 (Eq. 11)");
+  require(std::isfinite(pan_sigma_rad) && pan_sigma_rad >= 0.0 && pan_sigma_rad <= 1.0,
+          "pan_sigma_rad", pan_sigma_rad, "0..1 rad");
+}
+
+Eigen::Vector2d segment_position(double xl_px, double xr_px, double pan_rad,
+                                 const CameraModel& camera, const Eigen::Vector2d& head_offset_m) {
+  // Moon et al. Eq. (10) (= Kidono Eq. 2) in the head frame, then turned by the pan angle
+  // about the head axis and moved by the head offset, as object points are.
+  const Eigen::Vector2d head = stereo_position(xl_px, xr_px, camera.focal_px, camera.baseline_m);
+  return head_offset_m + Eigen::Rotation2Dd(pan_rad).toRotationMatrix() * head;
+}
+
+Eigen::Matrix<double, 2, 3> segment_position_jacobian(double xl_px, double xr_px, double pan_rad,
+                                                      const CameraModel& camera) {
+  const Eigen::Vector2d head = stereo_position(xl_px, xr_px, camera.focal_px, camera.baseline_m);
+  const double c = std::cos(pan_rad), s = std::sin(pan_rad);
+  Eigen::Matrix2d rotation;
+  rotation << c, -s, s, c;
+  Eigen::Matrix2d d_rotation;  // d R(phi) / d phi
+  d_rotation << -s, -c, c, -s;
+  Eigen::Matrix<double, 2, 3> j;
+  j.leftCols<2>() =
+      rotation * stereo_position_jacobian(xl_px, xr_px, camera.focal_px, camera.baseline_m);
+  j.col(2) = d_rotation * head;
+  return j;
+}
+
+Eigen::Matrix2d segment_covariance(double xl_px, double xr_px, double pan_rad,
+                                   const CameraModel& camera, double sigma_px,
+                                   double pan_sigma_rad) {
+  // Eq. (5) with Sigma_m = 0 (the segment is measured, not mapped): the image positions'
+  // part (sigma_pixel each, sec. 2.2) and the pan angle's part of the robot state.
+  const Eigen::Matrix<double, 2, 3> j = segment_position_jacobian(xl_px, xr_px, pan_rad, camera);
+  const Eigen::Vector3d variances(sigma_px * sigma_px, sigma_px * sigma_px,
+                                  pan_sigma_rad * pan_sigma_rad);
+  return j * variances.asDiagonal() * j.transpose();
+}
+
+double length_similarity(double left_length, double right_length) {
+  // Eq. (11): gamma(l_l, l_r) = min(l_l, l_r) / max(l_l, l_r).
+  if (!(left_length > 0.0) || !(right_length > 0.0)) return 0.0;
+  return std::min(left_length, right_length) / std::max(left_length, right_length);
+}
+
+std::string describe_segment_input_problem(const cv::Mat& left, const cv::Mat& right,
+                                           const CameraModel& camera) {
+  const StereoStatus status = check_pair(left, right, camera);
+  if (status == StereoStatus::kOk) return {};
+  if (status == StereoStatus::kEmptyImage) {
+    const char* which =
+        left.empty() && right.empty() ? "both images" : (left.empty() ? "left" : "right");
+    return std::string("vertical segments: ") + which + " empty, expected " +
+           std::to_string(camera.width) + "x" + std::to_string(camera.height) + " CV_8UC1 images";
+  }
+  return std::string("vertical segments: ") + to_string(status) + " (left " + describe(left) +
+         ", right " + describe(right) + "; expected " + std::to_string(camera.width) + "x" +
+         std::to_string(camera.height) + " CV_8UC1, the rectified grey images)";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Extraction
+
+VerticalSegmentExtractor::VerticalSegmentExtractor(const CameraModel& camera,
+                                                   const VerticalSegmentParams& params)
+    : camera_(camera), params_(params) {
+  camera_.validate();
+  params_.validate();
+  const auto width = static_cast<size_t>(camera_.width);
+  smooth_.assign(width, 0);
+  gradient_.assign(width, 0);
+  // Open segments hold an edge pixel in one of the last two rows, and edge pixels of a row
+  // are never adjacent (local maxima): at most width of them are open at once.
+  tracks_.assign(width + 2, Track{});
+  free_.reserve(tracks_.size());
+  active_.reserve(tracks_.size());
+  column_track_.assign(width, -1);
+  column_row_.assign(width, -1);
+}
+
+void VerticalSegmentExtractor::close(const Track& t, std::vector<VerticalSegment>& out) {
+  const int length = t.last - t.top + 1;
+  if (length < params_.min_length_px) return;
+  if (t.count < kMinFill * length) return;
+  const double mean_gradient = t.sum_gradient / t.count;
+  if (mean_gradient < params_.min_mean_gradient) return;
+  if (t.max_x - t.min_x > 1.0 + params_.max_lean * length) return;
+  if (out.size() >= static_cast<size_t>(params_.max_count)) {
+    ++dropped_;
+    return;
+  }
+  VerticalSegment s;
+  s.top_row = t.top;
+  s.bottom_row = t.last;
+  s.sign = t.sign;
+  s.column_px = static_cast<float>(t.sum_x / t.count);
+  s.mean_gradient = static_cast<float>(mean_gradient);
+  s.left_intensity = static_cast<float>(t.sum_left / t.count);
+  s.right_intensity = static_cast<float>(t.sum_right / t.count);
+  out.push_back(s);
+}
+
+int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalSegment>& out) {
+  out.clear();
+  dropped_ = 0;
+  const int w = camera_.width, h = camera_.height;
+  free_.clear();
+  for (int i = static_cast<int>(tracks_.size()) - 1; i >= 0; --i) free_.push_back(i);
+  active_.clear();
+  std::fill(column_row_.begin(), column_row_.end(), int16_t{-1});
+  int16_t* smooth = smooth_.data();
+  int16_t* gradient = gradient_.data();
+
+  for (int y = 1; y + 1 < h; ++y) {
+    const uint8_t* above = grey.ptr<uint8_t>(y - 1);
+    const uint8_t* row = grey.ptr<uint8_t>(y);
+    const uint8_t* below = grey.ptr<uint8_t>(y + 1);
+    // Sobel x = [1 2 1]^T (vertical smoothing) times [-1 0 1]; two passes the compiler
+    // vectorizes.
+    for (int x = 0; x < w; ++x) {
+      smooth[x] = static_cast<int16_t>(above[x] + 2 * row[x] + below[x]);
+    }
+    gradient[0] = 0;
+    gradient[w - 1] = 0;
+    for (int x = 1; x + 1 < w; ++x) {
+      gradient[x] = static_cast<int16_t>(smooth[x + 1] - smooth[x - 1]);
+    }
+
+    const auto y16 = static_cast<int16_t>(y);
+    for (int x = 2; x + 2 < w; ++x) {
+      const int g = gradient[x];
+      const int m = std::abs(g);
+      if (m < params_.link_gradient) continue;
+      const int a = std::abs(int{gradient[x - 1]});
+      const int c = std::abs(int{gradient[x + 1]});
+      if (m < a || m <= c) continue;  // local maximum along the row (never two adjacent)
+      const int8_t sign = g > 0 ? 1 : -1;
+
+      // The open segment this pixel continues: same sign, within a column, ended in the row
+      // above (preferred) or the one before it; not yet continued in this row.
+      int track = -1;
+      for (int gap = 1; gap <= 1 + kMaxGapRows && track < 0; ++gap) {
+        const int candidates[3] = {x, x - 1, x + 1};
+        for (int cx : candidates) {
+          if (column_row_[static_cast<size_t>(cx)] != y - gap) continue;
+          const int t = column_track_[static_cast<size_t>(cx)];
+          if (tracks_[static_cast<size_t>(t)].sign != sign ||
+              tracks_[static_cast<size_t>(t)].last >= y)
+            continue;
+          track = t;
+          break;
+        }
+      }
+      if (track < 0) {
+        if (free_.empty()) continue;  // cannot happen (see the constructor); stay safe
+        track = free_.back();
+        free_.pop_back();
+        active_.push_back(track);
+        Track& t = tracks_[static_cast<size_t>(track)];
+        t = Track{};
+        t.top = y16;
+        t.min_x = static_cast<int16_t>(x);
+        t.max_x = static_cast<int16_t>(x);
+        t.sign = sign;
+      }
+      Track& t = tracks_[static_cast<size_t>(track)];
+      // Sub-pixel column: vertex of the parabola through |Sobel x| at x - 1, x, x + 1.
+      const int curvature = a - 2 * m + c;
+      const double offset = curvature < 0 ? std::clamp(0.5 * (a - c) / curvature, -0.5, 0.5) : 0.0;
+      t.last = y16;
+      ++t.count;
+      t.sum_x += x + offset;
+      t.sum_gradient += m;
+      t.min_x = std::min<int16_t>(t.min_x, static_cast<int16_t>(x));
+      t.max_x = std::max<int16_t>(t.max_x, static_cast<int16_t>(x));
+      t.sum_left += row[std::max(0, x - kSideOffsetPx)];
+      t.sum_right += row[std::min(w - 1, x + kSideOffsetPx)];
+      column_track_[static_cast<size_t>(x)] = track;
+      column_row_[static_cast<size_t>(x)] = y16;
+    }
+
+    // Close the segments that missed more rows than may be bridged (all at the last row).
+    const bool last_row = y + 2 == h;
+    size_t kept = 0;
+    for (size_t i = 0; i < active_.size(); ++i) {
+      const int id = active_[i];
+      const Track& t = tracks_[static_cast<size_t>(id)];
+      if (last_row || t.last < y - kMaxGapRows) {
+        close(t, out);
+        free_.push_back(id);
+      } else {
+        active_[kept++] = id;
+      }
+    }
+    active_.resize(kept);
+  }
+  std::sort(out.begin(), out.end(), [](const VerticalSegment& p, const VerticalSegment& q) {
+    return p.column_px != q.column_px ? p.column_px < q.column_px : p.top_row < q.top_row;
+  });
+  return dropped_;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Matching
+
+VerticalSegmentStereo::VerticalSegmentStereo(const StereoParams& stereo,
+                                             const VerticalSegmentParams& params)
+    : stereo_(stereo),
+      params_(params),
+      left_extractor_(stereo.camera, params),
+      right_extractor_(stereo.camera, params) {
+  stereo_.validate();
+  const auto count = static_cast<size_t>(params_.max_count);
+  left_.reserve(count);
+  right_.reserve(count);
+  matches_.reserve(count);
+  // Every segment crosses at least one band row: bands are half a minimum length apart.
+  band_step_ = std::max(1, params_.min_length_px / 2);
+  band_left_.reserve(kBandCapacity);
+  band_right_.reserve(kBandCapacity);
+  score_.assign((kBandCapacity + 1) * (kBandCapacity + 1), 0.0f);
+  move_.assign((kBandCapacity + 1) * (kBandCapacity + 1), 0);
+  band_cost_.assign(kBandCapacity * kBandCapacity, -1.0f);
+  votes_.assign(count * kVoteSlots, Vote{});
+  chosen_.assign(count, -1);
+  owner_.assign(count, -1);
+}
+
+double VerticalSegmentStereo::pair_cost(const VerticalSegment& left,
+                                        const VerticalSegment& right) const {
+  if (left.sign != right.sign) return -1.0;
+  const double d = static_cast<double>(left.column_px) - static_cast<double>(right.column_px);
+  if (d < stereo_.min_disparity_px - 0.5 || d > stereo_.max_disparity_px + 0.5) return -1.0;
+  const double gamma = length_similarity(left.length(), right.length());
+  const double mean_length = 0.5 * (left.length() + right.length());
+  const double ends =
+      (std::abs(left.top_row - right.top_row) + std::abs(left.bottom_row - right.bottom_row)) /
+      mean_length;
+  // Both sides' intensities count, the more different one at half weight: beside a boundary
+  // edge, the background side shows a different part of the background in each camera.
+  const double dl = std::abs(static_cast<double>(left.left_intensity - right.left_intensity));
+  const double dr = std::abs(static_cast<double>(left.right_intensity - right.right_intensity));
+  const double sides =
+      (std::min(dl, dr) + 0.5 * std::max(dl, dr)) / (2.0 * params_.intensity_tolerance);
+  const double cost = (1.0 - gamma) + 0.5 * ends + sides;
+  return cost <= params_.max_match_cost ? cost : -1.0;
+}
+
+void VerticalSegmentStereo::add_vote(int right, int left, float cost) {
+  Vote* slots = votes_.data() + static_cast<size_t>(right) * kVoteSlots;
+  Vote* weakest = slots;
+  for (int k = 0; k < kVoteSlots; ++k) {
+    if (slots[k].left == left) {
+      ++slots[k].votes;
+      slots[k].cost += cost;
+      return;
+    }
+    if (slots[k].votes < weakest->votes) weakest = slots + k;
+  }
+  if (weakest->votes == 0) *weakest = Vote{left, 1, cost};
+}
+
+void VerticalSegmentStereo::match_band(int row) {
+  band_left_.clear();
+  band_right_.clear();
+  bool overflow = false;
+  auto gather = [&](const std::vector<VerticalSegment>& segments, std::vector<int>& band) {
+    for (size_t i = 0; i < segments.size(); ++i) {
+      if (segments[i].top_row > row || segments[i].bottom_row < row) continue;
+      if (band.size() >= static_cast<size_t>(kBandCapacity)) {
+        overflow = true;
+        break;
+      }
+      band.push_back(static_cast<int>(i));
+    }
+  };
+  gather(left_, band_left_);
+  gather(right_, band_right_);
+  if (overflow) ++stats_.band_overflows;
+  if (band_left_.empty() || band_right_.empty()) return;
+  ++stats_.bands;
+
+  // Order-preserving assignment by dynamic programming (the segment-based DP matching cited
+  // in sec. 3.3): score(i, j) is the best total reward of the first i right and j left
+  // segments; a valid pair rewards 1 + max_cost - cost, so more matches win over fewer
+  // slightly better ones, and among as many the cheaper set wins.
+  const int n = static_cast<int>(band_right_.size());
+  const int m = static_cast<int>(band_left_.size());
+  const int stride = m + 1;
+  const auto reward_base = static_cast<float>(1.0 + params_.max_match_cost);
+  for (int i = 0; i < n; ++i) {
+    const VerticalSegment& r = right_[static_cast<size_t>(band_right_[static_cast<size_t>(i)])];
+    for (int j = 0; j < m; ++j) {
+      const VerticalSegment& l = left_[static_cast<size_t>(band_left_[static_cast<size_t>(j)])];
+      band_cost_[static_cast<size_t>(i * m + j)] = static_cast<float>(pair_cost(l, r));
+    }
+  }
+  for (int j = 0; j <= m; ++j) score_[static_cast<size_t>(j)] = 0.0f;
+  for (int i = 1; i <= n; ++i) {
+    score_[static_cast<size_t>(i * stride)] = 0.0f;
+    for (int j = 1; j <= m; ++j) {
+      float best = score_[static_cast<size_t>((i - 1) * stride + j)];
+      uint8_t move = 0;
+      const float skip_left = score_[static_cast<size_t>(i * stride + j - 1)];
+      if (skip_left > best) {
+        best = skip_left;
+        move = 1;
+      }
+      const float c = band_cost_[static_cast<size_t>((i - 1) * m + (j - 1))];
+      if (c >= 0.0f) {
+        const float take = score_[static_cast<size_t>((i - 1) * stride + j - 1)] + reward_base - c;
+        if (take > best) {
+          best = take;
+          move = 2;
+        }
+      }
+      score_[static_cast<size_t>(i * stride + j)] = best;
+      move_[static_cast<size_t>(i * stride + j)] = move;
+    }
+  }
+  for (int i = n, j = m; i > 0 && j > 0;) {
+    const uint8_t move = move_[static_cast<size_t>(i * stride + j)];
+    if (move == 2) {
+      add_vote(band_right_[static_cast<size_t>(i - 1)], band_left_[static_cast<size_t>(j - 1)],
+               band_cost_[static_cast<size_t>((i - 1) * m + (j - 1))]);
+      --i;
+      --j;
+    } else if (move == 1) {
+      --j;
+    } else {
+      --i;
+    }
+  }
+}
+
+int VerticalSegmentStereo::shared_bands(const VerticalSegment& a, const VerticalSegment& b) const {
+  // Band rows are band_step_ / 2 + k band_step_; count those in the rows both segments span.
+  const int lo = std::max(a.top_row, b.top_row) - band_step_ / 2;
+  const int hi = std::min(a.bottom_row, b.bottom_row) - band_step_ / 2;
+  if (hi < 0 || hi < lo) return 0;
+  const int first = lo <= 0 ? 0 : (lo + band_step_ - 1) / band_step_;
+  return hi / band_step_ - first + 1;
+}
+
+void VerticalSegmentStereo::resolve(double pan_rad) {
+  const CameraModel& cam = stereo_.camera;
+  // Each right segment takes the partner of most band votes, if that pair won most of the
+  // bands both segments cross (a partner hidden in part is judged on the part it shows).
+  std::fill(owner_.begin(), owner_.begin() + static_cast<long>(left_.size()), -1);
+  auto best_vote = [&](int r) -> const Vote* {
+    const Vote* slots = votes_.data() + static_cast<size_t>(r) * kVoteSlots;
+    const Vote* best = nullptr;
+    for (int k = 0; k < kVoteSlots; ++k) {
+      if (slots[k].votes == 0) continue;
+      if (!best || slots[k].votes > best->votes ||
+          (slots[k].votes == best->votes && slots[k].cost < best->cost))
+        best = slots + k;
+    }
+    return best;
+  };
+  for (size_t r = 0; r < right_.size(); ++r) {
+    chosen_[r] = -1;
+    const Vote* v = best_vote(static_cast<int>(r));
+    if (!v) continue;
+    if (2 * v->votes <= shared_bands(left_[static_cast<size_t>(v->left)], right_[r])) {
+      ++stats_.rejected_vote;
+      continue;
+    }
+    chosen_[r] = v->left;
+    // One left segment, one partner: the one with more votes, then the lower mean cost.
+    int& owner = owner_[static_cast<size_t>(v->left)];
+    if (owner >= 0) {
+      const Vote* o = best_vote(owner);
+      const bool mine =
+          v->votes > o->votes || (v->votes == o->votes && v->cost / v->votes < o->cost / o->votes);
+      ++stats_.rejected_vote;
+      if (!mine) {
+        chosen_[r] = -1;
+        continue;
+      }
+      chosen_[static_cast<size_t>(owner)] = -1;
+    }
+    owner = static_cast<int>(r);
+  }
+
+  const double fb = cam.focal_px * cam.baseline_m;
+  const double sigma = stereo_.sigma_disparity_px;
+  for (size_t r = 0; r < right_.size(); ++r) {
+    if (chosen_[r] < 0) continue;
+    const VerticalSegment& rs = right_[r];
+    const VerticalSegment& ls = left_[static_cast<size_t>(chosen_[r])];
+    const Vote* v = best_vote(static_cast<int>(r));
+    // Moon et al. sec. 3.4, Eq. (11): pairs of dissimilar lengths are no stable landmarks.
+    const double gamma = length_similarity(ls.length(), rs.length());
+    if (gamma < params_.min_length_similarity) {
+      ++stats_.rejected_similarity;
+      continue;
+    }
+    const double xr = static_cast<double>(rs.column_px) - cam.cx_px;
+    const double xl = static_cast<double>(ls.column_px) - cam.cx_px;
+    const double d = xl - xr;
+    SegmentMatch match;
+    match.left = chosen_[r];
+    match.right = static_cast<int>(r);
+    match.disparity_px = static_cast<float>(d);
+    match.length_similarity = static_cast<float>(gamma);
+    match.cost = v->cost / static_cast<float>(v->votes);
+    match.position = segment_position(xl, xr, pan_rad, cam, stereo_.head_offset_m);
+    match.covariance = segment_covariance(xl, xr, pan_rad, cam, sigma, params_.pan_sigma_rad);
+    // Eq. (7)-(9): d = x_l - x_r + nu with sigma_nu^2 = 2 sigma_pixel^2; the disparity does not
+    // depend on the robot state in the head frame, and the segment is not a map feature.
+    match.disparity_variance_px2 = 2.0 * sigma * sigma;
+    const double z = fb / d;
+    match.top_height_m =
+        static_cast<float>(stereo_.camera_height_m - (rs.top_row - cam.cy_px) * z / cam.focal_px);
+    match.bottom_height_m = static_cast<float>(stereo_.camera_height_m -
+                                               (rs.bottom_row - cam.cy_px) * z / cam.focal_px);
+    if (!(d > 0.0) || !match.position.allFinite() || !match.covariance.allFinite() ||
+        !std::isfinite(match.top_height_m) || !std::isfinite(match.bottom_height_m)) {
+      ++stats_.rejected_non_finite;
+      continue;
+    }
+    matches_.push_back(match);
+  }
+  stats_.matched = static_cast<int>(matches_.size());
+}
+
+StereoStatus VerticalSegmentStereo::process(const cv::Mat& left, const cv::Mat& right,
+                                            double pan_rad) {
+  stats_ = SegmentStats{};
+  left_.clear();
+  right_.clear();
+  matches_.clear();
+  const StereoStatus status = check_pair(left, right, stereo_.camera);
+  if (status != StereoStatus::kOk) return status;
+  stats_.dropped_segments = left_extractor_.extract(left, left_);
+  stats_.dropped_segments += right_extractor_.extract(right, right_);
+  stats_.left_segments = static_cast<int>(left_.size());
+  stats_.right_segments = static_cast<int>(right_.size());
+  std::fill(votes_.begin(), votes_.begin() + static_cast<long>(right_.size() * kVoteSlots), Vote{});
+  if (!left_.empty() && !right_.empty()) {
+    for (int row = band_step_ / 2; row < stereo_.camera.height; row += band_step_) {
+      match_band(row);
+    }
+  }
+  resolve(pan_rad);
+  return StereoStatus::kOk;
+}
+
+}  // namespace scooter::estimation

@@ -1,0 +1,206 @@
+// Vertical line segments from a rectified stereo pair (Moon, Miura, Shirai, sec. 3.3): Sobel
+// x-gradient, edge pixels linked column-wise into segments, segments of the two images matched
+// by order-preserving dynamic programming, the length-similarity filter of Eq. (11), and each
+// match's position with its covariance (Eq. 4-9). Pure computation, allocation-free after
+// construction; the input of the landmark work (issue 9).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
+
+#include "estimation/stereo_params.hpp"
+#include "estimation/stereo_pipeline.hpp"
+
+namespace scooter::estimation {
+
+struct VerticalSegmentParams {
+  // Extraction: a pixel is an edge pixel where |Sobel x| >= link_gradient and is a local
+  // maximum along its row; edge pixels of one gradient sign are linked from row to row when
+  // their columns differ by at most 1. A segment is kept when it has at least min_length_px
+  // rows, a mean |Sobel x| of at least min_mean_gradient, and leans by at most
+  // 1 + max_lean * length columns over its length.
+  int min_length_px = 20;
+  int link_gradient = 40;
+  int min_mean_gradient = 80;
+  double max_lean = 0.05;
+  int max_count = 512;  // segments kept per image (capacity, preallocated)
+
+  // Matching: a pair's cost is the sum of the length dissimilarity (1 - Eq. 11), the
+  // endpoint difference relative to the mean length, and the side intensity differences
+  // divided by 2 x intensity_tolerance; pairs costing more than max_match_cost are not
+  // matched, nor those whose length similarity (Eq. 11) is below min_length_similarity.
+  double intensity_tolerance = 20.0;  // grey levels
+  double max_match_cost = 1.0;
+  double min_length_similarity = 0.7;
+
+  // Standard deviation of the pan angle reading, rad: its part of Eq. (5) (Sigma_x's phi);
+  // 0 = the head angle is taken as exact.
+  double pan_sigma_rad = 0.0;
+
+  // Throws std::invalid_argument naming the field, its value and the expected range.
+  void validate() const;
+};
+
+// One vertical segment of one image. Rows are inclusive; columns in image pixels.
+struct VerticalSegment {
+  int16_t top_row = 0;
+  int16_t bottom_row = 0;
+  int8_t sign = 0;               // +1: brighter on the right (Sobel x > 0), -1: darker
+  float column_px = 0.0f;        // mean sub-pixel column of its edge pixels
+  float mean_gradient = 0.0f;    // mean |Sobel x|
+  float left_intensity = 0.0f;   // mean grey level 3 px left of the edge
+  float right_intensity = 0.0f;  // mean grey level 3 px right of the edge
+
+  int length() const { return bottom_row - top_row + 1; }
+};
+
+// A matched pair of segments: its place in the robot frame with covariance.
+struct SegmentMatch {
+  int left = 0;   // index into left_segments()
+  int right = 0;  // index into right_segments()
+  float disparity_px = 0.0f;
+  float length_similarity = 0.0f;                        // Eq. (11)
+  float cost = 0.0f;                                     // matching cost of the pair
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();    // robot frame (x forward, y left), m
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();  // robot frame, m^2 (Eq. 4-5)
+  double disparity_variance_px2 = 0.0;                   // Eq. (9), sigma_d^2
+  float top_height_m = 0.0f;     // height above the floor of the segment's top end
+  float bottom_height_m = 0.0f;  // and of its bottom end
+};
+
+struct SegmentStats {
+  int left_segments = 0;
+  int right_segments = 0;
+  int dropped_segments = 0;     // beyond max_count (both images)
+  int bands = 0;                // row bands matched by dynamic programming
+  int band_overflows = 0;       // bands with more segments than the DP table holds (cut)
+  int matched = 0;              // pairs that passed every test
+  int rejected_vote = 0;        // no majority partner over the bands
+  int rejected_similarity = 0;  // Eq. (11) below min_length_similarity
+  int rejected_non_finite = 0;  // position or covariance not finite
+};
+
+// Head-frame geometry of a matched vertical line at horizontal image positions xl_px, xr_px
+// (relative to the principal point), seen with head angle pan_rad: the robot-frame position
+// (Eq. 10 / Kidono Eq. 2, rotated by the pan angle, plus the head offset).
+Eigen::Vector2d segment_position(double xl_px, double xr_px, double pan_rad,
+                                 const CameraModel& camera, const Eigen::Vector2d& head_offset_m);
+
+// d segment_position / d [x_l, x_r, phi], analytic (the dJ/di and dJ/dx of Eq. 5).
+Eigen::Matrix<double, 2, 3> segment_position_jacobian(double xl_px, double xr_px, double pan_rad,
+                                                      const CameraModel& camera);
+
+// Eq. (4)-(5): robot-frame covariance for independent errors of sigma_px on x_l and x_r
+// (sec. 2.2: a segment's position has the sigma of one pixel) and of pan_sigma_rad on phi.
+Eigen::Matrix2d segment_covariance(double xl_px, double xr_px, double pan_rad,
+                                   const CameraModel& camera, double sigma_px,
+                                   double pan_sigma_rad);
+
+// Eq. (11): min(l_l, l_r) / max(l_l, l_r); 0 when either length is not positive.
+double length_similarity(double left_length, double right_length);
+
+// Why a pair cannot be processed for segments (empty, sizes, not CV_8UC1), naming sizes
+// and types; empty when it can. Allocates: for tools and start-up.
+std::string describe_segment_input_problem(const cv::Mat& left, const cv::Mat& right,
+                                           const CameraModel& camera);
+
+// Vertical segments of one image.
+class VerticalSegmentExtractor {
+ public:
+  // Preallocates for camera's image size. Throws std::invalid_argument on bad params.
+  VerticalSegmentExtractor(const CameraModel& camera, const VerticalSegmentParams& params);
+
+  // grey: CV_8UC1 of the configured size (checked by the caller). Replaces `out` (capacity
+  // reserved: max_count) with the image's segments sorted by column. Does not allocate.
+  // Returns the number of segments dropped for lack of capacity.
+  int extract(const cv::Mat& grey, std::vector<VerticalSegment>& out);
+
+ private:
+  struct Track {
+    int16_t top = 0;
+    int16_t last = 0;  // last row with an edge pixel
+    int16_t min_x = 0;
+    int16_t max_x = 0;
+    int8_t sign = 0;
+    int count = 0;  // edge pixels
+    double sum_x = 0.0;
+    double sum_gradient = 0.0;
+    double sum_left = 0.0;
+    double sum_right = 0.0;
+  };
+
+  void close(const Track& t, std::vector<VerticalSegment>& out);
+
+  CameraModel camera_;
+  VerticalSegmentParams params_;
+  std::vector<int16_t> smooth_;      // vertical [1 2 1] of the row
+  std::vector<int16_t> gradient_;    // Sobel x of the current row
+  std::vector<Track> tracks_;        // pool
+  std::vector<int> free_;            // free track indices
+  std::vector<int> active_;          // tracks still open
+  std::vector<int> column_track_;    // per column: track of the last edge pixel there
+  std::vector<int16_t> column_row_;  // per column: row of that pixel (-1 = none)
+  int dropped_ = 0;
+};
+
+// Both images' segments and their matches: the segment part of the stereo stage.
+class VerticalSegmentStereo {
+ public:
+  // stereo: camera, disparity range, head offset, camera height and sigma_disparity_px
+  // (sigma_pixel of Moon et al. sec. 2.2). Preallocates everything. Throws
+  // std::invalid_argument on bad params.
+  VerticalSegmentStereo(const StereoParams& stereo, const VerticalSegmentParams& params);
+
+  // left, right: rectified CV_8UC1 images of the configured size. On anything but kOk the
+  // results are empty. Never throws; does not allocate.
+  StereoStatus process(const cv::Mat& left, const cv::Mat& right, double pan_rad);
+
+  const std::vector<VerticalSegment>& left_segments() const { return left_; }
+  const std::vector<VerticalSegment>& right_segments() const { return right_; }
+  const std::vector<SegmentMatch>& matches() const { return matches_; }
+  const SegmentStats& stats() const { return stats_; }
+  const StereoParams& stereo_params() const { return stereo_; }
+  const VerticalSegmentParams& params() const { return params_; }
+
+  // The matching cost of two segments (their order aside), or a negative value where they
+  // cannot match (signs differ, disparity outside the range, cost above max_match_cost).
+  double pair_cost(const VerticalSegment& left, const VerticalSegment& right) const;
+
+ private:
+  struct Vote {
+    int left = -1;
+    int votes = 0;
+    float cost = 0.0f;
+  };
+  static constexpr int kVoteSlots = 3;
+  static constexpr int kBandCapacity = 128;  // segments per image in one DP band
+
+  void match_band(int row);
+  void add_vote(int right, int left, float cost);
+  void resolve(double pan_rad);
+  int shared_bands(const VerticalSegment& a, const VerticalSegment& b) const;
+
+  StereoParams stereo_;
+  VerticalSegmentParams params_;
+  VerticalSegmentExtractor left_extractor_;
+  VerticalSegmentExtractor right_extractor_;
+  std::vector<VerticalSegment> left_;
+  std::vector<VerticalSegment> right_;
+  std::vector<SegmentMatch> matches_;
+  SegmentStats stats_;
+
+  int band_step_ = 1;
+  std::vector<int> band_left_;  // indices of left segments crossing the band's row
+  std::vector<int> band_right_;
+  std::vector<float> score_;      // (n+1) x (m+1) DP table
+  std::vector<uint8_t> move_;     // traceback: 0 skip right, 1 skip left, 2 match
+  std::vector<float> band_cost_;  // n x m pair costs
+  std::vector<Vote> votes_;       // max_count x kVoteSlots, per right segment
+  std::vector<int> chosen_;       // per right segment: left partner or -1
+  std::vector<int> owner_;        // per left segment: right segment holding it or -1
+};
+
+}  // namespace scooter::estimation
