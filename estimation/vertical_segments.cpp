@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <opencv2/core/hal/intrin.hpp>
 #include <sstream>
 #include <stdexcept>
 
@@ -143,20 +144,20 @@ VerticalSegmentExtractor::VerticalSegmentExtractor(const CameraModel& camera,
   const auto width = static_cast<size_t>(camera_.width);
   smooth_.assign(width, 0);
   gradient_.assign(width, 0);
+  magnitude_.assign(width, 0);
   // Open segments hold an edge pixel in one of the last two rows, and edge pixels of a row
   // are never adjacent (local maxima): at most width of them are open at once.
   tracks_.assign(width + 2, Track{});
   free_.reserve(tracks_.size());
   active_.reserve(tracks_.size());
-  column_track_.assign(width, -1);
-  column_row_.assign(width, -1);
+  column_end_.assign(width, ColumnEnd{});
 }
 
 void VerticalSegmentExtractor::close(const Track& t, std::vector<VerticalSegment>& out) {
   const int length = t.last - t.top + 1;
   if (length < params_.min_length_px) return;
   if (t.count < kMinFill * length) return;
-  const double mean_gradient = t.sum_gradient / t.count;
+  const double mean_gradient = static_cast<double>(t.sum_gradient) / t.count;
   if (mean_gradient < params_.min_mean_gradient) return;
   if (t.max_x - t.min_x > 1.0 + params_.max_lean * length) return;
   if (out.size() >= static_cast<size_t>(params_.max_count)) {
@@ -167,11 +168,105 @@ void VerticalSegmentExtractor::close(const Track& t, std::vector<VerticalSegment
   s.top_row = t.top;
   s.bottom_row = t.last;
   s.sign = t.sign;
-  s.column_px = static_cast<float>(t.sum_x / t.count);
+  s.column_px = static_cast<float>(
+      (static_cast<double>(t.sum_x) + static_cast<double>(t.sum_offset)) / t.count);
   s.mean_gradient = static_cast<float>(mean_gradient);
-  s.left_intensity = static_cast<float>(t.sum_left / t.count);
-  s.right_intensity = static_cast<float>(t.sum_right / t.count);
+  s.left_intensity = static_cast<float>(static_cast<double>(t.sum_left) / t.count);
+  s.right_intensity = static_cast<float>(static_cast<double>(t.sum_right) / t.count);
   out.push_back(s);
+}
+
+void VerticalSegmentExtractor::sobel_row(const uint8_t* above, const uint8_t* row,
+                                         const uint8_t* below) {
+  // Sobel x = [1 2 1]^T (vertical smoothing) times [-1 0 1], and its magnitude; 8 or 16
+  // pixels per step with OpenCV's universal intrinsics, the ragged ends in scalar code.
+  const int w = camera_.width;
+  int16_t* smooth = smooth_.data();
+  int16_t* gradient = gradient_.data();
+  int16_t* magnitude = magnitude_.data();
+  int x = 0;
+#if CV_SIMD128
+  for (; x + 16 <= w; x += 16) {
+    cv::v_uint16x8 a0, a1, b0, b1, c0, c1;
+    cv::v_expand(cv::v_load(above + x), a0, a1);
+    cv::v_expand(cv::v_load(row + x), b0, b1);
+    cv::v_expand(cv::v_load(below + x), c0, c1);
+    cv::v_store(reinterpret_cast<uint16_t*>(smooth + x), a0 + (b0 + b0) + c0);
+    cv::v_store(reinterpret_cast<uint16_t*>(smooth + x + 8), a1 + (b1 + b1) + c1);
+  }
+#endif
+  for (; x < w; ++x) smooth[x] = static_cast<int16_t>(above[x] + 2 * row[x] + below[x]);
+  gradient[0] = 0;
+  gradient[w - 1] = 0;
+  magnitude[0] = 0;
+  magnitude[w - 1] = 0;
+  x = 1;
+#if CV_SIMD128
+  for (; x + 9 <= w; x += 8) {
+    const cv::v_int16x8 g = cv::v_load(smooth + x + 1) - cv::v_load(smooth + x - 1);
+    cv::v_store(gradient + x, g);
+    cv::v_store(magnitude + x, cv::v_reinterpret_as_s16(cv::v_abs(g)));
+  }
+#endif
+  for (; x + 1 < w; ++x) {
+    gradient[x] = static_cast<int16_t>(smooth[x + 1] - smooth[x - 1]);
+    magnitude[x] = static_cast<int16_t>(std::abs(int{gradient[x]}));
+  }
+}
+
+void VerticalSegmentExtractor::add_pixel(int x, int y, const uint8_t* row) {
+  const int w = camera_.width;
+  const int g = gradient_[static_cast<size_t>(x)];
+  const int m = magnitude_[static_cast<size_t>(x)];
+  const int a = magnitude_[static_cast<size_t>(x - 1)];
+  const int c = magnitude_[static_cast<size_t>(x + 1)];
+  const int8_t sign = g > 0 ? 1 : -1;
+
+  // The open segment this pixel continues: same sign, within a column, ended in the row
+  // above (preferred) or the one before it; not yet continued in this row.
+  int track = -1;
+  for (int gap = 1; gap <= 1 + kMaxGapRows && track < 0; ++gap) {
+    const int candidates[3] = {x, x - 1, x + 1};
+    for (int cx : candidates) {
+      const ColumnEnd& end = column_end_[static_cast<size_t>(cx)];
+      if (end.row != y - gap) continue;
+      const Track& t = tracks_[static_cast<size_t>(end.track)];
+      if (t.sign != sign || t.last >= y) continue;
+      track = end.track;
+      break;
+    }
+  }
+  const auto y16 = static_cast<int16_t>(y);
+  const auto x16 = static_cast<int16_t>(x);
+  if (track < 0) {
+    if (free_.empty()) return;  // cannot happen (see the constructor); stay safe
+    track = free_.back();
+    free_.pop_back();
+    active_.push_back(track);
+    Track& t = tracks_[static_cast<size_t>(track)];
+    t = Track{};
+    t.top = y16;
+    t.min_x = x16;
+    t.max_x = x16;
+    t.sign = sign;
+  }
+  Track& t = tracks_[static_cast<size_t>(track)];
+  // Sub-pixel column: vertex of the parabola through |Sobel x| at x - 1, x, x + 1.
+  const int curvature = a - 2 * m + c;
+  const float offset =
+      curvature < 0 ? std::clamp(0.5f * static_cast<float>(a - c) / static_cast<float>(curvature),
+                                 -0.5f, 0.5f)
+                    : 0.0f;
+  t.last = y16;
+  ++t.count;
+  t.sum_x += x;
+  t.sum_offset += offset;
+  t.sum_gradient += m;
+  t.min_x = std::min(t.min_x, x16);
+  t.max_x = std::max(t.max_x, x16);
+  t.sum_left += row[std::max(0, x - kSideOffsetPx)];
+  t.sum_right += row[std::min(w - 1, x + kSideOffsetPx)];
+  column_end_[static_cast<size_t>(x)] = ColumnEnd{y16, track};
 }
 
 int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalSegment>& out) {
@@ -181,76 +276,30 @@ int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalS
   free_.clear();
   for (int i = static_cast<int>(tracks_.size()) - 1; i >= 0; --i) free_.push_back(i);
   active_.clear();
-  std::fill(column_row_.begin(), column_row_.end(), int16_t{-1});
-  int16_t* smooth = smooth_.data();
-  int16_t* gradient = gradient_.data();
+  std::fill(column_end_.begin(), column_end_.end(), ColumnEnd{});
+  const int16_t* magnitude = magnitude_.data();
+  const auto link = static_cast<int16_t>(params_.link_gradient);
 
   for (int y = 1; y + 1 < h; ++y) {
-    const uint8_t* above = grey.ptr<uint8_t>(y - 1);
     const uint8_t* row = grey.ptr<uint8_t>(y);
-    const uint8_t* below = grey.ptr<uint8_t>(y + 1);
-    // Sobel x = [1 2 1]^T (vertical smoothing) times [-1 0 1]; two passes the compiler
-    // vectorizes.
-    for (int x = 0; x < w; ++x) {
-      smooth[x] = static_cast<int16_t>(above[x] + 2 * row[x] + below[x]);
-    }
-    gradient[0] = 0;
-    gradient[w - 1] = 0;
-    for (int x = 1; x + 1 < w; ++x) {
-      gradient[x] = static_cast<int16_t>(smooth[x + 1] - smooth[x - 1]);
-    }
-
-    const auto y16 = static_cast<int16_t>(y);
-    for (int x = 2; x + 2 < w; ++x) {
-      const int g = gradient[x];
-      const int m = std::abs(g);
-      if (m < params_.link_gradient) continue;
-      const int a = std::abs(int{gradient[x - 1]});
-      const int c = std::abs(int{gradient[x + 1]});
-      if (m < a || m <= c) continue;  // local maximum along the row (never two adjacent)
-      const int8_t sign = g > 0 ? 1 : -1;
-
-      // The open segment this pixel continues: same sign, within a column, ended in the row
-      // above (preferred) or the one before it; not yet continued in this row.
-      int track = -1;
-      for (int gap = 1; gap <= 1 + kMaxGapRows && track < 0; ++gap) {
-        const int candidates[3] = {x, x - 1, x + 1};
-        for (int cx : candidates) {
-          if (column_row_[static_cast<size_t>(cx)] != y - gap) continue;
-          const int t = column_track_[static_cast<size_t>(cx)];
-          if (tracks_[static_cast<size_t>(t)].sign != sign ||
-              tracks_[static_cast<size_t>(t)].last >= y)
-            continue;
-          track = t;
-          break;
-        }
+    sobel_row(grey.ptr<uint8_t>(y - 1), row, grey.ptr<uint8_t>(y + 1));
+    // Edge pixels: |Sobel x| >= link_gradient and a local maximum along the row (>= the left
+    // neighbour, > the right one, so two neighbours are never both edge pixels).
+    int x = 2;
+#if CV_SIMD128
+    const cv::v_int16x8 threshold = cv::v_setall_s16(link);
+    for (; x + 10 <= w; x += 8) {
+      const cv::v_int16x8 m = cv::v_load(magnitude + x);
+      const cv::v_int16x8 peak = (m >= threshold) & (m >= cv::v_load(magnitude + x - 1)) &
+                                 (m > cv::v_load(magnitude + x + 1));
+      for (int bits = cv::v_signmask(peak); bits != 0; bits &= bits - 1) {
+        add_pixel(x + __builtin_ctz(static_cast<unsigned>(bits)), y, row);
       }
-      if (track < 0) {
-        if (free_.empty()) continue;  // cannot happen (see the constructor); stay safe
-        track = free_.back();
-        free_.pop_back();
-        active_.push_back(track);
-        Track& t = tracks_[static_cast<size_t>(track)];
-        t = Track{};
-        t.top = y16;
-        t.min_x = static_cast<int16_t>(x);
-        t.max_x = static_cast<int16_t>(x);
-        t.sign = sign;
-      }
-      Track& t = tracks_[static_cast<size_t>(track)];
-      // Sub-pixel column: vertex of the parabola through |Sobel x| at x - 1, x, x + 1.
-      const int curvature = a - 2 * m + c;
-      const double offset = curvature < 0 ? std::clamp(0.5 * (a - c) / curvature, -0.5, 0.5) : 0.0;
-      t.last = y16;
-      ++t.count;
-      t.sum_x += x + offset;
-      t.sum_gradient += m;
-      t.min_x = std::min<int16_t>(t.min_x, static_cast<int16_t>(x));
-      t.max_x = std::max<int16_t>(t.max_x, static_cast<int16_t>(x));
-      t.sum_left += row[std::max(0, x - kSideOffsetPx)];
-      t.sum_right += row[std::min(w - 1, x + kSideOffsetPx)];
-      column_track_[static_cast<size_t>(x)] = track;
-      column_row_[static_cast<size_t>(x)] = y16;
+    }
+#endif
+    for (; x + 2 < w; ++x) {
+      const int16_t m = magnitude[x];
+      if (m >= link && m >= magnitude[x - 1] && m > magnitude[x + 1]) add_pixel(x, y, row);
     }
 
     // Close the segments that missed more rows than may be bridged (all at the last row).

@@ -126,23 +126,31 @@ class VerticalSegmentExtractor {
     int16_t max_x = 0;
     int8_t sign = 0;
     int count = 0;  // edge pixels
-    double sum_x = 0.0;
-    double sum_gradient = 0.0;
-    double sum_left = 0.0;
-    double sum_right = 0.0;
+    int sum_x = 0;  // integer columns; their sub-pixel offsets in sum_offset
+    float sum_offset = 0.0f;
+    int sum_gradient = 0;
+    int sum_left = 0;
+    int sum_right = 0;
+  };
+  // Per column: the last edge pixel linked there (row -1 = none).
+  struct ColumnEnd {
+    int16_t row = -1;
+    int track = -1;
   };
 
+  void sobel_row(const uint8_t* above, const uint8_t* row, const uint8_t* below);
+  void add_pixel(int x, int y, const uint8_t* row);
   void close(const Track& t, std::vector<VerticalSegment>& out);
 
   CameraModel camera_;
   VerticalSegmentParams params_;
-  std::vector<int16_t> smooth_;      // vertical [1 2 1] of the row
-  std::vector<int16_t> gradient_;    // Sobel x of the current row
-  std::vector<Track> tracks_;        // pool
-  std::vector<int> free_;            // free track indices
-  std::vector<int> active_;          // tracks still open
-  std::vector<int> column_track_;    // per column: track of the last edge pixel there
-  std::vector<int16_t> column_row_;  // per column: row of that pixel (-1 = none)
+  std::vector<int16_t> smooth_;     // vertical [1 2 1] of the row
+  std::vector<int16_t> gradient_;   // Sobel x of the current row
+  std::vector<int16_t> magnitude_;  // its absolute value
+  std::vector<Track> tracks_;       // pool
+  std::vector<int> free_;           // free track indices
+  std::vector<int> active_;         // tracks still open
+  std::vector<ColumnEnd> column_end_;
   int dropped_ = 0;
 };
 

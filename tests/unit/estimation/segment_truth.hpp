@@ -51,6 +51,8 @@ struct SegmentAccuracy {
   int matches = 0;         // matched segments
   int at_edges = 0;        // of which on a visible true edge
   int within_3_sigma = 0;  // of those, the true edge within Mahalanobis distance 3
+  int elsewhere = 0;       // matches not at a true edge (texture edges on surfaces)
+  int off_surface = 0;     // of those, no true surface within 3 sigma along their bearing
   int non_finite = 0;
   double worst_mahalanobis = 0.0;
 };
@@ -92,7 +94,19 @@ inline SegmentAccuracy check_segments(const VerticalSegmentStereo& stereo, doubl
       const Eigen::Vector2d r = head - truth;
       best = std::min(best, std::sqrt(r.dot(info * r)));
     }
-    if (!std::isfinite(best)) continue;
+    if (!std::isfinite(best)) {
+      // Not at an edge: a texture edge, which must still lie on a surface along its bearing.
+      ++a.elsewhere;
+      const double range = head.norm();
+      const Eigen::Vector2d unit = head / range;
+      const double sigma = std::sqrt(unit.dot(cov * unit));
+      bool on_surface = false;
+      for (double r : surface_ranges(scene, Eigen::Vector2d(-unit.y(), unit.x()))) {
+        on_surface = on_surface || std::abs(r - range) <= 3.0 * sigma;
+      }
+      a.off_surface += on_surface ? 0 : 1;
+      continue;
+    }
     ++a.at_edges;
     a.within_3_sigma += best <= 3.0 ? 1 : 0;
     a.worst_mahalanobis = std::max(a.worst_mahalanobis, best);
