@@ -142,15 +142,23 @@ VerticalSegmentExtractor::VerticalSegmentExtractor(const CameraModel& camera,
   camera_.validate();
   params_.validate();
   const auto width = static_cast<size_t>(camera_.width);
-  smooth_.assign(width, 0);
-  gradient_.assign(width, 0);
-  magnitude_.assign(width, 0);
-  // Open segments hold an edge pixel in one of the last two rows, and edge pixels of a row
-  // are never adjacent (local maxima): at most width of them are open at once.
-  tracks_.assign(width + 2, Track{});
-  free_.reserve(tracks_.size());
-  active_.reserve(tracks_.size());
-  column_end_.assign(width, ColumnEnd{});
+  const auto height = static_cast<size_t>(camera_.height);
+  stride_ = static_cast<size_t>(camera_.width + 2 * kPad);
+  smooth_.assign(stride_, 0);
+  gradient_.assign(stride_, 0);
+  magnitude_.assign(stride_, 0);
+  for (auto& d : down_) d.assign(height * stride_, 0);
+  for (auto& u : up_) u.assign(stride_, 0);
+  zero_row_.assign(stride_, 0);
+  // Edge pixels of a row are never adjacent (local maxima), so a row holds at most width / 2;
+  // open segments end in one of the last two rows, and the current row starts up to width / 2
+  // more: 1.5 width tracks at most. Track ids are stored + 1 (0 = none) in 16 bits.
+  const size_t pool = 2 * width + 2;
+  tracks_.assign(pool, Track{});
+  last_row_.assign(pool + 1, kNoRow);
+  free_.reserve(pool);
+  for (auto& ring : ends_) ring.assign(width, 0);
+  for (auto& list : row_pixels_) list.reserve(width);
 }
 
 void VerticalSegmentExtractor::close(const Track& t, std::vector<VerticalSegment>& out) {
@@ -181,9 +189,9 @@ void VerticalSegmentExtractor::sobel_row(const uint8_t* above, const uint8_t* ro
   // Sobel x = [1 2 1]^T (vertical smoothing) times [-1 0 1], and its magnitude; 8 or 16
   // pixels per step with OpenCV's universal intrinsics, the ragged ends in scalar code.
   const int w = camera_.width;
-  int16_t* smooth = smooth_.data();
-  int16_t* gradient = gradient_.data();
-  int16_t* magnitude = magnitude_.data();
+  int16_t* smooth = smooth_.data() + kPad;
+  int16_t* gradient = gradient_.data() + kPad;
+  int16_t* magnitude = magnitude_.data() + kPad;
   int x = 0;
 #if CV_SIMD128
   for (; x + 16 <= w; x += 16) {
@@ -212,45 +220,49 @@ void VerticalSegmentExtractor::sobel_row(const uint8_t* above, const uint8_t* ro
     gradient[x] = static_cast<int16_t>(smooth[x + 1] - smooth[x - 1]);
     magnitude[x] = static_cast<int16_t>(std::abs(int{gradient[x]}));
   }
+  // Edge pixels lie in columns 2 .. w - 3 (their neighbours have a gradient).
+  magnitude[1] = 0;
+  magnitude[w - 2] = 0;
 }
 
 void VerticalSegmentExtractor::add_pixel(int x, int y, const uint8_t* row) {
   const int w = camera_.width;
-  const int g = gradient_[static_cast<size_t>(x)];
-  const int m = magnitude_[static_cast<size_t>(x)];
-  const int a = magnitude_[static_cast<size_t>(x - 1)];
-  const int c = magnitude_[static_cast<size_t>(x + 1)];
-  const int8_t sign = g > 0 ? 1 : -1;
+  const int16_t* magnitude = magnitude_.data() + kPad;
+  const int g = gradient_[static_cast<size_t>(x + kPad)];
+  const int m = magnitude[x];
+  const int a = magnitude[x - 1];
+  const int c = magnitude[x + 1];
+  const int sign_index = g > 0 ? 1 : 0;
 
-  // The open segment this pixel continues: same sign, within a column, ended in the row
-  // above (preferred) or the one before it; not yet continued in this row.
-  int track = -1;
-  for (int gap = 1; gap <= 1 + kMaxGapRows && track < 0; ++gap) {
-    const int candidates[3] = {x, x - 1, x + 1};
-    for (int cx : candidates) {
-      const ColumnEnd& end = column_end_[static_cast<size_t>(cx)];
-      if (end.row != y - gap) continue;
-      const Track& t = tracks_[static_cast<size_t>(end.track)];
-      if (t.sign != sign || t.last >= y) continue;
-      track = end.track;
-      break;
+  // The open segment this pixel continues: same sign (separate rings), within a column, ended
+  // in the row above (preferred) or the one before it, and not continued since. last_row_[0]
+  // is kNoRow, so an empty slot (id 0) never qualifies.
+  int id = 0;
+  for (int gap = 1; gap <= 1 + kMaxGapRows && id == 0; ++gap) {
+    const uint16_t* ends = ring(sign_index, y - gap);
+    const int want = y - gap;
+    const int candidates[3] = {ends[x], ends[x - 1], ends[x + 1]};
+    for (int cand : candidates) {
+      if (last_row_[static_cast<size_t>(cand)] == want) {
+        id = cand;
+        break;
+      }
     }
   }
   const auto y16 = static_cast<int16_t>(y);
   const auto x16 = static_cast<int16_t>(x);
-  if (track < 0) {
+  if (id == 0) {
     if (free_.empty()) return;  // cannot happen (see the constructor); stay safe
-    track = free_.back();
+    id = free_.back();
     free_.pop_back();
-    active_.push_back(track);
-    Track& t = tracks_[static_cast<size_t>(track)];
+    Track& t = tracks_[static_cast<size_t>(id - 1)];
     t = Track{};
     t.top = y16;
     t.min_x = x16;
     t.max_x = x16;
-    t.sign = sign;
+    t.sign = static_cast<int8_t>(sign_index ? 1 : -1);
   }
-  Track& t = tracks_[static_cast<size_t>(track)];
+  Track& t = tracks_[static_cast<size_t>(id - 1)];
   // Sub-pixel column: vertex of the parabola through |Sobel x| at x - 1, x, x + 1.
   const int curvature = a - 2 * m + c;
   const float offset =
@@ -266,56 +278,191 @@ void VerticalSegmentExtractor::add_pixel(int x, int y, const uint8_t* row) {
   t.max_x = std::max(t.max_x, x16);
   t.sum_left += row[std::max(0, x - kSideOffsetPx)];
   t.sum_right += row[std::min(w - 1, x + kSideOffsetPx)];
-  column_end_[static_cast<size_t>(x)] = ColumnEnd{y16, track};
+  last_row_[static_cast<size_t>(id)] = y16;
+  ring(sign_index, y)[x] = static_cast<uint16_t>(id);
+  row_pixels_[static_cast<size_t>(y % kRingRows)].push_back(
+      static_cast<int16_t>(sign_index ? x : -x - 1));
+}
+
+void VerticalSegmentExtractor::end_row(int y, bool last, std::vector<VerticalSegment>& out) {
+  // Segments whose newest pixel is in row y - 2 missed rows y - 1 and y: more than may be
+  // bridged, so they are complete. At the last row every open segment is.
+  for (int r = last ? y : y - 1 - kMaxGapRows; r >= y - 1 - kMaxGapRows && r >= 0; --r) {
+    for (int16_t code : row_pixels_[static_cast<size_t>(r % kRingRows)]) {
+      const int sign_index = code >= 0 ? 1 : 0;
+      const int x = code >= 0 ? code : -code - 1;
+      const int id = ring(sign_index, r)[x];
+      if (last_row_[static_cast<size_t>(id)] != r) continue;  // continued since
+      close(tracks_[static_cast<size_t>(id - 1)], out);
+      last_row_[static_cast<size_t>(id)] = kNoRow;
+      free_.push_back(id);
+    }
+  }
+  // Row y - 2's slots are reused by row y + 1: clear the ones it set.
+  if (y >= 2) {
+    auto& list = row_pixels_[static_cast<size_t>((y - 2) % kRingRows)];
+    for (int16_t code : list) {
+      const int sign_index = code >= 0 ? 1 : 0;
+      ring(sign_index, y - 2)[code >= 0 ? code : -code - 1] = 0;
+    }
+    list.clear();
+  }
+}
+
+void VerticalSegmentExtractor::chain_lengths_down(int y) {
+  // Edge pixels of the row (sobel_row has run): |Sobel x| >= link_gradient and a local maximum
+  // along the row (>= the left neighbour, > the right one, so two neighbours are never both
+  // edge pixels), split by sign; each gets 1 + the longest same-sign chain ending within a
+  // column of it in the row above, or two rows above (a bridged row counts as one).
+  const int16_t* magnitude = magnitude_.data() + kPad;
+  const int16_t* gradient = gradient_.data() + kPad;
+  const int w = camera_.width;
+  const auto link = static_cast<int16_t>(params_.link_gradient);
+  const uint8_t* zero = zero_row_.data() + kPad;
+  uint8_t* out[2] = {down_row(0, y), down_row(1, y)};
+  const uint8_t* above[2] = {down_row(0, y - 1), down_row(1, y - 1)};
+  const uint8_t* above2[2] = {y >= 2 ? down_row(0, y - 2) : zero,
+                              y >= 2 ? down_row(1, y - 2) : zero};
+  int x = 0;
+#if CV_SIMD128
+  const cv::v_int16x8 threshold = cv::v_setall_s16(link);
+  const cv::v_int16x8 zero16 = cv::v_setzero_s16();
+  const cv::v_uint8x16 one = cv::v_setall_u8(1);
+  for (; x < w; x += 16) {
+    cv::v_int16x8 edge[2], rising[2];
+    for (int half = 0; half < 2; ++half) {
+      const int at = x + 8 * half;
+      const cv::v_int16x8 m = cv::v_load(magnitude + at);
+      edge[half] = (m >= threshold) & (m >= cv::v_load(magnitude + at - 1)) &
+                   (m > cv::v_load(magnitude + at + 1));
+      rising[half] = cv::v_load(gradient + at) > zero16;
+    }
+    const cv::v_uint8x16 is_edge = cv::v_reinterpret_as_u8(cv::v_pack(edge[0], edge[1]));
+    const cv::v_uint8x16 up = cv::v_reinterpret_as_u8(cv::v_pack(rising[0], rising[1]));
+    const cv::v_uint8x16 side[2] = {is_edge & ~up, is_edge & up};
+    for (int k = 0; k < 2; ++k) {
+      const uint8_t* a1 = above[k];
+      const uint8_t* a2 = above2[k];
+      const cv::v_uint8x16 m1 =
+          cv::v_max(cv::v_max(cv::v_load(a1 + x - 1), cv::v_load(a1 + x)), cv::v_load(a1 + x + 1));
+      cv::v_uint8x16 m2 =
+          cv::v_max(cv::v_max(cv::v_load(a2 + x - 1), cv::v_load(a2 + x)), cv::v_load(a2 + x + 1));
+      m2 = m2 + cv::v_min(m2, one);  // saturating: the bridged row, if there is a chain
+      cv::v_store(out[k] + x, (cv::v_max(m1, m2) + one) & side[k]);
+    }
+  }
+#else
+  for (; x < w; ++x) {
+    const int m = magnitude[x];
+    const bool is_edge = m >= link && m >= magnitude[x - 1] && m > magnitude[x + 1];
+    for (int k = 0; k < 2; ++k) {
+      if (!is_edge || (gradient[x] > 0) != (k == 1)) {
+        out[k][x] = 0;
+        continue;
+      }
+      const int m1 = std::max({above[k][x - 1], above[k][x], above[k][x + 1]});
+      const int m2 = std::max({above2[k][x - 1], above2[k][x], above2[k][x + 1]});
+      out[k][x] = static_cast<uint8_t>(std::min(255, 1 + std::max(m1, m2 ? m2 + 1 : 0)));
+    }
+  }
+#endif
+}
+
+void VerticalSegmentExtractor::keep_long_chains(int y) {
+  // The same from below; an edge pixel is kept when the longest chain through it spans at
+  // least min_length_px rows. Chains here may branch and take every neighbour, so they are at
+  // least as long as the segments the linking forms: nothing a segment needs is dropped.
+  const int w = camera_.width;
+  const auto wanted = static_cast<uint8_t>(std::min(params_.min_length_px, 254));
+  const uint8_t* zero = zero_row_.data() + kPad;
+  const int h = camera_.height;
+  for (int k = 0; k < 2; ++k) {
+    uint8_t* down = down_row(k, y);
+    uint8_t* out = up_row(k, y);
+    const uint8_t* below = y + 1 < h - 1 ? up_row(k, y + 1) : zero;
+    const uint8_t* below2 = y + 2 < h - 1 ? up_row(k, y + 2) : zero;
+    int x = 0;
+#if CV_SIMD128
+    const cv::v_uint8x16 one = cv::v_setall_u8(1);
+    const cv::v_uint8x16 zero8 = cv::v_setzero_u8();
+    const cv::v_uint8x16 threshold = cv::v_setall_u8(wanted);
+    for (; x < w; x += 16) {
+      const cv::v_uint8x16 d = cv::v_load(down + x);
+      const cv::v_uint8x16 m1 = cv::v_max(
+          cv::v_max(cv::v_load(below + x - 1), cv::v_load(below + x)), cv::v_load(below + x + 1));
+      cv::v_uint8x16 m2 = cv::v_max(cv::v_max(cv::v_load(below2 + x - 1), cv::v_load(below2 + x)),
+                                    cv::v_load(below2 + x + 1));
+      m2 = m2 + cv::v_min(m2, one);
+      const cv::v_uint8x16 u = (cv::v_max(m1, m2) + one) & (d > zero8);
+      cv::v_store(out + x, u);
+      // Rows spanned through this pixel: down + up - 1 >= wanted, i.e. down + up > wanted.
+      cv::v_store(down + x, (d + u) > threshold);
+    }
+#else
+    for (; x < w; ++x) {
+      if (down[x] == 0) {
+        out[x] = 0;
+        continue;
+      }
+      const int m1 = std::max({below[x - 1], below[x], below[x + 1]});
+      const int m2 = std::max({below2[x - 1], below2[x], below2[x + 1]});
+      out[x] = static_cast<uint8_t>(std::min(255, 1 + std::max(m1, m2 ? m2 + 1 : 0)));
+      down[x] = down[x] + out[x] > wanted ? 0xFF : 0;
+    }
+#endif
+  }
 }
 
 int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalSegment>& out) {
   out.clear();
   dropped_ = 0;
   const int w = camera_.width, h = camera_.height;
-  free_.clear();
-  for (int i = static_cast<int>(tracks_.size()) - 1; i >= 0; --i) free_.push_back(i);
-  active_.clear();
-  std::fill(column_end_.begin(), column_end_.end(), ColumnEnd{});
-  const int16_t* magnitude = magnitude_.data();
-  const auto link = static_cast<int16_t>(params_.link_gradient);
 
+  // Pass 1, top-down: edge pixels and the longest chain ending at each. Pass 2, bottom-up:
+  // the longest chain starting at each, keeping only pixels on chains of min_length_px rows.
+  // Textured surfaces have edge pixels everywhere but few long vertical chains, so the
+  // linking (pass 3) sees a small part of them; the first two passes are vector code.
   for (int y = 1; y + 1 < h; ++y) {
-    const uint8_t* row = grey.ptr<uint8_t>(y);
-    sobel_row(grey.ptr<uint8_t>(y - 1), row, grey.ptr<uint8_t>(y + 1));
-    // Edge pixels: |Sobel x| >= link_gradient and a local maximum along the row (>= the left
-    // neighbour, > the right one, so two neighbours are never both edge pixels).
-    int x = 2;
-#if CV_SIMD128
-    const cv::v_int16x8 threshold = cv::v_setall_s16(link);
-    for (; x + 10 <= w; x += 8) {
-      const cv::v_int16x8 m = cv::v_load(magnitude + x);
-      const cv::v_int16x8 peak = (m >= threshold) & (m >= cv::v_load(magnitude + x - 1)) &
-                                 (m > cv::v_load(magnitude + x + 1));
-      for (int bits = cv::v_signmask(peak); bits != 0; bits &= bits - 1) {
-        add_pixel(x + __builtin_ctz(static_cast<unsigned>(bits)), y, row);
-      }
-    }
-#endif
-    for (; x + 2 < w; ++x) {
-      const int16_t m = magnitude[x];
-      if (m >= link && m >= magnitude[x - 1] && m > magnitude[x + 1]) add_pixel(x, y, row);
-    }
+    sobel_row(grey.ptr<uint8_t>(y - 1), grey.ptr<uint8_t>(y), grey.ptr<uint8_t>(y + 1));
+    chain_lengths_down(y);
+  }
+  for (int y = h - 2; y >= 1; --y) keep_long_chains(y);
 
-    // Close the segments that missed more rows than may be bridged (all at the last row).
-    const bool last_row = y + 2 == h;
-    size_t kept = 0;
-    for (size_t i = 0; i < active_.size(); ++i) {
-      const int id = active_[i];
-      const Track& t = tracks_[static_cast<size_t>(id)];
-      if (last_row || t.last < y - kMaxGapRows) {
-        close(t, out);
-        free_.push_back(id);
-      } else {
-        active_[kept++] = id;
+  // Pass 3, top-down: link the kept edge pixels into segments.
+  free_.clear();
+  for (int id = static_cast<int>(tracks_.size()); id >= 1; --id) free_.push_back(id);
+  std::fill(last_row_.begin(), last_row_.end(), kNoRow);
+  for (auto& r : ends_) std::fill(r.begin(), r.end(), uint16_t{0});
+  for (auto& list : row_pixels_) list.clear();
+  for (int y = 1; y + 1 < h; ++y) {
+    const uint8_t* pos = down_row(1, y);
+    const uint8_t* neg = down_row(0, y);
+    bool any = false;
+#if CV_SIMD128
+    cv::v_uint8x16 seen = cv::v_setzero_u8();
+    for (int x = 0; x < w; x += 16) seen = seen | cv::v_load(pos + x) | cv::v_load(neg + x);
+    any = cv::v_check_any(seen);
+#else
+    for (int x = 0; x < w && !any; ++x) any = (pos[x] | neg[x]) != 0;
+#endif
+    if (any) {
+      const uint8_t* row = grey.ptr<uint8_t>(y);
+      sobel_row(grey.ptr<uint8_t>(y - 1), row, grey.ptr<uint8_t>(y + 1));
+      int x = 0;
+#if CV_SIMD128
+      for (; x < w; x += 16) {
+        const cv::v_uint8x16 kept = cv::v_load(pos + x) | cv::v_load(neg + x);
+        for (int bits = cv::v_signmask(kept); bits != 0; bits &= bits - 1) {
+          add_pixel(x + __builtin_ctz(static_cast<unsigned>(bits)), y, row);
+        }
       }
+#else
+      for (; x < w; ++x) {
+        if (pos[x] | neg[x]) add_pixel(x, y, row);
+      }
+#endif
     }
-    active_.resize(kept);
+    end_row(y, y + 2 == h, out);
   }
   std::sort(out.begin(), out.end(), [](const VerticalSegment& p, const VerticalSegment& q) {
     return p.column_px != q.column_px ? p.column_px < q.column_px : p.top_row < q.top_row;

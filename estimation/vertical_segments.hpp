@@ -132,25 +132,47 @@ class VerticalSegmentExtractor {
     int sum_left = 0;
     int sum_right = 0;
   };
-  // Per column: the last edge pixel linked there (row -1 = none).
-  struct ColumnEnd {
-    int16_t row = -1;
-    int track = -1;
-  };
+  static constexpr int kRingRows = 3;  // rows y, y - 1, y - 2
+  static constexpr int16_t kNoRow = INT16_MIN;
+
+  static constexpr int kPad = 16;  // zero columns either side of every row buffer
 
   void sobel_row(const uint8_t* above, const uint8_t* row, const uint8_t* below);
+  void chain_lengths_down(int y);
+  void keep_long_chains(int y);
   void add_pixel(int x, int y, const uint8_t* row);
+  void end_row(int y, bool last, std::vector<VerticalSegment>& out);
   void close(const Track& t, std::vector<VerticalSegment>& out);
+  // Per sign and row of the ring: the track id of the edge pixel in each column, 0 = none
+  // (y >= -1: row 1 looks two rows up).
+  uint16_t* ring(int sign_index, int y) {
+    return ends_[static_cast<size_t>(sign_index * kRingRows + (y + kRingRows) % kRingRows)].data();
+  }
+
+  // Chain lengths of edge pixels from above (per sign, every row), then the kept-pixel flags.
+  uint8_t* down_row(int sign_index, int y) {
+    return down_[static_cast<size_t>(sign_index)].data() + static_cast<size_t>(y) * stride_ + kPad;
+  }
+  // Chain lengths from below, three rows rolling.
+  uint8_t* up_row(int sign_index, int y) {
+    return up_[static_cast<size_t>(sign_index * kRingRows + y % kRingRows)].data() + kPad;
+  }
 
   CameraModel camera_;
   VerticalSegmentParams params_;
+  size_t stride_ = 0;  // row buffers: width + 2 kPad
+  std::vector<uint8_t> down_[2];
+  std::vector<uint8_t> up_[2 * kRingRows];
+  std::vector<uint8_t> zero_row_;
   std::vector<int16_t> smooth_;     // vertical [1 2 1] of the row
   std::vector<int16_t> gradient_;   // Sobel x of the current row
   std::vector<int16_t> magnitude_;  // its absolute value
-  std::vector<Track> tracks_;       // pool
-  std::vector<int> free_;           // free track indices
-  std::vector<int> active_;         // tracks still open
-  std::vector<ColumnEnd> column_end_;
+  std::vector<Track> tracks_;       // pool, by id - 1
+  std::vector<int16_t> last_row_;   // by id: newest row of the track; kNoRow when free or id 0
+  std::vector<int> free_;           // free track ids
+  std::vector<uint16_t> ends_[2 * kRingRows];
+  // Edge pixels of each ring row: x for a positive gradient, -x - 1 for a negative one.
+  std::vector<int16_t> row_pixels_[kRingRows];
   int dropped_ = 0;
 };
 
