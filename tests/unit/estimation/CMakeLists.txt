@@ -19,6 +19,8 @@ scooter_add_gtest(estimation_map_file_test SOURCES map_file_test.cpp
 # Replaces the global operator new to count allocations: not with sanitizers, which own it.
 if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(stereo_alloc_test SOURCES stereo_alloc_test.cpp LIBS scooter::estimation)
+  scooter_add_gtest(vertical_segments_alloc_test SOURCES vertical_segments_alloc_test.cpp
+                    LIBS scooter::estimation scooter_alloc_guard)
 endif()
 scooter_add_gtest(stereo_vision_tool_test SOURCES stereo_vision_tool_test.cpp
                   LIBS scooter::estimation opencv_imgcodecs)
