@@ -74,6 +74,15 @@ constexpr KeySpec kSchema[] = {
   real("stereo.sigma_disparity_px", 0.5, 0.01, 10.0, "px", kRestart, "Standard deviation of a disparity measurement"),
   integer("stereo.max_disparity_px", 64, 1, 1024, "px", kRestart, "Largest disparity searched"),
   real("stereo.max_range_m", 6.0, 0.1, 100.0, "m", kRestart, "Object points farther than this are not used"),
+  // Vertical line segments (Moon, Miura, Shirai sec. 3.3-3.4; estimation/vertical_segments.hpp).
+  integer("stereo.segment_min_length_px", 20, 3, 8192, "px", kRestart, "Vertical segments shorter than this many image rows are dropped"),
+  integer("stereo.segment_link_gradient", 40, 1, 1020, "", kRestart, "|Sobel x| an edge pixel needs to be linked into a vertical segment (a local maximum along its row)"),
+  integer("stereo.segment_min_mean_gradient", 80, 1, 1020, "", kRestart, "Mean |Sobel x| over its edge pixels a vertical segment needs to be kept"),
+  real("stereo.segment_max_lean", 0.05, 0.0, 1.0, "px/px", kRestart, "A vertical segment may drift by at most 1 + this x its length columns (edge pixels link within +-1 column from row to row)"),
+  integer("stereo.segment_max_count", 512, 1, 100000, "segments", kRestart, "Vertical segments kept per image (preallocated; more are dropped and counted)"),
+  real("stereo.segment_intensity_tolerance", 20.0, 0.1, 255.0, "grey levels", kRestart, "Segment matching: the grey-level differences beside a pair of segments (the smaller side plus half the larger) cost their sum divided by twice this"),
+  real("stereo.segment_max_match_cost", 1.0, 0.0, 100.0, "", kRestart, "Segment matching: pairs costing more (length, endpoints, side intensities) are not matched"),
+  real("stereo.segment_min_length_similarity", 0.7, 0.0, 1.0, "", kRestart, "Matched segments whose length similarity min/max (Moon et al. Eq. 11) is below this are dropped"),
 
   text("gpio.backend", "gpiod", "gpiod|mock|mock:NAME", kRestart, "GPIO backend: libgpiod character device, the in-process mock, or a mock shared with a test process (/dev/shm/scooter-gpio-NAME)"),
   text("gpio.estop", "gpiochip0:17", "", kRestart, "E-stop input, active low, edge events, debounced").checked(&is_gpio_line, kGpioForm),

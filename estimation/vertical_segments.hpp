@@ -28,10 +28,12 @@ struct VerticalSegmentParams {
   double max_lean = 0.05;
   int max_count = 512;  // segments kept per image (capacity, preallocated)
 
-  // Matching: a pair's cost is the sum of the length dissimilarity (1 - Eq. 11), the
-  // endpoint difference relative to the mean length, and the side intensity differences
-  // divided by 2 x intensity_tolerance; pairs costing more than max_match_cost are not
-  // matched, nor those whose length similarity (Eq. 11) is below min_length_similarity.
+  // Matching: a pair's cost is the sum of the length dissimilarity (1 - Eq. 11), half the
+  // endpoint difference relative to the mean length, and the side intensity differences (the
+  // smaller plus half the larger) divided by 2 x intensity_tolerance; pairs costing more than
+  // max_match_cost are not matched, nor those whose length similarity (Eq. 11) is below
+  // min_length_similarity. Config keys: stereo.segment_* (config/schema.cpp); pan_sigma_rad
+  // is motion.pan_stddev_deg.
   double intensity_tolerance = 20.0;  // grey levels
   double max_match_cost = 1.0;
   double min_length_similarity = 0.7;

@@ -3,7 +3,8 @@ scooter_add_gtest(stereo_matcher_test SOURCES stereo_matcher_test.cpp LIBS scoot
 scooter_add_gtest(stereo_geometry_test SOURCES stereo_geometry_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_pipeline_test SOURCES stereo_pipeline_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_calibration_test SOURCES stereo_calibration_test.cpp LIBS scooter::estimation)
-scooter_add_gtest(vertical_segments_test SOURCES vertical_segments_test.cpp LIBS scooter::estimation)
+scooter_add_gtest(vertical_segments_test SOURCES vertical_segments_test.cpp
+                  LIBS scooter::estimation scooter::config)
 
 # Unit tests of the teach-side estimation: motion model, odometry, map, viewpoints,
 # range-profile localization, map file.

@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "config/schema.hpp"
 #include "tests/unit/estimation/segment_truth.hpp"
 #include "tests/unit/estimation/stereo_scene.hpp"
 
@@ -89,6 +90,29 @@ TEST(VerticalSegmentParams, NameTheFieldOutOfRange) {
   bad.pan_sigma_rad = -0.1;
   EXPECT_NE(message(bad).find("pan_sigma_rad"), std::string::npos);
   EXPECT_THROW(VerticalSegmentStereo(small_stereo(), bad), std::invalid_argument);
+}
+
+TEST(VerticalSegmentParams, DefaultsAreTheConfigurationDefaults) {
+  // The stereo.segment_* keys document these numbers; the app maps the keys onto the struct.
+  const VerticalSegmentParams p;
+  auto integer = [](const char* key) {
+    const config::KeySpec* spec = config::find_key(key);
+    EXPECT_NE(spec, nullptr) << key;
+    return spec ? spec->int_default : -1;
+  };
+  auto real = [](const char* key) {
+    const config::KeySpec* spec = config::find_key(key);
+    EXPECT_NE(spec, nullptr) << key;
+    return spec ? spec->double_default : -1.0;
+  };
+  EXPECT_EQ(integer("stereo.segment_min_length_px"), p.min_length_px);
+  EXPECT_EQ(integer("stereo.segment_link_gradient"), p.link_gradient);
+  EXPECT_EQ(integer("stereo.segment_min_mean_gradient"), p.min_mean_gradient);
+  EXPECT_EQ(real("stereo.segment_max_lean"), p.max_lean);
+  EXPECT_EQ(integer("stereo.segment_max_count"), p.max_count);
+  EXPECT_EQ(real("stereo.segment_intensity_tolerance"), p.intensity_tolerance);
+  EXPECT_EQ(real("stereo.segment_max_match_cost"), p.max_match_cost);
+  EXPECT_EQ(real("stereo.segment_min_length_similarity"), p.min_length_similarity);
 }
 
 TEST(VerticalSegmentExtractor, FindsAStepEdgeWithSubPixelColumnSignAndSides) {
