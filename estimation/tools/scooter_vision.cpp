@@ -1,6 +1,7 @@
 // scooter-vision: runs the stereo stage on one pair of image files and writes what it
 // saw: the sparse disparity (16-bit PNG, disparity x 16, 0 = none, left-image coordinates
-// as StereoBM writes it), the object points and range profile as CSV, and an overlay.
+// as StereoBM writes it), the object points, range profile and matched vertical segments as
+// CSV, and an overlay.
 //   scooter-vision --left L --right R (--calib FILE | --focal-px F --baseline-m B)
 //                  [--max-disparity N] [--dense] --out DIR
 #include <CLI/CLI.hpp>
@@ -14,6 +15,7 @@
 
 #include "estimation/dense_disparity.hpp"
 #include "estimation/stereo_pipeline.hpp"
+#include "estimation/vertical_segments.hpp"
 
 namespace {
 
@@ -59,7 +61,8 @@ cv::Mat as_png16(const cv::Mat& disparity) {
   return out;
 }
 
-cv::Mat overlay(const StereoPipeline& pipeline, const StereoObservation& obs) {
+cv::Mat overlay(const StereoPipeline& pipeline, const StereoObservation& obs,
+                const VerticalSegmentStereo& segments) {
   cv::Mat out;
   cv::cvtColor(pipeline.right_grey(), out, cv::COLOR_GRAY2BGR);
   const int dmax = pipeline.params().max_disparity_px;
@@ -71,6 +74,12 @@ cv::Mat overlay(const StereoPipeline& pipeline, const StereoObservation& obs) {
     const int index =
         std::clamp(static_cast<int>(m.disparity_px * 255.0f / static_cast<float>(dmax)), 0, 255);
     out.at<cv::Vec3b>(m.y, m.x_right) = colours.at<cv::Vec3b>(index);
+  }
+  // Matched vertical segments: magenta lines over their right-image extent.
+  for (const SegmentMatch& m : segments.matches()) {
+    const VerticalSegment& r = segments.right_segments()[static_cast<size_t>(m.right)];
+    const int column = static_cast<int>(std::lround(r.column_px));
+    cv::line(out, {column, r.top_row}, {column, r.bottom_row}, {255, 0, 255});
   }
   // Object points: a bar per column from the bottom edge, longer for nearer points.
   const double max_range = pipeline.params().max_range_m;
@@ -145,6 +154,20 @@ int run(int argc, char** argv) {
   const StereoStatus status = pipeline->process(left, right, pan_rad, 0, obs);
   if (status != StereoStatus::kOk)
     throw Failure(kExitData, std::string("stereo: ") + to_string(status));
+  // Vertical segments on the same rectified grey pair, with the pipeline's (rectified) camera.
+  std::unique_ptr<VerticalSegmentStereo> segments;
+  try {
+    segments = std::make_unique<VerticalSegmentStereo>(pipeline->params(), VerticalSegmentParams{});
+  } catch (const std::invalid_argument& e) {
+    throw Failure(kExitUsage, std::string("vertical segments: ") + e.what());
+  }
+  const StereoStatus segment_status =
+      segments->process(pipeline->left_grey(), pipeline->right_grey(), pan_rad);
+  if (segment_status != StereoStatus::kOk) {
+    throw Failure(kExitData,
+                  describe_segment_input_problem(pipeline->left_grey(), pipeline->right_grey(),
+                                                 pipeline->params().camera));
+  }
 
   const std::filesystem::path dir(out_dir);
   std::error_code ec;
@@ -168,7 +191,25 @@ int run(int argc, char** argv) {
           << (obs.profile.valid[i] ? 1 : 0) << '\n';
     }
   }
-  write_png(dir / "overlay.png", overlay(*pipeline, obs));
+  {
+    // One row per matched pair: both columns (px), the right segment's rows, its gradient
+    // sign, Eq. (11)'s similarity, the matching cost, the robot-frame position and covariance
+    // (Eq. 4-9) and the heights of its ends above the floor.
+    std::ofstream csv = open_csv(dir / "segments.csv");
+    csv << "left_column_px,right_column_px,top_row,bottom_row,sign,disparity_px,"
+           "length_similarity,cost,x_m,y_m,cov_xx_m2,cov_xy_m2,cov_yy_m2,top_height_m,"
+           "bottom_height_m\n";
+    for (const SegmentMatch& m : segments->matches()) {
+      const VerticalSegment& l = segments->left_segments()[static_cast<size_t>(m.left)];
+      const VerticalSegment& r = segments->right_segments()[static_cast<size_t>(m.right)];
+      csv << l.column_px << ',' << r.column_px << ',' << r.top_row << ',' << r.bottom_row << ','
+          << int{r.sign} << ',' << m.disparity_px << ',' << m.length_similarity << ',' << m.cost
+          << ',' << m.position.x() << ',' << m.position.y() << ',' << m.covariance(0, 0) << ','
+          << m.covariance(0, 1) << ',' << m.covariance(1, 1) << ',' << m.top_height_m << ','
+          << m.bottom_height_m << '\n';
+    }
+  }
+  write_png(dir / "overlay.png", overlay(*pipeline, obs, *segments));
   if (dense) {
     DenseDisparityParams dp;
     dp.num_disparities = (max_disparity + 15) / 16 * 16;
@@ -183,6 +224,9 @@ int run(int argc, char** argv) {
   const MatchStats& s = pipeline->matcher().stats();
   std::printf("features %d, matches %d, object points %zu, profile bins %zu -> %s\n", s.features,
               s.matched, obs.points.size(), obs.profile.range_m.size(), out_dir.c_str());
+  const SegmentStats& vs = segments->stats();
+  std::printf("vertical segments: %d left, %d right, %d matched -> %s\n", vs.left_segments,
+              vs.right_segments, vs.matched, (dir / "segments.csv").c_str());
   return 0;
 }
 

@@ -31,3 +31,8 @@ add_dependencies(stereo_vision_tool_test scooter-vision)
 
 scooter_add_gtest(estimation_teach_loop_test SOURCES teach_loop_test.cpp
                   LIBS scooter::estimation)
+scooter_add_gtest(vertical_segments_tool_test SOURCES vertical_segments_tool_test.cpp
+                  LIBS scooter::estimation opencv_imgcodecs)
+target_compile_definitions(vertical_segments_tool_test
+                           PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
+add_dependencies(vertical_segments_tool_test scooter-vision)
