@@ -147,7 +147,7 @@ VerticalSegmentExtractor::VerticalSegmentExtractor(const CameraModel& camera,
   smooth_.assign(stride_, 0);
   gradient_.assign(stride_, 0);
   magnitude_.assign(stride_, 0);
-  for (auto& d : down_) d.assign(height * stride_, 0);
+  chains_.assign(height * stride_, 0);
   for (auto& u : up_) u.assign(stride_, 0);
   zero_row_.assign(stride_, 0);
   // Edge pixels of a row are never adjacent (local maxima), so a row holds at most width / 2;
@@ -309,25 +309,49 @@ void VerticalSegmentExtractor::end_row(int y, bool last, std::vector<VerticalSeg
   }
 }
 
+namespace {
+
+// Longest same-sign chains among three neighbours: chains are stored signed (+length for a
+// rising edge, -length for a falling one, 0 = no edge pixel).
+inline int8_t rising_chain(const int8_t* r, int x) {
+  return std::max<int8_t>({r[x - 1], r[x], r[x + 1], 0});
+}
+inline int8_t falling_chain(const int8_t* r, int x) {
+  return static_cast<int8_t>(-std::min<int8_t>({r[x - 1], r[x], r[x + 1], 0}));
+}
+inline int8_t extend(int8_t next, int8_t bridged) {
+  // 1 + the longer of the chain from the next row and the one across a bridged row (which
+  // spans one row more), saturated at 127.
+  const int b = bridged > 0 ? bridged + 1 : 0;
+  return static_cast<int8_t>(std::min(127, 1 + std::max<int>(next, b)));
+}
+
+}  // namespace
+
 void VerticalSegmentExtractor::chain_lengths_down(int y) {
   // Edge pixels of the row (sobel_row has run): |Sobel x| >= link_gradient and a local maximum
   // along the row (>= the left neighbour, > the right one, so two neighbours are never both
-  // edge pixels), split by sign; each gets 1 + the longest same-sign chain ending within a
-  // column of it in the row above, or two rows above (a bridged row counts as one).
+  // edge pixels). Each gets 1 + the longest chain of its sign ending within a column of it in
+  // the row above, or two rows above (a bridged row counts as one), signed by its sign.
   const int16_t* magnitude = magnitude_.data() + kPad;
   const int16_t* gradient = gradient_.data() + kPad;
   const int w = camera_.width;
   const auto link = static_cast<int16_t>(params_.link_gradient);
-  const uint8_t* zero = zero_row_.data() + kPad;
-  uint8_t* out[2] = {down_row(0, y), down_row(1, y)};
-  const uint8_t* above[2] = {down_row(0, y - 1), down_row(1, y - 1)};
-  const uint8_t* above2[2] = {y >= 2 ? down_row(0, y - 2) : zero,
-                              y >= 2 ? down_row(1, y - 2) : zero};
+  int8_t* out = chain_row(y);
+  const int8_t* above = chain_row(y - 1);
+  const int8_t* above2 = y >= 2 ? chain_row(y - 2) : zero_row_.data() + kPad;
   int x = 0;
 #if CV_SIMD128
   const cv::v_int16x8 threshold = cv::v_setall_s16(link);
   const cv::v_int16x8 zero16 = cv::v_setzero_s16();
-  const cv::v_uint8x16 one = cv::v_setall_u8(1);
+  const cv::v_int8x16 zero = cv::v_setzero_s8();
+  const cv::v_int8x16 one = cv::v_setall_s8(1);
+  auto max3 = [](const int8_t* r, int at) {
+    return cv::v_max(cv::v_max(cv::v_load(r + at - 1), cv::v_load(r + at)), cv::v_load(r + at + 1));
+  };
+  auto min3 = [](const int8_t* r, int at) {
+    return cv::v_min(cv::v_min(cv::v_load(r + at - 1), cv::v_load(r + at)), cv::v_load(r + at + 1));
+  };
   for (; x < w; x += 16) {
     cv::v_int16x8 edge[2], rising[2];
     for (int half = 0; half < 2; ++half) {
@@ -337,80 +361,86 @@ void VerticalSegmentExtractor::chain_lengths_down(int y) {
                    (m > cv::v_load(magnitude + at + 1));
       rising[half] = cv::v_load(gradient + at) > zero16;
     }
-    const cv::v_uint8x16 is_edge = cv::v_reinterpret_as_u8(cv::v_pack(edge[0], edge[1]));
-    const cv::v_uint8x16 up = cv::v_reinterpret_as_u8(cv::v_pack(rising[0], rising[1]));
-    const cv::v_uint8x16 side[2] = {is_edge & ~up, is_edge & up};
-    for (int k = 0; k < 2; ++k) {
-      const uint8_t* a1 = above[k];
-      const uint8_t* a2 = above2[k];
-      const cv::v_uint8x16 m1 =
-          cv::v_max(cv::v_max(cv::v_load(a1 + x - 1), cv::v_load(a1 + x)), cv::v_load(a1 + x + 1));
-      cv::v_uint8x16 m2 =
-          cv::v_max(cv::v_max(cv::v_load(a2 + x - 1), cv::v_load(a2 + x)), cv::v_load(a2 + x + 1));
-      m2 = m2 + cv::v_min(m2, one);  // saturating: the bridged row, if there is a chain
-      cv::v_store(out[k] + x, (cv::v_max(m1, m2) + one) & side[k]);
-    }
+    const cv::v_int8x16 is_edge = cv::v_pack(edge[0], edge[1]);
+    const cv::v_int8x16 up = cv::v_pack(rising[0], rising[1]);
+    // Saturating int8 arithmetic throughout.
+    cv::v_int8x16 r2 = cv::v_max(max3(above2, x), zero);
+    r2 = r2 + cv::v_min(r2, one);
+    const cv::v_int8x16 r = cv::v_max(cv::v_max(max3(above, x), zero), r2) + one;
+    cv::v_int8x16 f2 = cv::v_max(zero - min3(above2, x), zero);
+    f2 = f2 + cv::v_min(f2, one);
+    const cv::v_int8x16 f = cv::v_max(cv::v_max(zero - min3(above, x), zero), f2) + one;
+    cv::v_store(out + x, ((r & up) | ((zero - f) & ~up)) & is_edge);
   }
 #else
   for (; x < w; ++x) {
     const int m = magnitude[x];
-    const bool is_edge = m >= link && m >= magnitude[x - 1] && m > magnitude[x + 1];
-    for (int k = 0; k < 2; ++k) {
-      if (!is_edge || (gradient[x] > 0) != (k == 1)) {
-        out[k][x] = 0;
-        continue;
-      }
-      const int m1 = std::max({above[k][x - 1], above[k][x], above[k][x + 1]});
-      const int m2 = std::max({above2[k][x - 1], above2[k][x], above2[k][x + 1]});
-      out[k][x] = static_cast<uint8_t>(std::min(255, 1 + std::max(m1, m2 ? m2 + 1 : 0)));
+    if (!(m >= link && m >= magnitude[x - 1] && m > magnitude[x + 1])) {
+      out[x] = 0;
+    } else if (gradient[x] > 0) {
+      out[x] = extend(rising_chain(above, x), rising_chain(above2, x));
+    } else {
+      out[x] = static_cast<int8_t>(-extend(falling_chain(above, x), falling_chain(above2, x)));
     }
   }
 #endif
 }
 
 void VerticalSegmentExtractor::keep_long_chains(int y) {
-  // The same from below; an edge pixel is kept when the longest chain through it spans at
-  // least min_length_px rows. Chains here may branch and take every neighbour, so they are at
-  // least as long as the segments the linking forms: nothing a segment needs is dropped.
+  // The same from below; an edge pixel is kept (-1) when the longest chain through it spans
+  // at least min_length_px rows, else dropped (0). Chains here may branch and take every
+  // neighbour, so they are at least as long as the segments the linking forms: nothing a
+  // segment needs is dropped.
   const int w = camera_.width;
-  const auto wanted = static_cast<uint8_t>(std::min(params_.min_length_px, 254));
-  const uint8_t* zero = zero_row_.data() + kPad;
   const int h = camera_.height;
-  for (int k = 0; k < 2; ++k) {
-    uint8_t* down = down_row(k, y);
-    uint8_t* out = up_row(k, y);
-    const uint8_t* below = y + 1 < h - 1 ? up_row(k, y + 1) : zero;
-    const uint8_t* below2 = y + 2 < h - 1 ? up_row(k, y + 2) : zero;
-    int x = 0;
+  const auto wanted = static_cast<int8_t>(std::min(params_.min_length_px, 126));
+  const int8_t* zero_row = zero_row_.data() + kPad;
+  int8_t* down = chain_row(y);
+  int8_t* out = up_row(y);
+  const int8_t* below = y + 1 < h - 1 ? up_row(y + 1) : zero_row;
+  const int8_t* below2 = y + 2 < h - 1 ? up_row(y + 2) : zero_row;
+  int x = 0;
 #if CV_SIMD128
-    const cv::v_uint8x16 one = cv::v_setall_u8(1);
-    const cv::v_uint8x16 zero8 = cv::v_setzero_u8();
-    const cv::v_uint8x16 threshold = cv::v_setall_u8(wanted);
-    for (; x < w; x += 16) {
-      const cv::v_uint8x16 d = cv::v_load(down + x);
-      const cv::v_uint8x16 m1 = cv::v_max(
-          cv::v_max(cv::v_load(below + x - 1), cv::v_load(below + x)), cv::v_load(below + x + 1));
-      cv::v_uint8x16 m2 = cv::v_max(cv::v_max(cv::v_load(below2 + x - 1), cv::v_load(below2 + x)),
-                                    cv::v_load(below2 + x + 1));
-      m2 = m2 + cv::v_min(m2, one);
-      const cv::v_uint8x16 u = (cv::v_max(m1, m2) + one) & (d > zero8);
-      cv::v_store(out + x, u);
-      // Rows spanned through this pixel: down + up - 1 >= wanted, i.e. down + up > wanted.
-      cv::v_store(down + x, (d + u) > threshold);
-    }
-#else
-    for (; x < w; ++x) {
-      if (down[x] == 0) {
-        out[x] = 0;
-        continue;
-      }
-      const int m1 = std::max({below[x - 1], below[x], below[x + 1]});
-      const int m2 = std::max({below2[x - 1], below2[x], below2[x + 1]});
-      out[x] = static_cast<uint8_t>(std::min(255, 1 + std::max(m1, m2 ? m2 + 1 : 0)));
-      down[x] = down[x] + out[x] > wanted ? 0xFF : 0;
-    }
-#endif
+  const cv::v_int8x16 zero = cv::v_setzero_s8();
+  const cv::v_int8x16 one = cv::v_setall_s8(1);
+  const cv::v_int8x16 above_wanted = cv::v_setall_s8(wanted);
+  const cv::v_int8x16 below_wanted = cv::v_setall_s8(static_cast<int8_t>(-wanted));
+  auto max3 = [](const int8_t* r, int at) {
+    return cv::v_max(cv::v_max(cv::v_load(r + at - 1), cv::v_load(r + at)), cv::v_load(r + at + 1));
+  };
+  auto min3 = [](const int8_t* r, int at) {
+    return cv::v_min(cv::v_min(cv::v_load(r + at - 1), cv::v_load(r + at)), cv::v_load(r + at + 1));
+  };
+  for (; x < w; x += 16) {
+    const cv::v_int8x16 d = cv::v_load(down + x);
+    const cv::v_int8x16 rising = d > zero;
+    const cv::v_int8x16 falling = d < zero;
+    cv::v_int8x16 r2 = cv::v_max(max3(below2, x), zero);
+    r2 = r2 + cv::v_min(r2, one);
+    const cv::v_int8x16 r = cv::v_max(cv::v_max(max3(below, x), zero), r2) + one;
+    cv::v_int8x16 f2 = cv::v_max(zero - min3(below2, x), zero);
+    f2 = f2 + cv::v_min(f2, one);
+    const cv::v_int8x16 f = cv::v_max(cv::v_max(zero - min3(below, x), zero), f2) + one;
+    const cv::v_int8x16 u = (r & rising) | ((zero - f) & falling);
+    cv::v_store(out + x, u);
+    // Rows spanned through this pixel: down + up - 1 >= wanted, i.e. |down + up| > wanted.
+    const cv::v_int8x16 through = d + u;
+    cv::v_store(down + x, (through > above_wanted) | (through < below_wanted));
   }
+#else
+  for (; x < w; ++x) {
+    const int8_t d = down[x];
+    if (d == 0) {
+      out[x] = 0;
+      continue;
+    }
+    const int8_t u =
+        d > 0 ? extend(rising_chain(below, x), rising_chain(below2, x))
+              : static_cast<int8_t>(-extend(falling_chain(below, x), falling_chain(below2, x)));
+    out[x] = u;
+    down[x] = std::abs(d + u) > wanted ? -1 : 0;
+  }
+#endif
 }
 
 int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalSegment>& out) {
@@ -435,15 +465,14 @@ int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalS
   for (auto& r : ends_) std::fill(r.begin(), r.end(), uint16_t{0});
   for (auto& list : row_pixels_) list.clear();
   for (int y = 1; y + 1 < h; ++y) {
-    const uint8_t* pos = down_row(1, y);
-    const uint8_t* neg = down_row(0, y);
+    const int8_t* kept = chain_row(y);
     bool any = false;
 #if CV_SIMD128
-    cv::v_uint8x16 seen = cv::v_setzero_u8();
-    for (int x = 0; x < w; x += 16) seen = seen | cv::v_load(pos + x) | cv::v_load(neg + x);
+    cv::v_int8x16 seen = cv::v_setzero_s8();
+    for (int x = 0; x < w; x += 16) seen = seen | cv::v_load(kept + x);
     any = cv::v_check_any(seen);
 #else
-    for (int x = 0; x < w && !any; ++x) any = (pos[x] | neg[x]) != 0;
+    for (int x = 0; x < w && !any; ++x) any = kept[x] != 0;
 #endif
     if (any) {
       const uint8_t* row = grey.ptr<uint8_t>(y);
@@ -451,14 +480,13 @@ int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalS
       int x = 0;
 #if CV_SIMD128
       for (; x < w; x += 16) {
-        const cv::v_uint8x16 kept = cv::v_load(pos + x) | cv::v_load(neg + x);
-        for (int bits = cv::v_signmask(kept); bits != 0; bits &= bits - 1) {
+        for (int bits = cv::v_signmask(cv::v_load(kept + x)); bits != 0; bits &= bits - 1) {
           add_pixel(x + __builtin_ctz(static_cast<unsigned>(bits)), y, row);
         }
       }
 #else
       for (; x < w; ++x) {
-        if (pos[x] | neg[x]) add_pixel(x, y, row);
+        if (kept[x] != 0) add_pixel(x, y, row);
       }
 #endif
     }

@@ -151,21 +151,18 @@ class VerticalSegmentExtractor {
     return ends_[static_cast<size_t>(sign_index * kRingRows + (y + kRingRows) % kRingRows)].data();
   }
 
-  // Chain lengths of edge pixels from above (per sign, every row), then the kept-pixel flags.
-  uint8_t* down_row(int sign_index, int y) {
-    return down_[static_cast<size_t>(sign_index)].data() + static_cast<size_t>(y) * stride_ + kPad;
-  }
+  // Per row: signed chain lengths of the edge pixels from above (+ rising, - falling), then
+  // the kept-pixel flags (-1 kept, 0 not).
+  int8_t* chain_row(int y) { return chains_.data() + static_cast<size_t>(y) * stride_ + kPad; }
   // Chain lengths from below, three rows rolling.
-  uint8_t* up_row(int sign_index, int y) {
-    return up_[static_cast<size_t>(sign_index * kRingRows + y % kRingRows)].data() + kPad;
-  }
+  int8_t* up_row(int y) { return up_[static_cast<size_t>(y % kRingRows)].data() + kPad; }
 
   CameraModel camera_;
   VerticalSegmentParams params_;
   size_t stride_ = 0;  // row buffers: width + 2 kPad
-  std::vector<uint8_t> down_[2];
-  std::vector<uint8_t> up_[2 * kRingRows];
-  std::vector<uint8_t> zero_row_;
+  std::vector<int8_t> chains_;
+  std::vector<int8_t> up_[kRingRows];
+  std::vector<int8_t> zero_row_;
   std::vector<int16_t> smooth_;     // vertical [1 2 1] of the row
   std::vector<int16_t> gradient_;   // Sobel x of the current row
   std::vector<int16_t> magnitude_;  // its absolute value
