@@ -1,12 +1,16 @@
 // Vertical line segments and their stereo matching (Moon, Miura, Shirai, sec. 2.2-2.4, 3.3-3.4).
 //
-// Extraction walks the image once, row by row: the Sobel x-gradient of the row, its local
-// maxima along the row as edge pixels, and each edge pixel appended to the open segment that
-// ended within one column of it in the row above (or two rows above: one missing row is
-// bridged, so sensor noise does not cut a long edge in two). Matching is dynamic programming
-// over horizontal bands: every band row takes the segments of both images that cross it, in
-// column order, and finds the order-preserving assignment of least cost; a pair of segments is
-// matched when it wins the majority of the bands the right segment crosses.
+// Extraction makes three passes over the image. Pass 1 (top-down, vector code): the Sobel
+// x-gradient of each row, its local maxima along the row as edge pixels, and for each the
+// longest chain of same-sign edge pixels ending at it, linked within one column from row to
+// row (one missing row bridged, so sensor noise does not cut a long edge in two). Pass 2
+// (bottom-up, vector code): the same from below, keeping only pixels on chains of at least the
+// minimum length; textured surfaces have edge pixels everywhere but few long vertical chains.
+// Pass 3 (top-down): the kept pixels are linked into segments, each continuing the open
+// segment that ended within one column of it. Matching is dynamic programming over
+// horizontal bands: every band row takes the segments of both images that cross it, in column
+// order, and finds the order-preserving assignment of least cost; a pair is matched when it
+// wins the majority of the bands both segments cross.
 #include "estimation/vertical_segments.hpp"
 
 #include <Eigen/Geometry>
