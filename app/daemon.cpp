@@ -12,6 +12,9 @@ constexpr size_t kEventQueueCapacity = 256;
 constexpr size_t kCommandQueueCapacity = 64;
 constexpr int64_t kBootGraceNs = 1'000'000'000;
 constexpr std::size_t kGazeRecordCapacity = 8192;
+// Deviation replans at most this often, so a scooter that stays off the path (or a planner
+// that keeps answering with a path it cannot hold) does not flood the worker.
+constexpr int64_t kMinReplanIntervalNs = 1'000'000'000;
 
 // The HEARTBEAT mode byte (DESIGN.md section 4) carries Mode's numbering; keep them in step.
 static_assert(static_cast<uint8_t>(Mode::kBoot) ==
@@ -303,10 +306,12 @@ void Daemon::start_repeat(const DaemonCommand& c) {
     goal_.x = plan_->default_goal().x();
     goal_.y = plan_->default_goal().y();
   }
-  const estimation::MotionState& x = robot_.mean;
-  plan_request_ = plan_->planner().post(planning::Pose2{x(0), x(1), x(2)}, goal_);
-  plan_posted_in_ = sense_cycles_;
-  plan_pending_ = true;
+  post_plan();
+  replanning_ = false;
+  replans_ = 0;
+  replans_failed_ = 0;
+  next_replan_ns_ = 0;
+  first_path_length_m_ = 0.0;
   path_ready_ = false;
   arrived_ = false;
   follower_->clear();
@@ -318,21 +323,37 @@ void Daemon::start_repeat(const DaemonCommand& c) {
   raise(Health::kCrossTrack, false, clock_.now_ns());
 }
 
-void Daemon::follow_path(int64_t now_ns) {
+void Daemon::post_plan() {
+  const estimation::MotionState& x = robot_.mean;
+  plan_request_ = plan_->planner().post(planning::Pose2{x(0), x(1), x(2)}, goal_);
+  plan_posted_in_ = sense_cycles_;
+  plan_pending_ = true;
+}
+
+void Daemon::take_plan(int64_t now_ns) {
   // The plan comes from the worker thread (non-blocking hand-over), at the earliest in the
   // cycle after the request: the cycle it arrives in then never depends on how fast the
   // worker was within one cycle (lockstep waits for the worker between cycles).
-  if (plan_pending_ && sense_cycles_ > plan_posted_in_) {
-    uint64_t id = 0;
-    if (plan_->planner().try_take(plan_result_, &id) && id == plan_request_) {
-      plan_pending_ = false;
-      if (plan_result_.ok() && follower_->set_path(plan_result_.path)) {
-        path_ready_ = true;
-      } else {
-        raise(Health::kNoPath, true, now_ns);
-      }
-    }
+  if (!plan_pending_ || sense_cycles_ <= plan_posted_in_) return;
+  uint64_t id = 0;
+  if (!plan_->planner().try_take(plan_result_, &id) || id != plan_request_) return;
+  plan_pending_ = false;
+  if (plan_result_.ok() && follower_->set_path(plan_result_.path)) {
+    if (!replanning_) first_path_length_m_ = plan_result_.path.length();
+    path_ready_ = true;
+    ++path_generation_;
+  } else if (replanning_) {
+    // No way from here: keep following the old path (the follower steers back to it, and
+    // the cross-track limit stops the scooter if it cannot).
+    ++replans_failed_;
+  } else {
+    raise(Health::kNoPath, true, now_ns);
   }
+  replanning_ = false;
+}
+
+void Daemon::follow_path(int64_t now_ns) {
+  take_plan(now_ns);
   if (!path_ready_) return;  // the safe command stands: zero speed, brake
   const double period_s = static_cast<double>(options_.executive.period_ns) * 1e-9;
   planning::FollowerInput in;
@@ -343,6 +364,16 @@ void Daemon::follow_path(int64_t now_ns) {
   follow_ = follower_->step(in);
   raise(Health::kCrossTrack, std::abs(follow_.cross_track_m) > options_.cross_track_limit_m,
         now_ns);
+  if (!plan_pending_ && now_ns >= next_replan_ns_ &&
+      std::abs(follow_.cross_track_m) > options_.repeat.replan_deviation_m) {
+    // Kidono et al. follow the planned path; off it by more than the limit, a path from
+    // where the scooter is now is shorter and safer than steering back. The old path is
+    // followed until the new one arrives.
+    post_plan();
+    replanning_ = true;
+    ++replans_;
+    next_replan_ns_ = now_ns + kMinReplanIntervalNs;
+  }
   if (follow_.arrived) {
     modes_.arrived();
     arrived_ = true;
@@ -388,7 +419,23 @@ void Daemon::gaze(const rt::Deadline& deadline) {
     r.log_det_u_forward = plan_->gaze().evaluate(request.viewpoint, 0.0).log_det_u;
     r.points_in_view = choice.points_in_view;
     r.rule = choice.rule;
+    r.fix = false;
   }
+}
+
+void Daemon::note_fix_for_gaze() {
+  // The decision at time t is for the viewpoint one observation interval ahead: the first fix
+  // from then on is the one that viewpoint's gaze was chosen for.
+  if (gaze_count_ == 0 || modes_.mode() != Mode::kRepeat) return;
+  GazeRecord& r = gaze_records_[gaze_count_ - 1];
+  const int64_t due =
+      r.time_ns + static_cast<int64_t>(options_.repeat.viewpoints.observation_interval_s * 1e9) -
+      options_.executive.period_ns;
+  if (r.fix || clock_.now_ns() < due) return;
+  r.fix = true;
+  r.similarity = fix_.similarity;
+  r.mean_similarity = fix_.mean_similarity;
+  r.alpha = fix_.alpha;
 }
 
 void Daemon::set_pose(const estimation::PoseEstimate& pose) {
@@ -436,6 +483,7 @@ void Daemon::localize(const rt::Deadline& deadline) {
   if (!fix_.valid) return;
   fix_fresh_ = true;
   ++fixes_;
+  note_fix_for_gaze();
   if (options_.localization == LocalizationMethod::kReset) {
     if (!fix_.accepted) return;
     if (options_.reset_when_due && !estimation::region_reset_due(predicted, fix_)) return;

@@ -52,6 +52,12 @@ struct GazeRecord {
   double log_det_u_forward = 0.0;  // log|U| of a forward-looking camera at the same viewpoint
   int points_in_view = 0;
   planning::GazeRule rule = planning::GazeRule::kMinUncertainty;
+  // The first range-profile fix once the viewpoint is due (Kidono et al. Table 2): S*, S-bar
+  // and alpha of Eq. (17). fix = false when none was computed before the next decision.
+  bool fix = false;
+  double similarity = 0.0;
+  double mean_similarity = 0.0;
+  double alpha = 0.0;
 };
 
 // What other threads may read about the loop (sd_notify STATUS, scooterctl status).
@@ -151,6 +157,14 @@ class Daemon {
   const planning::FollowerOutput& follower_output() const { return follow_; }
   std::span<const GazeRecord> gaze_records() const { return {gaze_records_.data(), gaze_count_}; }
   bool arrived() const { return arrived_; }
+  // REPEAT: plans posted again because the robot deviated from the path (issue 7 item 2),
+  // and how many of those found no path (the old one is then kept).
+  uint64_t replans() const { return replans_; }
+  uint64_t replans_failed() const { return replans_failed_; }
+  // Counts the paths the follower was given; changes whenever it follows a new one.
+  uint64_t path_generation() const { return path_generation_; }
+  // The length of the first path of this repeat run (before any replan).
+  double first_path_length_m() const { return first_path_length_m_; }
 
   // Any one other thread (SIGHUP): new values for the reloadable keys; the loop takes them
   // at the start of its next cycle.
@@ -175,10 +189,13 @@ class Daemon {
   void localize(const rt::Deadline& deadline);
   void build_map(const rt::Deadline& deadline);
   void gaze(const rt::Deadline& deadline);
-  void track_teach_run();
+  void track_teach_run();  // a new teach run clears the map, its end prunes it
   void take_offered_plan();
   void start_repeat(const DaemonCommand& command);
-  void follow_path(int64_t now_ns);  // a new teach run clears the map, its end prunes it
+  void follow_path(int64_t now_ns);
+  void post_plan();                // from the current estimate to goal_
+  void take_plan(int64_t now_ns);  // the worker's answer, when there is one
+  void note_fix_for_gaze();        // S*, S-bar, alpha of the viewpoint now due
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -232,6 +249,12 @@ class Daemon {
   uint64_t sense_cycles_ = 0;
   bool plan_pending_ = false;
   bool path_ready_ = false;
+  bool replanning_ = false;     // the pending plan replaces a path being followed
+  int64_t next_replan_ns_ = 0;  // no deviation replan before this
+  uint64_t replans_ = 0;
+  uint64_t replans_failed_ = 0;
+  uint64_t path_generation_ = 0;
+  double first_path_length_m_ = 0.0;
   bool arrived_ = false;
   planning::FollowerOutput follow_;
   int64_t next_gaze_ns_ = 0;

@@ -345,6 +345,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     double cross_sum2 = 0.0;
     size_t cross_count = 0;
     double hint_s = 0.0;
+    uint64_t path_generation = daemon.path_generation();
     repeat.min_clearance_m = std::numeric_limits<double>::infinity();
     const uint64_t collisions_before = plant.collisions();
     bool submitted = false;
@@ -385,6 +386,10 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
         ++error_count;
         repeat.loc_error_max_m = std::max(repeat.loc_error_max_m, e);
         repeat.min_clearance_m = std::min(repeat.min_clearance_m, s.clearance_m);
+        if (daemon.path_generation() != path_generation) {
+          path_generation = daemon.path_generation();
+          hint_s = 0.0;  // a new path (a replan) starts again from its beginning
+        }
         if (const planning::Path* path = daemon.repeat_path()) {
           const planning::Projection pr =
               path->project(Eigen::Vector2d(s.truth.x, s.truth.y), hint_s, 1.0, 3.0);
@@ -395,6 +400,10 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
         }
       }
       repeat.trajectory.push_back(s);
+      if (options.repeat_disturbance && daemon.mode() == app::Mode::kRepeat) {
+        options.repeat_disturbance(static_cast<double>(t - repeat_start_ns) / kNsPerS, plant,
+                                   daemon);
+      }
       report_progress("repeat", repeat.distance_m);
       if (submitted && daemon.mode() != app::Mode::kRepeat && error_count > 0) {
         left_repeat = true;
@@ -406,7 +415,9 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     const planning::PlanResult& plan = daemon.last_plan();
     repeat.plan_status = planning::plan_status_name(plan.status);
     if (!plan.ok()) repeat.faults.push_back(std::string("no path: ") + repeat.plan_status);
-    repeat.planned_path_length_m = plan.ok() ? plan.path.length() : 0.0;
+    repeat.planned_path_length_m = daemon.first_path_length_m();
+    repeat.replans = daemon.replans();
+    repeat.replans_failed = daemon.replans_failed();
     for (double u = 0.0; plan.ok() && u <= plan.path.length(); u += 0.05) {
       const planning::Pose2 p = plan.path.pose_at(u);
       result.planned_path.push_back({p.x, p.y, p.heading});
@@ -424,7 +435,8 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     for (const app::GazeRecord& g : daemon.gaze_records()) {
       result.gaze.push_back({static_cast<double>(g.time_ns) / kNsPerS, to_pose(g.viewpoint.mean),
                              g.pan_rad, g.log_det_u, g.log_det_u_forward, g.points_in_view,
-                             planning::to_string(g.rule)});
+                             planning::to_string(g.rule), g.fix, g.similarity, g.mean_similarity,
+                             g.alpha});
     }
   }
 

@@ -17,6 +17,10 @@
 #include "sim/renderer.hpp"
 #include "sim/world.hpp"
 
+namespace scooter::app {
+class Daemon;
+}
+
 namespace scooter::sim {
 
 enum class Scenario : uint8_t { kTeach, kRepeat, kTeachRepeat, kExplore };
@@ -32,6 +36,9 @@ struct LockstepOptions {
   std::string map_file;            // teach: the map is saved here (docs/map-format.md)
   std::vector<FaultEvent> faults;  // injected on this schedule (--fault)
   bool realtime = false;           // pace the virtual clock to the wall clock (--realtime)
+  // Tests: called after every daemon cycle of the repeat phase with the simulated time since
+  // the repeat began, e.g. to push the scooter off its path. Empty: nothing.
+  std::function<void(double repeat_t_s, Plant& plant, app::Daemon& daemon)> repeat_disturbance;
 };
 
 // One sample per daemon cycle.
@@ -81,8 +88,10 @@ struct PhaseResult {
   bool reached_goal = false;       // the daemon arrived (REPEAT -> IDLE at the path's end)
   double cross_track_rms_m = 0.0;  // true front-wheel position against the planned path
   double cross_track_max_m = 0.0;
-  double planned_path_length_m = 0.0;
-  std::string plan_status;  // the planner's answer
+  double planned_path_length_m = 0.0;  // of the first plan (before any replan)
+  std::string plan_status;             // the planner's answer
+  uint64_t replans = 0;                // plans posted again after a deviation
+  uint64_t replans_failed = 0;         // of those, how many found no path
 };
 
 // One gaze decision of the repeat run (Kidono et al. Tables 1-2).
@@ -94,6 +103,9 @@ struct GazeSample {
   double log_det_u_forward = 0.0;  // of a forward-looking camera there
   int points_in_view = 0;
   std::string rule;
+  // The fix at the viewpoint (Kidono et al. Table 2), when one was computed.
+  bool fix = false;
+  double similarity = 0.0, mean_similarity = 0.0, alpha = 0.0;
 };
 
 struct StageTiming {

@@ -69,6 +69,8 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   repeat["plan_status"] = rp.ran ? Json(rp.plan_status) : Json(nullptr);
   repeat["odom_error_final_m"] = number_or_null(rp.ran, rp.odom_error_final_m);
   repeat["fixes"] = rp.ran ? Json(rp.fixes) : Json(nullptr);
+  repeat["replans"] = rp.ran ? Json(rp.replans) : Json(nullptr);
+  repeat["replans_failed"] = rp.ran ? Json(rp.replans_failed) : Json(nullptr);
   repeat["faults"] = rp.faults;
   report["repeat"] = repeat;
 
@@ -100,6 +102,11 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
           std::isfinite(g.log_det_u_forward) ? Json(g.log_det_u_forward) : Json(nullptr);
       v["points_in_view"] = g.points_in_view;
       v["rule"] = g.rule;
+      // Kidono et al. Table 2: the fix at this viewpoint, S* = S(i*, phi*(i*)), S-bar and
+      // alpha = (S-bar - S*) / sigma (Eq. 17); null when no fix was computed there.
+      v["S_star"] = g.fix ? Json(g.similarity) : Json(nullptr);
+      v["S_bar"] = g.fix ? Json(g.mean_similarity) : Json(nullptr);
+      v["alpha"] = g.fix ? Json(g.alpha) : Json(nullptr);
       per.push_back(v);
     }
     gaze["mean_log_det_U"] =

@@ -5,3 +5,5 @@ scooter_add_gtest(scenario_loop_allocation_test SOURCES loop_allocation_scenario
                   LIBS scooter::sim_runner scooter_alloc_guard LABELS scenario TIMEOUT 600)
 scooter_add_gtest(scenario_repeat_test SOURCES repeat_scenario_test.cpp LIBS scooter::sim_runner
                   LABELS scenario TIMEOUT 900)
+scooter_add_gtest(scenario_replan_test SOURCES replan_scenario_test.cpp LIBS scooter::sim_runner
+                  LABELS scenario TIMEOUT 600)
