@@ -57,3 +57,15 @@ add_test(NAME ServeHil.BadCanCameraAndOptionsAreUsageErrors
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/serve_usage_test.sh $<TARGET_FILE:scooter-sim>
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(ServeHil.BadCanCameraAndOptionsAreUsageErrors PROPERTIES LABELS hil TIMEOUT 60)
+
+# Failsafes end to end: a rogue client flooding the bus, the e-stop on the mock GPIO, the
+# broker killed and restarted (tests/hil/hil_support.hpp has the shared pieces).
+add_executable(failsafe_hil_test failsafe_hil_test.cpp)
+scooter_target_defaults(failsafe_hil_test)
+target_link_libraries(failsafe_hil_test PRIVATE scooter::drivers nlohmann_json::nlohmann_json)
+add_dependencies(failsafe_hil_test scooterd scooter-canbus)
+add_test(NAME FailsafeHil.FloodEstopAndBrokerLossAgainstARunningScooterd
+         COMMAND failsafe_hil_test $<TARGET_FILE:scooterd> $<TARGET_FILE:scooter-canbus>
+                 ${PROJECT_SOURCE_DIR}/config/hil.toml)
+set_tests_properties(FailsafeHil.FloodEstopAndBrokerLossAgainstARunningScooterd
+                     PROPERTIES LABELS "hil" TIMEOUT 300)
