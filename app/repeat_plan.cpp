@@ -2,17 +2,40 @@
 #include "app/repeat_plan.hpp"
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <vector>
 
 namespace scooter::app {
+namespace {
+
+// The repeat map is only read (localization, gaze, planning): it needs room for what the
+// file holds, not the teach run's capacity (a second full-size map and history would
+// double the daemon's memory; issue 8's budget).
+estimation::MapParams sized_for(estimation::MapParams params,
+                                const estimation::MapContents& contents) {
+  // A file over the configured capacity is still refused (by restore, with the numbers).
+  params.capacity = std::clamp<std::size_t>(contents.points.size(), 1, params.capacity);
+  return params;
+}
+
+estimation::ViewpointParams sized_for(estimation::ViewpointParams params,
+                                      const estimation::MapContents& contents) {
+  std::size_t ids = 0;
+  for (const estimation::StoredViewpoint& v : contents.viewpoints) ids += v.seen.size();
+  params.capacity = std::clamp<std::size_t>(contents.viewpoints.size(), 1, params.capacity);
+  params.id_capacity = std::clamp<std::size_t>(ids, 1, params.id_capacity);
+  return params;
+}
+
+}  // namespace
 
 RepeatPlan::RepeatPlan(const estimation::MapContents& contents,
                        const estimation::MapParams& map_params,
                        const estimation::ViewpointParams& viewpoint_params,
                        const estimation::StereoParams& stereo, const RepeatOptions& options)
-    : map_(map_params), history_(viewpoint_params) {
+    : map_(sized_for(map_params, contents)), history_(sized_for(viewpoint_params, contents)) {
   if (contents.points.empty()) throw std::runtime_error("the map has no object points");
   estimation::restore(contents, map_, history_);
   // The grid covers the map and the footprint along the taught path: behind the robot the
