@@ -9,6 +9,7 @@ scooter_add_library(estimation
     object_points.cpp
     range_profile.cpp
     rectification.cpp
+    stereo_calibration.cpp
     dense_disparity.cpp
     stereo_pipeline.cpp
     motion_model.cpp

@@ -1,6 +1,10 @@
 // Calibration files and rectification: a file written and read back, each kind of bad
 // matrix refused with the file and key named, a distorted and rotated pair rectified back
 // to the model it came from, and the StereoBM wrapper's parameter checks and output.
+// Chessboard calibration: a known rig recovered from rendered board pairs, pairs without
+// the board named and skipped, and every refusal with its message.
+#include "estimation/stereo_calibration.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -14,6 +18,7 @@
 #include "estimation/dense_disparity.hpp"
 #include "estimation/rectification.hpp"
 #include "estimation/stereo_pipeline.hpp"
+#include "tests/unit/estimation/chessboard_scene.hpp"
 #include "tests/unit/estimation/stereo_scene.hpp"
 
 namespace scooter::estimation {
@@ -246,6 +251,241 @@ TEST(DenseDisparity, BadParametersAreNamed) {
   bad = {};
   bad.block_size = 8;
   EXPECT_THROW(DenseDisparity(bad, 320, 240), std::invalid_argument);
+}
+
+// --- Chessboard calibration (scooter-calibrate's library part) ---
+
+class ChessboardCalibration : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    rig_ = new testing::ChessboardRig;
+    poses_ = new std::vector<testing::BoardPose>(testing::twelve_poses(*rig_));
+    pairs_ = new std::vector<ChessboardPair>;
+    for (size_t i = 0; i < poses_->size(); ++i) {
+      const uint32_t seed = static_cast<uint32_t>(2 * i + 1);
+      pairs_->push_back({"pose" + std::to_string(i),
+                         testing::render_view(*rig_, 1, (*poses_)[i], seed),
+                         testing::render_view(*rig_, 2, (*poses_)[i], seed + 1)});
+    }
+  }
+  static void TearDownTestSuite() {
+    delete pairs_;
+    delete poses_;
+    delete rig_;
+  }
+  static ChessboardCalibrationOptions options() {
+    ChessboardCalibrationOptions o;
+    o.square_m = rig_->square_m;
+    return o;
+  }
+  static testing::ChessboardRig* rig_;
+  static std::vector<testing::BoardPose>* poses_;
+  static std::vector<ChessboardPair>* pairs_;
+};
+testing::ChessboardRig* ChessboardCalibration::rig_ = nullptr;
+std::vector<testing::BoardPose>* ChessboardCalibration::poses_ = nullptr;
+std::vector<ChessboardPair>* ChessboardCalibration::pairs_ = nullptr;
+
+double rotation_angle_deg(const cv::Mat& a, const cv::Matx33d& b) {
+  cv::Mat rel = a * cv::Mat(b).t(), r_vec;
+  cv::Rodrigues(rel, r_vec);
+  return cv::norm(r_vec) * 180.0 / 3.14159265358979323846;
+}
+
+TEST_F(ChessboardCalibration, DetectorFindsTheRenderedCornersToSubPixelAccuracy) {
+  for (const size_t i : {size_t{0}, size_t{7}}) {
+    for (const int camera : {1, 2}) {
+      const cv::Mat& image = camera == 1 ? (*pairs_)[i].left : (*pairs_)[i].right;
+      std::vector<cv::Point2f> corners;
+      ASSERT_TRUE(find_chessboard_corners(image, rig_->board, corners)) << i << " " << camera;
+      const std::vector<cv::Point2f> truth = testing::true_corners(*rig_, camera, (*poses_)[i]);
+      ASSERT_EQ(corners.size(), truth.size());
+      double sum = 0.0, worst = 0.0;
+      for (size_t k = 0; k < corners.size(); ++k) {
+        const double e = cv::norm(corners[k] - truth[k]);
+        sum += e;
+        worst = std::max(worst, e);
+      }
+      EXPECT_LT(sum / static_cast<double>(corners.size()), 0.15)
+          << "pose " << i << " camera " << camera;
+      EXPECT_LT(worst, 0.5) << "pose " << i << " camera " << camera;
+    }
+  }
+}
+
+TEST_F(ChessboardCalibration, RecoversTheRigAndWritesAFileTheDaemonReads) {
+  const ChessboardCalibrationResult r =
+      calibrate_stereo_from_chessboards(*pairs_, rig_->board, options());
+  EXPECT_EQ(r.used.size(), 12u);
+  EXPECT_TRUE(r.skipped.empty());
+  EXPECT_LT(r.left_rms_px, 0.5);
+  EXPECT_LT(r.right_rms_px, 0.5);
+  EXPECT_LT(r.stereo_rms_px, 0.5);
+  const StereoCalibration& c = r.calibration;
+  EXPECT_EQ(c.image_size, rig_->image_size);
+  for (const int i : {0, 1}) {
+    EXPECT_NEAR(c.M1.at<double>(i, i), rig_->K1(i, i), 0.01 * rig_->K1(i, i)) << i;
+    EXPECT_NEAR(c.M2.at<double>(i, i), rig_->K2(i, i), 0.01 * rig_->K2(i, i)) << i;
+    EXPECT_NEAR(c.M1.at<double>(i, 2), rig_->K1(i, 2), 5.0) << i;
+    EXPECT_NEAR(c.M2.at<double>(i, 2), rig_->K2(i, 2), 5.0) << i;
+  }
+  EXPECT_NEAR(c.D1.at<double>(0), rig_->D1(0), 0.02);
+  EXPECT_NEAR(c.D2.at<double>(0), rig_->D2(0), 0.02);
+  EXPECT_NEAR(cv::norm(c.T), rig_->baseline_m, 0.02 * rig_->baseline_m);
+  EXPECT_LT(c.T.at<double>(0), 0.0);
+  EXPECT_LT(rotation_angle_deg(c.R, rig_->R()), 0.3);
+
+  // Through the daemon's own reader and into a rectifier.
+  const std::string path = temp_file("chessboard_calib.yml");
+  save_stereo_calibration(path, c);
+  const StereoCalibration back = load_stereo_calibration(path);
+  EXPECT_LT(cv::norm(back.M1, c.M1, cv::NORM_INF), 1e-9);
+  EXPECT_LT(cv::norm(back.T, c.T, cv::NORM_INF), 1e-12);
+  EXPECT_EQ(back.image_size, rig_->image_size);
+  const Rectifier rect(back, rig_->image_size);
+  EXPECT_NEAR(rect.camera().baseline_m, rig_->baseline_m, 0.02 * rig_->baseline_m);
+  std::filesystem::remove(path);
+}
+
+TEST_F(ChessboardCalibration, KeepingEachCamerasIntrinsicsAlsoRecoversTheRig) {
+  ChessboardCalibrationOptions o = options();
+  o.refine_intrinsics = false;
+  const ChessboardCalibrationResult r = calibrate_stereo_from_chessboards(*pairs_, rig_->board, o);
+  EXPECT_LT(r.stereo_rms_px, 0.5);
+  EXPECT_NEAR(cv::norm(r.calibration.T), rig_->baseline_m, 0.02 * rig_->baseline_m);
+  EXPECT_NEAR(r.calibration.M1.at<double>(0, 0), rig_->K1(0, 0), 0.01 * rig_->K1(0, 0));
+}
+
+TEST_F(ChessboardCalibration, PairsWithoutTheBoardInBothImagesAreNamedAndSkipped) {
+  std::vector<ChessboardPair> pairs(pairs_->begin(), pairs_->end());
+  const testing::BoardPose& p = (*poses_)[3];
+  pairs.insert(pairs.begin() + 2, {"no_right", testing::render_view(*rig_, 1, p, 100),
+                                   testing::render_view(*rig_, 2, p, 101, false)});
+  pairs.push_back({"no_left", testing::render_view(*rig_, 1, p, 102, false),
+                   testing::render_view(*rig_, 2, p, 103)});
+  pairs.push_back({"no_board", testing::render_view(*rig_, 1, p, 104, false),
+                   testing::render_view(*rig_, 2, p, 105, false)});
+  cv::Mat small;
+  cv::resize((*pairs_)[0].left, small, {320, 240});
+  pairs.push_back({"small", small, small});
+  const ChessboardCalibrationResult r =
+      calibrate_stereo_from_chessboards(pairs, rig_->board, options());
+  ASSERT_EQ(r.skipped.size(), 4u);
+  EXPECT_EQ(r.skipped[0].name, "no_right");
+  EXPECT_EQ(r.skipped[0].index, 2u);
+  EXPECT_EQ(r.skipped[0].reason, PairSkip::kBoardNotFoundRight);
+  EXPECT_EQ(r.skipped[1].name, "no_left");
+  EXPECT_EQ(r.skipped[1].reason, PairSkip::kBoardNotFoundLeft);
+  EXPECT_EQ(r.skipped[2].name, "no_board");
+  EXPECT_EQ(r.skipped[2].reason, PairSkip::kBoardNotFoundBoth);
+  EXPECT_EQ(r.skipped[3].name, "small");
+  EXPECT_EQ(r.skipped[3].reason, PairSkip::kSizeDiffers);
+  EXPECT_NE(r.skipped[3].detail.find("320x240"), std::string::npos) << r.skipped[3].detail;
+  EXPECT_NE(r.skipped[3].detail.find("640x480"), std::string::npos) << r.skipped[3].detail;
+  EXPECT_STREQ(to_string(PairSkip::kBoardNotFoundRight), "board not found in the right image");
+  ASSERT_EQ(r.used.size(), 12u);
+  EXPECT_EQ(r.used[2].name, "pose2");
+  EXPECT_EQ(r.used[2].index, 3u);
+  EXPECT_NEAR(cv::norm(r.calibration.T), rig_->baseline_m, 0.02 * rig_->baseline_m);
+}
+
+TEST_F(ChessboardCalibration, TooFewUsablePairsAreRefusedSayingHowManyWereFoundAndNeeded) {
+  std::vector<ChessboardPair> pairs(pairs_->begin(), pairs_->begin() + 4);
+  pairs.push_back({"blank", cv::Mat(480, 640, CV_8UC1, cv::Scalar(128)),
+                   cv::Mat(480, 640, CV_8UC1, cv::Scalar(128))});
+  try {
+    calibrate_stereo_from_chessboards(pairs, rig_->board, options());
+    FAIL() << "calibrated from 4 pairs";
+  } catch (const CalibrationError& e) {
+    EXPECT_NE(std::string(e.what()).find("both images of 4 of 5 pairs, at least 6 are needed"),
+              std::string::npos)
+        << e.what();
+  }
+  ChessboardCalibrationOptions o = options();
+  o.min_pairs = 4;
+  EXPECT_NO_THROW(calibrate_stereo_from_chessboards(pairs, rig_->board, o));
+}
+
+TEST_F(ChessboardCalibration, SwappedCamerasAreRefused) {
+  std::vector<ChessboardPair> swapped;
+  for (const ChessboardPair& p : *pairs_) swapped.push_back({p.name, p.right, p.left});
+  try {
+    calibrate_stereo_from_chessboards(swapped, rig_->board, options());
+    FAIL() << "accepted a swapped pair";
+  } catch (const CalibrationError& e) {
+    EXPECT_NE(std::string(e.what()).find("left and right images swapped"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST_F(ChessboardCalibration, ColourImagesAreConvertedAndOthersRefusedNamingThePair) {
+  ChessboardDetections detections(rig_->board);
+  cv::Mat left_bgr, right_bgra;
+  cv::cvtColor((*pairs_)[0].left, left_bgr, cv::COLOR_GRAY2BGR);
+  cv::cvtColor((*pairs_)[0].right, right_bgra, cv::COLOR_GRAY2BGRA);
+  EXPECT_FALSE(detections.add({"colour", left_bgr, right_bgra}).has_value());
+  EXPECT_EQ(detections.usable(), 1u);
+  auto message = [&](const cv::Mat& left, const cv::Mat& right) {
+    try {
+      detections.add({"bad", left, right});
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  cv::Mat deep;
+  (*pairs_)[0].left.convertTo(deep, CV_16UC1);
+  EXPECT_EQ(message(cv::Mat(), (*pairs_)[0].right), "pair bad: left image is empty");
+  EXPECT_EQ(message((*pairs_)[0].left, deep),
+            "pair bad: right image has 16-bit samples, expected 8-bit");
+  EXPECT_NE(message(cv::Mat(480, 640, CV_8UC2), (*pairs_)[0].right).find("2 channels"),
+            std::string::npos);
+}
+
+TEST(ChessboardBoard, BoardStringsAreParsedOrRefusedQuotingTheText) {
+  EXPECT_EQ(parse_board_corners("9x6"), cv::Size(9, 6));
+  EXPECT_EQ(parse_board_corners("7X10"), cv::Size(7, 10));
+  for (const char* bad : {"", "9", "x6", "9x", "9x6x2", "nine", "9 x 6", "-9x6", "9x6.5", "2x6"}) {
+    try {
+      parse_board_corners(bad);
+      ADD_FAILURE() << "accepted \"" << bad << "\"";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("\"") + bad + "\""), std::string::npos)
+          << e.what();
+      EXPECT_NE(std::string(e.what()).find("COLSxROWS"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(ChessboardDetections(cv::Size(2, 6)), std::invalid_argument);
+}
+
+TEST(ChessboardBoard, NonPositiveSquaresAndTooFewPairsAreRefusedNamingTheField) {
+  for (const double square : {0.0, -0.03, std::nan("")}) {
+    ChessboardCalibrationOptions o;
+    o.square_m = square;
+    try {
+      o.validate();
+      ADD_FAILURE() << "accepted square_m " << square;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("square_m = "), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("expected a square size > 0 m"), std::string::npos)
+          << e.what();
+    }
+  }
+  ChessboardCalibrationOptions o;
+  o.square_m = 0.03;
+  o.min_pairs = 2;
+  EXPECT_THROW(o.validate(), std::invalid_argument);
+  o.min_pairs = 3;
+  EXPECT_NO_THROW(o.validate());
+}
+
+TEST(ChessboardBoard, ObjectPointsAreRowByRowSquareApart) {
+  const std::vector<cv::Point3f> p = chessboard_object_points({4, 3}, 0.025);
+  ASSERT_EQ(p.size(), 12u);
+  EXPECT_FLOAT_EQ(p[1].x, 0.025f);
+  EXPECT_FLOAT_EQ(p[4].y, 0.025f);
+  EXPECT_FLOAT_EQ(p[11].x, 0.075f);
+  EXPECT_FLOAT_EQ(p[11].y, 0.05f);
 }
 
 }  // namespace
