@@ -24,6 +24,14 @@ scooter_add_gtest(stereo_vision_tool_test SOURCES stereo_vision_tool_test.cpp
 target_compile_definitions(stereo_vision_tool_test
                            PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
 add_dependencies(stereo_vision_tool_test scooter-vision)
+# scooter-calibrate as a separate process on rendered chessboard pairs; its output is also
+# fed to scooter-vision --calib.
+scooter_add_gtest(stereo_calibrate_tool_test SOURCES stereo_calibrate_tool_test.cpp
+                  LIBS scooter::estimation opencv_imgcodecs)
+target_compile_definitions(stereo_calibrate_tool_test
+                           PRIVATE SCOOTER_CALIBRATE_BIN="$<TARGET_FILE:scooter-calibrate>"
+                                   SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
+add_dependencies(stereo_calibrate_tool_test scooter-calibrate scooter-vision)
 
 scooter_add_gtest(estimation_teach_loop_test SOURCES teach_loop_test.cpp
                   LIBS scooter::estimation)

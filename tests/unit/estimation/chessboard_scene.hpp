@@ -96,6 +96,32 @@ inline cv::Mat board_texture(const ChessboardRig& rig, double px_per_m) {
   return texture;
 }
 
+// For each pixel of the real (distorted) image, where it falls in the ideal one; kept per
+// camera since undistorting every pixel is most of a view's rendering time.
+inline const cv::Mat& distortion_map(const cv::Matx33d& K, const cv::Matx<double, 1, 5>& D,
+                                     cv::Size size) {
+  struct Entry {
+    cv::Matx33d K;
+    cv::Matx<double, 1, 5> D;
+    cv::Size size;
+    cv::Mat map;
+  };
+  static std::vector<Entry> cache;
+  for (const Entry& e : cache) {
+    if (e.K == K && e.D == D && e.size == size) return e.map;
+  }
+  std::vector<cv::Point2f> raw, undistorted;
+  raw.reserve(static_cast<size_t>(size.area()));
+  for (int y = 0; y < size.height; ++y) {
+    for (int x = 0; x < size.width; ++x)
+      raw.emplace_back(static_cast<float>(x), static_cast<float>(y));
+  }
+  cv::undistortPoints(raw, undistorted, K, D, cv::noArray(), K,
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 1e-6));
+  cache.push_back({K, D, size, cv::Mat(size, CV_32FC2, undistorted.data()).clone()});
+  return cache.back().map;
+}
+
 // Camera `camera` (1 = left, 2 = right) of the rig looking at the board at `pose`; with
 // show_board = false the same view without the board (for pairs that must be skipped).
 inline cv::Mat render_view(const ChessboardRig& rig, int camera, const BoardPose& pose,
@@ -133,16 +159,7 @@ inline cv::Mat render_view(const ChessboardRig& rig, int camera, const BoardPose
   cv::Mat ideal;
   cv::resize(ideal_big, ideal, rig.image_size, 0, 0, cv::INTER_AREA);
 
-  // For each pixel of the real (distorted) image, where it falls in the ideal one.
-  std::vector<cv::Point2f> raw, undistorted;
-  raw.reserve(static_cast<size_t>(rig.image_size.area()));
-  for (int y = 0; y < rig.image_size.height; ++y) {
-    for (int x = 0; x < rig.image_size.width; ++x)
-      raw.emplace_back(static_cast<float>(x), static_cast<float>(y));
-  }
-  cv::undistortPoints(raw, undistorted, K, D, cv::noArray(), K,
-                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 1e-6));
-  const cv::Mat map(rig.image_size, CV_32FC2, undistorted.data());
+  const cv::Mat& map = distortion_map(K, D, rig.image_size);
   cv::Mat image;
   cv::remap(ideal, image, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   cv::Mat noise(rig.image_size, CV_16SC1);
