@@ -347,6 +347,37 @@ TEST_F(ChessboardCalibration, RecoversTheRigAndWritesAFileTheDaemonReads) {
   std::filesystem::remove(path);
 }
 
+// What stereo needs from a calibration: after rectification a point lies on the same row in
+// both images, and its disparity gives its depth. Checked on a board pose not used to calibrate.
+TEST_F(ChessboardCalibration, RectifiedCornersOfANewPoseShareRowsAndGiveTheTrueDepth) {
+  const StereoCalibration c =
+      calibrate_stereo_from_chessboards(*pairs_, rig_->board, options()).calibration;
+  const testing::BoardPose pose = testing::board_pose(*rig_, {0.05, 0.02, 0.75}, 12, -8, 3);
+  const std::vector<cv::Point2f> left = testing::true_corners(*rig_, 1, pose);
+  const std::vector<cv::Point2f> right = testing::true_corners(*rig_, 2, pose);
+  cv::Mat r1, r2, p1, p2, q;
+  cv::stereoRectify(c.M1, c.D1, c.M2, c.D2, c.image_size, c.R, c.T, r1, r2, p1, p2, q,
+                    cv::CALIB_ZERO_DISPARITY, 0.0, c.image_size);
+  std::vector<cv::Point2f> left_rect, right_rect;
+  cv::undistortPoints(left, left_rect, c.M1, c.D1, r1, p1);
+  cv::undistortPoints(right, right_rect, c.M2, c.D2, r2, p2);
+  const double focal = p1.at<double>(0, 0), baseline = -p2.at<double>(0, 3) / focal;
+  const cv::Matx33d rect1(r1);
+  const std::vector<cv::Point3f> board = chessboard_object_points(rig_->board, rig_->square_m);
+  double worst_row = 0.0, worst_depth = 0.0;
+  for (size_t k = 0; k < board.size(); ++k) {
+    worst_row =
+        std::max(worst_row, static_cast<double>(std::abs(left_rect[k].y - right_rect[k].y)));
+    const cv::Vec3d in_cam1 =
+        pose.rotation * cv::Vec3d(board[k].x, board[k].y, 0) + pose.translation;
+    const double true_depth = (rect1 * in_cam1)[2];
+    const double depth = focal * baseline / static_cast<double>(left_rect[k].x - right_rect[k].x);
+    worst_depth = std::max(worst_depth, std::abs(depth - true_depth) / true_depth);
+  }
+  EXPECT_LT(worst_row, 0.5);
+  EXPECT_LT(worst_depth, 0.01);
+}
+
 TEST_F(ChessboardCalibration, KeepingEachCamerasIntrinsicsAlsoRecoversTheRig) {
   ChessboardCalibrationOptions o = options();
   o.refine_intrinsics = false;
