@@ -138,6 +138,46 @@ bool find_chessboard_corners(const cv::Mat& grey, cv::Size board,
   return true;
 }
 
+void align_corner_order(const std::vector<cv::Point2f>& left, cv::Size board,
+                        std::vector<cv::Point2f>& right) {
+  const int w = board.width, h = board.height;
+  if (left.size() != static_cast<size_t>(w * h) || right.size() != left.size()) return;
+  // Index into `right` of the corner at row r, column c under each ordering the grid's
+  // symmetry allows: as found, a half turn, and for a square grid the two quarter turns.
+  auto at = [&](int turn, int r, int c) {
+    switch (turn) {
+      case 1:
+        return (h - 1 - r) * w + (w - 1 - c);
+      case 2:
+        return c * w + (w - 1 - r);
+      case 3:
+        return (h - 1 - c) * w + r;
+      default:
+        return r * w + c;
+    }
+  };
+  auto corner = [&](int turn, int r, int c) { return right[static_cast<size_t>(at(turn, r, c))]; };
+  const cv::Point2f row_dir = left[static_cast<size_t>(w - 1)] - left[0];
+  const cv::Point2f col_dir = left[static_cast<size_t>((h - 1) * w)] - left[0];
+  int best = 0;
+  float best_score = -std::numeric_limits<float>::infinity();
+  for (int turn = 0; turn < (w == h ? 4 : 2); ++turn) {
+    const cv::Point2f origin = corner(turn, 0, 0);
+    const float score =
+        row_dir.dot(corner(turn, 0, w - 1) - origin) + col_dir.dot(corner(turn, h - 1, 0) - origin);
+    if (score > best_score) {
+      best_score = score;
+      best = turn;
+    }
+  }
+  if (best == 0) return;
+  std::vector<cv::Point2f> reordered(right.size());
+  for (int r = 0; r < h; ++r) {
+    for (int c = 0; c < w; ++c) reordered[static_cast<size_t>(r * w + c)] = corner(best, r, c);
+  }
+  right.swap(reordered);
+}
+
 ChessboardDetections::ChessboardDetections(cv::Size board_corners) : board_corners_(board_corners) {
   if (board_corners.width < 3 || board_corners.height < 3) {
     throw std::invalid_argument("chessboard calibration: board of " + size_text(board_corners) +
@@ -149,7 +189,7 @@ std::optional<SkippedPair> ChessboardDetections::add(const ChessboardPair& pair)
   const size_t index = added_++;
   const cv::Mat left = to_grey(pair.left, pair.name, "left");
   const cv::Mat right = to_grey(pair.right, pair.name, "right");
-  if (index == 0) image_size_ = left.size();
+  if (image_size_.area() == 0) image_size_ = left.size();
   auto skip = [&](PairSkip reason, std::string detail) {
     skipped_.push_back({index, pair.name, reason, std::move(detail)});
     return skipped_.back();
@@ -168,10 +208,7 @@ std::optional<SkippedPair> ChessboardDetections::add(const ChessboardPair& pair)
                                       : PairSkip::kBoardNotFoundRight,
                 {});
   }
-  // A board whose corner grid is symmetric under a half turn can be ordered from opposite
-  // ends in the two images; stereoCalibrate needs the same corner at the same index.
-  const cv::Point2f left_span = l.back() - l.front(), right_span = r.back() - r.front();
-  if (left_span.dot(right_span) < 0.0f) std::reverse(r.begin(), r.end());
+  align_corner_order(l, board_corners_, r);
   indices_.push_back(index);
   names_.push_back(pair.name);
   left_.push_back(std::move(l));

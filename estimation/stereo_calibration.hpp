@@ -70,6 +70,15 @@ std::vector<cv::Point3f> chessboard_object_points(cv::Size board_corners, double
 bool find_chessboard_corners(const cv::Mat& grey, cv::Size board_corners,
                              std::vector<cv::Point2f>& corners);
 
+// Puts `right` in the corner order of `left`. findChessboardCorners may start from a
+// different end of the board in the two images when the board looks the same turned by a
+// half turn (or, for a square grid, a quarter turn); stereoCalibrate needs the same corner at
+// the same index. Of the orderings the board's symmetry allows, keeps the one whose row and
+// column directions agree best with the left image's (both cameras see the board from nearly
+// the same direction).
+void align_corner_order(const std::vector<cv::Point2f>& left, cv::Size board_corners,
+                        std::vector<cv::Point2f>& right);
+
 // The corners found so far, pair by pair, so a caller can report each pair as it goes.
 class ChessboardDetections {
  public:

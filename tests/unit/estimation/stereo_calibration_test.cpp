@@ -510,6 +510,38 @@ TEST(ChessboardBoard, NonPositiveSquaresAndTooFewPairsAreRefusedNamingTheField) 
   EXPECT_NO_THROW(o.validate());
 }
 
+TEST(ChessboardBoard, RightCornersFoundFromAnotherEndAreReorderedLikeTheLeft) {
+  for (const cv::Size board : {cv::Size(9, 6), cv::Size(7, 7)}) {
+    testing::ChessboardRig rig;
+    rig.board = board;
+    const testing::BoardPose pose = testing::board_pose(rig, {0.06, 0.0, 0.8}, 15, -10, 5);
+    const std::vector<cv::Point2f> left = testing::true_corners(rig, 1, pose);
+    const std::vector<cv::Point2f> right = testing::true_corners(rig, 2, pose);
+    const int w = board.width, h = board.height;
+    // The right corners as a detector starting from another corner of the grid would list
+    // them: a half turn, and for the square grid the quarter turns too.
+    std::vector<std::vector<cv::Point2f>> found{right, {right.rbegin(), right.rend()}};
+    if (w == h) {
+      std::vector<cv::Point2f> quarter(right.size());
+      for (int r = 0; r < h; ++r) {
+        for (int c = 0; c < w; ++c) {
+          quarter[static_cast<size_t>(r * w + c)] = right[static_cast<size_t>((w - 1 - c) * w + r)];
+        }
+      }
+      found.push_back(quarter);
+      found.push_back({quarter.rbegin(), quarter.rend()});
+    }
+    for (size_t k = 0; k < found.size(); ++k) {
+      std::vector<cv::Point2f> aligned = found[k];
+      align_corner_order(left, board, aligned);
+      ASSERT_EQ(aligned.size(), right.size());
+      for (size_t i = 0; i < right.size(); ++i) {
+        ASSERT_EQ(aligned[i], right[i]) << board << " ordering " << k << " corner " << i;
+      }
+    }
+  }
+}
+
 TEST(ChessboardBoard, ObjectPointsAreRowByRowSquareApart) {
   const std::vector<cv::Point3f> p = chessboard_object_points({4, 3}, 0.025);
   ASSERT_EQ(p.size(), 12u);
