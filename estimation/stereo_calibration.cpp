@@ -44,19 +44,21 @@ cv::Mat to_grey(const cv::Mat& image, const std::string& pair, const char* side)
   return grey;
 }
 
+// Index of the corner in row r, column c of a grid `width` corners wide.
+size_t grid_index(int r, int c, int width) {
+  return static_cast<size_t>(r) * static_cast<size_t>(width) + static_cast<size_t>(c);
+}
+
 // Smallest distance between neighbouring corners along the rows and columns, px.
 double min_corner_spacing(const std::vector<cv::Point2f>& corners, cv::Size board) {
   double spacing = std::numeric_limits<double>::infinity();
+  const int w = board.width;
   for (int r = 0; r < board.height; ++r) {
-    for (int c = 0; c < board.width; ++c) {
-      const cv::Point2f p = corners[static_cast<size_t>(r * board.width + c)];
-      if (c + 1 < board.width) {
-        spacing =
-            std::min(spacing, cv::norm(corners[static_cast<size_t>(r * board.width + c + 1)] - p));
-      }
+    for (int c = 0; c < w; ++c) {
+      const cv::Point2f p = corners[grid_index(r, c, w)];
+      if (c + 1 < w) spacing = std::min(spacing, cv::norm(corners[grid_index(r, c + 1, w)] - p));
       if (r + 1 < board.height) {
-        spacing = std::min(spacing,
-                           cv::norm(corners[static_cast<size_t>((r + 1) * board.width + c)] - p));
+        spacing = std::min(spacing, cv::norm(corners[grid_index(r + 1, c, w)] - p));
       }
     }
   }
@@ -141,7 +143,7 @@ bool find_chessboard_corners(const cv::Mat& grey, cv::Size board,
 void align_corner_order(const std::vector<cv::Point2f>& left, cv::Size board,
                         std::vector<cv::Point2f>& right) {
   const int w = board.width, h = board.height;
-  if (left.size() != static_cast<size_t>(w * h) || right.size() != left.size()) return;
+  if (left.size() != grid_index(h, 0, w) || right.size() != left.size()) return;
   // Index into `right` of the corner at row r, column c under each ordering the grid's
   // symmetry allows: as found, a half turn, and for a square grid the two quarter turns.
   auto at = [&](int turn, int r, int c) {
@@ -158,7 +160,7 @@ void align_corner_order(const std::vector<cv::Point2f>& left, cv::Size board,
   };
   auto corner = [&](int turn, int r, int c) { return right[static_cast<size_t>(at(turn, r, c))]; };
   const cv::Point2f row_dir = left[static_cast<size_t>(w - 1)] - left[0];
-  const cv::Point2f col_dir = left[static_cast<size_t>((h - 1) * w)] - left[0];
+  const cv::Point2f col_dir = left[grid_index(h - 1, 0, w)] - left[0];
   int best = 0;
   float best_score = -std::numeric_limits<float>::infinity();
   for (int turn = 0; turn < (w == h ? 4 : 2); ++turn) {
@@ -173,7 +175,7 @@ void align_corner_order(const std::vector<cv::Point2f>& left, cv::Size board,
   if (best == 0) return;
   std::vector<cv::Point2f> reordered(right.size());
   for (int r = 0; r < h; ++r) {
-    for (int c = 0; c < w; ++c) reordered[static_cast<size_t>(r * w + c)] = corner(best, r, c);
+    for (int c = 0; c < w; ++c) reordered[grid_index(r, c, w)] = corner(best, r, c);
   }
   right.swap(reordered);
 }

@@ -46,7 +46,7 @@ struct BoardPose {
 
 // The board's centre at `centre` (camera 1 frame), facing the camera, turned by yaw about
 // the vertical, pitch about the horizontal and roll about the line of sight (deg).
-inline BoardPose board_pose(const ChessboardRig& rig, cv::Vec3d centre, double yaw_deg,
+inline BoardPose board_pose(const ChessboardRig& rig, const cv::Vec3d& centre, double yaw_deg,
                             double pitch_deg, double roll_deg) {
   const double k = 3.14159265358979323846 / 180.0;
   cv::Matx33d ry, rx, rz;

@@ -368,8 +368,9 @@ TEST_F(ChessboardCalibration, RectifiedCornersOfANewPoseShareRowsAndGiveTheTrueD
   for (size_t k = 0; k < board.size(); ++k) {
     worst_row =
         std::max(worst_row, static_cast<double>(std::abs(left_rect[k].y - right_rect[k].y)));
-    const cv::Vec3d in_cam1 =
-        pose.rotation * cv::Vec3d(board[k].x, board[k].y, 0) + pose.translation;
+    const cv::Vec3d in_cam1 = pose.rotation * cv::Vec3d(static_cast<double>(board[k].x),
+                                                        static_cast<double>(board[k].y), 0.0) +
+                              pose.translation;
     const double true_depth = (rect1 * in_cam1)[2];
     const double depth = focal * baseline / static_cast<double>(left_rect[k].x - right_rect[k].x);
     worst_depth = std::max(worst_depth, std::abs(depth - true_depth) / true_depth);
@@ -525,7 +526,10 @@ TEST(ChessboardBoard, RightCornersFoundFromAnotherEndAreReorderedLikeTheLeft) {
       std::vector<cv::Point2f> quarter(right.size());
       for (int r = 0; r < h; ++r) {
         for (int c = 0; c < w; ++c) {
-          quarter[static_cast<size_t>(r * w + c)] = right[static_cast<size_t>((w - 1 - c) * w + r)];
+          const auto at = [w](int row, int col) {
+            return static_cast<size_t>(row) * static_cast<size_t>(w) + static_cast<size_t>(col);
+          };
+          quarter[at(r, c)] = right[at(w - 1 - c, r)];
         }
       }
       found.push_back(quarter);
