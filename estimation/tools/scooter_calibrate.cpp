@@ -11,9 +11,11 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -37,6 +39,65 @@ struct Failure : std::runtime_error {
   Failure(int code_in, const std::string& what) : std::runtime_error(what), code(code_in) {}
   int code;
 };
+
+// The pairs of a folder: every image whose name contains "left" (any case) with the image of
+// the same name with "right" in its place, in name order (OpenCV's samples name them
+// left01.jpg, right01.jpg). An image with no partner is an error naming it: a folder with
+// unpaired images is not silently calibrated from part of it.
+std::vector<std::string> read_image_folder(const fs::path& folder) {
+  auto lower = [](std::string t) {
+    for (char& c : t) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return t;
+  };
+  const std::vector<std::string> kImage = {".png", ".jpg", ".jpeg", ".bmp",
+                                           ".pgm", ".ppm", ".tif",  ".tiff"};
+  std::map<std::string, std::string> by_lower;  // lower-case name -> name
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(folder, ec)) {
+    if (!e.is_regular_file()) continue;
+    const std::string name = e.path().filename().string();
+    const std::string ext = lower(e.path().extension().string());
+    if (std::find(kImage.begin(), kImage.end(), ext) == kImage.end()) continue;
+    by_lower[lower(name)] = name;
+  }
+  if (ec) throw Failure(kExitNoInput, folder.string() + ": cannot be read: " + ec.message());
+  std::vector<std::string> images, unpaired;
+  std::set<std::string> used;
+  for (const auto& [low, name] : by_lower) {
+    const size_t at = low.find("left");
+    if (at == std::string::npos) continue;
+    std::string partner = low;
+    partner.replace(at, 4, "right");
+    const auto right = by_lower.find(partner);
+    if (right == by_lower.end()) {
+      unpaired.push_back(name + " (no right image " + partner + ")");
+      continue;
+    }
+    images.push_back((folder / name).string());
+    images.push_back((folder / right->second).string());
+    used.insert(low);
+    used.insert(partner);
+  }
+  for (const auto& [low, name] : by_lower) {
+    if (used.count(low) == 0 && low.find("left") == std::string::npos) {
+      unpaired.push_back(name + (low.find("right") != std::string::npos
+                                     ? " (no left image of that name)"
+                                     : " (neither a left nor a right image)"));
+    }
+  }
+  if (!unpaired.empty()) {
+    std::string list;
+    for (const std::string& u : unpaired) list += "\n  " + u;
+    throw Failure(kExitData, folder.string() + ": " + std::to_string(unpaired.size()) +
+                                 " unpaired image(s); name the pairs leftNN/rightNN:" + list);
+  }
+  if (images.empty()) {
+    throw Failure(kExitData, folder.string() +
+                                 ": no left/right image pairs (leftNN.png, "
+                                 "rightNN.png) in the folder");
+  }
+  return images;
+}
 
 // The image names of OpenCV's image-list file (<imagelist> "a.png" "b.png" ... as the
 // stereo_calib sample reads it: the "imagelist" node, else the first top-level sequence),
@@ -142,7 +203,9 @@ int run(int argc, char** argv) {
   app.footer(
       "Images are given as pairs, left first: either on the command line (L1 R1 L2 R2 ...)\n"
       "or in OpenCV's image-list file (<imagelist>\"left01.png\" \"right01.png\" ...\n"
-      "</imagelist>, names relative to the list's folder), as OpenCV's stereo_calib reads.\n"
+      "</imagelist>, names relative to the list's folder), as OpenCV's stereo_calib reads,\n"
+      "or as one folder whose images pair by name (left01.png with right01.png; an image\n"
+      "without its partner is an error).\n"
       "Example:\n"
       "  scooter-calibrate --board 9x6 --square-m 0.025 --out calib.yml --list stereo.xml\n"
       "Exit status: 0 written, 64 bad usage, 65 bad data (too few usable pairs, bad list),\n"
@@ -157,7 +220,8 @@ int run(int argc, char** argv) {
   app.add_option("--out", out_path, "calibration file to write (.yml, .yaml, .xml or .json)")
       ->required();
   auto* list = app.add_option("--list", list_path, "OpenCV image-list XML/YAML of the pairs");
-  auto* files = app.add_option("images", images, "image files, left and right alternating");
+  auto* files = app.add_option(
+      "images", images, "image files, left and right alternating; or one folder of leftNN/rightNN");
   list->excludes(files);
   files->excludes(list);
   try {
@@ -186,6 +250,7 @@ int run(int argc, char** argv) {
     throw Failure(kExitUsage, "no images: give --list LIST.xml or the files L1 R1 L2 R2 ...");
   }
   if (!list_path.empty()) images = read_image_list(list_path);
+  if (images.size() == 1 && fs::is_directory(images[0])) images = read_image_folder(images[0]);
   if (images.size() % 2 != 0) {
     throw Failure(kExitUsage, std::to_string(images.size()) +
                                   " image files, an odd number: expected left and right "

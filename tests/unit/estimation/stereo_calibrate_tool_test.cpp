@@ -158,6 +158,43 @@ TEST_F(CalibrateTool, FromFilesOnTheCommandLineInXml) {
   EXPECT_NEAR(cv::norm(c.T), 0.12, 0.02 * 0.12);
 }
 
+TEST_F(CalibrateTool, FromAFolderThePairsAreMatchedByName) {
+  // A folder of the twelve good pairs only (the suite's folder also holds unpaired images).
+  const fs::path folder = path("pairs_only");
+  fs::create_directories(folder);
+  for (int i = 0; i < 12; ++i) {
+    for (const char* side : {"left", "right"}) {
+      fs::copy_file(image(side, i), folder / fs::path(image(side, i)).filename(),
+                    fs::copy_options::overwrite_existing);
+    }
+  }
+  std::ofstream(folder / "README.txt") << "not an image: ignored\n";
+  const std::string out = path("from_folder.yml");
+  const ToolRun r = calibrate("--board 9x6 --square-m 0.03 --out " + out + " " + folder.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(out));
+  EXPECT_NE(r.output.find("left11.png"), std::string::npos) << r.output;
+  EXPECT_NEAR(figure_after(r.output, "baseline "), 0.12, 0.12 * 0.02) << r.output;
+}
+
+TEST_F(CalibrateTool, AFolderWithUnpairedImagesIsRefusedNamingEach) {
+  // The suite's folder: twelve pairs plus left_only.png and right_blank.png.
+  const ToolRun r =
+      calibrate("--board 9x6 --square-m 0.03 --out " + path("never.yml") + " " + path("images"));
+  EXPECT_EQ(r.code, 65) << r.output;
+  EXPECT_NE(r.output.find("2 unpaired image(s)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("left_only.png (no right image right_only.png)"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("right_blank.png (no left image of that name)"), std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(path("never.yml")));
+  fs::create_directories(path("empty_folder"));
+  const ToolRun e = calibrate("--board 9x6 --square-m 0.03 --out " + path("never.yml") + " " +
+                              path("empty_folder"));
+  EXPECT_EQ(e.code, 65) << e.output;
+  EXPECT_NE(e.output.find("no left/right image pairs"), std::string::npos) << e.output;
+}
+
 TEST_F(CalibrateTool, TooFewUsablePairsAreRefusedAndTheOldFileIsKept) {
   const std::string out = path("kept.yml");
   std::ofstream(out) << "previous calibration\n";
