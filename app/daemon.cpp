@@ -89,7 +89,9 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
   executive_.add_stage({"predict", options.budgets.predict_ns, false},
                        [this](const rt::Deadline& d) { predict(d); });
   if (backends.camera != nullptr) {
-    pipeline_ = std::make_unique<estimation::StereoPipeline>(options.stereo);
+    pipeline_ = options.calibration ? std::make_unique<estimation::StereoPipeline>(
+                                          options.stereo, *options.calibration)
+                                    : std::make_unique<estimation::StereoPipeline>(options.stereo);
     pipeline_->prepare(observation_);
     frame_.left.create(options.stereo.camera.height, options.stereo.camera.width, CV_8UC1);
     frame_.right.create(options.stereo.camera.height, options.stereo.camera.width, CV_8UC1);

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "config/config_error.hpp"
+
 namespace scooter::app {
 namespace {
 
@@ -80,6 +82,20 @@ DaemonOptions daemon_options(const config::Config& c) {
   st.camera_height_m = c.get_double("stereo.camera_height_m");
   st.sigma_disparity_px = c.get_double("stereo.sigma_disparity_px");
   st.max_disparity_px = static_cast<int>(c.get_int("stereo.max_disparity_px"));
+  if (const std::string file = c.get_string("stereo.calibration_file"); !file.empty()) {
+    // The camera model of a calibration file replaces the keys above: the stereo stage
+    // rectifies the raw images once per pair with remap tables computed here.
+    try {
+      o.calibration = estimation::load_stereo_calibration(file);
+      const estimation::Rectifier rectifier(
+          *o.calibration, cv::Size(o.stereo.camera.width, o.stereo.camera.height));
+      o.stereo.camera = rectifier.camera();
+    } catch (const config::ConfigError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw config::ConfigError("stereo.calibration_file", 0, "stereo.calibration_file", e.what());
+    }
+  }
   st.max_range_m = c.get_double("stereo.max_range_m");
   o.map.max_range_m = st.max_range_m;
   o.map.capacity = static_cast<std::size_t>(c.get_int("map.capacity"));

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "app/repeat_plan.hpp"
@@ -12,6 +13,7 @@
 #include "estimation/motion_model.hpp"
 #include "estimation/object_map.hpp"
 #include "estimation/range_profile_localizer.hpp"
+#include "estimation/rectification.hpp"
 #include "estimation/stereo_params.hpp"
 #include "estimation/viewpoint_history.hpp"
 #include "rt/executive.hpp"
@@ -59,14 +61,16 @@ struct DaemonOptions {
   drivers::GpioOptions gpio;
   VehicleLinkOptions vehicle;
   estimation::MotionParams motion;
-  estimation::StereoParams stereo;
+  estimation::StereoParams stereo;  // with a calibration: the rectified camera
+  // stereo.calibration_file: raw cameras, rectified in the stereo stage (issue 5 item 1).
+  std::optional<estimation::StereoCalibration> calibration;
   estimation::MapParams map;
   estimation::LocalizerParams localizer;
   LocalizationMethod localization = LocalizationMethod::kEkf;
   double localization_gate_chi2 = 16.27;
   RepeatOptions repeat;
   double cross_track_limit_m = 1.0;  // safety.cross_track_limit_m
-  bool reset_when_due = true;  // region reset only when estimation::region_reset_due()
+  bool reset_when_due = true;        // region reset only when estimation::region_reset_due()
   estimation::ViewpointParams viewpoints;
   double camera_fps = 20.0;
   ReloadableOptions reloadable;

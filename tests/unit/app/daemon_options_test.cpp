@@ -1,0 +1,85 @@
+// The daemon's options from the configuration: a stereo calibration file (issue 5 item 1)
+// gives the rectified camera and the raw cameras' calibration; a bad one is a ConfigError
+// naming the key and the file.
+#include "app/daemon_options.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "config/config_error.hpp"
+#include "config/loader.hpp"
+#include "estimation/rectification.hpp"
+
+namespace scooter::app {
+namespace {
+
+std::string temp_file(const std::string& name) {
+  return (std::filesystem::temp_directory_path() /
+          ("scooter_options_" + std::to_string(::getpid()) + "_" + name))
+      .string();
+}
+
+config::Config with(const std::vector<std::string>& overrides) {
+  config::ConfigSources sources;
+  sources.overrides = overrides;
+  return config::load_config(sources);
+}
+
+estimation::StereoCalibration ideal(double focal, double baseline) {
+  estimation::StereoCalibration c;
+  c.M1 = (cv::Mat_<double>(3, 3) << focal, 0, 319.5, 0, focal, 239.5, 0, 0, 1);
+  c.M2 = c.M1.clone();
+  c.D1 = (cv::Mat_<double>(1, 5) << -0.05, 0.01, 0, 0, 0);
+  c.D2 = c.D1.clone();
+  c.R = cv::Mat::eye(3, 3, CV_64F);
+  c.T = (cv::Mat_<double>(3, 1) << -baseline, 0, 0);
+  c.image_size = {640, 480};
+  return c;
+}
+
+TEST(DaemonOptions, WithoutACalibrationFileTheKeysAreTheRectifiedCamera) {
+  const DaemonOptions o = daemon_options(with({"stereo.focal_px=480", "stereo.baseline_m=0.1"}));
+  EXPECT_FALSE(o.calibration.has_value());
+  EXPECT_DOUBLE_EQ(o.stereo.camera.focal_px, 480.0);
+  EXPECT_DOUBLE_EQ(o.stereo.camera.baseline_m, 0.1);
+}
+
+TEST(DaemonOptions, ACalibrationFileGivesTheRawCamerasAndTheRectifiedModel) {
+  const std::string file = temp_file("calib.yml");
+  estimation::save_stereo_calibration(file, ideal(530.0, 0.15));
+  const DaemonOptions o =
+      daemon_options(with({"stereo.calibration_file=" + file, "stereo.baseline_m=0.1"}));
+  std::filesystem::remove(file);
+  ASSERT_TRUE(o.calibration.has_value());
+  // The file wins over the keys: its baseline, a focal length near its own after rectifying.
+  EXPECT_NEAR(o.stereo.camera.baseline_m, 0.15, 1e-6);
+  EXPECT_NEAR(o.stereo.camera.focal_px, 530.0, 30.0);
+  EXPECT_EQ(o.stereo.camera.width, 640);
+  EXPECT_EQ(o.stereo.camera.height, 480);
+}
+
+TEST(DaemonOptions, AMissingOrBadCalibrationFileIsAConfigErrorNamingKeyAndFile) {
+  const std::string missing = temp_file("missing.yml");
+  try {
+    daemon_options(with({"stereo.calibration_file=" + missing}));
+    FAIL() << "a missing calibration file was accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("stereo.calibration_file"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(missing), std::string::npos) << e.what();
+  }
+  const std::string bad = temp_file("bad.yml");
+  std::ofstream(bad) << "%YAML:1.0\n---\nM1: [1, 2, 3]\n";
+  try {
+    daemon_options(with({"stereo.calibration_file=" + bad}));
+    FAIL() << "a calibration file without its matrices was accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(bad);
+}
+
+}  // namespace
+}  // namespace scooter::app
