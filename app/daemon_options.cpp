@@ -82,6 +82,16 @@ DaemonOptions daemon_options(const config::Config& c) {
   st.camera_height_m = c.get_double("stereo.camera_height_m");
   st.sigma_disparity_px = c.get_double("stereo.sigma_disparity_px");
   st.max_disparity_px = static_cast<int>(c.get_int("stereo.max_disparity_px"));
+  estimation::VerticalSegmentParams& seg = o.segments;
+  seg.min_length_px = static_cast<int>(c.get_int("stereo.segment_min_length_px"));
+  seg.link_gradient = static_cast<int>(c.get_int("stereo.segment_link_gradient"));
+  seg.min_mean_gradient = static_cast<int>(c.get_int("stereo.segment_min_mean_gradient"));
+  seg.max_lean = c.get_double("stereo.segment_max_lean");
+  seg.max_count = static_cast<int>(c.get_int("stereo.segment_max_count"));
+  seg.intensity_tolerance = c.get_double("stereo.segment_intensity_tolerance");
+  seg.max_match_cost = c.get_double("stereo.segment_max_match_cost");
+  seg.min_length_similarity = c.get_double("stereo.segment_min_length_similarity");
+  seg.pan_sigma_rad = c.get_double("motion.pan_stddev_deg") * std::numbers::pi / 180.0;
   if (const std::string file = c.get_string("stereo.calibration_file"); !file.empty()) {
     // The camera model of a calibration file replaces the keys above: the stereo stage
     // rectifies the raw images once per pair with remap tables computed here.

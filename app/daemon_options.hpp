@@ -15,6 +15,7 @@
 #include "estimation/range_profile_localizer.hpp"
 #include "estimation/rectification.hpp"
 #include "estimation/stereo_params.hpp"
+#include "estimation/vertical_segments.hpp"
 #include "estimation/viewpoint_history.hpp"
 #include "rt/executive.hpp"
 #include "rt/rt_setup.hpp"
@@ -64,6 +65,8 @@ struct DaemonOptions {
   estimation::StereoParams stereo;  // with a calibration: the rectified camera
   // stereo.calibration_file: raw cameras, rectified in the stereo stage (issue 5 item 1).
   std::optional<estimation::StereoCalibration> calibration;
+  // stereo.segment_*: vertical line segments (Moon et al. section 3.3) for the landmarks.
+  estimation::VerticalSegmentParams segments;
   estimation::MapParams map;
   estimation::LocalizerParams localizer;
   LocalizationMethod localization = LocalizationMethod::kEkf;

@@ -81,5 +81,15 @@ TEST(DaemonOptions, AMissingOrBadCalibrationFileIsAConfigErrorNamingKeyAndFile) 
   std::filesystem::remove(bad);
 }
 
+TEST(DaemonOptions, TheSegmentKeysReachTheVerticalSegmentParameters) {
+  const DaemonOptions o = daemon_options(
+      with({"stereo.segment_min_length_px=33", "stereo.segment_min_length_similarity=0.8",
+            "motion.pan_stddev_deg=1.0"}));
+  EXPECT_EQ(o.segments.min_length_px, 33);
+  EXPECT_DOUBLE_EQ(o.segments.min_length_similarity, 0.8);
+  EXPECT_NEAR(o.segments.pan_sigma_rad, 0.0174533, 1e-6);
+  EXPECT_NO_THROW(o.segments.validate());
+}
+
 }  // namespace
 }  // namespace scooter::app
