@@ -39,7 +39,38 @@ RepeatPlan::RepeatPlan(const estimation::MapContents& contents,
   // occupied (an obstacle never seen, like a thin partition, must not be driven through).
   const planning::GridMap& geometry = *build.grid;
   planning::GridMap grid(geometry.origin(), geometry.nx(), geometry.ny(), options.grid);
+  const double res = grid.resolution();
+  // Where the body was during teach is free: the person drove there without touching
+  // anything. A map point inside that swept area is a mapping error (a mismatch placed on
+  // the floor ahead), and the teach route itself must stay drivable, so such points mark
+  // nothing and the swept cells are freed after everything else is marked.
+  std::vector<uint8_t> swept(grid.cells(), 0);
+  const auto cell_index = [&](const Eigen::Vector2d& q) -> std::ptrdiff_t {
+    const int ix = grid.cell_x(q.x()), iy = grid.cell_y(q.y());
+    if (ix < 0 || iy < 0 || ix >= grid.nx() || iy >= grid.ny()) return -1;
+    return static_cast<std::ptrdiff_t>(iy) * grid.nx() + ix;
+  };
+  for (const estimation::TaughtPathPose& tp : contents.path) {
+    const Eigen::Vector2d dir(std::cos(tp.pose.z()), std::sin(tp.pose.z()));
+    const Eigen::Vector2d nrm(-dir.y(), dir.x());
+    const Eigen::Vector2d rear = tp.pose.head<2>() - (fp.length_m - fp.front_overhang_m) * dir;
+    const int nu = static_cast<int>(std::ceil(fp.length_m / (0.5 * res)));
+    const int nv = static_cast<int>(std::ceil(2.0 * half_w / (0.5 * res)));
+    for (int i = 0; i <= nu; ++i) {
+      for (int j = 0; j <= nv; ++j) {
+        const Eigen::Vector2d q =
+            rear + (fp.length_m * i / nu) * dir + (-half_w + 2.0 * half_w * j / nv) * nrm;
+        const std::ptrdiff_t k = cell_index(q);
+        if (k >= 0) swept[static_cast<std::size_t>(k)] = 1;
+      }
+    }
+  }
   map_.for_each([&](estimation::PointId, const estimation::MapPoint& p) {
+    const std::ptrdiff_t k = cell_index(p.position);
+    if (k >= 0 && swept[static_cast<std::size_t>(k)]) {
+      ++points_in_swept_area_;
+      return;
+    }
     grid.mark_ellipse(p.position, p.covariance);
   });
   std::vector<uint8_t>& known = known_;
@@ -49,7 +80,6 @@ RepeatPlan::RepeatPlan(const estimation::MapContents& contents,
     if (ix < 0 || iy < 0 || ix >= grid.nx() || iy >= grid.ny()) return;
     known[static_cast<std::size_t>(iy) * grid.nx() + ix] = 1;
   };
-  const double res = grid.resolution();
   for (const estimation::StoredViewpoint& v : contents.viewpoints) {
     const double c = std::cos(v.pose.mean.z()), sn = std::sin(v.pose.mean.z());
     const Eigen::Vector2d camera =
@@ -89,7 +119,12 @@ RepeatPlan::RepeatPlan(const estimation::MapContents& contents,
   for (const estimation::TaughtPathPose& p : contents.path) carve_corridor(p.pose);
   for (int iy = 0; iy < grid.ny(); ++iy) {
     for (int ix = 0; ix < grid.nx(); ++ix) {
-      if (!known[static_cast<std::size_t>(iy) * grid.nx() + ix]) grid.mark_cell(ix, iy);
+      const std::size_t k = static_cast<std::size_t>(iy) * grid.nx() + ix;
+      if (swept[k]) {
+        grid.clear_cell(ix, iy);
+      } else if (!known[k]) {
+        grid.mark_cell(ix, iy);
+      }
     }
   }
   grid.finish();

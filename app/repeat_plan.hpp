@@ -5,6 +5,7 @@
 // and talks to the worker through its lock-free buffers.
 #pragma once
 
+#include <cstddef>
 #include <memory>
 #include <string>
 #include <vector>
@@ -61,6 +62,9 @@ class RepeatPlan {
   // it may be. Whether the footprint fits there with its margins is the planner's answer.
   // Static text, for the loop's command results.
   const char* goal_problem(double x, double y) const;
+  // Map points left out of the grid because they lie where the body was during teach
+  // (mapping errors: the route was driven through them).
+  std::size_t points_in_swept_area() const { return points_in_swept_area_; }
 
  private:
   estimation::ObjectMap map_;
@@ -71,6 +75,7 @@ class RepeatPlan {
   std::unique_ptr<planning::GazeSelector> gaze_;
   std::unique_ptr<planning::PlannerWorker> worker_;
   Eigen::Vector3d default_goal_ = Eigen::Vector3d::Zero();
+  std::size_t points_in_swept_area_ = 0;
 };
 
 }  // namespace scooter::app

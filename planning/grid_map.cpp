@@ -102,6 +102,10 @@ void GridMap::mark_cell(int ix, int iy) {
   if (in_grid(ix, iy)) occupied_[index(ix, iy)] = 1;
 }
 
+void GridMap::clear_cell(int ix, int iy) {
+  if (in_grid(ix, iy)) occupied_[index(ix, iy)] = 0;
+}
+
 bool GridMap::mark_ellipse(const Eigen::Vector2d& mean, const Eigen::Matrix2d& cov) {
   if (!mean.allFinite() || !cov.allFinite()) return false;
   const double det = cov(0, 0) * cov(1, 1) - cov(0, 1) * cov(1, 0);

@@ -50,6 +50,8 @@ class GridMap {
   // False (nothing marked) for a covariance that is not positive definite or not finite.
   bool mark_ellipse(const Eigen::Vector2d& mean, const Eigen::Matrix2d& cov);
   void mark_cell(int ix, int iy);
+  // Frees a cell marked before (space known to be free, e.g. where the robot's body was).
+  void clear_cell(int ix, int iy);
   // Distance transform (Felzenszwalb and Huttenlocher 2012, exact squared Euclidean, two
   // passes of 1-D lower envelopes). Cells outside the grid count as occupied.
   void finish();

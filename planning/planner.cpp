@@ -18,6 +18,7 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
+constexpr int kGoalHeadings = 72;  // headings tried for a goal of any heading
 
 bool finite(const Pose2& p) {
   return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.heading);
@@ -161,10 +162,13 @@ bool Planner::segment_free(const Segment& seg, double* cost, double escape_until
   const int n = std::max(1, static_cast<int>(std::ceil(seg.length / params_.collision_step_m)));
   const double du = seg.length / n;
   const double kappa = seg.curvature();
+  const double goal_r2 = params_.goal_escape_m * params_.goal_escape_m;
   for (int i = 0; i <= n; ++i) {
     const double u = du * i;
-    const bool escape = s_offset + u < escape_until;
-    const double e = footprint_excess(body_pose(seg.pose_at(u), kappa), escape);
+    const Pose2 p = seg.pose_at(u);
+    const bool escape = s_offset + u < escape_until ||
+                        (goal_relaxed_ && (p.position() - goal_xy_).squaredNorm() < goal_r2);
+    const double e = footprint_excess(body_pose(p, kappa), escape);
     if (e <= 0.0) return false;
     if (cost != nullptr && i > 0) *cost += du * (1.0 + pen(e));
   }
@@ -176,9 +180,13 @@ bool Planner::path_free(const Path& path, double s0, double s1) const {
   s0 = std::clamp(s0, 0.0, path.length());
   s1 = std::clamp(s1, s0, path.length());
   const double step = params_.collision_step_m;
+  const double end = path.length();
+  const bool end_relaxed =
+      footprint_excess(body_pose(path.pose_at(end), path.curvature_at(end))) <= 0.0;
   for (double s = s0;; s = std::min(s1, s + step)) {
     const Pose2 p = path.pose_at(s);
-    if (!footprint_free(body_pose(p, path.curvature_at(s)))) return false;
+    const bool escape = end_relaxed && s > end - params_.goal_escape_m;
+    if (footprint_excess(body_pose(p, path.curvature_at(s)), escape) <= 0.0) return false;
     if (s >= s1) break;
   }
   return true;
@@ -199,17 +207,25 @@ std::size_t Planner::lattice_key(const Pose2& p, bool* inside) const {
 // heuristic (Dolgov et al. 2010). A cell is passable when the front wheel could stand there
 // in some free pose: its clearance exceeds the core threshold less the front wheel's
 // distance to the core (a relaxation, so the heuristic stays a lower bound).
-void Planner::compute_heuristic(const Eigen::Vector2d& goal) {
+void Planner::compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vector2d& goal) {
   const GridParams& gp = grid_.params();
   const double half_w = 0.5 * gp.robot_width_m;
   const double wheel_to_core = std::max(0.0, half_w - params_.footprint.front_overhang_m);
   const double thr = std::max(0.0, grid_.inflation() - wheel_to_core -
                                        0.5 * params_.lattice_resolution_m - grid_.resolution());
+  // Where the margin a is waived (the start's escape, a relaxed goal's approach) the bound
+  // must be waived as well, or the heuristic would call drivable cells unreachable.
+  const double thr_escape = std::max(0.0, thr - gp.motion_error_m);
+  const double start_r = params_.start_escape_m + std::sqrt(2.0) * params_.lattice_resolution_m;
+  const double goal_r =
+      goal_relaxed_ ? params_.goal_escape_m + std::sqrt(2.0) * params_.lattice_resolution_m : -1.0;
   const double r = params_.lattice_resolution_m;
   std::fill(h2d_.begin(), h2d_.end(), std::numeric_limits<float>::infinity());
   auto passable = [&](int ix, int iy) {
     const Eigen::Vector2d c = lorigin_ + Eigen::Vector2d(ix + 0.5, iy + 0.5) * r;
-    return grid_.clearance(c) > thr;
+    const double d = grid_.clearance(c);
+    if (d > thr) return true;
+    return d > thr_escape && ((c - start).norm() < start_r || (c - goal).norm() < goal_r);
   };
   const int gx = static_cast<int>(std::floor((goal.x() - lorigin_.x()) / r));
   const int gy = static_cast<int>(std::floor((goal.y() - lorigin_.y()) / r));
@@ -367,18 +383,28 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
   if (footprint_excess(start, true) <= 0.0) return done(PlanStatus::kStartInObstacle);
   const Eigen::Vector2d goal_xy(goal.x, goal.y);
   if (!grid_.contains(goal_xy)) return done(PlanStatus::kGoalOutsideMap);
+  goal_xy_ = goal_xy;
+  goal_relaxed_ = false;
   {
-    bool free = false;
-    if (goal.heading) {
-      free = footprint_free({goal.x, goal.y, *goal.heading});
-    } else {
-      for (int k = 0; k < 16 && !free; ++k)
-        free = footprint_free({goal.x, goal.y, k * kTwoPi / 16});
+    // With the margin a first; else the body alone (goal_escape_m in the params).
+    auto goal_free = [&](bool escape) {
+      if (goal.heading) return footprint_excess({goal.x, goal.y, *goal.heading}, escape) > 0.0;
+      for (int k = 0; k < kGoalHeadings; ++k) {
+        if (footprint_excess({goal.x, goal.y, k * kTwoPi / kGoalHeadings}, escape) > 0.0)
+          return true;
+      }
+      return false;
+    };
+    if (!goal_free(false)) {
+      if (params_.goal_escape_m <= 0.0 || !goal_free(true)) {
+        return done(PlanStatus::kGoalInObstacle);
+      }
+      goal_relaxed_ = true;
+      result.stats.goal_relaxed = true;
     }
-    if (!free) return done(PlanStatus::kGoalInObstacle);
   }
 
-  compute_heuristic(goal_xy);
+  compute_heuristic(start.position(), goal_xy);
   if (++generation_ == 0) {  // wrapped: clear the stamps once every 2^32 plans
     std::fill(stamp_.begin(), stamp_.end(), 0);
     generation_ = 1;

@@ -43,7 +43,11 @@ struct PlannerParams {
   double collision_step_m = 0.05;        // poses checked along every segment at this spacing
   double clearance_cost_weight = 0.5;    // extra cost per metre near the enlarged regions ...
   double clearance_cost_range_m = 0.25;  // ... falling linearly to 0 at this excess clearance
-  double start_escape_m = 1.0;    // the first metres may leave an enlarged region the start is in
+  double start_escape_m = 1.0;  // the first metres may leave an enlarged region the start is in
+  // A goal where no heading keeps the margin a (the teach run may have stopped closer than a
+  // to something) is accepted when the body itself is free there; then poses within this
+  // distance of the goal are checked without the margin, as the start's escape is.
+  double goal_escape_m = 1.0;
   double heuristic_weight = 1.5;  // f = g + weight * h (1 = admissible; shortening recovers)
   std::size_t max_expansions = 200'000;
   double time_limit_ms = 2000.0;  // <= 0: no time limit
@@ -76,6 +80,7 @@ struct PlanStats {
   std::size_t analytic_attempts = 0;
   std::size_t shortcuts = 0;
   double search_length_m = 0.0;  // before shortening
+  bool goal_relaxed = false;     // the goal is free only without the margin a (goal_escape_m)
   double time_ms = 0.0;
 };
 
@@ -105,7 +110,8 @@ class Planner {
   // cost (length weighted by the clearance penalty) is added to *cost when given.
   bool segment_free(const Segment& segment, double* cost = nullptr, double escape_until = -1.0,
                     double s_offset = 0.0) const;
-  // The part [s0, s1] of a path is free.
+  // The part [s0, s1] of a path is free. When the path's end pose is free only without the
+  // margin a, its last goal_escape_m are checked without it (as plan() did).
   bool path_free(const Path& path, double s0, double s1) const;
 
   const PlannerParams& params() const { return params_; }
@@ -128,7 +134,7 @@ class Planner {
   };
 
   std::size_t lattice_key(const Pose2& p, bool* inside) const;
-  void compute_heuristic(const Eigen::Vector2d& goal);
+  void compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vector2d& goal);
   double heuristic(const Pose2& p, const Goal& goal) const;
   // Collision-free Dubins path from p to the goal (any heading: the best candidate).
   bool analytic_expansion(const Pose2& p, const Goal& goal, double g_escape, Piece* out) const;
@@ -145,7 +151,9 @@ class Planner {
   std::vector<uint32_t> stamp_;
   std::vector<float> best_g_;
   uint32_t generation_ = 0;
-  std::vector<float> h2d_;  // obstacle-aware distance to the goal per lattice cell
+  std::vector<float> h2d_;     // obstacle-aware distance to the goal per lattice cell
+  bool goal_relaxed_ = false;  // this plan's goal is free only without the margin a
+  Eigen::Vector2d goal_xy_ = Eigen::Vector2d::Zero();
   std::vector<Node> nodes_;
 };
 

@@ -6,3 +6,7 @@ if(TARGET benchmark::benchmark)
                          DEPS scooter::planning scooter::sim benchmark::benchmark)
   target_compile_definitions(planner_bench PRIVATE SCOOTER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+# Diagnostic (not a benchmark): the repeat planner on a saved teach map, with a picture.
+scooter_add_executable(repeat_plan_probe SOURCES repeat_plan_probe.cpp
+                       DEPS scooter::app scooter::sim opencv_imgcodecs opencv_imgproc)
