@@ -128,6 +128,7 @@ DaemonOptions daemon_options(const config::Config& c) {
   rp.planner.heuristic_weight = c.get_double("planning.heuristic_weight");
   rp.planner.max_expansions = static_cast<std::size_t>(c.get_int("planning.max_expansions"));
   rp.planner.time_limit_ms = c.get_double("planning.time_limit_ms");
+  rp.planner.goal_escape_m = c.get_double("planning.goal_escape_m");
   rp.planner.max_segments = static_cast<std::size_t>(c.get_int("planning.max_segments"));
   planning::FollowerParams& f = rp.follower;
   f.wheelbase_m = wheelbase;

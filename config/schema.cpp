@@ -131,7 +131,7 @@ constexpr KeySpec kSchema[] = {
   real("planning.clearance_cost_range_m", 0.25, 0.0, 5.0, "m", kRestart, "Clearance beyond the enlarged regions at which that extra cost falls to zero"),
   real("planning.heuristic_weight", 1.5, 1.0, 10.0, "", kRestart, "Weight of the Hybrid-A* heuristic (1 = admissible; the shortening pass recovers the length)"),
   integer("planning.max_expansions", 200000, 100, 100000000, "nodes", kRestart, "A search that expands this many nodes ends with limit_reached"),
-  real("planning.time_limit_ms", 2000.0, 0.0, 600000.0, "ms", kRestart, "A search that runs this long ends with limit_reached (0 = no time limit)"),
+  real("planning.time_limit_ms", 10000.0, 0.0, 600000.0, "ms", kRestart, "A search that runs this long (wall clock) ends with limit_reached: a safety net far above planning.max_expansions, which is what bounds a search in lockstep simulation (config/sim.toml sets 0 so a result depends only on its inputs; 0 = no time limit)"),
   integer("planning.max_segments", 256, 4, 100000, "segments", kRestart, "Most lines and arcs in a path (preallocated for the hand-over to the loop)"),
   real("planning.stanley_gain", 2.0, 0.0, 100.0, "1/s", kHup, "Stanley gain k of atan(k e / (v + eps)) on the cross-track error e"),
   real("planning.stanley_softening_m_s", 0.3, 0.01, 10.0, "m/s", kHup, "Stanley softening speed eps, so the correction stays finite at standstill"),
@@ -143,6 +143,8 @@ constexpr KeySpec kSchema[] = {
   real("planning.replan_deviation_m", 0.5, 0.01, 10.0, "m", kHup, "Plan again when the cross-track error exceeds this"),
   real("planning.known_corridor_m", 2.0, 0.0, 1000.0, "m", kRestart, "Repeat plans only through space the teach run saw: its lines of sight, and within this distance of the taught path; the rest counts as an obstacle (a surface stereo could not see, like a plain partition, must not be driven through)"),
   real("planning.replan_lookahead_m", 5.0, 0.1, 100.0, "m", kHup, "Length of the remaining path checked for blocking"),
+  // planner2 (issue 7: narrow passages, determinism)
+  real("planning.goal_escape_m", 1.0, 0.0, 100.0, "m", kRestart, "A goal where the footprint fits only without the margin planning.motion_error_m (the teach run may have stopped that close to something) is approached over this distance without it, as the start is left; 0 = such a goal is refused (goal_in_obstacle)"),
 
   real("head.pan_min_deg", -90.0, -180.0, 180.0, "deg", kRestart, "Right-most pan angle (+ = left)"),
   real("head.pan_max_deg", 90.0, -180.0, 180.0, "deg", kRestart, "Left-most pan angle (+ = left)"),

@@ -18,7 +18,8 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
-constexpr int kGoalHeadings = 72;  // headings tried for a goal of any heading
+constexpr int kGoalHeadings = 72;              // headings tried for a goal of any heading
+constexpr std::size_t kGoalHeadingStride = 3;  // every third free one is a Dubins candidate
 
 bool finite(const Pose2& p) {
   return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.heading);
@@ -49,6 +50,31 @@ void append_merged(Path& path, std::vector<Segment>& out, const Segment& s) {
 }
 
 }  // namespace
+
+double dubins_to_point(const Pose2& p, const Eigen::Vector2d& q, double r) {
+  // Shortest path of bounded curvature to a point, any final heading: a turn then a straight
+  // line (CS) when the point lies outside both turning circles (Bui, Soueres, Boissonnat and
+  // Laumond 1994); inside one, a CC path may be shorter, so the straight distance is the bound.
+  const Eigen::Vector2d dir(std::cos(p.heading), std::sin(p.heading));
+  const Eigen::Vector2d left(-dir.y(), dir.x());
+  double best = kInf;
+  for (const double sigma : {1.0, -1.0}) {
+    const Eigen::Vector2d c = p.position() + sigma * r * left;
+    const Eigen::Vector2d v = q - c;
+    const double d2 = v.squaredNorm();
+    if (d2 < r * r) return (q - p.position()).norm();
+    const double l = std::sqrt(d2 - r * r);
+    // The tangent point is where the radius is perpendicular to the line to q; the turn
+    // sweeps from the current radius direction (-sigma left) to it.
+    const Eigen::Vector2d from = -sigma * left;
+    const double beta = std::atan2(v.y(), v.x()) - sigma * std::atan2(l, r);  // to tangent pt
+    double sweep = sigma * (beta - std::atan2(from.y(), from.x()));
+    sweep = std::fmod(sweep, kTwoPi);
+    if (sweep < 0.0) sweep += kTwoPi;
+    best = std::min(best, r * sweep + l);
+  }
+  return best;
+}
 
 double min_turning_radius(double wheelbase_m, double max_steer_rad) {
   return wheelbase_m / std::sin(max_steer_rad);
@@ -97,6 +123,12 @@ Planner::Planner(const GridMap& grid, const PlannerParams& params) : grid_(grid)
   params_.turning_radius_m =
       std::max(params_.turning_radius_m, params_.footprint.wheelbase_m * (1.0 + 1e-9));
   heading_bin_ = kTwoPi / params_.heading_bins;
+  {
+    const FootprintParams& fp = params_.footprint;
+    const double half_w = 0.5 * grid.params().robot_width_m;
+    body_reach_m_ = std::max(std::hypot(fp.length_m - fp.front_overhang_m, half_w),
+                             std::hypot(fp.front_overhang_m, half_w));
+  }
   // A primitive turns exactly one heading bin on the arc and leaves its lattice cell.
   step_m_ = std::max(params_.turning_radius_m * heading_bin_,
                      std::sqrt(2.0) * params_.lattice_resolution_m * 1.01);
@@ -108,6 +140,7 @@ Planner::Planner(const GridMap& grid, const PlannerParams& params) : grid_(grid)
   stamp_.assign(n, 0);
   best_g_.assign(n, 0.0f);
   h2d_.assign(static_cast<std::size_t>(lnx_) * lny_, 0.0f);
+  goal_headings_.reserve(kGoalHeadings);
 }
 
 Pose2 Planner::body_pose(const Pose2& p, double kappa) const {
@@ -163,14 +196,30 @@ bool Planner::segment_free(const Segment& seg, double* cost, double escape_until
   const double du = seg.length / n;
   const double kappa = seg.curvature();
   const double goal_r2 = params_.goal_escape_m * params_.goal_escape_m;
-  for (int i = 0; i <= n; ++i) {
-    const double u = du * i;
-    const Pose2 p = seg.pose_at(u);
-    const bool escape = s_offset + u < escape_until ||
-                        (goal_relaxed_ && (p.position() - goal_xy_).squaredNorm() < goal_r2);
-    const double e = footprint_excess(body_pose(p, kappa), escape);
-    if (e <= 0.0) return false;
-    if (cost != nullptr && i > 0) *cost += du * (1.0 + pen(e));
+  // Sphere tracing along the segment: moving the front wheel by d along it moves no point of
+  // the body by more than d (1 + |kappa| rho), rho the body's reach from the wheel, so an
+  // excess e leaves the next (e - range - 1.5 res) / (1 + |kappa| rho) free and without
+  // clearance cost (range: where the cost starts; 1.5 res: the look-ups' discretization).
+  const double lipschitz = 1.0 + std::abs(kappa) * body_reach_m_;
+  const double skip_floor =
+      std::max(0.0, params_.clearance_cost_range_m) + 1.5 * grid_.resolution();
+  double u = 0.0;
+  double e = 0.0;
+  bool escape = false;
+  auto check = [&](double at) {
+    const Pose2 p = seg.pose_at(at);
+    escape = s_offset + at < escape_until ||
+             (goal_relaxed_ && (p.position() - goal_xy_).squaredNorm() < goal_r2);
+    e = footprint_excess(body_pose(p, kappa), escape);
+    return e > 0.0;
+  };
+  if (!check(0.0)) return false;
+  while (u < seg.length) {
+    const double skip = escape ? 0.0 : (e - skip_floor) / lipschitz;
+    const double next = std::min(seg.length, u + std::max(du, skip));
+    if (!check(next)) return false;
+    if (cost != nullptr) *cost += (next - u) * (1.0 + pen(e));
+    u = next;
   }
   return true;
 }
@@ -254,20 +303,24 @@ void Planner::compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vecto
   }
 }
 
-double Planner::heuristic(const Pose2& p, const Goal& goal) const {
+double Planner::obstacle_distance_bound(const Pose2& p) const {
   const double r = params_.lattice_resolution_m;
   const int ix = static_cast<int>(std::floor((p.x - lorigin_.x()) / r));
   const int iy = static_cast<int>(std::floor((p.y - lorigin_.y()) / r));
   if (ix < 0 || iy < 0 || ix >= lnx_ || iy >= lny_) return kInf;
   // The 2-D distance is from cell centres: take off a cell diagonal to stay below the truth.
-  const double h2 =
-      std::max(0.0, static_cast<double>(h2d_[static_cast<std::size_t>(iy) * lnx_ + ix]) -
-                        std::sqrt(2.0) * r);
+  return std::max(0.0, static_cast<double>(h2d_[static_cast<std::size_t>(iy) * lnx_ + ix]) -
+                           std::sqrt(2.0) * r);
+}
+
+double Planner::heuristic(const Pose2& p, const Goal& goal) const {
+  const double h2 = obstacle_distance_bound(p);
+  if (!std::isfinite(h2)) return kInf;
   double hd;
   if (goal.heading) {
     hd = dubins_shortest(p, {goal.x, goal.y, *goal.heading}, params_.turning_radius_m).length();
   } else {
-    hd = std::hypot(goal.x - p.x, goal.y - p.y);
+    hd = dubins_to_point(p, Eigen::Vector2d(goal.x, goal.y), params_.turning_radius_m);
   }
   return std::max(h2, hd);
 }
@@ -293,12 +346,22 @@ bool Planner::dubins_piece(const Pose2& from, const Pose2& to, double escape_unt
 
 bool Planner::analytic_expansion(const Pose2& p, const Goal& goal, double g_escape,
                                  Piece* out) const {
-  if (goal.heading) return dubins_piece(p, {goal.x, goal.y, *goal.heading}, g_escape, out);
+  // A collision-free path is never shorter than the obstacle-aware lower bound, so a Dubins
+  // path shorter than it must collide somewhere: no need to check it. The 8-connected
+  // distance exceeds a straight line by up to 1 / cos(22.5 deg): divided out here.
+  constexpr double kOctileExcess = 1.0824;
+  const double bound = obstacle_distance_bound(p) / kOctileExcess - 1e-6;
+  if (goal.heading) {
+    const Pose2 g{goal.x, goal.y, *goal.heading};
+    if (dubins_shortest(p, g, params_.turning_radius_m).length() < bound) return false;
+    return dubins_piece(p, g, g_escape, out);
+  }
   // Any final heading: the turn-then-straight headings (exact shortest when the goal lies
-  // outside both turning circles) and 8 others; the three shortest are checked.
+  // outside both turning circles) and every lattice heading at which the body fits on the
+  // goal (a heading where it does not can never end a path); the three shortest are checked.
   const double r = params_.turning_radius_m;
-  constexpr int kFixed = 8;
-  double cand[kFixed + 2];
+  constexpr int kMax = kGoalHeadings + 2;
+  std::pair<double, double> order[kMax];
   int n = 0;
   for (double sigma : {1.0, -1.0}) {
     const Eigen::Vector2d c =
@@ -307,22 +370,24 @@ bool Planner::analytic_expansion(const Pose2& p, const Goal& goal, double g_esca
     const double dist = v.norm();
     if (dist > r) {
       const double l = std::sqrt(dist * dist - r * r);
-      cand[n++] = std::atan2(v.y(), v.x()) + sigma * std::atan2(r, l);
+      const double h = std::atan2(v.y(), v.x()) + sigma * std::atan2(r, l);
+      if (footprint_excess({goal.x, goal.y, h}, goal_relaxed_) > 0.0) order[n++] = {0.0, h};
     }
   }
-  for (int k = 0; k < kFixed; ++k) cand[n++] = k * kTwoPi / kFixed;
-  std::pair<double, double> order[kFixed + 2];
+  for (std::size_t k = 0; k < goal_headings_.size(); k += kGoalHeadingStride) {
+    order[n++] = {0.0, goal_headings_[k]};
+  }
   for (int i = 0; i < n; ++i) {
-    order[i] = {dubins_shortest(p, {goal.x, goal.y, cand[i]}, r).length(), cand[i]};
+    order[i].first = dubins_shortest(p, {goal.x, goal.y, order[i].second}, r).length();
   }
-  for (int i = 1; i < n; ++i) {  // insertion sort (std::sort here trips -Warray-bounds)
-    for (int j = i; j > 0 && order[j].first < order[j - 1].first; --j) {
-      std::swap(order[j], order[j - 1]);
+  for (int tries = 0; tries < 3; ++tries) {  // the three shortest not ruled out by the bound
+    int best = -1;
+    for (int i = 0; i < n; ++i) {
+      if (order[i].first >= bound && (best < 0 || order[i].first < order[best].first)) best = i;
     }
-  }
-  const int tries = std::min(n, 3);
-  for (int i = 0; i < tries; ++i) {
-    if (dubins_piece(p, {goal.x, goal.y, order[i].second}, g_escape, out)) return true;
+    if (best < 0) return false;
+    if (dubins_piece(p, {goal.x, goal.y, order[best].second}, g_escape, out)) return true;
+    order[best].first = -kInf;  // tried
   }
   return false;
 }
@@ -387,13 +452,15 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
   goal_relaxed_ = false;
   {
     // With the margin a first; else the body alone (goal_escape_m in the params).
+    // The headings at which the body fits on the goal (the analytic expansion's candidates).
     auto goal_free = [&](bool escape) {
       if (goal.heading) return footprint_excess({goal.x, goal.y, *goal.heading}, escape) > 0.0;
+      goal_headings_.clear();
       for (int k = 0; k < kGoalHeadings; ++k) {
-        if (footprint_excess({goal.x, goal.y, k * kTwoPi / kGoalHeadings}, escape) > 0.0)
-          return true;
+        const double h = k * kTwoPi / kGoalHeadings;
+        if (footprint_excess({goal.x, goal.y, h}, escape) > 0.0) goal_headings_.push_back(h);
       }
-      return false;
+      return !goal_headings_.empty();
     };
     if (!goal_free(false)) {
       if (params_.goal_escape_m <= 0.0 || !goal_free(true)) {

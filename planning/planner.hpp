@@ -32,6 +32,10 @@ struct FootprintParams {
   double front_overhang_m = 0.15;  // ahead of the front wheel
 };
 
+// Length of the shortest path of curvature <= 1/r from p to the point q, any final heading
+// (exact when q is outside both turning circles of p, else the straight distance).
+double dubins_to_point(const Pose2& p, const Eigen::Vector2d& q, double r);
+
 // L / sin(max_steer): the smallest radius the front wheel's contact point can drive.
 double min_turning_radius(double wheelbase_m, double max_steer_rad);
 
@@ -50,7 +54,7 @@ struct PlannerParams {
   double goal_escape_m = 1.0;
   double heuristic_weight = 1.5;  // f = g + weight * h (1 = admissible; shortening recovers)
   std::size_t max_expansions = 200'000;
-  double time_limit_ms = 2000.0;  // <= 0: no time limit
+  double time_limit_ms = 10000.0;  // wall clock, a safety net; <= 0: none (lockstep)
   int shortcut_passes = 3;
   int shortcut_max_failures = 24;  // consecutive failed shortcuts before moving on
   std::size_t max_segments = 256;  // longer results are refused (kTooManySegments)
@@ -136,6 +140,9 @@ class Planner {
   std::size_t lattice_key(const Pose2& p, bool* inside) const;
   void compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vector2d& goal);
   double heuristic(const Pose2& p, const Goal& goal) const;
+  // Lower bound on the length of any free path of the front wheel from p to the goal (the
+  // obstacle-aware 2-D distance less a cell diagonal); infinite where no path is.
+  double obstacle_distance_bound(const Pose2& p) const;
   // Collision-free Dubins path from p to the goal (any heading: the best candidate).
   bool analytic_expansion(const Pose2& p, const Goal& goal, double g_escape, Piece* out) const;
   bool dubins_piece(const Pose2& from, const Pose2& to, double escape_until, Piece* out) const;
@@ -146,13 +153,15 @@ class Planner {
   PlannerParams params_;
   double step_m_;
   double heading_bin_;
+  double body_reach_m_ = 0.0;  // farthest footprint point from the front wheel
   int lnx_, lny_;
   Eigen::Vector2d lorigin_;
   std::vector<uint32_t> stamp_;
   std::vector<float> best_g_;
   uint32_t generation_ = 0;
-  std::vector<float> h2d_;     // obstacle-aware distance to the goal per lattice cell
-  bool goal_relaxed_ = false;  // this plan's goal is free only without the margin a
+  std::vector<float> h2d_;             // obstacle-aware distance to the goal per lattice cell
+  std::vector<double> goal_headings_;  // headings at which the body fits on the goal
+  bool goal_relaxed_ = false;          // this plan's goal is free only without the margin a
   Eigen::Vector2d goal_xy_ = Eigen::Vector2d::Zero();
   std::vector<Node> nodes_;
 };

@@ -58,6 +58,30 @@ TEST(RepeatPlan, NamesAGoalOutsideTheMapOrOnAnObstacle) {
   EXPECT_NEAR(plan->default_goal().x(), 5.5, 1e-9);
 }
 
+// Regression (lab, exploration_room, corridor worlds): stereo mismatches left map points on
+// the floor where the teach run then drove; their enlarged regions cut the taught route, so
+// no path was found. Where the body was during teach is free: such points are left out.
+TEST(RepeatPlan, MapPointsWhereTheBodyWasDuringTeachAreLeftOut) {
+  estimation::MapContents c = room();
+  estimation::MapPoint phantom;
+  phantom.position = Eigen::Vector2d(3.2, 2.1);  // on the taught path (y = 2), 0.1 m aside
+  phantom.covariance = Eigen::Matrix2d::Identity() * 1e-4;
+  c.points.push_back(phantom);
+  const auto plan = make_plan(c);
+  EXPECT_EQ(plan->points_in_swept_area(), 1u);
+  EXPECT_GT(plan->grid().clearance(Eigen::Vector2d(3.2, 2.1)), 0.5);
+  planning::Planner planner(plan->grid(), DaemonOptions{}.repeat.planner);
+  const planning::PlanResult r = planner.plan({1.5, 2.0, 0.0}, {5.5, 2.0, std::nullopt});
+  EXPECT_TRUE(r.ok()) << planning::plan_status_name(r.status);
+  // The same point beside the route (1 m off it) is an obstacle the planner keeps clear of.
+  estimation::MapContents beside = room();
+  phantom.position = Eigen::Vector2d(3.2, 3.0);
+  beside.points.push_back(phantom);
+  const auto plan2 = make_plan(beside);
+  EXPECT_EQ(plan2->points_in_swept_area(), 0u);
+  EXPECT_LT(plan2->grid().clearance(Eigen::Vector2d(3.2, 3.0)), 0.06);
+}
+
 TEST(RepeatPlan, AnEmptyMapIsRefused) {
   estimation::MapContents empty;
   try {

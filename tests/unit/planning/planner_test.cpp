@@ -175,6 +175,101 @@ TEST(Planner, StartCloserThanTheMarginMayDriveOut) {
   EXPECT_EQ(planner.plan({1.1, 5.0, 0.0}, {10.0, 5.0, 0.0}).status, PlanStatus::kStartInObstacle);
 }
 
+// Regression (lab world): the goal is where the teach run stopped, 0.1 m closer to a desk
+// than the margin a allows at every heading. It is approached without the margin over the
+// last goal_escape_m, the rest of the path keeps it; with goal_escape_m = 0 it is refused.
+TEST(Planner, AGoalInsideTheMarginIsApproachedWithoutIt) {
+  estimation::ObjectMap map = room(14, 10);
+  test::add_box(map, {10.3, 3.0}, {11.3, 7.0});  // the desk: the front bumper 0.05 m off it
+  test::add_box(map, {9.0, 5.4}, {9.6, 6.0});    // and something beside the approach
+  const GridMap grid = test::build_grid(map);
+  const Pose2 start{2.0, 5.0, 0.0};
+  const Goal goal{10.1, 5.0, std::nullopt};
+  Planner planner(grid, params());
+  const PlanResult r = planner.plan(start, goal);
+  ASSERT_TRUE(r.ok()) << plan_status_name(r.status);
+  EXPECT_TRUE(r.stats.goal_relaxed);
+  const PlannerParams& pp = planner.params();
+  for (double s = 0.0; s <= r.path.length(); s += 0.01) {
+    const Pose2 p = r.path.pose_at(s);
+    const bool near_goal = std::hypot(p.x - goal.x, p.y - goal.y) < pp.goal_escape_m;
+    ASSERT_GT(planner.footprint_excess(planner.body_pose(p, r.path.curvature_at(s)), near_goal),
+              0.0)
+        << "at s = " << s;
+  }
+  EXPECT_TRUE(planner.path_free(r.path, 0.0, r.path.length()));
+  PlannerParams strict = params();
+  strict.goal_escape_m = 0.0;
+  Planner refusing(grid, strict);
+  EXPECT_EQ(refusing.plan(start, goal).status, PlanStatus::kGoalInObstacle);
+  // The body itself never overlaps the desk: a goal that would is refused either way.
+  EXPECT_EQ(planner.plan(start, {10.25, 5.0, std::nullopt}).status, PlanStatus::kGoalInObstacle);
+}
+
+// The any-heading half of the heuristic: the shortest bounded-curvature path to a point
+// never exceeds the best Dubins path over final headings (it is a lower bound), and equals it
+// where the point is outside both turning circles.
+TEST(Planner, DubinsToAPointIsTheBestOverFinalHeadings) {
+  const double r = 1.71;
+  int exact = 0;
+  for (int i = 0; i < 300; ++i) {
+    const Pose2 p{std::fmod(i * 0.37, 6.0) - 3.0, std::fmod(i * 0.73, 6.0) - 3.0,
+                  std::fmod(i * 1.31, 2 * kPi) - kPi};
+    const Eigen::Vector2d q(std::fmod(i * 1.13, 8.0) - 4.0, std::fmod(i * 0.59, 8.0) - 4.0);
+    double best = 1e9;
+    for (int k = 0; k < 1440; ++k) {
+      best = std::min(best, dubins_shortest(p, {q.x(), q.y(), k * 2 * kPi / 1440}, r).length());
+    }
+    const double d = dubins_to_point(p, q, r);
+    ASSERT_LE(d, best + 1e-6) << i;
+    const Eigen::Vector2d left(-std::sin(p.heading), std::cos(p.heading));
+    if ((q - (p.position() + r * left)).norm() > r && (q - (p.position() - r * left)).norm() > r) {
+      EXPECT_NEAR(d, best, 0.01) << i;  // 0.25 deg heading sampling
+      ++exact;
+    }
+  }
+  EXPECT_GT(exact, 100);
+}
+
+// segment_free skips ahead by the clearance it reads (sphere tracing); against checking every
+// collision_step it must agree, and it never passes a segment whose dense check collides.
+TEST(Planner, SegmentCheckSkippingAgreesWithDenseSampling) {
+  estimation::ObjectMap map = room(14, 10);
+  test::add_box(map, {4.0, 2.0}, {5.0, 6.0});
+  test::add_box(map, {8.0, 4.0}, {10.0, 5.0});
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  const double r = planner.params().turning_radius_m;
+  int disagree = 0, total = 0, passed = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Pose2 p{1.0 + std::fmod(i * 0.61, 12.0), 1.0 + std::fmod(i * 0.43, 8.0),
+                  std::fmod(i * 0.97, 2 * kPi)};
+    const int kind = i % 3;
+    const double len = 0.5 + std::fmod(i * 0.29, 4.0);
+    const Segment seg = kind == 0 ? Segment::line(p.position(), p.heading, len)
+                                  : Segment::arc_from(p, r, (kind == 1 ? 1 : -1) * len / r);
+    double cost = 0.0;
+    const bool fast = planner.segment_free(seg, &cost);
+    bool dense = true;
+    const int n = static_cast<int>(std::ceil(seg.length / 0.005));
+    for (int k = 0; k <= n && dense; ++k) {
+      const double u = seg.length * k / n;
+      const double e = planner.footprint_excess(planner.body_pose(seg.pose_at(u), seg.curvature()));
+      dense = e > 0.0;
+    }
+    ++total;
+    if (fast != dense) ++disagree;
+    if (fast) {
+      ++passed;
+      EXPECT_GE(cost, seg.length - 1e-9);
+      EXPECT_LE(cost, seg.length * (1.0 + planner.params().clearance_cost_weight) + 1e-9);
+    }
+  }
+  EXPECT_GT(passed, 200);
+  // Sampling every 5 cm and every 5 mm differ only where a segment grazes an obstacle.
+  EXPECT_LT(disagree, total / 50) << disagree << " of " << total;
+}
+
 TEST(Replan, DeviationAndBlockedPath) {
   const estimation::ObjectMap map = room(14, 10);
   const GridMap grid = test::build_grid(map);
