@@ -1,5 +1,5 @@
-// Repeat in lockstep (issue 7): teach on the partition world, then the daemon plans the
-// shortest path of lines and arcs on the taught map, follows it with the Stanley follower,
+// Repeat in lockstep (issue 7): teach on the partition world (and the lab), then the daemon plans
+// the shortest path of lines and arcs on the taught map, follows it with the Stanley follower,
 // localizes against the map and points the head where the map says localization gains most.
 #include <gtest/gtest.h>
 
@@ -59,6 +59,21 @@ TEST(RepeatScenario, ThePartitionWorldIsRepeatedAlongThePlannedPathWithinTheBars
     lower += g.log_det_u < g.log_det_u_forward - 1e-9 ? 1 : 0;
   }
   EXPECT_GE(10 * lower, 9 * r.gaze.size());
+}
+
+// A second world (issue 7): the lab, where stereo left points on the taught route and the goal
+// sits closer to a desk than the margin a. The teach route was driven, so repeat must arrive.
+TEST(RepeatScenario, TheLabIsRepeatedToItsGoalWithoutCollisions) {
+  const LockstepResult r = run("lab", Scenario::kTeachRepeat, "planned");
+  const PhaseResult& rp = r.repeat;
+  ASSERT_TRUE(rp.ran);
+  EXPECT_EQ(rp.plan_status, "ok");
+  EXPECT_TRUE(rp.faults.empty()) << rp.faults.front();
+  EXPECT_TRUE(rp.reached_goal);
+  EXPECT_LE(rp.final_error_m, 0.10);
+  EXPECT_EQ(rp.collisions, 0u);
+  EXPECT_GE(rp.min_clearance_m, 0.2);
+  EXPECT_LE(rp.distance_m, 1.05 * rp.planned_path_length_m);
 }
 
 TEST(RepeatScenario, PlannedGazeLocalizesBetterThanAForwardCamera) {
