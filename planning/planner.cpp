@@ -76,16 +76,6 @@ double dubins_to_point(const Pose2& p, const Eigen::Vector2d& q, double r) {
   return best;
 }
 
-double advance_body_lag(double lag, double kappa, double ds, double wheelbase_m) {
-  const int n = std::max(1, static_cast<int>(std::ceil(std::abs(ds) / 0.025)));
-  const double h = ds / n;
-  for (int i = 0; i < n; ++i) {
-    const double mid = lag + 0.5 * h * (kappa - std::sin(lag) / wheelbase_m);
-    lag += h * (kappa - std::sin(mid) / wheelbase_m);
-  }
-  return lag;
-}
-
 double min_turning_radius(double wheelbase_m, double max_steer_rad) {
   return wheelbase_m / std::sin(max_steer_rad);
 }
@@ -200,23 +190,19 @@ double Planner::pen(double excess) const {
          std::max(0.0, 1.0 - excess / params_.clearance_cost_range_m);
 }
 
-bool Planner::segment_free(const Segment& seg, double* cost, double escape_until, double s_offset,
-                           double* lag) const {
+bool Planner::segment_free(const Segment& seg, double* cost, double escape_until,
+                           double s_offset) const {
   const int n = std::max(1, static_cast<int>(std::ceil(seg.length / params_.collision_step_m)));
   const double du = seg.length / n;
   const double kappa = seg.curvature();
-  const double wheelbase = params_.footprint.wheelbase_m;
   const double goal_r2 = params_.goal_escape_m * params_.goal_escape_m;
-  // Sphere tracing along the segment: moving the front wheel by d along it turns the body by
-  // at most d max(|kappa|, 1/L) and so moves no body point by more than d (1 + that x rho), rho
-  // the body's reach from the wheel: an excess e leaves the next
-  // (e - range - 1.5 res) / (1 + ...) free and without clearance cost (range: where the cost
-  // starts; 1.5 res: the look-ups' discretization).
-  const double lipschitz = 1.0 + std::max(std::abs(kappa), 1.0 / wheelbase) * body_reach_m_;
+  // Sphere tracing along the segment: moving the front wheel by d along it moves no point of
+  // the body by more than d (1 + |kappa| rho), rho the body's reach from the wheel, so an
+  // excess e leaves the next (e - range - 1.5 res) / (1 + |kappa| rho) free and without
+  // clearance cost (range: where the cost starts; 1.5 res: the look-ups' discretization).
+  const double lipschitz = 1.0 + std::abs(kappa) * body_reach_m_;
   const double skip_floor =
       std::max(0.0, params_.clearance_cost_range_m) + 1.5 * grid_.resolution();
-  const double steady = std::asin(std::clamp(wheelbase * kappa, -1.0, 1.0));
-  double delta = lag != nullptr ? *lag : steady;
   double u = 0.0;
   double e = 0.0;
   bool escape = false;
@@ -224,19 +210,17 @@ bool Planner::segment_free(const Segment& seg, double* cost, double escape_until
     const Pose2 p = seg.pose_at(at);
     escape = s_offset + at < escape_until ||
              (goal_relaxed_ && (p.position() - goal_xy_).squaredNorm() < goal_r2);
-    e = footprint_excess({p.x, p.y, p.heading - delta}, escape);
+    e = footprint_excess(body_pose(p, kappa), escape);
     return e > 0.0;
   };
   if (!check(0.0)) return false;
   while (u < seg.length) {
     const double skip = escape ? 0.0 : (e - skip_floor) / lipschitz;
     const double next = std::min(seg.length, u + std::max(du, skip));
-    if (lag != nullptr) delta = advance_body_lag(delta, kappa, next - u, wheelbase);
     if (!check(next)) return false;
     if (cost != nullptr) *cost += (next - u) * (1.0 + pen(e));
     u = next;
   }
-  if (lag != nullptr) *lag = delta;
   return true;
 }
 
@@ -246,25 +230,12 @@ bool Planner::path_free(const Path& path, double s0, double s1) const {
   s1 = std::clamp(s1, s0, path.length());
   const double step = params_.collision_step_m;
   const double end = path.length();
-  const double wheelbase = params_.footprint.wheelbase_m;
-  // The body lag as the planner carried it: 0 at the path's start, integrated along it.
-  double lag = 0.0, at = 0.0;
-  auto lag_at = [&](double s) {
-    while (at < s) {
-      const double next = std::min(s, at + 0.025);
-      lag = advance_body_lag(lag, path.curvature_at(0.5 * (at + next)), next - at, wheelbase);
-      at = next;
-    }
-    return lag;
-  };
-  const Pose2 last = path.pose_at(end);
-  const bool end_relaxed = footprint_excess({last.x, last.y, last.heading - lag_at(end)}) <= 0.0;
-  lag = 0.0;
-  at = 0.0;
+  const bool end_relaxed =
+      footprint_excess(body_pose(path.pose_at(end), path.curvature_at(end))) <= 0.0;
   for (double s = s0;; s = std::min(s1, s + step)) {
     const Pose2 p = path.pose_at(s);
     const bool escape = end_relaxed && s > end - params_.goal_escape_m;
-    if (footprint_excess({p.x, p.y, p.heading - lag_at(s)}, escape) <= 0.0) return false;
+    if (footprint_excess(body_pose(p, path.curvature_at(s)), escape) <= 0.0) return false;
     if (s >= s1) break;
   }
   return true;
@@ -354,41 +325,26 @@ double Planner::heuristic(const Pose2& p, const Goal& goal) const {
   return std::max(h2, hd);
 }
 
-bool Planner::dubins_piece(const Pose2& from, double lag, const Pose2& to, double escape_until,
+bool Planner::dubins_piece(const Pose2& from, const Pose2& to, double escape_until,
                            Piece* out) const {
   const DubinsPath d = dubins_shortest(from, to, params_.turning_radius_m);
   if (!d.valid) return false;
   Path tmp;
   tmp.reserve(3);
   d.append_to(tmp);
-  double cost = 0.0, s = 0.0, delta = lag;
+  double cost = 0.0, s = 0.0;
   for (const Segment& seg : tmp.segments()) {
-    if (!segment_free(seg, &cost, escape_until, s, &delta)) return false;
+    if (!segment_free(seg, &cost, escape_until, s)) return false;
     s += seg.length;
   }
   out->from = from;
   out->to = to;
-  out->lag_from = lag;
-  out->lag_to = delta;
   out->segments = tmp.segments();
   out->cost = cost;
   return true;
 }
 
-bool Planner::chain_free(std::vector<Piece>& pieces) const {
-  double delta = 0.0, s = 0.0;
-  for (Piece& piece : pieces) {
-    piece.lag_from = delta;
-    for (const Segment& seg : piece.segments) {
-      if (!segment_free(seg, nullptr, params_.start_escape_m, s, &delta)) return false;
-      s += seg.length;
-    }
-    piece.lag_to = delta;
-  }
-  return true;
-}
-
-bool Planner::analytic_expansion(const Pose2& p, double lag, const Goal& goal, double g_escape,
+bool Planner::analytic_expansion(const Pose2& p, const Goal& goal, double g_escape,
                                  Piece* out) const {
   // A collision-free path is never shorter than the obstacle-aware lower bound, so a Dubins
   // path shorter than it must collide somewhere: no need to check it. The 8-connected
@@ -398,7 +354,7 @@ bool Planner::analytic_expansion(const Pose2& p, double lag, const Goal& goal, d
   if (goal.heading) {
     const Pose2 g{goal.x, goal.y, *goal.heading};
     if (dubins_shortest(p, g, params_.turning_radius_m).length() < bound) return false;
-    return dubins_piece(p, lag, g, g_escape, out);
+    return dubins_piece(p, g, g_escape, out);
   }
   // Any final heading: the turn-then-straight headings (exact shortest when the goal lies
   // outside both turning circles) and every lattice heading at which the body fits on the
@@ -430,23 +386,18 @@ bool Planner::analytic_expansion(const Pose2& p, double lag, const Goal& goal, d
       if (order[i].first >= bound && (best < 0 || order[i].first < order[best].first)) best = i;
     }
     if (best < 0) return false;
-    if (dubins_piece(p, lag, {goal.x, goal.y, order[best].second}, g_escape, out)) return true;
+    if (dubins_piece(p, {goal.x, goal.y, order[best].second}, g_escape, out)) return true;
     order[best].first = -kInf;  // tried
   }
   return false;
 }
 
 void Planner::shorten(std::vector<Piece>& pieces, PlanStats& stats) const {
-  // A shortcut changes the body lag where the rest of the chain begins; the shortened chain
-  // is checked whole at the end, and the search's own chain (checked as it grew) kept when
-  // that fails.
-  const std::vector<Piece> searched = pieces;
   for (int pass = 0; pass < params_.shortcut_passes; ++pass) {
     bool changed = false;
     std::vector<Piece> out;
     out.reserve(pieces.size());
     Piece cand;
-    double lag_now = 0.0;
     for (std::size_t i = 0; i < pieces.size();) {
       const double escape = i == 0 ? params_.start_escape_m : -1.0;
       double chain = pieces[i].cost;
@@ -455,8 +406,7 @@ void Planner::shorten(std::vector<Piece>& pieces, PlanStats& stats) const {
       int failures = 0;
       for (std::size_t j = i + 1; j < pieces.size(); ++j) {
         chain += pieces[j].cost;
-        if (dubins_piece(pieces[i].from, lag_now, pieces[j].to, escape, &cand) &&
-            cand.cost < chain - 1e-6) {
+        if (dubins_piece(pieces[i].from, pieces[j].to, escape, &cand) && cand.cost < chain - 1e-6) {
           best_j = j;
           best = cand;
           failures = 0;
@@ -465,26 +415,17 @@ void Planner::shorten(std::vector<Piece>& pieces, PlanStats& stats) const {
         }
       }
       if (best_j > i) {
-        lag_now = best.lag_to;
         out.push_back(std::move(best));
         ++stats.shortcuts;
         changed = true;
         i = best_j + 1;
       } else {
-        for (const Segment& seg : pieces[i].segments) {
-          lag_now =
-              advance_body_lag(lag_now, seg.curvature(), seg.length, params_.footprint.wheelbase_m);
-        }
         out.push_back(std::move(pieces[i]));
         ++i;
       }
     }
     pieces = std::move(out);
     if (!changed) break;
-  }
-  if (!chain_free(pieces)) {
-    ++stats.shortcut_rollbacks;
-    pieces = searched;
   }
 }
 
@@ -536,7 +477,7 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
     generation_ = 1;
   }
   nodes_.clear();
-  nodes_.push_back({start, 0.0, -1, 0.0, 0.0});
+  nodes_.push_back({start, 0.0, -1, 0.0});
   using Item = std::pair<double, int32_t>;
   std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
   {
@@ -573,8 +514,7 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
     const double h = heuristic(node.pose, goal);
     if (--countdown <= 0) {
       ++result.stats.analytic_attempts;
-      if (analytic_expansion(node.pose, node.lag, goal, params_.start_escape_m - node.travel,
-                             &tail)) {
+      if (analytic_expansion(node.pose, goal, params_.start_escape_m - node.travel, &tail)) {
         last = idx;
         break;
       }
@@ -589,15 +529,14 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
       const std::size_t ckey = lattice_key(child, &child_inside);
       if (!child_inside) continue;
       double cost = 0.0;
-      double lag = node.lag;
-      if (!segment_free(seg, &cost, params_.start_escape_m, node.travel, &lag)) continue;
+      if (!segment_free(seg, &cost, params_.start_escape_m, node.travel)) continue;
       const double g = node.g + cost;
       if (stamp_[ckey] == generation_ && static_cast<double>(best_g_[ckey]) <= g) continue;
       const double hc = heuristic(child, goal);
       if (!std::isfinite(hc)) continue;
       stamp_[ckey] = generation_;
       best_g_[ckey] = static_cast<float>(g);
-      nodes_.push_back({child, g, idx, node.travel + step_m_, lag});
+      nodes_.push_back({child, g, idx, node.travel + step_m_});
       open.push({g + weight * hc, static_cast<int32_t>(nodes_.size() - 1)});
     }
   }
@@ -618,8 +557,6 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
       piece.segments.push_back(Segment::arc_from(p.pose, r, dh > 0 ? step_m_ / r : -step_m_ / r));
     }
     piece.cost = n.g - p.g;
-    piece.lag_from = p.lag;
-    piece.lag_to = n.lag;
     pieces.push_back(std::move(piece));
   }
   std::reverse(pieces.begin(), pieces.end());

@@ -36,12 +36,6 @@ struct FootprintParams {
 // (exact when q is outside both turning circles of p, else the straight distance).
 double dubins_to_point(const Pose2& p, const Eigen::Vector2d& q, double r);
 
-// The body of a front-wheel-referenced tricycle trails its front wheel's path like a
-// tractrix: with lag delta = tangent heading - body heading (the steering angle),
-// d(delta)/ds = kappa - sin(delta) / L per metre of the front wheel's path. Steady state on an
-// arc: sin(delta) = L kappa. Returns the lag after ds (midpoint rule, steps of <= 2.5 cm).
-double advance_body_lag(double lag, double kappa, double ds, double wheelbase_m);
-
 // L / sin(max_steer): the smallest radius the front wheel's contact point can drive.
 double min_turning_radius(double wheelbase_m, double max_steer_rad);
 
@@ -89,9 +83,8 @@ struct PlanStats {
   std::size_t expansions = 0;
   std::size_t analytic_attempts = 0;
   std::size_t shortcuts = 0;
-  std::size_t shortcut_rollbacks = 0;  // shortened chains refused by the final check
-  double search_length_m = 0.0;        // before shortening
-  bool goal_relaxed = false;           // the goal is free only without the margin a (goal_escape_m)
+  double search_length_m = 0.0;  // before shortening
+  bool goal_relaxed = false;     // the goal is free only without the margin a (goal_escape_m)
   double time_ms = 0.0;
 };
 
@@ -119,14 +112,10 @@ class Planner {
   Pose2 body_pose(const Pose2& p, double kappa) const;
   // Every pose along the segment at collision_step spacing (both ends included) is free;
   // cost (length weighted by the clearance penalty) is added to *cost when given.
-  // With `lag` (in: the body's lag behind the tangent at the segment start, out: at its end)
-  // the body heading is integrated along the segment (body_lag_rate); without it every pose
-  // gets the steady-state lag asin(L kappa), which overstates the swing into a turn.
   bool segment_free(const Segment& segment, double* cost = nullptr, double escape_until = -1.0,
-                    double s_offset = 0.0, double* lag = nullptr) const;
-  // The part [s0, s1] of a path is free, the body lag integrated from 0 at the path's start.
-  // When the path's end pose is free only without the margin a, its last goal_escape_m are
-  // checked without it (as plan() did).
+                    double s_offset = 0.0) const;
+  // The part [s0, s1] of a path is free. When the path's end pose is free only without the
+  // margin a, its last goal_escape_m are checked without it (as plan() did).
   bool path_free(const Path& path, double s0, double s1) const;
 
   const PlannerParams& params() const { return params_; }
@@ -138,14 +127,12 @@ class Planner {
     double g = 0.0;
     int32_t parent = -1;
     double travel = 0.0;  // metres driven from the start
-    double lag = 0.0;     // path tangent minus body heading here (the steering angle)
   };
   const std::vector<Node>& last_search() const { return nodes_; }
 
  private:
   struct Piece {  // a stretch between two waypoints of the path being shortened
     Pose2 from, to;
-    double lag_from = 0.0, lag_to = 0.0;  // body lag at both ends
     std::vector<Segment> segments;
     double cost = 0.0;
   };
@@ -157,12 +144,8 @@ class Planner {
   // obstacle-aware 2-D distance less a cell diagonal); infinite where no path is.
   double obstacle_distance_bound(const Pose2& p) const;
   // Collision-free Dubins path from p to the goal (any heading: the best candidate).
-  bool analytic_expansion(const Pose2& p, double lag, const Goal& goal, double g_escape,
-                          Piece* out) const;
-  bool dubins_piece(const Pose2& from, double lag, const Pose2& to, double escape_until,
-                    Piece* out) const;
-  // The whole chain free, the body lag carried from piece to piece from the start's 0.
-  bool chain_free(std::vector<Piece>& pieces) const;
+  bool analytic_expansion(const Pose2& p, const Goal& goal, double g_escape, Piece* out) const;
+  bool dubins_piece(const Pose2& from, const Pose2& to, double escape_until, Piece* out) const;
   void shorten(std::vector<Piece>& pieces, PlanStats& stats) const;
   double pen(double excess) const;
 
