@@ -168,8 +168,10 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks();
 
   // The summary: thread CPU time per plan (median of runs), the ratio to the peer.
-  std::printf("\n%-18s %8s %9s %10s %8s %8s %10s %9s %8s\n", "world", "cells", "grid_ms", "status",
-              "path_m", "peer_m", "hybrid_ms", "peer_ms", "ratio");
+  // nav2: the ratio to Nav2 Smac Hybrid-A*'s upper figure, 20 ms (<= 1: at least as fast).
+  constexpr double kNav2Ms = 20.0;
+  std::printf("\n%-18s %8s %9s %10s %8s %8s %10s %9s %8s %10s %8s\n", "world", "cells", "grid_ms",
+              "status", "path_m", "peer_m", "hybrid_ms", "peer_ms", "ratio", "expansions", "nav2");
   for (Case& c : cases) {
     std::vector<double> hy, pe;
     pl::PlanResult r;
@@ -185,9 +187,10 @@ int main(int argc, char** argv) {
     std::sort(hy.begin(), hy.end());
     std::sort(pe.begin(), pe.end());
     const double h50 = hy[hy.size() / 2], p50 = pe[pe.size() / 2];
-    std::printf("%-18s %8zu %9.1f %10s %8.2f %8.2f %10.2f %9.2f %8.2f\n", c.name.c_str(),
-                c.grid->cells(), c.build_ms, pl::plan_status_name(r.status), r.path.length(),
-                peer_len, h50, p50, h50 / std::max(1e-9, p50));
+    std::printf("%-18s %8zu %9.1f %10s %8.2f %8.2f %10.2f %9.2f %8.2f %10zu %8.2f\n",
+                c.name.c_str(), c.grid->cells(), c.build_ms, pl::plan_status_name(r.status),
+                r.path.length(), peer_len, h50, p50, h50 / std::max(1e-9, p50), r.stats.expansions,
+                h50 / kNav2Ms);
   }
   std::printf(
       "(peer_m: the 8-connected grid A* length of the front-wheel point, -1 when its start or goal "
