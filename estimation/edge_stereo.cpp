@@ -116,37 +116,56 @@ __attribute__((target("avx2"))) inline __m256i load_widened(const uint8_t* p) {
   return _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
 }
 
-__attribute__((target("avx2"))) void sum_rows_avx2(const uint8_t* const rows[5], int lanes, int lo,
-                                                   int hi, uint16_t* costs) {
-  const __m256i step = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m256i lo_v = _mm256_set1_epi16(static_cast<int16_t>(lo - 1));
-  const __m256i hi_v = _mm256_set1_epi16(static_cast<int16_t>(hi));
-  for (int c = 0; c < lanes; c += 16) {
-    __m256i s = _mm256_add_epi16(load_widened(rows[0] + c), load_widened(rows[1] + c));
-    s = _mm256_add_epi16(s, _mm256_add_epi16(load_widened(rows[2] + c), load_widened(rows[3] + c)));
-    s = _mm256_add_epi16(s, load_widened(rows[4] + c));
-    const __m256i idx = _mm256_add_epi16(step, _mm256_set1_epi16(static_cast<int16_t>(c)));
-    const __m256i inside =
-        _mm256_and_si256(_mm256_cmpgt_epi16(idx, lo_v), _mm256_cmpgt_epi16(hi_v, idx));
-    s = _mm256_or_si256(s, _mm256_andnot_si256(inside, _mm256_set1_epi16(-1)));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(costs + c), s);
-  }
-}
-
-__attribute__((target("avx2"))) int argmin_avx2(const uint16_t* costs, int lanes) {
-  __m256i m = _mm256_set1_epi16(-1);
-  for (int c = 0; c < lanes; c += 16) {
-    m = _mm256_min_epu16(m, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(costs + c)));
-  }
-  const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256(m, 1));
-  const int min_value = _mm_extract_epi16(_mm_minpos_epu16(m128), 0);
-  const __m256i target = _mm256_set1_epi16(static_cast<int16_t>(min_value));
+// Index of the first lane holding target_value (it is one of the lanes).
+__attribute__((target("avx2"))) int find_first_avx2(const uint16_t* costs, int lanes,
+                                                    uint16_t target_value) {
+  const __m256i target = _mm256_set1_epi16(static_cast<int16_t>(target_value));
   for (int c = 0; c < lanes; c += 16) {
     const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(costs + c));
     const auto bits = static_cast<uint32_t>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(v, target)));
     if (bits != 0) return c + __builtin_ctz(bits) / 2;
   }
-  return 0;  // not reached: min_value is one of the lanes
+  return 0;  // not reached
+}
+
+__attribute__((target("avx2"))) inline uint16_t horizontal_min_avx2(__m256i m) {
+  const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256(m, 1));
+  return static_cast<uint16_t>(_mm_extract_epi16(_mm_minpos_epu16(m128), 0));
+}
+
+// sum_rows_scalar and argmin_scalar in one pass: the minimum is kept in a register while
+// the sums are stored, and only the index search reads them again. Lanes are masked only
+// where [lo, hi) does not cover them all (near the image borders).
+__attribute__((target("avx2"))) int sum_rows_argmin_avx2(const uint8_t* const rows[5], int lanes,
+                                                         int lo, int hi, uint16_t* costs) {
+  __m256i m = _mm256_set1_epi16(-1);
+  if (lo <= 0 && hi >= lanes) {
+    for (int c = 0; c < lanes; c += 16) {
+      __m256i s = _mm256_add_epi16(load_widened(rows[0] + c), load_widened(rows[1] + c));
+      s = _mm256_add_epi16(s,
+                           _mm256_add_epi16(load_widened(rows[2] + c), load_widened(rows[3] + c)));
+      s = _mm256_add_epi16(s, load_widened(rows[4] + c));
+      m = _mm256_min_epu16(m, s);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(costs + c), s);
+    }
+  } else {
+    const __m256i step = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    const __m256i lo_v = _mm256_set1_epi16(static_cast<int16_t>(lo - 1));
+    const __m256i hi_v = _mm256_set1_epi16(static_cast<int16_t>(hi));
+    for (int c = 0; c < lanes; c += 16) {
+      __m256i s = _mm256_add_epi16(load_widened(rows[0] + c), load_widened(rows[1] + c));
+      s = _mm256_add_epi16(s,
+                           _mm256_add_epi16(load_widened(rows[2] + c), load_widened(rows[3] + c)));
+      s = _mm256_add_epi16(s, load_widened(rows[4] + c));
+      const __m256i idx = _mm256_add_epi16(step, _mm256_set1_epi16(static_cast<int16_t>(c)));
+      const __m256i inside =
+          _mm256_and_si256(_mm256_cmpgt_epi16(idx, lo_v), _mm256_cmpgt_epi16(hi_v, idx));
+      s = _mm256_or_si256(s, _mm256_andnot_si256(inside, _mm256_set1_epi16(-1)));
+      m = _mm256_min_epu16(m, s);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(costs + c), s);
+    }
+  }
+  return find_first_avx2(costs, lanes, horizontal_min_avx2(m));
 }
 
 __attribute__((target("avx2"))) bool distinct_avx2(const uint16_t* costs, int lanes, int best,
@@ -179,12 +198,17 @@ __attribute__((target("avx2"))) void abs_gradient_row_avx2(const uint8_t* above,
   abs_gradient_row_scalar(above + x - 1, row + x - 1, below + x - 1, width - x + 1, out + x - 1);
 }
 
-// Bit 2k set where g[k] >= threshold, k < 16.
-__attribute__((target("avx2"))) uint32_t strong_mask_avx2(const int16_t* g, int threshold) {
+// Bit 2k set where g[k] >= threshold and g[k] is a maximum along the row (g[k] >= g[k-1],
+// g[k] > g[k+1]), k < 16: the feature test of detect_features, 16 pixels at a time.
+__attribute__((target("avx2"))) uint32_t edge_mask_avx2(const int16_t* g, int threshold) {
   const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g));
+  const __m256i before = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g - 1));
+  const __m256i after = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g + 1));
   const __m256i strong =
       _mm256_cmpgt_epi16(v, _mm256_set1_epi16(static_cast<int16_t>(threshold - 1)));
-  return static_cast<uint32_t>(_mm256_movemask_epi8(strong)) & 0x55555555u;
+  const __m256i not_below = _mm256_andnot_si256(_mm256_cmpgt_epi16(before, v), strong);
+  const __m256i peak = _mm256_and_si256(not_below, _mm256_cmpgt_epi16(v, after));
+  return static_cast<uint32_t>(_mm256_movemask_epi8(peak)) & 0x55555555u;
 }
 
 bool cpu_has_avx2() {
@@ -272,15 +296,14 @@ void EdgeStereoMatcher::detect_features(const cv::Mat& right) {
   int count = 0;
   int16_t* g = gradient_row_.data();
   // High contrast and a maximum along the row: one feature per edge crossing.
-  auto consider = [&](int x, int y) {
-    if (g[x] < g[x - 1] || g[x] <= g[x + 1]) return;
+  auto add = [&](int x, int y) {
     if (count == capacity) {
       ++stats_.dropped_features;
       return;
     }
     features_[static_cast<size_t>(count++)] = {static_cast<int16_t>(x), static_cast<int16_t>(y)};
   };
-  for (int y = kWindowRadius; y < height_ - kWindowRadius; ++y) {
+  for (int y = kWindowRadius; y < height_ - kWindowRadius; y += params_.feature_row_step) {
     const uint8_t* above = right.ptr<uint8_t>(y - 1);
     const uint8_t* row = right.ptr<uint8_t>(y);
     const uint8_t* below = right.ptr<uint8_t>(y + 1);
@@ -289,8 +312,8 @@ void EdgeStereoMatcher::detect_features(const cv::Mat& right) {
     if (simd_) {
       abs_gradient_row_avx2(above, row, below, width_, g);
       for (; x + 16 <= x_last + 1; x += 16) {
-        for (uint32_t bits = strong_mask_avx2(g + x, threshold); bits != 0; bits &= bits - 1) {
-          consider(x + __builtin_ctz(bits) / 2, y);
+        for (uint32_t bits = edge_mask_avx2(g + x, threshold); bits != 0; bits &= bits - 1) {
+          add(x + __builtin_ctz(bits) / 2, y);
         }
       }
     } else {
@@ -300,7 +323,7 @@ void EdgeStereoMatcher::detect_features(const cv::Mat& right) {
     abs_gradient_row_scalar(above, row, below, width_, g);
 #endif
     for (; x <= x_last; ++x) {
-      if (g[x] >= threshold) consider(x, y);
+      if (g[x] >= threshold && g[x] >= g[x - 1] && g[x] > g[x + 1]) add(x, y);
     }
   }
   stats_.features = count;
@@ -331,25 +354,16 @@ void EdgeStereoMatcher::row_sad(const uint8_t* ref, int x, const uint8_t* search
   row_sad_scalar(ref, x, search, offset, lanes_, out);
 }
 
-void EdgeStereoMatcher::sum_rows(const uint8_t* const rows[5], int lo, int hi,
-                                 uint16_t* costs) const {
+int EdgeStereoMatcher::sum_rows_argmin(const uint8_t* const rows[5], int lo, int hi,
+                                       uint16_t* costs) const {
 #ifdef SCOOTER_HAVE_X86
-  if (simd_) {
-    sum_rows_avx2(rows, lanes_, lo, hi, costs);
-    return;
-  }
+  if (simd_) return sum_rows_argmin_avx2(rows, lanes_, lo, hi, costs);
 #endif
   sum_rows_scalar(rows, lanes_, lo, hi, costs);
-}
-
-int EdgeStereoMatcher::argmin(const uint16_t* costs) const {
-#ifdef SCOOTER_HAVE_X86
-  if (simd_) return argmin_avx2(costs, lanes_);
-#endif
   return argmin_scalar(costs, lanes_);
 }
 
-void EdgeStereoMatcher::feature_costs(int x, int y) {
+int EdgeStereoMatcher::feature_costs(int x, int y) {
   const int valid = std::min(params_.max_disparity_px, width_ - 1 - kWindowRadius - x) -
                     params_.min_disparity_px + 1;
   const uint8_t* rows[5];
@@ -366,7 +380,7 @@ void EdgeStereoMatcher::feature_costs(int x, int y) {
     }
     rows[j + kWindowRadius] = out;
   }
-  sum_rows(rows, 0, valid, costs_.data());
+  return sum_rows_argmin(rows, 0, valid, costs_.data());
 }
 
 bool EdgeStereoMatcher::left_right_consistent(int x_left, int y, int disparity) {
@@ -386,8 +400,7 @@ bool EdgeStereoMatcher::left_right_consistent(int x_left, int y, int disparity) 
     }
     rows[j + kWindowRadius] = out;
   }
-  sum_rows(rows, lo, slots_, lr_costs_.data());
-  const int best = argmin(lr_costs_.data());
+  const int best = sum_rows_argmin(rows, lo, slots_, lr_costs_.data());
   return lr_costs_[static_cast<size_t>(best)] != kNoCost &&
          std::abs((dmax - best) - disparity) <= 1;
 }
@@ -427,10 +440,13 @@ void EdgeStereoMatcher::check_candidates() {
 
 void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
   stats_ = MatchStats{};
+  // Only the last pair's matches are non-zero in disparity_: clearing them is a few
+  // thousand stores instead of the whole image (Mat::setTo would also allocate).
+  for (const StereoMatch& m : matches_) {
+    disparity_.at<int16_t>(m.y, m.x_right + round_positive(m.disparity_px)) = 0;
+  }
   matches_.clear();
   candidate_count_ = 0;
-  // Not Mat::setTo, which allocates a scalar buffer each call; disparity_ is continuous.
-  std::memset(disparity_.data, 0, disparity_.total() * disparity_.elemSize());
   pad_images(left, right);
   detect_features(right);
   sort_features_by_column();
@@ -444,8 +460,7 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
     std::fill(std::begin(row_tag_), std::end(row_tag_), -1);
     for (int i = begin; i < end; ++i) {
       const Feature f = sorted_[static_cast<size_t>(i)];
-      feature_costs(f.x, f.y);
-      const int best = argmin(costs);
+      const int best = feature_costs(f.x, f.y);
       const uint16_t c0 = costs[best];
       if (c0 == kNoCost) {
         ++stats_.rejected_range;
@@ -479,7 +494,7 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
       const float offset =
           curvature > 0 ? static_cast<float>(cm - cp) / static_cast<float>(2 * curvature) : 0.0f;
       const float disparity = static_cast<float>(dmin + best) + std::clamp(offset, -0.5f, 0.5f);
-      const int x_left = f.x + static_cast<int>(std::lround(disparity));
+      const int x_left = f.x + round_positive(disparity);
       // Where the search range is cut short by the image border the true match may lie
       // outside the left image; a wrong match there is only caught by the left-right
       // check, so the border band always gets it.
@@ -501,7 +516,7 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
     }
     matches_.push_back(c.match);
     disparity_.at<int16_t>(c.match.y, c.x_left) =
-        static_cast<int16_t>(std::lround(c.match.disparity_px * 16.0f));
+        static_cast<int16_t>(round_positive(c.match.disparity_px * 16.0f));
   }
   stats_.matched = static_cast<int>(matches_.size());
 }

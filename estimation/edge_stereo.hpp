@@ -20,6 +20,13 @@ struct StereoMatch {
   uint16_t cost = 0;  // SAD at the integer minimum
 };
 
+// std::lround for a value >= 0 (a disparity), exact and inline: lround is a libm call,
+// and it ran once or twice per match.
+inline int round_positive(float v) {
+  const int i = static_cast<int>(v);
+  return i + (v - static_cast<float>(i) >= 0.5f ? 1 : 0);
+}
+
 struct MatchStats {
   int features = 0;          // edge pixels searched
   int matched = 0;           // accepted
@@ -74,15 +81,16 @@ class EdgeStereoMatcher {
   void sort_features_by_column();
   void pad_images(const cv::Mat& left, const cv::Mat& right);
   // Costs of one right-image feature over the search range into costs_ (lane k is
-  // disparity min + k), using and refilling the per-column row cache.
-  void feature_costs(int x, int y);
+  // disparity min + k), using and refilling the per-column row cache; returns the lane of
+  // the smallest cost (the first on ties).
+  int feature_costs(int x, int y);
   // Left-right check of one candidate; candidates come sorted by x_left then row, so the
   // left rows' SADs are cached like the right ones (lr_tag_ reset per left column).
   bool left_right_consistent(int x_left, int y, int disparity);
   void check_candidates();
   void row_sad(const uint8_t* ref, int x, const uint8_t* search, int offset, uint8_t* out) const;
-  void sum_rows(const uint8_t* const rows[5], int lo, int hi, uint16_t* costs) const;
-  int argmin(const uint16_t* costs) const;
+  // costs = sum of the five row SADs (kNoCost outside lanes [lo, hi)); returns the argmin.
+  int sum_rows_argmin(const uint8_t* const rows[5], int lo, int hi, uint16_t* costs) const;
 
   StereoParams params_;
   SimdLevel level_ = SimdLevel::kScalar;

@@ -46,6 +46,7 @@ ObjectPointExtractor::ObjectPointExtractor(const StereoParams& params) : params_
   selected_.assign(width, -1);
   sum_.assign(width, 0.0);
   count_.assign(width, 0);
+  kept_.assign(width * static_cast<size_t>(params_.camera.height), 0);
 }
 
 void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, double pan_rad,
@@ -69,8 +70,14 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
     if (height > params_.ceiling_limit_m) return Fate::kCeiling;
     return Fate::kKeep;
   };
-  for (const StereoMatch& m : matches) {
-    switch (fate(m)) {
+  // The fate of each match is kept for the second pass (it costs two divisions); a list
+  // longer than any matcher of this image size gives is judged again instead.
+  const bool cached = matches.size() <= kept_.size();
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const StereoMatch& m = matches[i];
+    const Fate f = fate(m);
+    if (cached) kept_[i] = f == Fate::kKeep ? 1 : 0;
+    switch (f) {
       case Fate::kKeep:
         break;
       case Fate::kInvalid:
@@ -85,7 +92,7 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
         ++stats_.ceiling;
         continue;
     }
-    const long bin = std::lround(m.disparity_px);
+    const int bin = round_positive(m.disparity_px);  // > 0: fate() checked it
     if (bin < 0 || bin >= bins_) continue;
     // A match votes in its own column and both neighbours: edge features are sparse
     // along a row (one per edge crossing), so a near surface with coarse texture would
@@ -129,8 +136,9 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
   }
   // The column's disparity is the mean of the sub-pixel disparities of its voters within
   // 1 px of the selected bin.
-  for (const StereoMatch& m : matches) {
-    if (fate(m) != Fate::kKeep) continue;
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const StereoMatch& m = matches[i];
+    if (cached ? kept_[i] == 0 : fate(m) != Fate::kKeep) continue;
     for (int c = std::max(0, m.x_right - 1); c <= std::min(cam.width - 1, m.x_right + 1); ++c) {
       const auto x = static_cast<size_t>(c);
       if (selected_[x] < 0 || std::abs(static_cast<double>(m.disparity_px) - selected_[x]) > 1.0)

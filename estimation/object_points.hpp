@@ -56,6 +56,7 @@ class ObjectPointExtractor {
   std::vector<int16_t> selected_;    // chosen bin per column, -1 = none
   std::vector<double> sum_;          // sum of the chosen bin's sub-pixel disparities
   std::vector<int> count_;
+  std::vector<uint8_t> kept_;  // per match of the current call: 1 = votes (width x height)
   ObjectPointStats stats_;
 };
 

@@ -54,6 +54,8 @@ void StereoParams::validate() const {
   require(max_sad >= 0 && max_sad <= 6375, "max_sad", max_sad, "0..6375 (25 x 255)");
   require(std::isfinite(uniqueness) && uniqueness >= 0.0 && uniqueness <= 10.0, "uniqueness",
           uniqueness, "0..10");
+  require(feature_row_step >= 1 && feature_row_step <= 8, "feature_row_step", feature_row_step,
+          "1..8 (1 = every row)");
   require(max_features >= 0, "max_features", max_features, ">= 0 (0 = width x height)");
   require(std::isfinite(floor_limit_m), "floor_limit_m", floor_limit_m, "a finite height in m");
   require(std::isfinite(ceiling_limit_m) && ceiling_limit_m > floor_limit_m, "ceiling_limit_m",

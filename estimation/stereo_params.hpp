@@ -39,6 +39,10 @@ struct StereoParams {
   // when off, the border band where the image edge cuts the search short still gets it.
   bool left_right_check = true;
   int max_features = 0;  // feature budget per pair; 0 = width * height
+  // Features are taken from every n-th image row only. An object point needs a handful of
+  // votes per column, and a column of a 480-row image offers dozens; every second row
+  // halves the matching time and keeps the columns (docs/performance.md, stereo).
+  int feature_row_step = 2;
 
   // Object points (sec. 2.2): matched points below the floor limit or above the ceiling
   // limit are dropped; a column's disparity bin needs this many votes.
