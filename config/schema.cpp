@@ -75,6 +75,8 @@ constexpr KeySpec kSchema[] = {
   integer("stereo.max_disparity_px", 64, 1, 1024, "px", kRestart, "Largest disparity searched"),
   real("stereo.max_range_m", 6.0, 0.1, 100.0, "m", kRestart, "Object points farther than this are not used"),
 
+  integer("stereo.feature_row_step", 2, 1, 8, "rows", kRestart, "Edge features are taken from every n-th image row only (1 = every row); 2 halves the matching time for a few per cent fewer object points (docs/performance.md)"),
+
   text("gpio.backend", "gpiod", "gpiod|mock|mock:NAME", kRestart, "GPIO backend: libgpiod character device, the in-process mock, or a mock shared with a test process (/dev/shm/scooter-gpio-NAME)"),
   text("gpio.estop", "gpiochip0:17", "", kRestart, "E-stop input, active low, edge events, debounced").checked(&is_gpio_line, kGpioForm),
   text("gpio.teach_button", "gpiochip0:27", "", kRestart, "Teach button input: starts and stops a teach run").checked(&is_gpio_line, kGpioForm),

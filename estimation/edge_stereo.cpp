@@ -170,18 +170,19 @@ __attribute__((target("avx2"))) int sum_rows_argmin_avx2(const uint8_t* const ro
 
 __attribute__((target("avx2"))) bool distinct_avx2(const uint16_t* costs, int lanes, int best,
                                                    uint16_t limit) {
+  // Count the lanes at or below the limit, then take away best - 1 .. best + 1.
   const __m256i limit_v = _mm256_set1_epi16(static_cast<int16_t>(limit));
+  int at_most = 0;
   for (int c = 0; c < lanes; c += 16) {
     const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(costs + c));
-    const __m256i at_most = _mm256_cmpeq_epi16(_mm256_min_epu16(v, limit_v), v);
-    auto bits = static_cast<uint32_t>(_mm256_movemask_epi8(at_most));
-    // Lanes best-1 .. best+1 (two mask bits each) do not count.
-    for (int k = best - 1; k <= best + 1; ++k) {
-      if (k >= c && k < c + 16) bits &= ~(3u << (2 * (k - c)));
-    }
-    if (bits != 0) return false;
+    const __m256i le = _mm256_cmpeq_epi16(_mm256_min_epu16(v, limit_v), v);
+    at_most += __builtin_popcount(static_cast<uint32_t>(_mm256_movemask_epi8(le)));
   }
-  return true;
+  int near = 0;
+  for (int k = std::max(0, best - 1); k <= std::min(lanes - 1, best + 1); ++k) {
+    near += costs[k] <= limit ? 2 : 0;  // two mask bits per lane
+  }
+  return at_most == near;
 }
 
 __attribute__((target("avx2"))) void abs_gradient_row_avx2(const uint8_t* above, const uint8_t* row,
@@ -254,6 +255,13 @@ EdgeStereoMatcher::EdgeStereoMatcher(const StereoParams& params, SimdLevel max_l
   buckets_.resize(static_cast<size_t>(std::max(width_, height_)) + 1);
   disparity_.create(height_, width_, CV_16SC1);
   disparity_.setTo(0);
+  // floor(c * (1 + uniqueness)) for every cost c <= max_sad: the loop looks it up instead of
+  // a double multiply and floor per feature.
+  distinct_limit_.resize(static_cast<size_t>(params_.max_sad) + 1);
+  for (int c = 0; c <= params_.max_sad; ++c) {
+    distinct_limit_[static_cast<size_t>(c)] =
+        static_cast<uint16_t>(std::min(65534.0, std::floor(c * (1.0 + params_.uniqueness))));
+  }
 }
 
 int EdgeStereoMatcher::reference_sad(const cv::Mat& left, const cv::Mat& right, int x, int y,
@@ -452,7 +460,6 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
   sort_features_by_column();
 
   const int dmin = params_.min_disparity_px;
-  const double ratio = 1.0 + params_.uniqueness;
   uint16_t* costs = costs_.data();
   int begin = 0;
   for (int x = 0; x < width_; ++x) {
@@ -476,7 +483,7 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
         continue;
       }
       // Distinct: every cost farther than 1 px from the best exceeds best * (1 + u).
-      const auto limit = static_cast<uint16_t>(std::min(65534.0, std::floor(c0 * ratio)));
+      const uint16_t limit = distinct_limit_[c0];
 #ifdef SCOOTER_HAVE_X86
       const bool distinct = simd_ ? distinct_avx2(costs, lanes_, best, limit)
                                   : distinct_scalar(costs, lanes_, best, limit);
@@ -499,10 +506,17 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
       // outside the left image; a wrong match there is only caught by the left-right
       // check, so the border band always gets it.
       const bool truncated = f.x + kWindowRadius + params_.max_disparity_px >= width_;
+      // A match the object-point stage drops anyway (floor, ceiling, beyond max range)
+      // is not worth a second search: the check changes no object point.
+      const bool votes = params_.check_unused_matches ||
+                         match_use(params_, f.x, f.y, disparity) == MatchUse::kVote;
+      const bool wanted = params_.left_right_check || truncated;
+      if (wanted && !votes) ++stats_.unchecked_unused;
+      const bool check = wanted && votes;
       candidates_[static_cast<size_t>(candidate_count_++)] = {{f.x, f.y, disparity, c0},
                                                               static_cast<int16_t>(x_left),
                                                               static_cast<int16_t>(dmin + best),
-                                                              params_.left_right_check || truncated,
+                                                              check,
                                                               true};
     }
     begin = end;

@@ -35,6 +35,10 @@ struct MatchStats {
   int rejected_range = 0;    // minimum at the end of the search range (or no range)
   int rejected_lr = 0;       // failed the left-right check
   int dropped_features = 0;  // edge pixels beyond the feature budget
+  // Accepted without the left-right check because the object-point stage drops them
+  // (match_use: floor, ceiling, beyond max range; see check_unused_matches); they are in
+  // matches() and disparity().
+  int unchecked_unused = 0;
 };
 
 // Instruction sets the matcher may use; the best one the CPU has up to this is chosen.
@@ -121,6 +125,7 @@ class EdgeStereoMatcher {
   std::vector<int> order_scratch_;
   std::vector<int> buckets_;
 
+  std::vector<uint16_t> distinct_limit_;  // by minimum cost 0..max_sad
   std::vector<StereoMatch> matches_;
   cv::Mat disparity_;
   MatchStats stats_;

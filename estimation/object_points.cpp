@@ -56,39 +56,30 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
   std::fill(histogram_.begin(), histogram_.end(), uint16_t{0});
   std::fill(own_.begin(), own_.end(), uint8_t{0});
   const CameraModel& cam = params_.camera;
-  const double fb = cam.focal_px * cam.baseline_m;
 
   // Vote: 3-D point of each match (height from the row), floor and ceiling removed.
-  enum class Fate { kKeep, kInvalid, kFar, kFloor, kCeiling };
   auto fate = [&](const StereoMatch& m) {
-    const double d = static_cast<double>(m.disparity_px);
-    if (!(d > 0.0) || m.x_right < 0 || m.x_right >= cam.width) return Fate::kInvalid;
-    const double z = fb / d;
-    if (z > params_.max_range_m) return Fate::kFar;
-    const double height = params_.camera_height_m - (m.y - cam.cy_px) * z / cam.focal_px;
-    if (height < params_.floor_limit_m) return Fate::kFloor;
-    if (height > params_.ceiling_limit_m) return Fate::kCeiling;
-    return Fate::kKeep;
+    return match_use(params_, m.x_right, m.y, m.disparity_px);
   };
   // The fate of each match is kept for the second pass (it costs two divisions); a list
   // longer than any matcher of this image size gives is judged again instead.
   const bool cached = matches.size() <= kept_.size();
   for (size_t i = 0; i < matches.size(); ++i) {
     const StereoMatch& m = matches[i];
-    const Fate f = fate(m);
-    if (cached) kept_[i] = f == Fate::kKeep ? 1 : 0;
+    const MatchUse f = fate(m);
+    if (cached) kept_[i] = f == MatchUse::kVote ? 1 : 0;
     switch (f) {
-      case Fate::kKeep:
+      case MatchUse::kVote:
         break;
-      case Fate::kInvalid:
+      case MatchUse::kInvalid:
         continue;
-      case Fate::kFar:
+      case MatchUse::kBeyondRange:
         ++stats_.beyond_range;
         continue;
-      case Fate::kFloor:
+      case MatchUse::kFloor:
         ++stats_.floor;
         continue;
-      case Fate::kCeiling:
+      case MatchUse::kCeiling:
         ++stats_.ceiling;
         continue;
     }
@@ -138,7 +129,7 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
   // 1 px of the selected bin.
   for (size_t i = 0; i < matches.size(); ++i) {
     const StereoMatch& m = matches[i];
-    if (cached ? kept_[i] == 0 : fate(m) != Fate::kKeep) continue;
+    if (cached ? kept_[i] == 0 : fate(m) != MatchUse::kVote) continue;
     for (int c = std::max(0, m.x_right - 1); c <= std::min(cam.width - 1, m.x_right + 1); ++c) {
       const auto x = static_cast<size_t>(c);
       if (selected_[x] < 0 || std::abs(static_cast<double>(m.disparity_px) - selected_[x]) > 1.0)

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 
 namespace scooter::estimation {
 
@@ -38,6 +39,10 @@ struct StereoParams {
   // Left-right check everywhere (rejects the half-occluded band beside each near object);
   // when off, the border band where the image edge cuts the search short still gets it.
   bool left_right_check = true;
+  // The check is skipped for matches that cannot become object points (match_use: floor,
+  // ceiling, beyond max_range_m), which keeps every object point the same at a third less
+  // checking; true checks those too, for a disparity image checked all over (tools).
+  bool check_unused_matches = false;
   int max_features = 0;  // feature budget per pair; 0 = width * height
   // Features are taken from every n-th image row only. An object point needs a handful of
   // votes per column, and a column of a 480-row image offers dozens; every second row
@@ -62,5 +67,22 @@ struct StereoParams {
   int disparity_slots() const { return max_disparity_px - min_disparity_px + 1; }
   void validate() const;
 };
+
+// What the object-point stage (Kidono et al. sec. 2.2) makes of a match at right-image
+// pixel (x_right, y) with this disparity: a vote, or dropped and why. One definition for
+// the extractor and for the matcher, which skips the left-right check of matches that
+// cannot vote.
+enum class MatchUse : uint8_t { kVote, kInvalid, kBeyondRange, kFloor, kCeiling };
+
+inline MatchUse match_use(const StereoParams& p, int x_right, int y, float disparity_px) {
+  const double d = static_cast<double>(disparity_px);
+  if (!(d > 0.0) || x_right < 0 || x_right >= p.camera.width) return MatchUse::kInvalid;
+  const double z = p.camera.focal_px * p.camera.baseline_m / d;
+  if (z > p.max_range_m) return MatchUse::kBeyondRange;
+  const double height = p.camera_height_m - (y - p.camera.cy_px) * z / p.camera.focal_px;
+  if (height < p.floor_limit_m) return MatchUse::kFloor;
+  if (height > p.ceiling_limit_m) return MatchUse::kCeiling;
+  return MatchUse::kVote;
+}
 
 }  // namespace scooter::estimation

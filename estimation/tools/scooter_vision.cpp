@@ -126,6 +126,7 @@ int run(int argc, char** argv) {
   params.camera.baseline_m = calib_path.empty() ? baseline_m : 1.0;
   params.max_disparity_px = max_disparity;
   params.camera_height_m = camera_height_m;
+  params.check_unused_matches = true;  // disparity.png: every match left-right checked
   const std::string problem = describe_pair_problem(left, right, params.camera);
   if (!problem.empty()) throw Failure(kExitData, left_path + ", " + right_path + ": " + problem);
 

@@ -30,12 +30,15 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
+// The bars of issue 5 are on object points 1-6 m from the head; `points` counts those,
+// `all_points` every object point.
 struct Tally {
-  long pairs = 0, points = 0, within_3_sigma = 0, beyond_10cm = 0, beyond_20cm = 0;
+  long pairs = 0, all_points = 0, points = 0, within_3_sigma = 0, beyond_10cm = 0, beyond_20cm = 0;
   double error_sum = 0.0;
   long by_range[7] = {}, far_by_range[7] = {};
   void add(const Tally& o) {
     pairs += o.pairs;
+    all_points += o.all_points;
     points += o.points;
     within_3_sigma += o.within_3_sigma;
     beyond_10cm += o.beyond_10cm;
@@ -65,8 +68,8 @@ std::vector<sim::Pose2> route_poses(const sim::World& world, double step) {
 
 void print_row(const char* name, const Tally& t) {
   const double n = static_cast<double>(std::max(1L, t.points));
-  std::printf("| %s | %ld | %ld | %.1f %% | %.1f %% | %.1f %% | %.3f m |\n", name, t.pairs,
-              t.points, 100.0 * t.within_3_sigma / n, 100.0 * t.beyond_10cm / n,
+  std::printf("| %s | %ld | %ld | %ld | %.1f %% | %.1f %% | %.1f %% | %.3f m |\n", name, t.pairs,
+              t.all_points, t.points, 100.0 * t.within_3_sigma / n, 100.0 * t.beyond_10cm / n,
               100.0 * t.beyond_20cm / n, t.error_sum / n);
 }
 
@@ -110,8 +113,8 @@ int main(int argc, char** argv) {
   cv::Mat left, right;
 
   std::printf(
-      "| world | pairs | object points | within 3 sigma | > 10 cm from surface | > 20 cm | "
-      "mean distance |\n|---|---|---|---|---|---|---|\n");
+      "| world | pairs | object points | of them 1-6 m | within 3 sigma | > 10 cm from surface | "
+      "> 20 cm | mean distance |\n|---|---|---|---|---|---|---|---|\n");
   Tally all;
   for (const std::string& file : worlds) {
     const sim::World world = sim::load_world(file);
@@ -136,14 +139,16 @@ int main(int argc, char** argv) {
           const double range = (w - head).norm();
           const Eigen::Vector2d ray = (w - head) / std::max(range, 1e-9);
           const double sigma_along = std::sqrt(ray.dot(cov * ray));
+          ++t.all_points;
+          const int bin = std::clamp(static_cast<int>(range), 0, 6);
+          ++t.by_range[bin];
+          t.far_by_range[bin] += e > 0.20;
+          if (range < 1.0 || range >= 6.0) continue;
           ++t.points;
           t.error_sum += e;
           t.within_3_sigma += e <= 3.0 * sigma_along;
           t.beyond_10cm += e > 0.10;
           t.beyond_20cm += e > 0.20;
-          const int bin = std::clamp(static_cast<int>(range), 0, 6);
-          ++t.by_range[bin];
-          t.far_by_range[bin] += e > 0.20;
           if (verbose && e > 0.20 && std::getenv("SIM_STEREO_DUMP") != nullptr) {
             std::string dump = std::getenv("SIM_STEREO_DUMP");
             cv::Mat vis;

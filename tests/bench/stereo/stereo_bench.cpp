@@ -2,6 +2,8 @@
 // profile) on a 640x480 ray-cast pair, beside cv::StereoBM (64 disparities, block 15, one
 // thread) on the same images in the same run. Prints p50/p90 of each and the ratio.
 //   build/dev/tests/bench/stereo/stereo_bench [runs]
+// Environment (to measure one lever at a time): STEREO_EDGE_THRESHOLD=N, STEREO_ROW_STEP=N,
+// STEREO_CHECK_UNUSED=1 (left-right check also for matches that cannot vote).
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -58,6 +60,9 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);
   StereoParams params;  // 640x480, f 500 px, baseline 0.12 m, 64 disparities
   if (const char* t = std::getenv("STEREO_EDGE_THRESHOLD")) params.edge_threshold = std::atoi(t);
+  // The levers of docs/performance.md, to measure them one by one against the defaults.
+  if (const char* t = std::getenv("STEREO_ROW_STEP")) params.feature_row_step = std::atoi(t);
+  if (std::getenv("STEREO_CHECK_UNUSED") != nullptr) params.check_unused_matches = true;
   const testing::RenderedPair pair =
       testing::render(bench_room(params.camera_height_m), params.camera);
 
@@ -88,10 +93,18 @@ int main(int argc, char** argv) {
     rest.push_back(a - d);
   }
   const auto& st = pipeline.matcher().stats();
-  std::printf("stereo_bench: 640x480 ray-cast room, %d runs, one thread, thread CPU time, %s\n",
-              runs, kLevelNames[static_cast<int>(pipeline.matcher().simd_level())]);
-  std::printf("  features %d, matches %d, object points %zu, profile bins %zu\n", st.features,
-              st.matched, obs.points.size(), obs.profile.range_m.size());
+  std::printf(
+      "stereo_bench: 640x480 ray-cast room, %d runs, one thread, thread CPU time, %s, edge "
+      "threshold %d, feature row step %d, unused matches %s\n",
+      runs, kLevelNames[static_cast<int>(pipeline.matcher().simd_level())], params.edge_threshold,
+      params.feature_row_step, params.check_unused_matches ? "checked" : "unchecked");
+  const auto& op = pipeline.extractor().stats();
+  std::printf(
+      "  features %d, matches %d (left-right check skipped for %d that cannot vote), "
+      "object points %zu, profile bins %zu\n",
+      st.features, st.matched, st.unchecked_unused, obs.points.size(), obs.profile.range_m.size());
+  std::printf("  matches voting %d, floor %d, ceiling %d, beyond range %d\n", op.used, op.floor,
+              op.ceiling, op.beyond_range);
   std::printf("  %-44s p50 %7.3f ms  p90 %7.3f ms\n", "cv::StereoBM (64 disp, block 15)",
               percentile(reference, 0.5), percentile(reference, 0.9));
   std::printf("  %-44s p50 %7.3f ms  p90 %7.3f ms\n", "stereo stage (LR check on, default)",

@@ -25,6 +25,8 @@ StereoParams default_params() {
   p.camera.cy_px = 119.5;
   p.camera.baseline_m = 0.24;  // disparity 60 px at 1 m, 10 px at 6 m
   p.max_disparity_px = 64;
+  // These tests judge every match the matcher gives, floor and far walls included.
+  p.check_unused_matches = true;
   return p;
 }
 
@@ -103,10 +105,14 @@ TEST(EdgeStereoMatcher, LeftRightCheckRemovesMatchesButNotAccuracy) {
   EXPECT_LE(b.gross * a.compared, a.gross * b.compared);  // gross fraction does not grow
 }
 
-TEST(EdgeStereoMatcher, VectorAndScalarPathsGiveIdenticalMatches) {
+class VectorAndScalar : public ::testing::TestWithParam<bool> {};
+
+TEST_P(VectorAndScalar, PathsGiveIdenticalMatches) {
   StereoParams p = default_params();
+  p.check_unused_matches = GetParam();
   Scene scene = wall_at(3.0, p);
   scene.planes.push_back(testing::vertical_wall(-0.6, 1.5, 0.4, 1.5, p.camera_height_m, 2.0, 4));
+  scene.planes.push_back(testing::floor_plane(p.camera_height_m, 6));
   const RenderedPair pair = testing::render(scene, p.camera);
   EdgeStereoMatcher scalar(p, SimdLevel::kScalar);
   scalar.match(pair.left, pair.right);
@@ -126,9 +132,17 @@ TEST(EdgeStereoMatcher, VectorAndScalarPathsGiveIdenticalMatches) {
     }
     EXPECT_EQ(cv::countNonZero(simd.disparity() != scalar.disparity()), 0);
     EXPECT_EQ(simd.stats().rejected_lr, scalar.stats().rejected_lr);
+    EXPECT_EQ(simd.stats().rejected_unique, scalar.stats().rejected_unique);
+    EXPECT_EQ(simd.stats().unchecked_unused, scalar.stats().unchecked_unused);
   }
   if (levels == 0) GTEST_SKIP() << "this CPU has no AVX2: scalar only";
 }
+
+INSTANTIATE_TEST_SUITE_P(EdgeStereoMatcher, VectorAndScalar, ::testing::Bool(),
+                         [](const auto& param_info) {
+                           return param_info.param ? std::string("EveryMatchChecked")
+                                                   : std::string("VotingMatchesChecked");
+                         });
 
 TEST(EdgeStereoMatcher, MatchCostIsTheSmallestSadOfEquationOneOverTheRange) {
   const StereoParams p = default_params();
@@ -161,6 +175,44 @@ TEST(EdgeStereoMatcher, DisparityImageHoldsEachMatchAtItsLeftColumnTimesSixteen)
   EXPECT_EQ(matcher.disparity().type(), CV_16SC1);
   EXPECT_EQ(cv::countNonZero(matcher.disparity() != expected), 0);
   EXPECT_GT(cv::countNonZero(matcher.disparity()), 1000);
+}
+
+TEST(EdgeStereoMatcher, DisparityImageHoldsOnlyTheLatestPairsMatches) {
+  // The image is cleared match by match, not as a whole: a second pair must leave nothing
+  // of the first behind.
+  const StereoParams p = default_params();
+  const RenderedPair near = testing::render(wall_at(1.5, p), p.camera);
+  const RenderedPair far = testing::render(wall_at(4.5, p), p.camera);
+  EdgeStereoMatcher reused(p), fresh(p);
+  reused.match(near.left, near.right);
+  ASSERT_GT(cv::countNonZero(reused.disparity()), 1000);
+  reused.match(far.left, far.right);
+  fresh.match(far.left, far.right);
+  EXPECT_EQ(cv::countNonZero(reused.disparity() != fresh.disparity()), 0);
+  Scene blank = wall_at(2.0, p);
+  blank.planes[0].plain = true;
+  const RenderedPair nothing = testing::render(blank, p.camera);
+  reused.match(nothing.left, nothing.right);
+  EXPECT_EQ(cv::countNonZero(reused.disparity()), 0);
+}
+
+TEST(EdgeStereoMatcher, FeaturesComeFromEveryNthRowOnly) {
+  StereoParams p = default_params();
+  const RenderedPair pair = testing::render(wall_at(2.0, p), p.camera);
+  p.feature_row_step = 1;
+  EdgeStereoMatcher every_row(p);
+  every_row.match(pair.left, pair.right);
+  for (int step : {2, 3}) {
+    p.feature_row_step = step;
+    EdgeStereoMatcher matcher(p);
+    matcher.match(pair.left, pair.right);
+    SCOPED_TRACE("row step " + std::to_string(step));
+    ASSERT_GT(matcher.matches().size(), 500u);
+    for (const StereoMatch& m : matcher.matches()) ASSERT_EQ((m.y - 2) % step, 0) << m.y;
+    // About 1/step of the features of every row (generous: texture differs per row).
+    EXPECT_GT(matcher.stats().features, every_row.stats().features / step * 8 / 10);
+    EXPECT_LT(matcher.stats().features, every_row.stats().features / step * 12 / 10);
+  }
 }
 
 TEST(EdgeStereoMatcher, BlankWallGivesNoFeaturesAndNoMatches) {
@@ -219,6 +271,15 @@ TEST(StereoParams, InvalidValuesNameTheFieldAndTheExpectedRange) {
   p = default_params();
   p.ceiling_limit_m = 0.0;
   EXPECT_THROW(p.validate(), std::invalid_argument);
+  p = default_params();
+  p.feature_row_step = 0;
+  try {
+    p.validate();
+    FAIL() << "feature_row_step = 0 was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("feature_row_step = 0: expected 1..8"), std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace

@@ -83,6 +83,40 @@ void expect_finite(const StereoObservation& obs) {
   }
 }
 
+TEST(StereoPipeline, SkippingTheCheckOfMatchesThatCannotVoteChangesNoObjectPoint) {
+  // Rooms with floor, walls above the ceiling limit and beyond max range: the matcher
+  // leaves those matches unchecked by default, and every object point and profile bin
+  // must come out exactly as with every match checked.
+  StereoParams all = small_params();
+  all.check_unused_matches = true;
+  const StereoParams some = small_params();
+  StereoPipeline checked_all(all), checked_some(some);
+  StereoObservation a, b;
+  checked_all.prepare(a);
+  checked_some.prepare(b);
+  for (uint32_t seed : {1u, 2u, 13u}) {
+    Scene scene = testing::random_room(seed, some.camera_height_m);
+    scene.planes.push_back(testing::floor_plane(some.camera_height_m, 40 + seed));
+    const testing::RenderedPair pair = testing::render(scene, some.camera);
+    ASSERT_EQ(checked_all.process(pair.left, pair.right, 0.2, 0, a), StereoStatus::kOk);
+    ASSERT_EQ(checked_some.process(pair.left, pair.right, 0.2, 0, b), StereoStatus::kOk);
+    SCOPED_TRACE("room seed " + std::to_string(seed));
+    EXPECT_EQ(checked_all.matcher().stats().unchecked_unused, 0);
+    EXPECT_GT(checked_some.matcher().stats().unchecked_unused, 100);
+    EXPECT_LT(checked_all.matcher().stats().matched, checked_some.matcher().stats().matched);
+    ASSERT_GT(a.points.size(), 50u);
+    ASSERT_EQ(a.points.size(), b.points.size());
+    for (size_t i = 0; i < a.points.size(); ++i) {
+      EXPECT_EQ(a.points[i].column, b.points[i].column);
+      EXPECT_EQ(a.points[i].disparity_px, b.points[i].disparity_px);
+      EXPECT_EQ(a.points[i].position, b.points[i].position);
+      EXPECT_EQ(a.points[i].covariance, b.points[i].covariance);
+    }
+    EXPECT_EQ(a.profile.range_m, b.profile.range_m);
+    EXPECT_EQ(a.profile.valid, b.profile.valid);
+  }
+}
+
 TEST(StereoPipeline, BlankWallGivesAnEmptyFiniteProfileAtMaxRange) {
   const StereoParams p = small_params();
   Scene scene;
