@@ -508,9 +508,9 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
       const bool truncated = f.x + kWindowRadius + params_.max_disparity_px >= width_;
       // A match the object-point stage drops anyway (floor, ceiling, beyond max range)
       // is not worth a second search: the check changes no object point.
-      const bool votes = params_.check_unused_matches ||
-                         match_use(params_, f.x, f.y, disparity) == MatchUse::kVote;
       const bool wanted = params_.left_right_check || truncated;
+      const bool votes = !wanted || params_.check_unused_matches ||
+                         match_use(params_, f.x, f.y, disparity) == MatchUse::kVote;
       if (wanted && !votes) ++stats_.unchecked_unused;
       const bool check = wanted && votes;
       candidates_[static_cast<size_t>(candidate_count_++)] = {{f.x, f.y, disparity, c0},

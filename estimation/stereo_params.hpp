@@ -77,9 +77,10 @@ enum class MatchUse : uint8_t { kVote, kInvalid, kBeyondRange, kFloor, kCeiling 
 inline MatchUse match_use(const StereoParams& p, int x_right, int y, float disparity_px) {
   const double d = static_cast<double>(disparity_px);
   if (!(d > 0.0) || x_right < 0 || x_right >= p.camera.width) return MatchUse::kInvalid;
-  const double z = p.camera.focal_px * p.camera.baseline_m / d;
-  if (z > p.max_range_m) return MatchUse::kBeyondRange;
-  const double height = p.camera_height_m - (y - p.camera.cy_px) * z / p.camera.focal_px;
+  // Depth z = f b / d; the height above the optical axis is (cy - y) z / f = (cy - y) b / d.
+  const double b_over_d = p.camera.baseline_m / d;
+  if (p.camera.focal_px * b_over_d > p.max_range_m) return MatchUse::kBeyondRange;
+  const double height = p.camera_height_m - (y - p.camera.cy_px) * b_over_d;
   if (height < p.floor_limit_m) return MatchUse::kFloor;
   if (height > p.ceiling_limit_m) return MatchUse::kCeiling;
   return MatchUse::kVote;
