@@ -3,6 +3,8 @@ scooter_add_gtest(stereo_matcher_test SOURCES stereo_matcher_test.cpp LIBS scoot
 scooter_add_gtest(stereo_geometry_test SOURCES stereo_geometry_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_pipeline_test SOURCES stereo_pipeline_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_calibration_test SOURCES stereo_calibration_test.cpp LIBS scooter::estimation)
+scooter_add_gtest(vertical_segments_test SOURCES vertical_segments_test.cpp
+                  LIBS scooter::estimation scooter::config)
 
 # Unit tests of the teach-side estimation: motion model, odometry, map, viewpoints,
 # range-profile localization, map file.
@@ -18,12 +20,27 @@ scooter_add_gtest(estimation_map_file_test SOURCES map_file_test.cpp
 # Replaces the global operator new to count allocations: not with sanitizers, which own it.
 if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(stereo_alloc_test SOURCES stereo_alloc_test.cpp LIBS scooter::estimation)
+  scooter_add_gtest(vertical_segments_alloc_test SOURCES vertical_segments_alloc_test.cpp
+                    LIBS scooter::estimation scooter_alloc_guard)
 endif()
 scooter_add_gtest(stereo_vision_tool_test SOURCES stereo_vision_tool_test.cpp
                   LIBS scooter::estimation opencv_imgcodecs)
 target_compile_definitions(stereo_vision_tool_test
                            PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
 add_dependencies(stereo_vision_tool_test scooter-vision)
+# scooter-calibrate as a separate process on rendered chessboard pairs; its output is also
+# fed to scooter-vision --calib.
+scooter_add_gtest(stereo_calibrate_tool_test SOURCES stereo_calibrate_tool_test.cpp
+                  LIBS scooter::estimation opencv_imgcodecs)
+target_compile_definitions(stereo_calibrate_tool_test
+                           PRIVATE SCOOTER_CALIBRATE_BIN="$<TARGET_FILE:scooter-calibrate>"
+                                   SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
+add_dependencies(stereo_calibrate_tool_test scooter-calibrate scooter-vision)
 
 scooter_add_gtest(estimation_teach_loop_test SOURCES teach_loop_test.cpp
                   LIBS scooter::estimation)
+scooter_add_gtest(vertical_segments_tool_test SOURCES vertical_segments_tool_test.cpp
+                  LIBS scooter::estimation opencv_imgcodecs)
+target_compile_definitions(vertical_segments_tool_test
+                           PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
+add_dependencies(vertical_segments_tool_test scooter-vision)
