@@ -84,6 +84,8 @@ constexpr KeySpec kSchema[] = {
   real("stereo.segment_max_match_cost", 1.0, 0.0, 100.0, "", kRestart, "Segment matching: pairs costing more (length, endpoints, side intensities) are not matched"),
   real("stereo.segment_min_length_similarity", 0.7, 0.0, 1.0, "", kRestart, "Matched segments whose length similarity min/max (Moon et al. Eq. 11) is below this are dropped"),
 
+  integer("stereo.feature_row_step", 2, 1, 8, "rows", kRestart, "Edge features are taken from every n-th image row only (1 = every row); 2 halves the matching time for a few per cent fewer object points (docs/performance.md)"),
+
   text("gpio.backend", "gpiod", "gpiod|mock|mock:NAME", kRestart, "GPIO backend: libgpiod character device, the in-process mock, or a mock shared with a test process (/dev/shm/scooter-gpio-NAME)"),
   text("gpio.estop", "gpiochip0:17", "", kRestart, "E-stop input, active low, edge events, debounced").checked(&is_gpio_line, kGpioForm),
   text("gpio.teach_button", "gpiochip0:27", "", kRestart, "Teach button input: starts and stops a teach run").checked(&is_gpio_line, kGpioForm),
