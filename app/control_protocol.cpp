@@ -398,6 +398,9 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns) {
   out["travel_m"] = s.travel_m;
   out["manual"] = s.manual;
   out["can_state"] = drivers::to_string(s.can_state);
+  out["map_points"] = s.map_points;
+  out["stereo_pairs"] = s.stereo_pairs;
+  out["repeat_ready"] = s.repeat_ready;
   out["status_age_ms"] = status_age_ns >= 0
                              ? ordered_json(static_cast<double>(status_age_ns) * 1e-6)
                              : ordered_json(nullptr);
@@ -406,6 +409,20 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns) {
 }
 
 namespace {
+
+const char* camera_state_name(drivers::CameraState state) {
+  switch (state) {
+    case drivers::CameraState::kStopped:
+      return "stopped";
+    case drivers::CameraState::kStreaming:
+      return "streaming";
+    case drivers::CameraState::kStalled:
+      return "stalled";
+    case drivers::CameraState::kLost:
+      return "lost";
+  }
+  return "unknown";
+}
 
 ordered_json latency_json(const rt::LatencySummary& l) {
   return {{"p50", rt::ns_to_ms(l.p50_ns)},
@@ -464,7 +481,20 @@ ordered_json stats_to_json(const rt::ExecutiveStats& st, const DaemonStatus& sta
                 {"unknown_id", rx.unknown_id},
                 {"odometry", rx_json(rx.odometry)},
                 {"head_state", rx_json(rx.head_state)}};
-  out["camera"] = nullptr;  // no camera in this build: a key that does not apply is null
+  if (status.has_camera) {
+    const drivers::CameraStats& cam = status.camera;
+    out["camera"] = {{"state", camera_state_name(status.camera_state)},
+                     {"frames", cam.frames},
+                     {"dropped", cam.dropped},
+                     {"pairing_failures", cam.pairing_failures},
+                     {"buffer_errors", cam.buffer_errors},
+                     {"reopens", cam.reopens},
+                     {"stalls", cam.stalls},
+                     {"stereo_pairs", status.stereo_pairs},
+                     {"stereo_failures", status.stereo_failures}};
+  } else {
+    out["camera"] = nullptr;  // camera.uri = "none": a key that does not apply is null
+  }
   out["process"] = {{"peak_rss_mb", static_cast<double>(peak_rss_kb) / 1024.0}};
   return out;
 }

@@ -207,6 +207,7 @@ void Daemon::sense(const rt::Deadline&) {
   take_offered_plan();
   vehicle_.sense(now);
   travel_m_ += vehicle_.state().travel_since_last_sense_m;
+  if (backends_.camera != nullptr) backends_.camera->service(now);  // watchdog, reopen
 
   if (backends_.gpio != nullptr) {
     const size_t n = backends_.gpio->poll_events(gpio_events_, now);
@@ -555,6 +556,12 @@ void Daemon::publish_status(int64_t now_ns) {
   s.can_bus = vehicle_.bus_stats();
   s.can_rx = vehicle_.counts();
   s.can_write_failures = vehicle_.write_failures();
+  s.has_camera = backends_.camera != nullptr;
+  if (s.has_camera) {
+    s.camera_state = backends_.camera->state();
+    s.camera = backends_.camera->stats();
+    s.stereo_failures = stereo_failures_;
+  }
   status_.publish();
 }
 

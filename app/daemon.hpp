@@ -81,6 +81,11 @@ struct DaemonStatus {
   drivers::CanStats can_bus;
   drivers::CanReceiverCounts can_rx;
   uint64_t can_write_failures = 0;
+  // The camera as the loop sees it (scooterctl stats); has_camera false: none configured.
+  bool has_camera = false;
+  drivers::CameraState camera_state = drivers::CameraState::kStopped;
+  drivers::CameraStats camera;
+  uint64_t stereo_failures = 0;  // pairs the stereo pipeline refused
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop

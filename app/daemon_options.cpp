@@ -182,4 +182,26 @@ DaemonOptions daemon_options(const config::Config& c) {
   return o;
 }
 
+bool camera_disabled(std::string_view camera_uri) {
+  return camera_uri.empty() || camera_uri == "none";
+}
+
+drivers::CameraOptions camera_options(const config::Config& c) {
+  drivers::CameraOptions o;
+  o.devices.push_back(c.get_string("camera.left_device"));
+  const std::string right = c.get_string("camera.right_device");
+  o.side_by_side = right.empty();
+  if (!o.side_by_side) o.devices.push_back(right);
+  // The schema admits only GREY, YUYV and MJPG, so parsing cannot fail here.
+  drivers::parse_camera_pixel_format(c.get_string("camera.format"), &o.format);
+  o.width = static_cast<int>(c.get_int("camera.width_px"));
+  o.height = static_cast<int>(c.get_int("camera.height_px"));
+  o.fps = c.get_double("camera.fps");
+  o.buffers = static_cast<int>(c.get_int("camera.buffers"));
+  o.pair_tolerance_ms = c.get_double("camera.pair_tolerance_ms");
+  o.stall_timeout_ms = c.get_double("camera.stall_timeout_ms");
+  o.reopen_backoff_ms = c.get_double("camera.reopen_backoff_ms");
+  return o;
+}
+
 }  // namespace scooter::app

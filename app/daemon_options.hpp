@@ -9,6 +9,7 @@
 #include "app/vehicle_link.hpp"
 #include "config/config.hpp"
 #include "drivers/gpio_backend.hpp"
+#include "drivers/stereo_camera_factory.hpp"
 #include "estimation/motion_model.hpp"
 #include "estimation/object_map.hpp"
 #include "estimation/range_profile_localizer.hpp"
@@ -66,7 +67,7 @@ struct DaemonOptions {
   double localization_gate_chi2 = 16.27;
   RepeatOptions repeat;
   double cross_track_limit_m = 1.0;  // safety.cross_track_limit_m
-  bool reset_when_due = true;  // region reset only when estimation::region_reset_due()
+  bool reset_when_due = true;        // region reset only when estimation::region_reset_due()
   estimation::ViewpointParams viewpoints;
   double camera_fps = 20.0;
   ReloadableOptions reloadable;
@@ -75,5 +76,10 @@ struct DaemonOptions {
 };
 
 DaemonOptions daemon_options(const config::Config& config);
+
+// camera.uri says to run without a camera ("none", or empty): no stereo, map or localization.
+bool camera_disabled(std::string_view camera_uri);
+// The camera.* keys as the camera backends take them (drivers/stereo_camera_factory.hpp).
+drivers::CameraOptions camera_options(const config::Config& config);
 
 }  // namespace scooter::app

@@ -23,6 +23,7 @@
 #include "config/loader.hpp"
 #include "drivers/can_bus.hpp"
 #include "drivers/gpio_backend.hpp"
+#include "drivers/stereo_camera_factory.hpp"
 #include "rt/clock.hpp"
 #include "rt/log.hpp"
 #include "rt/rt_setup.hpp"
@@ -150,6 +151,33 @@ int run_daemon(const Arguments& args) {
     return kExitSoftware;
   }
 
+  // The stereo camera (DESIGN.md section 6); camera.uri = "none" runs without one (no
+  // stereo, map or localization). A camera that is absent at start-up is an error; one that
+  // is lost later is reopened with a backoff by the backend (service() every cycle).
+  std::unique_ptr<scooter::drivers::StereoCamera> camera;
+  if (!scooter::app::camera_disabled(options.camera_uri)) {
+    if (options.camera_uri == "sim") {
+      spdlog::error(
+          "camera.uri 'sim' is the in-process simulator's renderer: run scooter-sim, or use "
+          "shm:NAME (scooter-sim --serve), v4l2 or none");
+      return kExitConfig;
+    }
+    try {
+      camera = scooter::drivers::open_stereo_camera(
+          options.camera_uri, scooter::app::camera_options(config), gpio.get());
+      std::string error;
+      if (!camera->start(&error)) {
+        spdlog::error("camera '{}' (camera.uri): {}", options.camera_uri, error);
+        return kExitSoftware;
+      }
+    } catch (const std::exception& e) {
+      spdlog::error("camera '{}' (camera.uri): {}", options.camera_uri, e.what());
+      return kExitSoftware;
+    }
+    spdlog::info("camera {}: {}x{} stereo pairs", options.camera_uri, camera->width(),
+                 camera->height());
+  }
+
   auto& signals = scooter::rt::install_signal_handlers();
   scooter::rt::SystemdNotifier notifier;
   scooter::rt::WatchdogPinger watchdog(notifier);
@@ -157,6 +185,7 @@ int run_daemon(const Arguments& args) {
   scooter::app::DaemonBackends backends;
   backends.can = can.get();
   backends.gpio = gpio.get();
+  backends.camera = camera.get();
   backends.watchdog = &watchdog;
   scooter::app::Daemon daemon(options, backends, clock);
 
@@ -186,9 +215,9 @@ int run_daemon(const Arguments& args) {
   daemon.send_safe_outputs();
   daemon.request_booted();
   notifier.ready();
-  spdlog::info("ready: {:.0f} Hz loop, CAN {}, control socket {}",
+  spdlog::info("ready: {:.0f} Hz loop, CAN {}, camera {}, control socket {}",
                1e9 / static_cast<double>(options.executive.period_ns), options.can_uri,
-               control->socket_path());
+               camera ? options.camera_uri : std::string("none"), control->socket_path());
 
   std::atomic<bool> stop_after{false};
   std::thread timer;
@@ -209,6 +238,7 @@ int run_daemon(const Arguments& args) {
   supervisor_stop = true;
   supervisor_thread.join();
   control.reset();  // stops serving and removes the socket
+  if (camera) camera->stop();
 
   scooter::rt::ExecutiveStats stats;
   daemon.executive().stats(stats);

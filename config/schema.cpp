@@ -51,7 +51,7 @@ constexpr KeySpec kSchema[] = {
   integer("can.id_heartbeat", 0x700, 0, 0x7FF, "", kRestart, "CAN ID of HEARTBEAT (daemon -> all)").as_hex(),
   real("can.heartbeat_hz", 10.0, 0.1, 100.0, "Hz", kRestart, "Rate of the HEARTBEAT frame"),
 
-  text("camera.uri", "v4l2", "v4l2|shm:NAME|sim|replay:DIR", kRestart, "Camera backend: V4L2 devices, simulator shared memory, in-process renderer or a recording"),
+  text("camera.uri", "v4l2", "none|v4l2|v4l2:DEVICES|shm:NAME|sim|replay:DIR", kRestart, "Camera backend: V4L2 devices (camera.left_device/right_device, or v4l2:LEFT,RIGHT), simulator shared memory, in-process renderer or a recording; none = no camera (no stereo, map or localization)"),
   text("camera.left_device", "/dev/video0", "", kRestart, "V4L2 device of the left camera (ideally /dev/v4l/by-path/...)"),
   text("camera.right_device", "/dev/video1", "", kRestart, "V4L2 device of the right camera; empty = left_device is one side-by-side stereo device"),
   text("camera.format", "GREY", "GREY|YUYV|MJPG", kRestart, "Pixel format asked of the cameras (YUYV: the Y plane is used; MJPG is decoded)"),

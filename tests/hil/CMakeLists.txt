@@ -4,6 +4,11 @@ add_test(NAME hil.scooterd_sigterm
                  $<TARGET_FILE:scooter-canbus> ${PROJECT_SOURCE_DIR})
 set_tests_properties(hil.scooterd_sigterm PROPERTIES LABELS hil TIMEOUT 60)
 
+add_test(NAME hil.scooterd_camera
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/scooterd_camera_test.sh $<TARGET_FILE:scooterd>
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(hil.scooterd_camera PROPERTIES LABELS hil TIMEOUT 60)
+
 add_test(NAME hil.systemd_unit
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd_unit_test.sh
                  ${PROJECT_SOURCE_DIR}/systemd/scooterd.service $<TARGET_FILE:scooterd>)
@@ -43,7 +48,8 @@ target_link_libraries(serve_hil_test PRIVATE scooter::drivers nlohmann_json::nlo
 add_dependencies(serve_hil_test scooter-sim scooter-canbus scooterd)
 foreach(test IN ITEMS "drive:ItDrivesOnDriveCommandsIgnoresBadFramesAndBrakesAfterTheTimeout"
                       "own-broker:ItStartsABrokerWhenNoneListensAndRemovesItsSocket"
-                      "scooterd:ScooterdTeleopDrivesItAndKillingScooterdBrakesIt")
+                      "scooterd:ScooterdTeleopDrivesItAndKillingScooterdBrakesIt"
+                      "teach-map:ScooterdWithTheShmCameraBuildsAMapInTeach")
   string(REPLACE ":" ";" parts "${test}")
   list(GET parts 0 mode)
   list(GET parts 1 name)

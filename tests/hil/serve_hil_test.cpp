@@ -7,6 +7,8 @@
 //   scooterd    scooter-canbus + scooter-sim --serve + scooterd (config/hil.toml): teleop
 //               requests on the control socket drive the scooter; kill -9 of scooterd -> the
 //               mock ECU brakes ~100 ms later (its own command timeout).
+//   teach-map   scooter-canbus + scooterd (shm camera) + scooter-sim --serve --scenario teach on
+//               the partition world: TEACH from the manual bit, the map grows, back to IDLE.
 // Usage: serve_hil_test MODE SCOOTER_CANBUS SCOOTER_SIM SCOOTERD SOURCE_DIR
 // Timing margins: the ECU's timeout is 100 ms; a brake is looked for within 100 + 150 ms of
 // the last command (bus hops, the 10 ms step and publish period, and a busy 2-core VM), a
@@ -546,14 +548,81 @@ int scooterd_test(const std::string& canbus, const std::string& sim, const std::
   return 0;
 }
 
+// scooterd with the shm camera on a simulated teach run (partition world, the simulated person
+// drives): the manual bit puts it in TEACH, the map grows from the stereo pairs of the ring,
+// and the end of the run (the person lets go) returns it to IDLE with the map kept.
+int teach_map_test(const std::string& canbus, const std::string& sim, const std::string& scooterd,
+                   const std::string& src, const Paths& p) {
+  const pid_t broker = spawn({canbus, p.can}, p.dir + "/broker.out", p.dir + "/broker.err");
+  check(broker > 0 && eventually([&] { return connectable(p.can, SOCK_SEQPACKET); }, 20s),
+        "scooter-canbus listens");
+  const std::string control = p.dir + "/control.sock";
+  const std::string state = p.dir + "/state";
+  std::filesystem::create_directories(state);
+  auto start_daemon = [&](const std::string& log) {
+    return spawn({scooterd, "--config", src + "/config/hil.toml", "--set", "can.uri=unix:" + p.can,
+                  "--set", "camera.uri=shm:" + p.shm_name, "--set", "control.socket=" + control,
+                  "--set", "paths.state_dir=" + state},
+                 p.dir + "/" + log + ".out", p.dir + "/" + log + ".err");
+  };
+  // scooterd first: it must see the manual bit rise (IDLE -> TEACH) when the person starts.
+  const pid_t daemon = start_daemon("scooterd");
+  check(daemon > 0 && eventually([&] { return connectable(control, SOCK_STREAM); }, 30s),
+        "scooterd with the shm camera serves its control socket (the ring is not there yet)");
+  const pid_t pid = spawn({sim, "--serve", "--world", src + "/sim/worlds/partition.toml", "--can",
+                           "unix:" + p.can, "--camera", "shm:" + p.shm_name, "--scenario", "teach"},
+                          p.sim_out, p.sim_err);
+  Control ctl(control);
+  int id = 0;
+  auto status = [&]() -> nlohmann::json {
+    const auto r = ctl.request({{"id", ++id}, {"cmd", "status"}});
+    return r && r->is_object() && r->contains("status") ? (*r)["status"] : nlohmann::json();
+  };
+  check(
+      pid > 0 && ctl.ok() && eventually([&] { return status().value("mode", "") == "TEACH"; }, 30s),
+      "the simulated person's manual bit puts scooterd in TEACH");
+  uint64_t first = 0;
+  uint64_t most = 0;
+  uint64_t pairs = 0;
+  bool idle_again = eventually(
+      [&] {
+        const nlohmann::json st = status();
+        const uint64_t points = st.value("map_points", uint64_t{0});
+        pairs = st.value("stereo_pairs", uint64_t{0});
+        if (first == 0 && points > 0) first = points;
+        most = std::max(most, points);
+        return st.value("mode", "") == "IDLE" && points > 0;
+      },
+      60s);
+  const nlohmann::json end = status();
+  check(first > 0 && most > first, "the map grows in TEACH from the shm camera: first " +
+                                       std::to_string(first) + " points, at most " +
+                                       std::to_string(most) + ", " + std::to_string(pairs) +
+                                       " stereo pairs");
+  check(idle_again, "the end of the teach run (the person lets go) returns scooterd to IDLE with " +
+                        std::to_string(end.value("map_points", uint64_t{0})) + " map points");
+
+  kill(daemon, SIGTERM);
+  check(wait_exit(daemon, 10s) == 0, "scooterd exits 0 on SIGTERM");
+  stop_sim(pid, p);
+  kill(broker, SIGTERM);
+  wait_exit(broker, 10s);
+  if (g_failures != 0) {
+    std::printf("--- scooter-sim stderr ---\n%s\n", slurp(p.sim_err).c_str());
+    std::printf("--- scooterd stderr ---\n%s\n", slurp(p.dir + "/scooterd.err").c_str());
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc != 6) {
-    std::fprintf(stderr,
-                 "usage: %s drive|own-broker|scooterd SCOOTER_CANBUS SCOOTER_SIM SCOOTERD "
-                 "SOURCE_DIR\n",
-                 argv[0]);
+    std::fprintf(
+        stderr,
+        "usage: %s drive|own-broker|scooterd|teach-map SCOOTER_CANBUS SCOOTER_SIM SCOOTERD "
+        "SOURCE_DIR\n",
+        argv[0]);
     return 2;
   }
   if (!std::filesystem::is_directory("/dev/shm")) {
@@ -578,8 +647,10 @@ int main(int argc, char** argv) {
     own_broker_test(argv[3], argv[5], p);
   } else if (mode == "scooterd") {
     scooterd_test(argv[2], argv[3], argv[4], argv[5], p);
+  } else if (mode == "teach-map") {
+    teach_map_test(argv[2], argv[3], argv[4], argv[5], p);
   } else {
-    std::fprintf(stderr, "unknown mode '%s': expected drive, own-broker or scooterd\n",
+    std::fprintf(stderr, "unknown mode '%s': expected drive, own-broker, scooterd or teach-map\n",
                  mode.c_str());
     return 2;
   }

@@ -307,6 +307,23 @@ TEST(ControlProtocol, StatsJsonHasEveryStageAndTheCanCounters) {
   EXPECT_DOUBLE_EQ(j["process"]["peak_rss_mb"].get<double>(), 20.0);
 }
 
+TEST(ControlProtocol, StatsCarryTheCameraCountersWhenThereIsACamera) {
+  DaemonStatus s;
+  s.has_camera = true;
+  s.camera_state = drivers::CameraState::kLost;
+  s.camera.frames = 40;
+  s.camera.reopens = 2;
+  s.stereo_pairs = 38;
+  s.stereo_failures = 1;
+  const auto j = stats_to_json(rt::ExecutiveStats{}, s, 1024);
+  ASSERT_TRUE(j["camera"].is_object());
+  EXPECT_EQ(j["camera"]["state"], "lost");
+  EXPECT_EQ(j["camera"]["frames"], 40);
+  EXPECT_EQ(j["camera"]["reopens"], 2);
+  EXPECT_EQ(j["camera"]["stereo_pairs"], 38);
+  EXPECT_EQ(j["camera"]["stereo_failures"], 1);
+}
+
 TEST(ControlSuggest, PrefersAnUnambiguousPrefixThenFewEdits) {
   const std::array<std::string_view, 4> words = {"status", "stats", "stop", "watch"};
   EXPECT_EQ(suggest("wat", words), "watch");
