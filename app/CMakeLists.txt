@@ -15,6 +15,7 @@ scooter_add_library(app
     daemon_options.cpp
     event_log.cpp
     health.cpp
+    map_store.cpp
     mode_machine.cpp
     repeat_plan.cpp
     vehicle_link.cpp

@@ -8,7 +8,16 @@
 namespace scooter::app {
 
 struct DaemonCommand {
-  enum class Kind : uint8_t { kTeachStart, kTeachStop, kRepeat, kGoto, kStop, kReset, kTeleop };
+  enum class Kind : uint8_t {
+    kTeachStart,
+    kTeachStop,
+    kRepeat,
+    kGoto,
+    kStop,
+    kReset,
+    kTeleop,
+    kMapHold,  // map save: the loop stops writing its map until Daemon::release_map()
+  };
   Kind kind = Kind::kStop;
   uint64_t id = 0;  // echoed in the result
   // kGoto: the goal; heading is optional.

@@ -27,6 +27,8 @@ constexpr std::array<std::string_view, 2> kMapArgs = {"action", "path"};
 constexpr std::array<std::string_view, 3> kGotoArgs = {"x", "y", "heading_deg"};
 constexpr std::array<std::string_view, 3> kTeleopArgs = {"speed", "steering_deg", "timeout_ms"};
 
+constexpr size_t kMaxMapPathBytes = 4096;  // PATH_MAX
+
 constexpr std::string_view kRequestExample = R"({"id":1,"cmd":"status"})";
 
 // The arguments a command takes (empty: none) and an example request for messages.
@@ -37,8 +39,7 @@ struct CommandSpec {
 
 CommandSpec spec_of(std::string_view cmd) {
   if (cmd == "teach") return {kTeachArgs, R"({"cmd":"teach","action":"start"})"};
-  if (cmd == "map")
-    return {kMapArgs, R"({"cmd":"map","action":"save","path":"/var/lib/scooterd/lab.map"})"};
+  if (cmd == "map") return {kMapArgs, R"({"cmd":"map","action":"save","path":"lab.map"})"};
   if (cmd == "goto") return {kGotoArgs, R"({"cmd":"goto","x":3.0,"y":1.5,"heading_deg":90})"};
   if (cmd == "teleop") return {kTeleopArgs, R"({"cmd":"teleop","speed":0.3,"steering_deg":10})"};
   return {{}, {}};
@@ -234,8 +235,17 @@ void parse_command(const json& request, std::string_view cmd, const ProtocolLimi
       return check.fail(fmt::format(
           "'path' of 'map' must be a non-empty string (a file path), got {}", show(*it)));
     }
-    // A valid request, but there is nothing to save or load until teaching builds a map.
-    return check.fail("map save/load not available: no map in this build", ErrorKind::kUnavailable);
+    const std::string& path = it->get_ref<const std::string&>();
+    if (path.size() > kMaxMapPathBytes) {
+      return check.fail(fmt::format("'path' of 'map' is {} bytes long: expected at most {}",
+                                    path.size(), kMaxMapPathBytes));
+    }
+    if (path.find('\0') != std::string::npos) {
+      return check.fail("'path' of 'map' contains a NUL character: expected a file path");
+    }
+    out.kind = ParsedRequest::Kind::kMap;
+    out.map_action = *action == "save" ? MapAction::kSave : MapAction::kLoad;
+    out.map_path = path;
   } else if (cmd == "goto") {
     const double bound = limits.max_goal_coordinate_m;
     const auto x = check.number(request, cmd, "x", "m", true, -bound, bound);
@@ -273,6 +283,8 @@ std::string_view to_string(ErrorKind kind) {
       return "invalid";
     case ErrorKind::kUnavailable:
       return "unavailable";
+    case ErrorKind::kFailed:
+      return "failed";
     case ErrorKind::kRefused:
       return "refused";
     case ErrorKind::kBusy:

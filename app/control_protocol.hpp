@@ -37,7 +37,8 @@ enum class Query : uint8_t { kStatus, kStats, kWatch };
 // Why a request was not done; carried in the reply as "error_kind".
 enum class ErrorKind : uint8_t {
   kInvalid,      // malformed JSON, unknown command, missing or bad argument
-  kUnavailable,  // a command this build cannot do (map save/load without a map)
+  kUnavailable,  // a command this server cannot do (map save/load without a state directory)
+  kFailed,       // a valid request that could not be carried out (a map file missing, corrupt)
   kRefused,      // the loop refused it in the current mode (its reason follows)
   kBusy,         // the loop did not take or answer it in time
   kTooLong,      // a line over kMaxRequestBytes (the connection is closed)
@@ -45,13 +46,18 @@ enum class ErrorKind : uint8_t {
 };
 std::string_view to_string(ErrorKind kind);
 
+// map save|load: the server does the file work itself (map save with the loop's map hold).
+enum class MapAction : uint8_t { kSave, kLoad };
+
 struct ParsedRequest {
-  enum class Kind : uint8_t { kCommand, kQuery, kError };
+  enum class Kind : uint8_t { kCommand, kQuery, kMap, kError };
   Kind kind = Kind::kError;
-  std::optional<uint64_t> id;    // echoed in the reply; null when absent or not readable
-  std::string name;              // "teach start", "goto", ...: for messages
-  DaemonCommand command;         // kCommand; command.id is the server's to assign
-  Query query = Query::kStatus;  // kQuery
+  std::optional<uint64_t> id;               // echoed in the reply; null when absent or not readable
+  std::string name;                         // "teach start", "goto", ...: for messages
+  DaemonCommand command;                    // kCommand; command.id is the server's to assign
+  Query query = Query::kStatus;             // kQuery
+  MapAction map_action = MapAction::kSave;  // kMap
+  std::string map_path;                     // kMap: as given (resolved by the server)
   ErrorKind error_kind = ErrorKind::kInvalid;  // kError
   std::string error;                           // kError: what, where, expected
 };

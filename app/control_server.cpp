@@ -78,11 +78,13 @@ ControlServerOptions control_server_options(const config::Config& config) {
   options.socket_path = config.get_string("control.socket");
   options.limits.max_speed_m_s = config.get_double("robot.max_speed_m_s");
   options.limits.max_steering_deg = config.get_double("robot.max_steer_deg");
+  options.maps = map_store_options(daemon_options(config));
   return options;
 }
 
 ControlServer::ControlServer(Daemon& daemon, ControlServerOptions options)
     : daemon_(daemon), options_(std::move(options)) {
+  if (options_.maps) maps_ = std::make_unique<MapStore>(*options_.maps);
   const std::string& path = options_.socket_path;
   const sockaddr_un address = socket_address(path);
   const std::filesystem::path parent = std::filesystem::path(path).parent_path();
@@ -211,6 +213,7 @@ struct ControlServer::Pending {
   ReplyId id;
   std::string name;
   int64_t deadline_ns = 0;
+  std::string map_file;  // map save: the loop holds its map for us once it accepts
 };
 
 // The serving thread's state: touched by that thread only.
@@ -304,6 +307,12 @@ class ControlServer::Worker {
     const auto it = std::find_if(pending_.begin(), pending_.end(),
                                  [&](const Pending& p) { return p.tag == result.id; });
     if (it == pending_.end()) {
+      // A map hold granted after its request timed out: nobody will read the map; let go.
+      const auto orphan = std::find(orphan_holds_.begin(), orphan_holds_.end(), result.id);
+      if (orphan != orphan_holds_.end()) {
+        orphan_holds_.erase(orphan);
+        if (result.accepted) s_.daemon_.release_map();
+      }
       spdlog::warn("control socket: the loop answered command {} after it timed out ({})",
                    result.id, result.accepted ? "accepted" : result.reason);
       return;
@@ -311,6 +320,15 @@ class ControlServer::Worker {
     const Pending pending = *it;
     pending_.erase(it);
     Client* c = find(pending.client);
+    if (!pending.map_file.empty() && result.accepted) {
+      // The save is carried out even when its client has left: the request was valid.
+      save_map(c, pending);
+      if (c != nullptr) {
+        c->awaiting = false;
+        process_lines(*c, steady_ns());
+      }
+      return;
+    }
     if (c == nullptr) return;  // it left before the answer came
     c->awaiting = false;
     if (result.accepted) {
@@ -323,12 +341,75 @@ class ControlServer::Worker {
     process_lines(*c, steady_ns());
   }
 
+  // The loop granted the hold of `pending` (a map save): snapshot, release, write, reply.
+  void save_map(Client* c, const Pending& pending) {
+    try {
+      const MapSaveResult r = s_.maps_->save_held(s_.daemon_, pending.map_file);
+      count(&ControlServerCounters::maps_saved);
+      spdlog::info("map save: {} ({} points, {} viewpoints, {} bytes)", r.file, r.points,
+                   r.viewpoints, r.bytes);
+      if (c == nullptr) return;
+      nlohmann::ordered_json fields;
+      fields["cmd"] = pending.name;
+      fields["file"] = r.file;
+      fields["points"] = r.points;
+      fields["viewpoints"] = r.viewpoints;
+      fields["bytes"] = r.bytes;
+      c->out += reply_ok(pending.id, fields);
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+      if (c != nullptr) error(*c, pending.id, ErrorKind::kFailed, e.what());
+    }
+  }
+
+  // map save|load PATH: load is done here at once; save first asks the loop to hold its map.
+  void map_request(Client& c, const ParsedRequest& request, int64_t now) {
+    if (!s_.maps_) {
+      error(c, request.id, ErrorKind::kUnavailable,
+            fmt::format("'{}' not available: this server has no state directory for maps",
+                        request.name));
+      return;
+    }
+    std::string file;
+    try {
+      file = resolve_map_path(request.map_path, s_.maps_->options().state_dir);
+    } catch (const MapStoreError& e) {
+      error(c, request.id, ErrorKind::kInvalid, e.what());
+      return;
+    }
+    if (request.map_action == MapAction::kSave) {
+      DaemonCommand command;
+      command.kind = DaemonCommand::Kind::kMapHold;
+      submit(c, request, command, now, file);
+      return;
+    }
+    try {
+      const MapLoadResult r = s_.maps_->load(s_.daemon_, file);
+      count(&ControlServerCounters::maps_loaded);
+      spdlog::info("map load: {} ({} points, {} viewpoints): offered to the loop for repeat",
+                   r.file, r.points, r.viewpoints);
+      nlohmann::ordered_json fields;
+      fields["cmd"] = request.name;
+      fields["file"] = r.file;
+      fields["points"] = r.points;
+      fields["viewpoints"] = r.viewpoints;
+      fields["path_poses"] = r.path_poses;
+      c.out += reply_ok(request.id, fields);
+    } catch (const MapStoreError& e) {
+      spdlog::warn("{}", e.what());
+      error(c, request.id,
+            e.kind() == MapStoreError::Kind::kBusy ? ErrorKind::kBusy : ErrorKind::kFailed,
+            e.what());
+    }
+  }
+
   void expire_pending(int64_t now) {
     for (auto it = pending_.begin(); it != pending_.end();) {
       if (now < it->deadline_ns) {
         ++it;
         continue;
       }
+      if (!it->map_file.empty()) orphan_holds_.push_back(it->tag);
       count(&ControlServerCounters::busy);
       if (Client* c = find(it->client)) {
         c->awaiting = false;
@@ -470,7 +551,10 @@ class ControlServer::Worker {
         query(c, request, now);
         return;
       case ParsedRequest::Kind::kCommand:
-        submit(c, request, now);
+        submit(c, request, request.command, now, {});
+        return;
+      case ParsedRequest::Kind::kMap:
+        map_request(c, request, now);
         return;
     }
   }
@@ -513,8 +597,8 @@ class ControlServer::Worker {
     return status_to_json(status, status_seen_ns_ > 0 ? now - status_seen_ns_ : -1);
   }
 
-  void submit(Client& c, const ParsedRequest& request, int64_t now) {
-    DaemonCommand command = request.command;
+  void submit(Client& c, const ParsedRequest& request, DaemonCommand command, int64_t now,
+              std::string map_file) {
     command.id = ++next_tag_;
     if (!s_.daemon_.submit(command)) {
       count(&ControlServerCounters::busy);
@@ -524,8 +608,8 @@ class ControlServer::Worker {
       return;
     }
     count(&ControlServerCounters::commands);
-    pending_.push_back(
-        {command.id, c.serial, request.id, request.name, now + o_.command_timeout_ns});
+    pending_.push_back({command.id, c.serial, request.id, request.name, now + o_.command_timeout_ns,
+                        std::move(map_file)});
     c.awaiting = true;
   }
 
@@ -598,6 +682,7 @@ class ControlServer::Worker {
   const ControlServerOptions& o_;
   std::vector<std::unique_ptr<Client>> clients_;
   std::deque<Pending> pending_;
+  std::vector<uint64_t> orphan_holds_;  // map holds whose request timed out
   uint64_t next_serial_ = 0;
   uint64_t next_tag_ = 0;
   int64_t status_seen_ns_ = 0;

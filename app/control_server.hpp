@@ -7,12 +7,15 @@
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
 #include "app/control_protocol.hpp"
 #include "app/daemon.hpp"
+#include "app/map_store.hpp"
 #include "config/config.hpp"
 #include "rt/executive_stats.hpp"
 
@@ -36,9 +39,13 @@ struct ControlServerOptions {
   // update or a close is due), and otherwise to refresh the status and statistics snapshots.
   int64_t poll_interval_ns = 5'000'000;
   int64_t idle_poll_interval_ns = 100'000'000;
+  // map save|load: the state directory and what a repeat plan is built with; nullopt: the
+  // server answers them "unavailable".
+  std::optional<MapStoreOptions> maps;
 };
 
-// control.socket and the teleop/goal limits from robot.max_speed_m_s and robot.max_steer_deg.
+// control.socket, the teleop/goal limits from robot.max_speed_m_s and robot.max_steer_deg, and
+// the map store (paths.state_dir and the map, stereo, planning and gaze keys).
 ControlServerOptions control_server_options(const config::Config& config);
 
 // What the server has done, for tests and the log.
@@ -51,6 +58,8 @@ struct ControlServerCounters {
   uint64_t busy = 0;      // queue full or no answer in time
   uint64_t oversized = 0;
   uint64_t clients_dropped = 0;  // output not read, input flood
+  uint64_t maps_saved = 0;
+  uint64_t maps_loaded = 0;
 };
 
 class ControlServer {
@@ -84,6 +93,7 @@ class ControlServer {
 
   Daemon& daemon_;
   ControlServerOptions options_;
+  std::unique_ptr<MapStore> maps_;
   int listen_fd_ = -1;
   int wake_fd_ = -1;
   uint64_t socket_inode_ = 0;

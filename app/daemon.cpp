@@ -275,6 +275,15 @@ Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
           backends_.gpio != nullptr && backends_.gpio->active(drivers::GpioLine::kEstop);
       return modes_.reset(health_, estop);
     }
+    case Kind::kMapHold:
+      // The map stage writes the map only in TEACH (and at its start and end).
+      if (modes_.mode() == Mode::kTeach) {
+        return {false, "not while teaching: end the teach run first (teach stop)"};
+      }
+      if (map_held_.load(std::memory_order_acquire)) return {false, "a map save is under way"};
+      if (map_.size() == 0) return {false, "no map to save: teach one first"};
+      map_held_.store(true, std::memory_order_release);
+      return {true, {}};
     case Kind::kTeleop:
       if (modes_.mode() != Mode::kIdle) return {false, "teleop only in IDLE"};
       if (!modes_.estop_released_since_stop()) return {false, "e-stop not released"};
@@ -455,6 +464,9 @@ void Daemon::localize(const rt::Deadline& deadline) {
 }
 
 void Daemon::track_teach_run() {
+  // A map save reads the map from another thread: the start (clear) and end (prune) of a
+  // teach run wait for it.
+  if (map_held_.load(std::memory_order_acquire)) return;
   const bool teaching = modes_.mode() == Mode::kTeach;
   if (teaching && !teaching_) {
     // A new teach run builds a new map.
@@ -475,7 +487,7 @@ void Daemon::build_map(const rt::Deadline&) {
   // estimate, and the viewpoint is recorded with the points it saw (section 3.2.1).
   track_teach_run();
   const bool teaching = modes_.mode() == Mode::kTeach;
-  if (!observation_fresh_ || !teaching) return;
+  if (!observation_fresh_ || !teaching || !teaching_) return;  // !teaching_: a save holds it
   const estimation::PoseEstimate pose = robot_.pose();
   map_.integrate(observation_, pose);
   viewpoints_.add(observation_.timestamp_ns, pose, observation_.pan_rad, map_.last_seen());
@@ -594,6 +606,8 @@ std::string_view to_string(DaemonCommand::Kind kind) {
       return "reset";
     case Kind::kTeleop:
       return "teleop";
+    case Kind::kMapHold:
+      return "map save";
   }
   return "unknown";
 }

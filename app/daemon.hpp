@@ -170,6 +170,13 @@ class Daemon {
   // The same thread: the loop's answers, in order.
   bool next_result(CommandResult& out) { return results_.try_pop(out); }
 
+  // Map save (the control server): a kMapHold command the loop accepted means it writes
+  // neither map() nor viewpoints() until release_map(), so the caller may read both (and
+  // snapshot them) from its own thread meanwhile. Refused in TEACH and with an empty map.
+  // While held, a teach run that starts waits for the release to clear the map.
+  void release_map() { map_held_.store(false, std::memory_order_release); }
+  bool map_held() const { return map_held_.load(std::memory_order_acquire); }
+
   // Any one other thread: the next event for the log.
   bool next_event(DaemonEvent& out) { return events_.try_pop(out); }
 
@@ -250,6 +257,7 @@ class Daemon {
   double travel_m_ = 0.0;
   bool manual_ = false;
   std::atomic<bool> boot_requested_{false};
+  std::atomic<bool> map_held_{false};  // set by the loop (kMapHold), cleared by the holder
   int64_t boot_requested_ns_ = 0;
   rt::SpscQueue<DaemonEvent> events_;
   rt::SpscQueue<DaemonCommand> commands_;

@@ -60,6 +60,11 @@ int command(ControlClient& client, const Options& o, const json& request, std::s
   if (!reply.value("ok", false)) return refused(reply);
   if (o.json) {
     std::printf("%s\n", reply.dump().c_str());
+  } else if (reply.contains("file") && reply["file"].is_string()) {  // map save|load
+    std::printf("%.*s: ok: %s (%llu points, %llu viewpoints)\n", static_cast<int>(name.size()),
+                name.data(), reply["file"].get<std::string>().c_str(),
+                static_cast<unsigned long long>(reply.value("points", uint64_t{0})),
+                static_cast<unsigned long long>(reply.value("viewpoints", uint64_t{0})));
   } else {
     std::printf("%.*s: ok\n", static_cast<int>(name.size()), name.data());
   }

@@ -49,7 +49,7 @@ add_dependencies(serve_hil_test scooter-sim scooter-canbus scooterd)
 foreach(test IN ITEMS "drive:ItDrivesOnDriveCommandsIgnoresBadFramesAndBrakesAfterTheTimeout"
                       "own-broker:ItStartsABrokerWhenNoneListensAndRemovesItsSocket"
                       "scooterd:ScooterdTeleopDrivesItAndKillingScooterdBrakesIt"
-                      "teach-map:ScooterdWithTheShmCameraBuildsAMapInTeach")
+                      "teach-map:ScooterdWithTheShmCameraTeachesSavesAndLoadsAMapForRepeat")
   string(REPLACE ":" ";" parts "${test}")
   list(GET parts 0 mode)
   list(GET parts 1 name)

@@ -265,9 +265,10 @@ int main(int argc, char** argv) {
   check(broker > 0 && eventually([&] { return connectable(can_path, SOCK_SEQPACKET); }, 20s),
         "scooter-canbus listens");
   auto ecu = std::make_unique<FakeEcu>(can_path);
-  const pid_t daemon = spawn({argv[1], "--config", argv[4], "--set", "can.uri=unix:" + can_path,
-                              "--set", "control.socket=" + rig.socket()},
-                             dir + "/scooterd.out", dir + "/scooterd.err");
+  const pid_t daemon =
+      spawn({argv[1], "--config", argv[4], "--set", "can.uri=unix:" + can_path, "--set",
+             "control.socket=" + rig.socket(), "--set", "paths.state_dir=" + dir},
+            dir + "/scooterd.out", dir + "/scooterd.err");
   check(daemon > 0 && eventually([&] { return connectable(rig.socket(), SOCK_STREAM); }, 30s),
         "scooterd serves its control socket");
   struct stat st {};
@@ -296,8 +297,15 @@ int main(int argc, char** argv) {
   check(r.code == 1 && contains(r.err, "no valid map loaded"), "repeat without a map: " + r.err);
   r = rig.ctl({"goto", "1.5", "-2", "-90"});
   check(r.code == 1 && contains(r.err, "refused by the daemon"), "goto without a map: " + r.err);
-  r = rig.ctl({"map", "save", dir + "/lab.map"});
-  check(r.code == 1 && contains(r.err, "map save/load not available"), "map save: " + r.err);
+  r = rig.ctl({"map", "save", "lab.map"});
+  check(r.code == 1 && contains(r.err, "'map save' refused by the daemon: no map to save"),
+        "map save without a map (no camera frames): " + r.err);
+  r = rig.ctl({"map", "save", "../lab.map"});
+  check(r.code == 1 && contains(r.err, "is outside the state directory"),
+        "map save outside the state directory: " + r.err);
+  r = rig.ctl({"map", "load", "missing.map"});
+  check(r.code == 1 && contains(r.err, dir + "/missing.map") && contains(r.err, "No such file"),
+        "map load of a missing file names it: " + r.err);
   r = rig.ctl({"stats"});
   check(r.code == 0 && contains(r.out, "sense") && contains(r.out, "deadline misses"),
         "scooterctl stats: " + r.out);

@@ -8,7 +8,9 @@
 //               requests on the control socket drive the scooter; kill -9 of scooterd -> the
 //               mock ECU brakes ~100 ms later (its own command timeout).
 //   teach-map   scooter-canbus + scooterd (shm camera) + scooter-sim --serve --scenario teach on
-//               the partition world: TEACH from the manual bit, the map grows, back to IDLE.
+//               the partition world: TEACH from the manual bit, the map grows, back to IDLE;
+//               map save, then a fresh scooterd: map load (a missing file is an error naming
+//               it), repeat accepted on the loaded map.
 // Usage: serve_hil_test MODE SCOOTER_CANBUS SCOOTER_SIM SCOOTERD SOURCE_DIR
 // Timing margins: the ECU's timeout is 100 ms; a brake is looked for within 100 + 150 ms of
 // the last command (bus hops, the 10 ms step and publish period, and a busy 2-core VM), a
@@ -602,14 +604,66 @@ int teach_map_test(const std::string& canbus, const std::string& sim, const std:
   check(idle_again, "the end of the teach run (the person lets go) returns scooterd to IDLE with " +
                         std::to_string(end.value("map_points", uint64_t{0})) + " map points");
 
+  // map save in IDLE: the control thread writes the loop's map to the state directory.
+  const auto saved =
+      ctl.request({{"id", ++id}, {"cmd", "map"}, {"action", "save"}, {"path", "taught.map"}});
+  check(saved && saved->value("ok", false) && std::filesystem::exists(state + "/taught.map") &&
+            (*saved)["points"] == end.value("map_points", uint64_t{0}),
+        "map save taught.map writes the taught map to the state directory: " +
+            (saved ? saved->dump() : std::string("no reply")));
   kill(daemon, SIGTERM);
   check(wait_exit(daemon, 10s) == 0, "scooterd exits 0 on SIGTERM");
+
+  // A fresh scooterd loads it and accepts repeat on it.
+  const pid_t fresh = start_daemon("scooterd-fresh");
+  check(fresh > 0 && eventually([&] { return connectable(control, SOCK_STREAM); }, 30s),
+        "a fresh scooterd serves its control socket");
+  Control ctl2(control);
+  auto status2 = [&]() -> nlohmann::json {
+    const auto r = ctl2.request({{"id", ++id}, {"cmd", "status"}});
+    return r && r->is_object() && r->contains("status") ? (*r)["status"] : nlohmann::json();
+  };
+  // On a busy machine a late ODOMETRY at start-up can latch an odometry-stale FAULT: the
+  // operator's reset clears it once the frames come.
+  int resets = 0;
+  check(eventually(
+            [&] {
+              const std::string mode = status2().value("mode", "");
+              if (mode == "FAULT") {
+                ++resets;
+                ctl2.request({{"id", ++id}, {"cmd", "reset"}});
+              }
+              return mode == "IDLE";
+            },
+            30s),
+        "the fresh scooterd reaches IDLE (" + std::to_string(resets) + " resets)");
+  check(!status2().value("repeat_ready", true), "the fresh scooterd has no map for repeat");
+  const auto missing =
+      ctl2.request({{"id", ++id}, {"cmd", "map"}, {"action", "load"}, {"path", "nothing.map"}});
+  check(missing && !missing->value("ok", true) && (*missing)["error_kind"] == "failed" &&
+            missing->value("error", "").find(state + "/nothing.map") != std::string::npos,
+        "map load of a missing file is an error naming it: " +
+            (missing ? missing->dump() : std::string("no reply")));
+  const auto loaded =
+      ctl2.request({{"id", ++id}, {"cmd", "map"}, {"action", "load"}, {"path", "taught.map"}});
+  check(loaded && loaded->value("ok", false) && (*loaded)["points"] == (*saved)["points"],
+        "map load taught.map: " + (loaded ? loaded->dump() : std::string("no reply")));
+  check(eventually([&] { return status2().value("repeat_ready", false); }, 10s),
+        "the loop takes the loaded map for repeat (status repeat_ready)");
+  const auto repeat = ctl2.request({{"id", ++id}, {"cmd", "repeat"}});
+  check(repeat && repeat->value("ok", false),
+        "repeat is accepted on the loaded map: " + (repeat ? repeat->dump() : "no reply"));
+  ctl2.request({{"id", ++id}, {"cmd", "stop"}});
+  kill(fresh, SIGTERM);
+  check(wait_exit(fresh, 10s) == 0, "the fresh scooterd exits 0 on SIGTERM");
   stop_sim(pid, p);
   kill(broker, SIGTERM);
   wait_exit(broker, 10s);
   if (g_failures != 0) {
     std::printf("--- scooter-sim stderr ---\n%s\n", slurp(p.sim_err).c_str());
     std::printf("--- scooterd stderr ---\n%s\n", slurp(p.dir + "/scooterd.err").c_str());
+    std::printf("--- fresh scooterd stderr ---\n%s\n",
+                slurp(p.dir + "/scooterd-fresh.err").c_str());
   }
   return 0;
 }

@@ -195,19 +195,30 @@ TEST(ControlProtocol, TeleopLimitsComeFromTheConfiguration) {
   EXPECT_THAT(invalid(R"({"cmd":"teleop"})"), HasSubstr("'teleop' needs 'speed' (a number, m/s)"));
 }
 
-TEST(ControlProtocol, MapRequestsAreCheckedThenAnsweredUnavailable) {
+TEST(ControlProtocol, MapRequestsAreCheckedAndCarryTheirPathForTheServer) {
   const ParsedRequest save = parse(R"({"id":3,"cmd":"map","action":"save","path":"/tmp/a.map"})");
-  EXPECT_EQ(save.kind, ParsedRequest::Kind::kError);
-  EXPECT_EQ(save.error_kind, ErrorKind::kUnavailable);
-  EXPECT_EQ(save.error, "map save/load not available: no map in this build");
-  EXPECT_EQ(parse(R"({"cmd":"map","action":"load","path":"x"})").error_kind,
-            ErrorKind::kUnavailable);
+  EXPECT_EQ(save.kind, ParsedRequest::Kind::kMap);
+  EXPECT_EQ(save.map_action, MapAction::kSave);
+  EXPECT_EQ(save.map_path, "/tmp/a.map");
+  EXPECT_EQ(save.name, "map save");
+  EXPECT_EQ(save.id, 3u);
+  const ParsedRequest load = parse(R"({"cmd":"map","action":"load","path":"lab.map"})");
+  EXPECT_EQ(load.kind, ParsedRequest::Kind::kMap);
+  EXPECT_EQ(load.map_action, MapAction::kLoad);
+  EXPECT_EQ(load.map_path, "lab.map");
   EXPECT_THAT(invalid(R"({"cmd":"map","action":"save"})"), HasSubstr("'map' needs 'path'"));
   EXPECT_THAT(
       invalid(R"({"cmd":"map","action":"save","path":""})"),
       HasSubstr("'path' of 'map' must be a non-empty string (a file path), got string \"\""));
+  EXPECT_THAT(invalid(R"({"cmd":"map","action":"save","path":7})"),
+              HasSubstr("'path' of 'map' must be a non-empty string (a file path), got 7"));
   EXPECT_THAT(invalid(R"({"cmd":"map","action":"sav","path":"x"})"),
               HasSubstr("expected \"save\" or \"load\" (did you mean \"save\"?)"));
+  EXPECT_THAT(invalid(R"({"cmd":"map","action":"load","path":"a\u0000b"})"),
+              HasSubstr("'path' of 'map' contains a NUL character"));
+  const std::string long_path(5000, 'a');
+  EXPECT_THAT(invalid(R"({"cmd":"map","action":"load","path":")" + long_path + "\"}"),
+              HasSubstr("'path' of 'map' is 5000 bytes long: expected at most 4096"));
 }
 
 TEST(ControlProtocol, OverlongLinesAreRefusedBeforeParsing) {

@@ -269,7 +269,7 @@ TEST_F(ControlServerTest, UnknownCommandIsAnsweredWithASuggestion) {
   EXPECT_EQ(r["ok"], false);
   EXPECT_THAT(r["error"].get<std::string>(), HasSubstr("did you mean 'status'?"));
   EXPECT_EQ(request(client, R"({"cmd":"map","action":"save","path":"/tmp/m"})")["error"],
-            "map save/load not available: no map in this build");
+            "'map save' not available: this server has no state directory for maps");
 }
 
 TEST_F(ControlServerTest, ADeeplyNestedRequestIsAnsweredAndTheServerLives) {
