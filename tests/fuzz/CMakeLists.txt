@@ -30,7 +30,4 @@ scooter_add_fuzzer(config_loader SOURCES config_loader_fuzz.cpp LIBS scooter::co
 scooter_add_fuzzer(world_loader SOURCES world_loader_fuzz.cpp LIBS scooter::sim)
 scooter_add_fuzzer(map_loader SOURCES map_loader_fuzz.cpp LIBS scooter::estimation)
 scooter_add_fuzzer(can_receiver SOURCES can_receiver_fuzz.cpp LIBS scooter::drivers)
-
-# The control-socket parser (app/control_protocol.*) is being written on another branch;
-# its target joins here once app/control_protocol.hpp is on main:
-#   scooter_add_fuzzer(control_protocol SOURCES control_protocol_fuzz.cpp LIBS scooter::app)
+scooter_add_fuzzer(control_request SOURCES control_request_fuzz.cpp LIBS scooter::app)

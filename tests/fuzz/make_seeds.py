@@ -141,6 +141,42 @@ write(d, "kernel_messages.bin",
       bytes([15]) + bytes(15) +                                            # short message
       kernel_message(0x110 | 0x80000000, odometry[0]) +                    # extended frame
       kernel_message(0x111, head[0], dlc=9))                               # len over 8
+# --- control socket: one request line each (docs/operating.md, "The protocol") ------------
+d = target_dir("control_request")
+CONTROL_REQUESTS = {
+    "status.json": '{"id":1,"cmd":"status"}',
+    "stats.json": '{"cmd":"stats"}',
+    "watch.json": '{"id":2,"cmd":"watch"}',
+    "teach_start.json": '{"id":3,"cmd":"teach","action":"start"}',
+    "teach_stop.json": '{"cmd":"teach","action":"stop"}',
+    "map_save.json": '{"id":4,"cmd":"map","action":"save","path":"lab.map"}',
+    "map_load_absolute.json": '{"cmd":"map","action":"load","path":"/var/lib/scooterd/maps/lab.map"}',
+    "map_load_escape.json": '{"cmd":"map","action":"load","path":"maps/../../../etc/passwd"}',
+    "map_bad_action.json": '{"cmd":"map","action":"sav","path":"x"}',
+    "goto.json": '{"id":5,"cmd":"goto","x":3.0,"y":1.5,"heading_deg":90}',
+    "goto_negative.json": '{"cmd":"goto","x":-2.5,"y":-1e-3}',
+    "goto_out_of_range.json": '{"cmd":"goto","x":1e300,"y":0}',
+    "teleop.json": '{"id":6,"cmd":"teleop","speed":0.3,"steering_deg":10,"timeout_ms":150}',
+    "teleop_too_fast.json": '{"cmd":"teleop","speed":9.0}',
+    "repeat.json": '{"cmd":"repeat"}',
+    "stop.json": '{"id":18446744073709551615,"cmd":"stop"}',
+    "reset_with_argument.json": '{"cmd":"reset","force":true}',
+    "unknown_command.json": '{"id":7,"cmd":"stauts"}',
+    "unknown_argument.json": '{"cmd":"goto","x":1,"y":2,"headng_deg":3}',
+    "missing_cmd.json": '{"id":8}',
+    "negative_id.json": '{"id":-1,"cmd":"status"}',
+    "not_an_object.json": '[1,2,{"cmd":"status"}]',
+    "nested.json": '{"cmd":[[[[{"a":[[]]}]]]]}',
+    "malformed.json": '{"cmd":"status"',
+    "huge_number.json": '{"cmd":"goto","x":1e400,"y":0}',
+    "unicode.json": '{"cmd":"map","action":"save","path":"\\u00e9t\\u00e9/\\ud83d\\ude00.map"}',
+    "nul_in_path.json": '{"cmd":"map","action":"load","path":"a\\u0000b"}',
+    "crlf.json": '{"cmd":"status"}\r',
+}
+for name, line in CONTROL_REQUESTS.items():
+    write(d, name, line)
+write(d, "invalid_utf8.json", b'{"cmd":"map","action":"save","path":"\xff\xfe.map"}')
+
 # --- libFuzzer dictionaries of the TOML targets: syntax and the key names of the seeds ----
 TOML_SYNTAX = ["[", "]", "[[", "]]", "=", "\"", "'", "\"\"\"", ",", "{", "}", ".", "#", "\n",
                "true", "false", "nan", "inf", "-inf", "+inf", "0x", "1e308", "-0.0",
@@ -167,4 +203,17 @@ def write_dict(target):
 
 write_dict("config_loader")
 write_dict("world_loader")
+
+# The control requests' dictionary: JSON syntax, the command and argument names and values.
+CONTROL_WORDS = ['{', '}', '[', ']', ':', ',', '"', '\\', '\\u0000', '\\ud800', 'true', 'false',
+                 'null', '-0', '1e308', '-1e308', '18446744073709551616', '"id"', '"cmd"',
+                 '"status"', '"stats"', '"watch"', '"teach"', '"map"', '"goto"', '"repeat"',
+                 '"stop"', '"reset"', '"teleop"', '"action"', '"start"', '"save"', '"load"',
+                 '"path"', '"x"', '"y"', '"heading_deg"', '"speed"', '"steering_deg"',
+                 '"timeout_ms"', '..', '/', '/var/lib/scooterd/', '\n']
+with open(os.path.join(HERE, "dict", "control_request.dict"), "w") as f:
+    f.write("# libFuzzer dictionary of control_request, written by make_seeds.py\n")
+    for word in CONTROL_WORDS:
+        escaped = word.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\x0A")
+        f.write('"%s"\n' % escaped)
 print("seed corpora written to", CORPUS)
