@@ -9,6 +9,7 @@ scooter_add_library(ctl
 
 scooter_add_library(app
   SOURCES
+    black_box.cpp
     control_protocol.cpp
     control_server.cpp
     daemon.cpp

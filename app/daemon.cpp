@@ -76,36 +76,85 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
       commands_(kCommandQueueCapacity),
       results_(kCommandQueueCapacity),
       status_(DaemonStatus{}),
-      reload_(options.reloadable) {
+      reload_(options.reloadable),
+      stage_timer_(options.executive.stage_timer != nullptr ? options.executive.stage_timer
+                                                            : &clock),
+      black_box_(options.black_box_records) {
   follower_ = std::make_unique<planning::PathFollower>(options.repeat.follower,
                                                        options.repeat.planner.max_segments);
   plan_result_.path.reserve(options.repeat.planner.max_segments);
   gaze_records_.resize(kGazeRecordCapacity);
-  executive_.add_stage({"sense", options.budgets.sense_ns, false},
-                       [this](const rt::Deadline& d) { sense(d); });
-  executive_.add_stage({"predict", options.budgets.predict_ns, false},
-                       [this](const rt::Deadline& d) { predict(d); });
+  add_timed_stage("sense", options.budgets.sense_ns, false, &Daemon::sense);
+  add_timed_stage("predict", options.budgets.predict_ns, false, &Daemon::predict);
   if (backends.camera != nullptr) {
     pipeline_ = std::make_unique<estimation::StereoPipeline>(options.stereo);
     pipeline_->prepare(observation_);
     frame_.left.create(options.stereo.camera.height, options.stereo.camera.width, CV_8UC1);
     frame_.right.create(options.stereo.camera.height, options.stereo.camera.width, CV_8UC1);
-    executive_.add_stage({"stereo", options.budgets.stereo_ns, false},
-                         [this](const rt::Deadline& d) { stereo(d); });
+    add_timed_stage("stereo", options.budgets.stereo_ns, false, &Daemon::stereo);
     if (options.localization != LocalizationMethod::kOff) {
       localizer_ = std::make_unique<estimation::RangeProfileLocalizer>(options.localizer);
-      executive_.add_stage({"localize", options.budgets.localize_ns, false},
-                           [this](const rt::Deadline& d) { localize(d); });
+      add_timed_stage("localize", options.budgets.localize_ns, false, &Daemon::localize);
     }
-    executive_.add_stage({"map", options.budgets.map_ns, false},
-                         [this](const rt::Deadline& d) { build_map(d); });
-    executive_.add_stage({"gaze", options.budgets.gaze_ns, false},
-                         [this](const rt::Deadline& d) { gaze(d); });
+    add_timed_stage("map", options.budgets.map_ns, false, &Daemon::build_map);
+    add_timed_stage("gaze", options.budgets.gaze_ns, false, &Daemon::gaze);
   }
-  executive_.add_stage({"control", options.budgets.control_ns, false},
-                       [this](const rt::Deadline& d) { control(d); });
-  executive_.add_stage({"actuate", options.budgets.actuate_ns, true},
-                       [this](const rt::Deadline& d) { actuate(d); });
+  add_timed_stage("control", options.budgets.control_ns, false, &Daemon::control);
+  add_timed_stage("actuate", options.budgets.actuate_ns, true, &Daemon::actuate);
+}
+
+void Daemon::add_timed_stage(const char* name, int64_t budget_ns, bool critical,
+                             void (Daemon::*stage)(const rt::Deadline&)) {
+  const std::size_t slot = stage_names_.size();
+  stage_names_.emplace_back(name);
+  executive_.add_stage({name, budget_ns, critical}, [this, slot, stage](const rt::Deadline& d) {
+    const int64_t t0 = stage_timer_->now_ns();
+    (this->*stage)(d);
+    if (slot < stage_ns_.size()) stage_ns_[slot] = stage_timer_->now_ns() - t0;
+  });
+}
+
+// The cycle before this one ended with its last stage: into the black box; entering FAULT or
+// ESTOP freezes the ring for the writer thread (allocation-free; DESIGN.md section 10).
+void Daemon::close_black_box_cycle() {
+  const rt::CycleInfo& cycle = executive_.last_cycle();
+  BlackBoxRecord r;
+  r.cycle = cycle.index;
+  r.time_ns = cycle.wake_ns;
+  r.mode = modes_.mode();
+  r.health_bits = health_.bits();
+  r.action = decision_.action;
+  r.cause = decision_.cause;
+  r.x_m = robot_.mean(0);
+  r.y_m = robot_.mean(1);
+  r.theta_rad = robot_.mean(2);
+  r.covariance_trace = robot_.pose().covariance.trace();
+  r.pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
+  r.travel_m = travel_m_;
+  r.odometry_age_ns =
+      vehicle_.state().have_odometry ? cycle.end_ns - vehicle_.state().odometry_ns : -1;
+  r.speed_m_s = drive_.speed_m_s;
+  r.steering_rad = drive_.steering_rad;
+  r.enable = drive_.enable;
+  r.brake = drive_.brake;
+  r.target_pan_rad = head_.target_pan_rad;
+  r.cross_track_m = follow_.cross_track_m;
+  r.map_points = map_.size();
+  r.deadline_missed = cycle.deadline_missed;
+  r.stage_ns = stage_ns_;
+  black_box_.record(r);
+  const Mode mode = modes_.mode();
+  if ((mode == Mode::kFault || mode == Mode::kEstop) && mode != black_box_mode_) {
+    BlackBoxDump header;
+    header.cycle = cycle.index;
+    header.time_ns = cycle.wake_ns;
+    header.mode = mode;
+    header.cause = decision_.cause;
+    header.health_bits = health_.bits();
+    header.period_ns = options_.executive.period_ns;
+    black_box_.trigger(header);
+  }
+  black_box_mode_ = mode;
 }
 
 Daemon::~Daemon() {
@@ -202,6 +251,8 @@ void Daemon::sense(const rt::Deadline&) {
     vehicle_.set_stale_limits(options_.reloadable.odometry_stale_ns,
                               options_.reloadable.head_stale_ns);
   }
+  if (sense_cycles_ > 0) close_black_box_cycle();
+  stage_ns_.fill(-1);
   if (executive_.last_cycle().deadline_missed) ++deadline_misses_;
   ++sense_cycles_;
   take_offered_plan();

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "app/black_box.hpp"
 #include "app/commands.hpp"
 #include "app/daemon_options.hpp"
 #include "app/health.hpp"
@@ -177,6 +178,11 @@ class Daemon {
   void release_map() { map_held_.store(false, std::memory_order_release); }
   bool map_held() const { return map_held_.load(std::memory_order_acquire); }
 
+  // The black box (black_box.hpp): any one other thread writes out black_box().pending()
+  // and calls done(); stage_names() label its stage times.
+  BlackBox& black_box() { return black_box_; }
+  const std::vector<std::string>& stage_names() const { return stage_names_; }
+
   // Any one other thread: the next event for the log.
   bool next_event(DaemonEvent& out) { return events_.try_pop(out); }
 
@@ -200,6 +206,9 @@ class Daemon {
   void set_mode_events(Mode before, int64_t now_ns);
   void emit(const DaemonEvent& event);
   void publish_status(int64_t now_ns);
+  void add_timed_stage(const char* name, int64_t budget_ns, bool critical,
+                       void (Daemon::*stage)(const rt::Deadline&));
+  void close_black_box_cycle();
 
   DaemonOptions options_;
   DaemonBackends backends_;
@@ -269,6 +278,11 @@ class Daemon {
   rt::TripleBuffer<ReloadableOptions> reload_;
   uint64_t deadline_misses_ = 0;
   std::array<drivers::GpioEvent, 16> gpio_events_{};
+  const rt::Clock* stage_timer_;
+  std::vector<std::string> stage_names_;
+  std::array<int64_t, kBlackBoxStages> stage_ns_{};
+  BlackBox black_box_;
+  Mode black_box_mode_ = Mode::kBoot;
 };
 
 }  // namespace scooter::app

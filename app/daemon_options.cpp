@@ -179,6 +179,9 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.vehicle.head_stale_ns = r.head_stale_ns;
   o.control_socket = c.get_string("control.socket");
   o.state_dir = c.get_string("paths.state_dir");
+  o.black_box_records = static_cast<std::size_t>(std::ceil(
+      c.get_double("blackbox.seconds") * 1e9 / static_cast<double>(o.executive.period_ns)));
+  o.black_box_keep = static_cast<std::size_t>(c.get_int("blackbox.keep"));
   return o;
 }
 

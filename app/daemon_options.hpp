@@ -73,6 +73,9 @@ struct DaemonOptions {
   ReloadableOptions reloadable;
   std::string control_socket;
   std::string state_dir;
+  // The black box: cycles kept (blackbox.seconds / rt.period_ms; 0: off) and files kept.
+  std::size_t black_box_records = 200;
+  std::size_t black_box_keep = 5;
 };
 
 DaemonOptions daemon_options(const config::Config& config);

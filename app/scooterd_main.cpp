@@ -65,7 +65,8 @@ class Supervisor {
         control_(control),
         notifier_(notifier),
         args_(args),
-        config_(std::move(config)) {}
+        config_(std::move(config)),
+        options_(scooter::app::daemon_options(config_)) {}
 
   void run(const std::atomic<bool>& stop) {
     auto next_status = std::chrono::steady_clock::now();
@@ -84,9 +85,26 @@ class Supervisor {
   void drain() {
     scooter::app::DaemonEvent event;
     while (daemon_.next_event(event)) scooter::app::log_event(event);
+    write_black_box();
   }
 
  private:
+  // A FAULT or ESTOP entry froze the black box: write it to the state directory.
+  void write_black_box() {
+    const scooter::app::BlackBoxDump* dump = daemon_.black_box().pending();
+    if (dump == nullptr) return;
+    const scooter::app::DaemonOptions& o = options_;
+    try {
+      const std::string file = scooter::app::write_black_box(*dump, daemon_.stage_names(),
+                                                             o.state_dir, o.black_box_keep);
+      spdlog::warn("black box: {} cycles before {} ({}) written to {}", dump->count,
+                   scooter::app::to_string(dump->mode), scooter::app::to_string(dump->cause), file);
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+    }
+    daemon_.black_box().done();
+  }
+
   void update_status() { notifier_.status(scooter::app::status_line(control_.status())); }
 
   void reload() {
@@ -116,6 +134,7 @@ class Supervisor {
   scooter::rt::SystemdNotifier& notifier_;
   const Arguments& args_;
   scooter::config::Config config_;
+  scooter::app::DaemonOptions options_;  // of start-up: where the black box goes
 };
 
 int run_daemon(const Arguments& args) {

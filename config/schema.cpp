@@ -172,6 +172,9 @@ constexpr KeySpec kSchema[] = {
 
   text("control.socket", "/run/scooterd/control.sock", "", kRestart, "UNIX socket of the control interface (JSON lines, scooterctl)").checked(&is_socket_path, "a socket path of 1 to 107 bytes"),
   text("paths.state_dir", "/var/lib/scooterd", "", kRestart, "Directory of maps and recordings").checked(&is_not_empty, "a directory path"),
+
+  real("blackbox.seconds", 10.0, 0.0, 600.0, "s", kRestart, "Cycles kept in the black-box ring and written out on every entry into FAULT or ESTOP; 0 = no black box"),
+  integer("blackbox.keep", 5, 1, 1000, "files", kRestart, "Newest black-box files kept in paths.state_dir; older ones are removed"),
 };
 
 constexpr SectionSpec kSections[] = {
@@ -192,6 +195,7 @@ constexpr SectionSpec kSections[] = {
   {"safety", "Thresholds of the health checks that raise faults (DESIGN.md section 10)."},
   {"control", "The control interface used by scooterctl."},
   {"paths", "Where the daemon keeps its files."},
+  {"blackbox", "The black box (DESIGN.md section 10): the last seconds of cycles (time, mode, pose, covariance, commands, health, stage times), written to paths.state_dir as JSON lines on every entry into FAULT or ESTOP (docs/operating.md)."},
 };
 
 constexpr KeyOrder kKeyOrders[] = {

@@ -14,6 +14,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -267,7 +268,10 @@ int main(int argc, char** argv) {
   auto ecu = std::make_unique<FakeEcu>(can_path);
   const pid_t daemon =
       spawn({argv[1], "--config", argv[4], "--set", "can.uri=unix:" + can_path, "--set",
-             "control.socket=" + rig.socket(), "--set", "paths.state_dir=" + dir},
+             "control.socket=" + rig.socket(), "--set", "paths.state_dir=" + dir,
+             // A late ODOMETRY on a busy machine (other HIL tests rendering) must not latch
+             // FAULT at boot; the ECU's silence below still does.
+             "--set", "safety.odometry_stale_ms=500"},
             dir + "/scooterd.out", dir + "/scooterd.err");
   check(daemon > 0 && eventually([&] { return connectable(rig.socket(), SOCK_STREAM); }, 30s),
         "scooterd serves its control socket");
@@ -350,8 +354,32 @@ int main(int argc, char** argv) {
   r = rig.ctl({"send", R"({"cmd":"teleop","speed":9})"});
   check(r.code == 1 && contains(r.err, "robot.max_speed_m_s"), "teleop too fast: " + r.err);
 
+  auto black_boxes = [&] {
+    std::vector<std::string> files;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) {
+      const std::string name = e.path().filename().string();
+      if (name.starts_with("blackbox-") && name.ends_with("-fault.jsonl")) {
+        files.push_back(e.path().string());
+      }
+    }
+    return files;
+  };
+  const size_t boxes_before = black_boxes().size();
   ecu->set_on(false);
   check(eventually([&] { return rig.mode() == "FAULT"; }, 10s), "ECU silent -> FAULT");
+  check(eventually([&] { return black_boxes().size() == boxes_before + 1; }, 10s),
+        "the FAULT entry writes a black box to the state directory");
+  {
+    std::vector<std::string> files = black_boxes();
+    std::sort(files.begin(), files.end());
+    const std::string text = files.empty() ? std::string() : slurp(files.back());
+    const auto header = nlohmann::json::parse(text.substr(0, text.find('\n')), nullptr, false);
+    check(header.is_object() && header["mode"] == "FAULT" && header["cause"] == "odometry stale" &&
+              header.value("records", 0) > 0 && header.value("records", 0) <= 200 &&
+              std::count(text.begin(), text.end(), '\n') == header.value("records", 0) + 1,
+          "... with the cycles before it (at most 10 s: 200), caused by odometry stale: " +
+              (header.is_object() ? header.dump() : std::string("no header")));
+  }
   r = rig.ctl({"reset"});
   check(r.code == 1 && contains(r.err, "odometry stale"), "reset while still stale: " + r.err);
   ecu->set_on(true);

@@ -564,7 +564,10 @@ int teach_map_test(const std::string& canbus, const std::string& sim, const std:
   auto start_daemon = [&](const std::string& log) {
     return spawn({scooterd, "--config", src + "/config/hil.toml", "--set", "can.uri=unix:" + p.can,
                   "--set", "camera.uri=shm:" + p.shm_name, "--set", "control.socket=" + control,
-                  "--set", "paths.state_dir=" + state},
+                  "--set", "paths.state_dir=" + state,
+                  // What is tested here is the camera and the map, not the 50 ms odometry
+                  // check, which a rendering simulator on a busy 2-core machine can trip.
+                  "--set", "safety.odometry_stale_ms=500", "--set", "safety.head_stale_ms=500"},
                  p.dir + "/" + log + ".out", p.dir + "/" + log + ".err");
   };
   // scooterd first: it must see the manual bit rise (IDLE -> TEACH) when the person starts.

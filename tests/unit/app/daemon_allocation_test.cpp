@@ -27,6 +27,9 @@ TEST(DaemonAllocation, CyclesAfterWarmUpAllocateNothing) {
   ASSERT_TRUE(f.daemon().next_result(r));
   EXPECT_TRUE(r.accepted) << r.reason;
   EXPECT_EQ(f.daemon().mode(), Mode::kIdle);
+  // The FAULT entry froze the black box inside the guard: that allocated nothing either.
+  EXPECT_EQ(f.daemon().black_box().dumps(), 1u);
+  EXPECT_NE(f.daemon().black_box().pending(), nullptr);
 }
 
 }  // namespace
