@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "app/repeat_plan.hpp"
@@ -13,7 +14,9 @@
 #include "estimation/motion_model.hpp"
 #include "estimation/object_map.hpp"
 #include "estimation/range_profile_localizer.hpp"
+#include "estimation/rectification.hpp"
 #include "estimation/stereo_params.hpp"
+#include "estimation/vertical_segments.hpp"
 #include "estimation/viewpoint_history.hpp"
 #include "rt/executive.hpp"
 #include "rt/rt_setup.hpp"
@@ -60,7 +63,11 @@ struct DaemonOptions {
   drivers::GpioOptions gpio;
   VehicleLinkOptions vehicle;
   estimation::MotionParams motion;
-  estimation::StereoParams stereo;
+  estimation::StereoParams stereo;  // with a calibration: the rectified camera
+  // stereo.calibration_file: raw cameras, rectified in the stereo stage (issue 5 item 1).
+  std::optional<estimation::StereoCalibration> calibration;
+  // stereo.segment_*: vertical line segments (Moon et al. section 3.3) for the landmarks.
+  estimation::VerticalSegmentParams segments;
   estimation::MapParams map;
   estimation::LocalizerParams localizer;
   LocalizationMethod localization = LocalizationMethod::kEkf;
