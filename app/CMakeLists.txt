@@ -9,12 +9,14 @@ scooter_add_library(ctl
 
 scooter_add_library(app
   SOURCES
+    black_box.cpp
     control_protocol.cpp
     control_server.cpp
     daemon.cpp
     daemon_options.cpp
     event_log.cpp
     health.cpp
+    map_store.cpp
     mode_machine.cpp
     repeat_plan.cpp
     vehicle_link.cpp

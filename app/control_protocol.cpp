@@ -27,6 +27,8 @@ constexpr std::array<std::string_view, 2> kMapArgs = {"action", "path"};
 constexpr std::array<std::string_view, 3> kGotoArgs = {"x", "y", "heading_deg"};
 constexpr std::array<std::string_view, 3> kTeleopArgs = {"speed", "steering_deg", "timeout_ms"};
 
+constexpr size_t kMaxMapPathBytes = 4096;  // PATH_MAX
+
 constexpr std::string_view kRequestExample = R"({"id":1,"cmd":"status"})";
 
 // The arguments a command takes (empty: none) and an example request for messages.
@@ -37,8 +39,7 @@ struct CommandSpec {
 
 CommandSpec spec_of(std::string_view cmd) {
   if (cmd == "teach") return {kTeachArgs, R"({"cmd":"teach","action":"start"})"};
-  if (cmd == "map")
-    return {kMapArgs, R"({"cmd":"map","action":"save","path":"/var/lib/scooterd/lab.map"})"};
+  if (cmd == "map") return {kMapArgs, R"({"cmd":"map","action":"save","path":"lab.map"})"};
   if (cmd == "goto") return {kGotoArgs, R"({"cmd":"goto","x":3.0,"y":1.5,"heading_deg":90})"};
   if (cmd == "teleop") return {kTeleopArgs, R"({"cmd":"teleop","speed":0.3,"steering_deg":10})"};
   return {{}, {}};
@@ -234,8 +235,17 @@ void parse_command(const json& request, std::string_view cmd, const ProtocolLimi
       return check.fail(fmt::format(
           "'path' of 'map' must be a non-empty string (a file path), got {}", show(*it)));
     }
-    // A valid request, but there is nothing to save or load until teaching builds a map.
-    return check.fail("map save/load not available: no map in this build", ErrorKind::kUnavailable);
+    const std::string& path = it->get_ref<const std::string&>();
+    if (path.size() > kMaxMapPathBytes) {
+      return check.fail(fmt::format("'path' of 'map' is {} bytes long: expected at most {}",
+                                    path.size(), kMaxMapPathBytes));
+    }
+    if (path.find('\0') != std::string::npos) {
+      return check.fail("'path' of 'map' contains a NUL character: expected a file path");
+    }
+    out.kind = ParsedRequest::Kind::kMap;
+    out.map_action = *action == "save" ? MapAction::kSave : MapAction::kLoad;
+    out.map_path = path;
   } else if (cmd == "goto") {
     const double bound = limits.max_goal_coordinate_m;
     const auto x = check.number(request, cmd, "x", "m", true, -bound, bound);
@@ -273,6 +283,8 @@ std::string_view to_string(ErrorKind kind) {
       return "invalid";
     case ErrorKind::kUnavailable:
       return "unavailable";
+    case ErrorKind::kFailed:
+      return "failed";
     case ErrorKind::kRefused:
       return "refused";
     case ErrorKind::kBusy:
@@ -398,6 +410,9 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns) {
   out["travel_m"] = s.travel_m;
   out["manual"] = s.manual;
   out["can_state"] = drivers::to_string(s.can_state);
+  out["map_points"] = s.map_points;
+  out["stereo_pairs"] = s.stereo_pairs;
+  out["repeat_ready"] = s.repeat_ready;
   out["status_age_ms"] = status_age_ns >= 0
                              ? ordered_json(static_cast<double>(status_age_ns) * 1e-6)
                              : ordered_json(nullptr);
@@ -406,6 +421,20 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns) {
 }
 
 namespace {
+
+const char* camera_state_name(drivers::CameraState state) {
+  switch (state) {
+    case drivers::CameraState::kStopped:
+      return "stopped";
+    case drivers::CameraState::kStreaming:
+      return "streaming";
+    case drivers::CameraState::kStalled:
+      return "stalled";
+    case drivers::CameraState::kLost:
+      return "lost";
+  }
+  return "unknown";
+}
 
 ordered_json latency_json(const rt::LatencySummary& l) {
   return {{"p50", rt::ns_to_ms(l.p50_ns)},
@@ -464,7 +493,20 @@ ordered_json stats_to_json(const rt::ExecutiveStats& st, const DaemonStatus& sta
                 {"unknown_id", rx.unknown_id},
                 {"odometry", rx_json(rx.odometry)},
                 {"head_state", rx_json(rx.head_state)}};
-  out["camera"] = nullptr;  // no camera in this build: a key that does not apply is null
+  if (status.has_camera) {
+    const drivers::CameraStats& cam = status.camera;
+    out["camera"] = {{"state", camera_state_name(status.camera_state)},
+                     {"frames", cam.frames},
+                     {"dropped", cam.dropped},
+                     {"pairing_failures", cam.pairing_failures},
+                     {"buffer_errors", cam.buffer_errors},
+                     {"reopens", cam.reopens},
+                     {"stalls", cam.stalls},
+                     {"stereo_pairs", status.stereo_pairs},
+                     {"stereo_failures", status.stereo_failures}};
+  } else {
+    out["camera"] = nullptr;  // camera.uri = "none": a key that does not apply is null
+  }
   out["process"] = {{"peak_rss_mb", static_cast<double>(peak_rss_kb) / 1024.0}};
   return out;
 }

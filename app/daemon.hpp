@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "app/black_box.hpp"
 #include "app/commands.hpp"
 #include "app/daemon_options.hpp"
 #include "app/health.hpp"
@@ -87,6 +88,11 @@ struct DaemonStatus {
   drivers::CanStats can_bus;
   drivers::CanReceiverCounts can_rx;
   uint64_t can_write_failures = 0;
+  // The camera as the loop sees it (scooterctl stats); has_camera false: none configured.
+  bool has_camera = false;
+  drivers::CameraState camera_state = drivers::CameraState::kStopped;
+  drivers::CameraStats camera;
+  uint64_t stereo_failures = 0;  // pairs the stereo pipeline refused
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
@@ -179,6 +185,18 @@ class Daemon {
   // The same thread: the loop's answers, in order.
   bool next_result(CommandResult& out) { return results_.try_pop(out); }
 
+  // Map save (the control server): a kMapHold command the loop accepted means it writes
+  // neither map() nor viewpoints() until release_map(), so the caller may read both (and
+  // snapshot them) from its own thread meanwhile. Refused in TEACH and with an empty map.
+  // While held, a teach run that starts waits for the release to clear the map.
+  void release_map() { map_held_.store(false, std::memory_order_release); }
+  bool map_held() const { return map_held_.load(std::memory_order_acquire); }
+
+  // The black box (black_box.hpp): any one other thread writes out black_box().pending()
+  // and calls done(); stage_names() label its stage times.
+  BlackBox& black_box() { return black_box_; }
+  const std::vector<std::string>& stage_names() const { return stage_names_; }
+
   // Any one other thread: the next event for the log.
   bool next_event(DaemonEvent& out) { return events_.try_pop(out); }
 
@@ -205,6 +223,9 @@ class Daemon {
   void set_mode_events(Mode before, int64_t now_ns);
   void emit(const DaemonEvent& event);
   void publish_status(int64_t now_ns);
+  void add_timed_stage(const char* name, int64_t budget_ns, bool critical,
+                       void (Daemon::*stage)(const rt::Deadline&));
+  void close_black_box_cycle();
 
   DaemonOptions options_;
   DaemonBackends backends_;
@@ -268,6 +289,7 @@ class Daemon {
   double travel_m_ = 0.0;
   bool manual_ = false;
   std::atomic<bool> boot_requested_{false};
+  std::atomic<bool> map_held_{false};  // set by the loop (kMapHold), cleared by the holder
   int64_t boot_requested_ns_ = 0;
   rt::SpscQueue<DaemonEvent> events_;
   rt::SpscQueue<DaemonCommand> commands_;
@@ -279,6 +301,11 @@ class Daemon {
   rt::TripleBuffer<ReloadableOptions> reload_;
   uint64_t deadline_misses_ = 0;
   std::array<drivers::GpioEvent, 16> gpio_events_{};
+  const rt::Clock* stage_timer_;
+  std::vector<std::string> stage_names_;
+  std::array<int64_t, kBlackBoxStages> stage_ns_{};
+  BlackBox black_box_;
+  Mode black_box_mode_ = Mode::kBoot;
 };
 
 }  // namespace scooter::app

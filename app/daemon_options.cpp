@@ -207,6 +207,31 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.vehicle.head_stale_ns = r.head_stale_ns;
   o.control_socket = c.get_string("control.socket");
   o.state_dir = c.get_string("paths.state_dir");
+  o.black_box_records = static_cast<std::size_t>(std::ceil(
+      c.get_double("blackbox.seconds") * 1e9 / static_cast<double>(o.executive.period_ns)));
+  o.black_box_keep = static_cast<std::size_t>(c.get_int("blackbox.keep"));
+  return o;
+}
+
+bool camera_disabled(std::string_view camera_uri) {
+  return camera_uri.empty() || camera_uri == "none";
+}
+
+drivers::CameraOptions camera_options(const config::Config& c) {
+  drivers::CameraOptions o;
+  o.devices.push_back(c.get_string("camera.left_device"));
+  const std::string right = c.get_string("camera.right_device");
+  o.side_by_side = right.empty();
+  if (!o.side_by_side) o.devices.push_back(right);
+  // The schema admits only GREY, YUYV and MJPG, so parsing cannot fail here.
+  drivers::parse_camera_pixel_format(c.get_string("camera.format"), &o.format);
+  o.width = static_cast<int>(c.get_int("camera.width_px"));
+  o.height = static_cast<int>(c.get_int("camera.height_px"));
+  o.fps = c.get_double("camera.fps");
+  o.buffers = static_cast<int>(c.get_int("camera.buffers"));
+  o.pair_tolerance_ms = c.get_double("camera.pair_tolerance_ms");
+  o.stall_timeout_ms = c.get_double("camera.stall_timeout_ms");
+  o.reopen_backoff_ms = c.get_double("camera.reopen_backoff_ms");
   return o;
 }
 

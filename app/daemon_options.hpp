@@ -10,6 +10,7 @@
 #include "app/vehicle_link.hpp"
 #include "config/config.hpp"
 #include "drivers/gpio_backend.hpp"
+#include "drivers/stereo_camera_factory.hpp"
 #include "estimation/motion_model.hpp"
 #include "estimation/object_map.hpp"
 #include "estimation/range_profile_localizer.hpp"
@@ -79,8 +80,16 @@ struct DaemonOptions {
   ReloadableOptions reloadable;
   std::string control_socket;
   std::string state_dir;
+  // The black box: cycles kept (blackbox.seconds / rt.period_ms; 0: off) and files kept.
+  std::size_t black_box_records = 200;
+  std::size_t black_box_keep = 5;
 };
 
 DaemonOptions daemon_options(const config::Config& config);
+
+// camera.uri says to run without a camera ("none", or empty): no stereo, map or localization.
+bool camera_disabled(std::string_view camera_uri);
+// The camera.* keys as the camera backends take them (drivers/stereo_camera_factory.hpp).
+drivers::CameraOptions camera_options(const config::Config& config);
 
 }  // namespace scooter::app

@@ -51,7 +51,7 @@ constexpr KeySpec kSchema[] = {
   integer("can.id_heartbeat", 0x700, 0, 0x7FF, "", kRestart, "CAN ID of HEARTBEAT (daemon -> all)").as_hex(),
   real("can.heartbeat_hz", 10.0, 0.1, 100.0, "Hz", kRestart, "Rate of the HEARTBEAT frame"),
 
-  text("camera.uri", "v4l2", "v4l2|shm:NAME|sim|replay:DIR", kRestart, "Camera backend: V4L2 devices, simulator shared memory, in-process renderer or a recording"),
+  text("camera.uri", "v4l2", "none|v4l2|v4l2:DEVICES|shm:NAME|sim|replay:DIR", kRestart, "Camera backend: V4L2 devices (camera.left_device/right_device, or v4l2:LEFT,RIGHT), simulator shared memory, in-process renderer or a recording; none = no camera (no stereo, map or localization)"),
   text("camera.left_device", "/dev/video0", "", kRestart, "V4L2 device of the left camera (ideally /dev/v4l/by-path/...)"),
   text("camera.right_device", "/dev/video1", "", kRestart, "V4L2 device of the right camera; empty = left_device is one side-by-side stereo device"),
   text("camera.format", "GREY", "GREY|YUYV|MJPG", kRestart, "Pixel format asked of the cameras (YUYV: the Y plane is used; MJPG is decoded)"),
@@ -185,6 +185,9 @@ constexpr KeySpec kSchema[] = {
 
   text("control.socket", "/run/scooterd/control.sock", "", kRestart, "UNIX socket of the control interface (JSON lines, scooterctl)").checked(&is_socket_path, "a socket path of 1 to 107 bytes"),
   text("paths.state_dir", "/var/lib/scooterd", "", kRestart, "Directory of maps and recordings").checked(&is_not_empty, "a directory path"),
+
+  real("blackbox.seconds", 10.0, 0.0, 600.0, "s", kRestart, "Cycles kept in the black-box ring and written out on every entry into FAULT or ESTOP; 0 = no black box"),
+  integer("blackbox.keep", 5, 1, 1000, "files", kRestart, "Newest black-box files kept in paths.state_dir; older ones are removed"),
 };
 
 constexpr SectionSpec kSections[] = {
@@ -205,6 +208,7 @@ constexpr SectionSpec kSections[] = {
   {"safety", "Thresholds of the health checks that raise faults (DESIGN.md section 10)."},
   {"control", "The control interface used by scooterctl."},
   {"paths", "Where the daemon keeps its files."},
+  {"blackbox", "The black box (DESIGN.md section 10): the last seconds of cycles (time, mode, pose, covariance, commands, health, stage times), written to paths.state_dir as JSON lines on every entry into FAULT or ESTOP (docs/operating.md)."},
 };
 
 constexpr KeyOrder kKeyOrders[] = {

@@ -195,19 +195,30 @@ TEST(ControlProtocol, TeleopLimitsComeFromTheConfiguration) {
   EXPECT_THAT(invalid(R"({"cmd":"teleop"})"), HasSubstr("'teleop' needs 'speed' (a number, m/s)"));
 }
 
-TEST(ControlProtocol, MapRequestsAreCheckedThenAnsweredUnavailable) {
+TEST(ControlProtocol, MapRequestsAreCheckedAndCarryTheirPathForTheServer) {
   const ParsedRequest save = parse(R"({"id":3,"cmd":"map","action":"save","path":"/tmp/a.map"})");
-  EXPECT_EQ(save.kind, ParsedRequest::Kind::kError);
-  EXPECT_EQ(save.error_kind, ErrorKind::kUnavailable);
-  EXPECT_EQ(save.error, "map save/load not available: no map in this build");
-  EXPECT_EQ(parse(R"({"cmd":"map","action":"load","path":"x"})").error_kind,
-            ErrorKind::kUnavailable);
+  EXPECT_EQ(save.kind, ParsedRequest::Kind::kMap);
+  EXPECT_EQ(save.map_action, MapAction::kSave);
+  EXPECT_EQ(save.map_path, "/tmp/a.map");
+  EXPECT_EQ(save.name, "map save");
+  EXPECT_EQ(save.id, 3u);
+  const ParsedRequest load = parse(R"({"cmd":"map","action":"load","path":"lab.map"})");
+  EXPECT_EQ(load.kind, ParsedRequest::Kind::kMap);
+  EXPECT_EQ(load.map_action, MapAction::kLoad);
+  EXPECT_EQ(load.map_path, "lab.map");
   EXPECT_THAT(invalid(R"({"cmd":"map","action":"save"})"), HasSubstr("'map' needs 'path'"));
   EXPECT_THAT(
       invalid(R"({"cmd":"map","action":"save","path":""})"),
       HasSubstr("'path' of 'map' must be a non-empty string (a file path), got string \"\""));
+  EXPECT_THAT(invalid(R"({"cmd":"map","action":"save","path":7})"),
+              HasSubstr("'path' of 'map' must be a non-empty string (a file path), got 7"));
   EXPECT_THAT(invalid(R"({"cmd":"map","action":"sav","path":"x"})"),
               HasSubstr("expected \"save\" or \"load\" (did you mean \"save\"?)"));
+  EXPECT_THAT(invalid(R"({"cmd":"map","action":"load","path":"a\u0000b"})"),
+              HasSubstr("'path' of 'map' contains a NUL character"));
+  const std::string long_path(5000, 'a');
+  EXPECT_THAT(invalid(R"({"cmd":"map","action":"load","path":")" + long_path + "\"}"),
+              HasSubstr("'path' of 'map' is 5000 bytes long: expected at most 4096"));
 }
 
 TEST(ControlProtocol, OverlongLinesAreRefusedBeforeParsing) {
@@ -305,6 +316,23 @@ TEST(ControlProtocol, StatsJsonHasEveryStageAndTheCanCounters) {
   EXPECT_EQ(j["can"]["rejected"], 3);
   EXPECT_TRUE(j["camera"].is_null());
   EXPECT_DOUBLE_EQ(j["process"]["peak_rss_mb"].get<double>(), 20.0);
+}
+
+TEST(ControlProtocol, StatsCarryTheCameraCountersWhenThereIsACamera) {
+  DaemonStatus s;
+  s.has_camera = true;
+  s.camera_state = drivers::CameraState::kLost;
+  s.camera.frames = 40;
+  s.camera.reopens = 2;
+  s.stereo_pairs = 38;
+  s.stereo_failures = 1;
+  const auto j = stats_to_json(rt::ExecutiveStats{}, s, 1024);
+  ASSERT_TRUE(j["camera"].is_object());
+  EXPECT_EQ(j["camera"]["state"], "lost");
+  EXPECT_EQ(j["camera"]["frames"], 40);
+  EXPECT_EQ(j["camera"]["reopens"], 2);
+  EXPECT_EQ(j["camera"]["stereo_pairs"], 38);
+  EXPECT_EQ(j["camera"]["stereo_failures"], 1);
 }
 
 TEST(ControlSuggest, PrefersAnUnambiguousPrefixThenFewEdits) {
