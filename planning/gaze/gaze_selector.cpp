@@ -328,7 +328,7 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
   choice.rule = GazeRule::kMinUncertainty;
   bool have_best = false;
   bool stop = false;
-  auto try_pan = [&](double pan) {
+  auto try_pan = [&, lo = lo, hi = hi](double pan) {  // clang 14: no capture of bindings
     if (stop) return;
     pan = std::clamp(pan, lo, hi);
     for (const double e : evaluated_) {

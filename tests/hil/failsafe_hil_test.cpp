@@ -94,10 +94,11 @@ int main(int argc, char** argv) {
         "scooter-canbus listens");
   auto panel = drivers::mock::MockGpioPanel::attach(gpio_name);
   auto ecu = std::make_unique<FakeEcu>(can_path);
-  const pid_t daemon = spawn({argv[1], "--config", argv[3], "--set", "can.uri=unix:" + can_path,
-                              "--set", "control.socket=" + control.socket(), "--set",
-                              "gpio.backend=mock:" + gpio_name, "--set", "gpio.debounce_ms=0"},
-                             dir + "/scooterd.out", dir + "/scooterd.err");
+  const pid_t daemon = spawn(
+      {argv[1], "--config", argv[3], "--set", "can.uri=unix:" + can_path, "--set",
+       "control.socket=" + control.socket(), "--set", "gpio.backend=mock:" + gpio_name, "--set",
+       "gpio.debounce_ms=0", "--set", "camera.uri=none", "--set", "safety.odometry_stale_ms=500"},
+      dir + "/scooterd.out", dir + "/scooterd.err");
   check(daemon > 0 && eventually([&] { return connectable(control.socket(), SOCK_STREAM); }, 30s),
         "scooterd serves its control socket");
   check(eventually([&] { return control.mode() == "IDLE"; }, 30s),
