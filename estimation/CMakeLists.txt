@@ -18,7 +18,7 @@ scooter_add_library(estimation
     range_profile_localizer.cpp
     map_file.cpp
   DEPS
-    Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
+    scooter::rt Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
 
 # Programs built on the stereo stage (file I/O lives there, not in the library).
 add_subdirectory(tools)

@@ -9,6 +9,8 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "rt/crc32.hpp"
+
 namespace scooter::estimation {
 namespace {
 
@@ -20,16 +22,6 @@ constexpr uint32_t kTagPath = 0x48544150;        // "PATH"
 constexpr std::size_t kPointBytes = 5 * 8 + 4;
 constexpr std::size_t kViewpointFixedBytes = 8 + 4 * 8 + 6 * 8 + 4;
 constexpr std::size_t kPathBytes = 8 + 3 * 8;
-
-std::array<uint32_t, 256> make_crc_table() {
-  std::array<uint32_t, 256> table{};
-  for (uint32_t i = 0; i < 256; ++i) {
-    uint32_t c = i;
-    for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-    table[i] = c;
-  }
-  return table;
-}
 
 class Writer {
  public:
@@ -125,10 +117,7 @@ void check_count(Reader& in, uint32_t count, std::size_t record_bytes, const std
 }  // namespace
 
 uint32_t crc32(std::span<const uint8_t> bytes) {
-  static const std::array<uint32_t, 256> table = make_crc_table();
-  uint32_t c = 0xFFFFFFFFu;
-  for (uint8_t b : bytes) c = table[(c ^ b) & 0xFFu] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFu;
+  return rt::crc32(bytes);
 }
 
 MapContents snapshot(const ObjectMap& map, const ViewpointHistory& history,

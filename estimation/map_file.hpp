@@ -58,7 +58,7 @@ MapContents decode_map(std::span<const uint8_t> bytes, const std::string& source
 // MapFileError without touching either if the contents do not fit.
 void restore(const MapContents& contents, ObjectMap& map, ViewpointHistory& history);
 
-// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320), as zlib's crc32().
+// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320), as zlib's crc32(): rt::crc32.
 uint32_t crc32(std::span<const uint8_t> bytes);
 
 }  // namespace scooter::estimation

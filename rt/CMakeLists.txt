@@ -11,5 +11,6 @@ scooter_add_library(rt
     sd_notify.cpp
     signals.cpp
     atomic_file.cpp
+    crc32.cpp
   DEPS
     spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)
