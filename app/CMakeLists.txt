@@ -16,6 +16,7 @@ scooter_add_library(app
     event_log.cpp
     health.cpp
     mode_machine.cpp
+    recording.cpp
     repeat_plan.cpp
     vehicle_link.cpp
   DEPS

@@ -172,6 +172,11 @@ constexpr KeySpec kSchema[] = {
 
   text("control.socket", "/run/scooterd/control.sock", "", kRestart, "UNIX socket of the control interface (JSON lines, scooterctl)").checked(&is_socket_path, "a socket path of 1 to 107 bytes"),
   text("paths.state_dir", "/var/lib/scooterd", "", kRestart, "Directory of maps and recordings").checked(&is_not_empty, "a directory path"),
+
+  text("record.can_interface", "can0", "", kRestart, "Interface name written in each line of a recording's can.log (candump -L format), so canplayer can map it").checked(&is_not_empty, "an interface name"),
+  integer("record.can_queue_frames", 4096, 16, 1048576, "frames", kRestart, "CAN frames (both directions) a recording holds for its writer thread; more are dropped and counted"),
+  integer("record.frame_slots", 8, 1, 256, "pairs", kRestart, "Stereo pairs a recording holds for its writer thread (preallocated images); more are dropped and counted"),
+  integer("record.png_compression", 1, 0, 9, "", kRestart, "zlib level of a recording's PNG frames (1: fast, 9: smallest)"),
 };
 
 constexpr SectionSpec kSections[] = {
@@ -192,6 +197,7 @@ constexpr SectionSpec kSections[] = {
   {"safety", "Thresholds of the health checks that raise faults (DESIGN.md section 10)."},
   {"control", "The control interface used by scooterctl."},
   {"paths", "Where the daemon keeps its files."},
+  {"record", "Recordings for replay (`scooterd --record DIR`, docs/recording-format.md)."},
 };
 
 constexpr KeyOrder kKeyOrders[] = {

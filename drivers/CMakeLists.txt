@@ -4,6 +4,11 @@ scooter_add_library(drivers
   SOURCES
     can_bus.cpp
     can_protocol.cpp
+    candump_log.cpp
+    recorder.cpp
+    replay/recording.cpp
+    replay/replay_can_bus.cpp
+    replay/replay_stereo_camera.cpp
     socketcan/socketcan_bus.cpp
     socketcan/socketcan_syscalls.cpp
     mock/can_broker.cpp
@@ -26,7 +31,8 @@ scooter_add_library(drivers
     mock/shm_object.cpp
     mock/shm_stereo_camera.cpp
   DEPS
-    scooter::rt PkgConfig::GPIOD Threads::Threads opencv_core opencv_imgcodecs)
+    scooter::rt PkgConfig::GPIOD Threads::Threads opencv_core opencv_imgcodecs
+    nlohmann_json::nlohmann_json spdlog::spdlog)
 
 # scooter-canbus: the mock CAN bus broker (DESIGN.md section 4).
 scooter_add_executable(scooter-canbus

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "drivers/mock/can_unix.hpp"
+#include "drivers/replay/replay_can_bus.hpp"
 #include "drivers/socketcan/socketcan_bus.hpp"
 
 namespace scooter::drivers {
@@ -55,8 +56,14 @@ std::unique_ptr<CanBus> open_can_bus(std::string_view uri, const CanBusOptions& 
     o.reconnect_max_ns = options.reconnect_max_ns;
     return std::make_unique<mock::UnixCanBus>(std::move(o));
   }
+  if (scheme == "replay") {
+    if (argument.empty()) {
+      throw std::runtime_error(quoted + ": expected a recording directory, e.g. replay:/tmp/run1");
+    }
+    return std::make_unique<replay::ReplayCanBus>(argument);
+  }
   throw std::runtime_error(quoted + ": unknown scheme '" + std::string(scheme) +
-                           "' (expected socketcan:IF or unix:PATH)");
+                           "' (expected socketcan:IF, unix:PATH or replay:DIR)");
 }
 
 }  // namespace scooter::drivers

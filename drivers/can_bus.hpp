@@ -28,11 +28,11 @@ const char* to_string(BusState state);
 struct CanStats {
   uint64_t rx_frames = 0;
   uint64_t tx_frames = 0;
-  uint64_t rx_dropped = 0;   // frames lost before we read them (kernel overflow, broker)
-  uint64_t tx_dropped = 0;   // writes that could not be queued (ENOBUFS, EAGAIN)
-  uint64_t tx_errors = 0;    // writes that failed for another reason
-  uint64_t bus_errors = 0;   // error frames / controller problems reported by the bus
-  uint64_t malformed = 0;    // messages of the wrong size or shape, discarded
+  uint64_t rx_dropped = 0;  // frames lost before we read them (kernel overflow, broker)
+  uint64_t tx_dropped = 0;  // writes that could not be queued (ENOBUFS, EAGAIN)
+  uint64_t tx_errors = 0;   // writes that failed for another reason
+  uint64_t bus_errors = 0;  // error frames / controller problems reported by the bus
+  uint64_t malformed = 0;   // messages of the wrong size or shape, discarded
   uint64_t reconnects = 0;
 };
 
@@ -63,7 +63,8 @@ struct CanBusOptions {
   int64_t reconnect_max_ns = 2'000'000'000;
 };
 
-// Opens a backend by URI: "socketcan:IF" or "unix:PATH". Start-up only: throws
+// Opens a backend by URI: "socketcan:IF", "unix:PATH" or "replay:DIR" (a recording, see
+// drivers/replay/; a corrupt one throws replay::RecordingError). Start-up only: throws
 // std::runtime_error naming the URI and what was expected for an unknown scheme, an
 // empty or invalid argument, or a device that cannot be opened.
 std::unique_ptr<CanBus> open_can_bus(std::string_view uri, const CanBusOptions& options = {});

@@ -6,12 +6,13 @@
 #include <stdexcept>
 
 #include "drivers/mock/shm_stereo_camera.hpp"
+#include "drivers/replay/replay_stereo_camera.hpp"
 #include "drivers/v4l2/v4l2_stereo_camera.hpp"
 
 namespace scooter::drivers {
 namespace {
 
-constexpr const char* kKnownSchemes = "v4l2, v4l2:LEFT,RIGHT, v4l2:DEVICE, shm:NAME";
+constexpr const char* kKnownSchemes = "v4l2, v4l2:LEFT,RIGHT, v4l2:DEVICE, shm:NAME, replay:DIR";
 
 std::vector<std::string> split_paths(std::string_view list) {
   std::vector<std::string> paths;
@@ -98,6 +99,13 @@ std::unique_ptr<StereoCamera> open_stereo_camera(std::string_view uri, const Cam
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error("camera URI '" + std::string(uri) + "': " + e.what());
     }
+  }
+  if (scheme == "replay") {
+    if (rest.empty()) {
+      throw std::runtime_error("camera URI '" + std::string(uri) +
+                               "': expected replay:DIR (a recording directory)");
+    }
+    return std::make_unique<replay::ReplayStereoCamera>(std::string(rest));
   }
   throw std::runtime_error("camera URI '" + std::string(uri) + "': unknown scheme '" +
                            std::string(scheme) + "', expected one of: " + kKnownSchemes);

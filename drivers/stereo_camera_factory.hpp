@@ -34,7 +34,8 @@ struct CameraOptions {
 };
 
 // Opens a camera backend: "v4l2" (devices from options) or "v4l2:LEFT,RIGHT" /
-// "v4l2:DEVICE" (side by side) overriding them. trigger, when given and its
+// "v4l2:DEVICE" (side by side) overriding them, "shm:NAME", or "replay:DIR" (a recording;
+// a corrupt one throws replay::RecordingError). trigger, when given and its
 // camera_trigger line is configured, is pulsed once per frame. Throws std::runtime_error
 // naming the URI for an unknown scheme or invalid options; the device is opened by start().
 std::unique_ptr<StereoCamera> open_stereo_camera(std::string_view uri, const CameraOptions& options,

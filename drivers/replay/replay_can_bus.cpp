@@ -1,0 +1,73 @@
+// Replaying can.log (see replay_can_bus.hpp).
+#include "drivers/replay/replay_can_bus.hpp"
+
+#include "drivers/candump_log.hpp"
+#include "drivers/replay/recording.hpp"
+
+namespace scooter::drivers::replay {
+
+ReplayCanBus::ReplayCanBus(const std::string& directory) {
+  const Recording recording(directory);
+  start_ns_ = recording.start_time_ns();
+  end_ns_ = recording.end_time_ns();
+  const std::vector<uint8_t> bytes = recording.read_checked("can.log");
+  const std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  if (!text.empty() && text.back() != '\n') {
+    throw RecordingError(recording.where() + "can.log: the last line has no newline (truncated)");
+  }
+  frames_.reserve(recording.can_rx());
+  CandumpRecord record;
+  std::string error;
+  uint64_t line_number = 0;
+  uint64_t tx = 0;
+  size_t begin = 0;
+  while (begin < text.size()) {
+    const size_t end = text.find('\n', begin);
+    const std::string_view line = text.substr(begin, end - begin);
+    begin = end + 1;
+    ++line_number;
+    if (!parse_candump_line(line, record, &error)) {
+      throw RecordingError(recording.where() + "can.log line " + std::to_string(line_number) +
+                           ": " + error + ": '" + std::string(line) + "'");
+    }
+    if (record.direction == CanDirection::kTx) {
+      ++tx;
+      continue;
+    }
+    frames_.push_back(record.frame);
+  }
+  if (frames_.size() != recording.can_rx() || tx != recording.can_tx()) {
+    throw RecordingError(recording.where() + "can.log has " + std::to_string(frames_.size()) +
+                         " received and " + std::to_string(tx) +
+                         " sent frames, the manifest says " + std::to_string(recording.can_rx()) +
+                         " and " + std::to_string(recording.can_tx()));
+  }
+}
+
+void ReplayCanBus::service(int64_t now_ns) {
+  if (!started_) {
+    started_ = true;
+    offset_ns_ = now_ns - start_ns_;
+  }
+  now_ns_ = now_ns;
+}
+
+size_t ReplayCanBus::read(std::span<CanFrame> out) {
+  if (!started_) return 0;
+  size_t n = 0;
+  while (n < out.size() && next_ < frames_.size() &&
+         frames_[next_].timestamp_ns + offset_ns_ <= now_ns_) {
+    out[n] = frames_[next_++];
+    out[n].timestamp_ns += offset_ns_;
+    ++n;
+  }
+  stats_.rx_frames += n;
+  return n;
+}
+
+bool ReplayCanBus::write(const CanFrame&) {
+  ++stats_.tx_frames;
+  return true;
+}
+
+}  // namespace scooter::drivers::replay
