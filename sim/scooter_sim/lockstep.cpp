@@ -11,6 +11,7 @@
 
 #include "app/daemon.hpp"
 #include "app/event_log.hpp"
+#include "app/recording.hpp"
 #include "app/repeat_plan.hpp"
 #include "drivers/mock/can_loopback.hpp"
 #include "estimation/map_file.hpp"
@@ -128,6 +129,11 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
       options.scenario == Scenario::kTeach || options.scenario == Scenario::kTeachRepeat;
   const bool do_repeat =
       options.scenario == Scenario::kRepeat || options.scenario == Scenario::kTeachRepeat;
+  if (!options.record_dir.empty() && options.scenario != Scenario::kTeach) {
+    throw std::runtime_error(
+        "--record records a teach run (--scenario teach): a repeat run is driven by control "
+        "commands and a planner that a recording does not hold");
+  }
   if (options.scenario == Scenario::kRepeat && options.map_file.empty()) {
     throw std::runtime_error("scenario 'repeat' needs --map FILE (a map saved by a teach run)");
   }
@@ -170,8 +176,19 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     throw std::runtime_error("repeat needs the simulated cameras (camera.uri = \"sim\")");
   }
 
+  // --record: the daemon's bus endpoint and camera behind the recorder's decorators.
+  std::unique_ptr<drivers::Recorder> recorder;
+  drivers::CanBus* bus = &daemon_bus;
+  drivers::StereoCamera* daemon_camera = camera.get();
+  if (!options.record_dir.empty()) {
+    recorder =
+        std::make_unique<drivers::Recorder>(app::recorder_options(config, options.record_dir));
+    bus = &recorder->record(daemon_bus);
+    if (camera) daemon_camera = &recorder->record(*camera);
+  }
+
   rt::VirtualClock clock(0);
-  app::DaemonBackends backends{&daemon_bus, nullptr, camera.get(), nullptr};
+  app::DaemonBackends backends{bus, nullptr, daemon_camera, nullptr};
   app::Daemon daemon(daemon_opts, backends, clock);
   // The run starts at its origin: the map is built (and repeated) in the frame of the start.
   estimation::PoseEstimate start;
@@ -210,6 +227,10 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     // The planner's worker runs in real time; lockstep waits for it so a seed gives the
     // same run whatever the machine's speed.
     while (daemon.planner_busy()) std::this_thread::sleep_for(std::chrono::microseconds(200));
+    // Likewise the recorder's writer, so that a run faster than real time drops nothing.
+    while (recorder && !recorder->has_room(daemon_opts.vehicle.max_frames_per_cycle + 8)) {
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
     daemon.step();
     app::DaemonEvent event;
     while (daemon.next_event(event)) {
@@ -290,6 +311,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     for (int cycles = 0; cycles < 3;) {
       if (advance(false, odometry, teach, last_pose)) ++cycles;
     }
+    if (recorder) result.recording = recorder->finish();
     teach.duration_s = static_cast<double>(t) / kNsPerS;
     teach.collisions = plant.collisions();
     finish_phase(teach, error_sum, error_count);

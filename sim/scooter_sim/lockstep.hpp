@@ -12,6 +12,7 @@
 
 #include "app/daemon_options.hpp"
 #include "config/config.hpp"
+#include "drivers/recorder.hpp"
 #include "sim/fault_schedule.hpp"
 #include "sim/plant.hpp"
 #include "sim/renderer.hpp"
@@ -36,6 +37,10 @@ struct LockstepOptions {
   std::string map_file;            // teach: the map is saved here (docs/map-format.md)
   std::vector<FaultEvent> faults;  // injected on this schedule (--fault)
   bool realtime = false;           // pace the virtual clock to the wall clock (--realtime)
+  // Teach only: record what the daemon sees (CAN both ways, the stereo pairs it takes) into
+  // this directory (--record; docs/recording-format.md). Lockstep waits for the writer, so
+  // nothing is dropped. Empty: no recording.
+  std::string record_dir;
   // Tests: called after every daemon cycle of the repeat phase with the simulated time since
   // the repeat began, e.g. to push the scooter off its path. Empty: nothing.
   std::function<void(double repeat_t_s, Plant& plant, app::Daemon& daemon)> repeat_disturbance;
@@ -125,6 +130,7 @@ struct LockstepResult {
   std::vector<StageTiming> stages;
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
+  std::optional<drivers::RecordingCounts> recording;  // --record: what was written
 };
 
 // Progress for the console: phase, travelled distance, simulation time, speed-up.

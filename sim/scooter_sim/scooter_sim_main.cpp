@@ -15,6 +15,7 @@
 #include "rt/log.hpp"
 #include "scooter_version.hpp"
 #include "sim/scooter_sim/lockstep.hpp"
+#include "sim/scooter_sim/replay.hpp"
 #include "sim/scooter_sim/report.hpp"
 #include "sim/scooter_sim/serve.hpp"
 #include "sim/world.hpp"
@@ -31,6 +32,10 @@ scooter::sim::Scenario parse_scenario(const std::string& name) {
   if (name == "teach-repeat") return Scenario::kTeachRepeat;
   return Scenario::kExplore;
 }
+
+struct TrajectoryEnd {
+  double x = 0.0, y = 0.0, theta = 0.0;
+};
 
 }  // namespace
 
@@ -53,6 +58,8 @@ int main(int argc, char** argv) {
   bool serve = false;
   std::string can_uri;
   std::string camera_uri;
+  std::string record_dir;
+  std::string replay_dir;
 
   CLI::App app{
       "scooter-sim: the daemon's stack against a simulated scooter, in lockstep; or, with "
@@ -118,6 +125,13 @@ int main(int argc, char** argv) {
       "--camera shm:scooter &\n"
       "  scooterd --config config/hil.toml --set can.uri=unix:/tmp/can.sock "
       "--set control.socket=/tmp/control.sock");
+  app.add_option("--record", record_dir,
+                 "Record the teach run into this new directory: can.log (candump -L), the "
+                 "frames, their index, the config (docs/recording-format.md)");
+  app.add_option("--replay", replay_dir,
+                 "Replay a recording through the daemon's core (no plant): starts at the "
+                 "--world's start pose, uses the recording's config.toml (--set applies on "
+                 "top), --report and --map as for teach");
   CLI11_PARSE(app, argc, argv);
 
   if (serve) {
@@ -129,7 +143,7 @@ int main(int argc, char** argv) {
                                       seed,       duration_s,
                                       quiet,      {}};
     for (const char* name : {"--gaze", "--map", "--report", "--plot", "--trace", "--timing",
-                             "--fault", "--realtime"}) {
+                             "--fault", "--realtime", "--record", "--replay"}) {
       if (app.count(name) > 0) cl.lockstep_only.emplace_back(name);
     }
     return scooter::sim::serve_main(cl);
@@ -141,6 +155,53 @@ int main(int argc, char** argv) {
 
   scooter::rt::setup_logging(quiet ? spdlog::level::warn : spdlog::level::info,
                              scooter::rt::LogTarget::kStderr);
+  if (!replay_dir.empty()) {
+    for (const char* name : {"--record", "--config", "--scenario", "--seed", "--gaze", "--plot",
+                             "--trace", "--fault", "--realtime", "--duration"}) {
+      if (app.count(name) > 0) {
+        std::fprintf(stderr, "scooter-sim: %s does not apply to --replay\n", name);
+        return kExitUsage;
+      }
+    }
+    try {
+      const scooter::config::Config config = scooter::sim::replay_config(replay_dir, overrides);
+      scooter::sim::WorldOptions world_options;
+      world_options.robot_width_m = config.get_double("robot.width_m");
+      const scooter::sim::World world = scooter::sim::load_world(world_file, world_options);
+      scooter::sim::ReplayOptions options;
+      options.directory = replay_dir;
+      options.map_file = map_file;
+      const auto progress = [quiet](const scooter::sim::Progress& p) {
+        if (!quiet) std::fprintf(stderr, "%s: sim %.1f s\n", p.phase, p.sim_time_s);
+      };
+      const scooter::sim::ReplayResult r =
+          scooter::sim::run_replay(world, config, options, progress);
+      if (!report_file.empty()) {
+        const std::string text = scooter::sim::replay_report_json(world, options, r);
+        scooter::rt::write_file_atomically(
+            report_file, {reinterpret_cast<const uint8_t*>(text.data()), text.size()});
+      }
+      const TrajectoryEnd end =
+          r.trajectory.empty()
+              ? TrajectoryEnd{}
+              : TrajectoryEnd{r.trajectory.back().estimate.x, r.trajectory.back().estimate.y,
+                              r.trajectory.back().estimate.theta};
+      std::printf(
+          "replay %s: %llu cycles, %.1f s, %llu CAN frames, %llu stereo pairs, %llu fixes, "
+          "map %zu points error mean %.3f m, final pose %.3f %.3f %.3f (%.2f s wall)\n",
+          replay_dir.c_str(), static_cast<unsigned long long>(r.cycles), r.duration_s,
+          static_cast<unsigned long long>(r.can_frames),
+          static_cast<unsigned long long>(r.stereo_pairs), static_cast<unsigned long long>(r.fixes),
+          r.map.size(), r.map_error_mean_m, end.x, end.y, end.theta, r.wall_time_s);
+      return 0;
+    } catch (const scooter::config::ConfigError& e) {
+      std::fprintf(stderr, "scooter-sim: %s\n", e.what());
+      return scooter::config::kExitConfig;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "scooter-sim: %s\n", e.what());
+      return kExitFailure;
+    }
+  }
   try {
     scooter::config::ConfigSources sources;
     if (!config_file.empty()) sources.file = config_file;
@@ -156,6 +217,7 @@ int main(int argc, char** argv) {
     options.gaze = gaze;
     options.map_file = map_file;
     options.realtime = realtime;
+    options.record_dir = record_dir;
     for (const std::string& spec : fault_specs) {
       try {
         options.faults.push_back(scooter::sim::parse_fault(spec));
@@ -189,6 +251,17 @@ int main(int argc, char** argv) {
     if (!plot_file.empty()) {
       const std::vector<uint8_t> png = scooter::sim::render_plot(world, result);
       scooter::rt::write_file_atomically(plot_file, png);
+    }
+    if (result.recording) {
+      const auto& c = *result.recording;
+      std::printf(
+          "recorded %s: %llu CAN frames received, %llu sent, %llu pairs (dropped: %llu "
+          "frames, %llu pairs)\n",
+          record_dir.c_str(), static_cast<unsigned long long>(c.can_rx),
+          static_cast<unsigned long long>(c.can_tx),
+          static_cast<unsigned long long>(c.frames_written),
+          static_cast<unsigned long long>(c.can_dropped),
+          static_cast<unsigned long long>(c.frames_dropped));
     }
     const auto& t = result.teach;
     std::printf(
