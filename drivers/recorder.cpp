@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -154,6 +155,19 @@ Recorder::Recorder(RecorderOptions options)
   std::filesystem::create_directories(dir + "/frames", ec);
   if (ec) throw std::runtime_error(quoted + ": cannot create it: " + ec.message());
 
+  if (options_.log_time_offset_ns) {
+    log_offset_ns_ = *options_.log_time_offset_ns;
+  } else {
+    timespec real{}, mono{};
+    ::clock_gettime(CLOCK_REALTIME, &real);
+    ::clock_gettime(CLOCK_MONOTONIC, &mono);
+    const int64_t ns =
+        (real.tv_sec - mono.tv_sec) * 1'000'000'000LL + (real.tv_nsec - mono.tv_nsec);
+    log_offset_ns_ = ns / 1000 * 1000;
+  }
+  if (log_offset_ns_ % 1000 != 0) {
+    throw std::runtime_error(quoted + ": the log time offset must be whole microseconds");
+  }
   {
     StreamFile config(dir, "config.toml");
     config.write(as_bytes(options_.config_toml.data(), options_.config_toml.size()));
@@ -164,6 +178,10 @@ Recorder::Recorder(RecorderOptions options)
   const std::string header = "sequence,timestamp_ns,read_ns,left,right\n";
   index_->write(as_bytes(header.data(), header.size()));
   png_.reserve(1 << 20);
+}
+
+void Recorder::start() {
+  if (writer_.joinable() || finished_) return;
   writer_ = std::thread([this] { run_writer(); });
 }
 
@@ -177,12 +195,14 @@ Recorder::~Recorder() {
 }
 
 CanBus& Recorder::record(CanBus& bus) {
+  if (writer_.joinable()) throw std::runtime_error("recording: record() after start()");
   if (can_) throw std::runtime_error("recording: a CAN bus is already recorded");
   can_.reset(new RecordingCanBus(*this, bus));
   return *can_;
 }
 
 StereoCamera& Recorder::record(StereoCamera& camera) {
+  if (writer_.joinable()) throw std::runtime_error("recording: record() after start()");
   if (camera_) throw std::runtime_error("recording: a camera is already recorded");
   if (camera.width() <= 0 || camera.height() <= 0) {
     throw std::runtime_error("recording: the camera has no image size (" +
@@ -271,7 +291,9 @@ void Recorder::fail(const std::string& what) {
 
 void Recorder::write_can(const CanItem& item) {
   char line[kCandumpLineMax];
-  const size_t n = format_candump_line(item.frame, item.direction, options_.can_interface, line);
+  CanFrame frame = item.frame;
+  frame.timestamp_ns += log_offset_ns_;
+  const size_t n = format_candump_line(frame, item.direction, options_.can_interface, line);
   line[n] = '\n';  // the longest line leaves room for it
   can_log_->write(as_bytes(line, n + 1));
   (item.direction == CanDirection::kRx ? can_rx_ : can_tx_).fetch_add(1, std::memory_order_relaxed);
@@ -343,7 +365,11 @@ RecordingCounts Recorder::finish() {
   finished_ = true;
   taking_.store(false, std::memory_order_relaxed);
   stop_writer_.store(true, std::memory_order_release);
-  if (writer_.joinable()) writer_.join();
+  if (writer_.joinable()) {
+    writer_.join();
+  } else {
+    write_pending();  // never started: write what was queued here
+  }
   final_counts_.can_rx = can_rx_.load();
   final_counts_.can_tx = can_tx_.load();
   final_counts_.can_dropped = can_dropped_.load();
@@ -366,6 +392,7 @@ RecordingCounts Recorder::finish() {
   manifest["start_time_ns"] = start == kNoTime ? 0 : start;
   manifest["end_time_ns"] = last == kNoTime ? 0 : last;
   manifest["can_interface"] = options_.can_interface;
+  manifest["can_log_time_offset_ns"] = log_offset_ns_;
   manifest["frame_width"] = width_;
   manifest["frame_height"] = height_;
   manifest["counts"] = {{"can_rx", final_counts_.can_rx},

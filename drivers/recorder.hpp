@@ -10,6 +10,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -31,6 +32,10 @@ struct RecorderOptions {
   size_t frame_slots = 8;              // stereo pairs waiting for the writer
   int png_compression = 1;             // 0..9 (zlib level; 1 is fast)
   std::string config_toml;             // the effective configuration, written as config.toml
+  // can.log time = the loop's time + this, so that its lines carry wall-clock time as candump
+  // writes them (log2asc prints the date). Unset: CLOCK_REALTIME - CLOCK_MONOTONIC now, in
+  // whole microseconds (the loop's clock is CLOCK_MONOTONIC in scooterd).
+  std::optional<int64_t> log_time_offset_ns;
 };
 
 struct RecordingCounts {
@@ -81,8 +86,7 @@ class RecordingStereoCamera final : public StereoCamera {
 
 class Recorder {
  public:
-  // Creates DIR and DIR/frames, writes config.toml and starts the writer thread. Start-up
-  // only: throws std::runtime_error naming the directory and what failed (exists and is not
+  // Creates DIR and DIR/frames and writes config.toml. Start-up only: throws std::runtime_error naming the directory and what failed (exists and is not
   // empty, cannot be created, bad options).
   explicit Recorder(RecorderOptions options);
   // Finishes if finish() was not called (an error is then only logged).
@@ -94,6 +98,8 @@ class Recorder {
   // The camera's width() and height() size the frame slots.
   CanBus& record(CanBus& bus);
   StereoCamera& record(StereoCamera& camera);
+  // Starts the writer thread (after record()). Until then frames are queued, not written.
+  void start();
 
   // Stops taking frames, lets the writer write what it has, closes and syncs the files and
   // writes manifest.json. Throws std::runtime_error naming the file when writing failed (no
@@ -164,6 +170,7 @@ class Recorder {
   std::string error_;
   uint64_t frame_number_ = 0;
   int width_ = 0, height_ = 0;
+  int64_t log_offset_ns_ = 0;
   std::thread writer_;
   bool finished_ = false;
   RecordingCounts final_counts_;

@@ -56,6 +56,7 @@ Recording::Recording(std::string directory) : directory_(std::move(directory)) {
     }
     start_time_ns_ = m.at("start_time_ns").get<int64_t>();
     end_time_ns_ = m.at("end_time_ns").get<int64_t>();
+    can_log_time_offset_ns_ = m.at("can_log_time_offset_ns").get<int64_t>();
     frame_width_ = m.at("frame_width").get<int>();
     frame_height_ = m.at("frame_height").get<int>();
     const auto& counts = m.at("counts");

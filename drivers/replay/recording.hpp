@@ -31,6 +31,8 @@ class Recording {
   const std::string& directory() const { return directory_; }
   int64_t start_time_ns() const { return start_time_ns_; }
   int64_t end_time_ns() const { return end_time_ns_; }
+  // can.log time - the recorded loop's time.
+  int64_t can_log_time_offset_ns() const { return can_log_time_offset_ns_; }
   int frame_width() const { return frame_width_; }
   int frame_height() const { return frame_height_; }
   uint64_t frames_written() const { return frames_written_; }
@@ -50,6 +52,7 @@ class Recording {
   std::string directory_;
   int64_t start_time_ns_ = 0;
   int64_t end_time_ns_ = 0;
+  int64_t can_log_time_offset_ns_ = 0;
   int frame_width_ = 0;
   int frame_height_ = 0;
   uint64_t frames_written_ = 0;

@@ -34,6 +34,7 @@ ReplayCanBus::ReplayCanBus(const std::string& directory) {
       ++tx;
       continue;
     }
+    record.frame.timestamp_ns -= recording.can_log_time_offset_ns();  // the loop's time
     frames_.push_back(record.frame);
   }
   if (frames_.size() != recording.can_rx() || tx != recording.can_tx()) {

@@ -181,10 +181,15 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
   drivers::CanBus* bus = &daemon_bus;
   drivers::StereoCamera* daemon_camera = camera.get();
   if (!options.record_dir.empty()) {
-    recorder =
-        std::make_unique<drivers::Recorder>(app::recorder_options(config, options.record_dir));
+    drivers::RecorderOptions record = app::recorder_options(config, options.record_dir);
+    // The virtual clock starts at 0: can.log's time stamps count from the wall clock now.
+    const auto wall_us = std::chrono::duration_cast<std::chrono::microseconds>(
+        std::chrono::system_clock::now().time_since_epoch());
+    record.log_time_offset_ns = static_cast<int64_t>(wall_us.count()) * 1000;
+    recorder = std::make_unique<drivers::Recorder>(std::move(record));
     bus = &recorder->record(daemon_bus);
     if (camera) daemon_camera = &recorder->record(*camera);
+    recorder->start();
   }
 
   rt::VirtualClock clock(0);

@@ -76,3 +76,14 @@ scooter_add_gtest(shm_process_test SOURCES shm_process_test.cpp LIBS scooter::dr
 scooter_add_gtest(gpio_debounce_test SOURCES gpio_debounce_test.cpp LIBS scooter::drivers
                   LABELS drivers)
 scooter_add_gtest(drivers_camera_factory_test SOURCES camera_factory_test.cpp LIBS scooter::drivers)
+
+# Recording and replay (DESIGN.md section 11): the recorder's decorators and writer, the
+# replay:DIR backends and their refusal of corrupt recordings, can-utils reading can.log.
+scooter_add_gtest(drivers_recorder_test
+  SOURCES recorder_test.cpp
+  LIBS scooter::drivers scooter_alloc_guard nlohmann_json::nlohmann_json opencv_imgcodecs
+  LABELS unit concurrency)
+scooter_add_gtest(drivers_replay_test
+  SOURCES replay_test.cpp
+  LIBS scooter::drivers nlohmann_json::nlohmann_json opencv_imgcodecs
+  LABELS unit)
