@@ -19,10 +19,12 @@
 #include "app/daemon.hpp"
 #include "app/daemon_options.hpp"
 #include "app/event_log.hpp"
+#include "app/recording.hpp"
 #include "config/config_error.hpp"
 #include "config/loader.hpp"
 #include "drivers/can_bus.hpp"
 #include "drivers/gpio_backend.hpp"
+#include "drivers/recorder.hpp"
 #include "rt/clock.hpp"
 #include "rt/log.hpp"
 #include "rt/rt_setup.hpp"
@@ -43,6 +45,7 @@ struct Arguments {
   std::optional<std::string> check_config;
   bool print_config = false;
   double duration_s = 0.0;
+  std::string record_dir;
 };
 
 scooter::config::Config load(const std::string& file, const std::vector<std::string>& overrides) {
@@ -150,12 +153,29 @@ int run_daemon(const Arguments& args) {
     return kExitSoftware;
   }
 
+  // --record DIR: what the loop reads and writes on the bus goes to DIR through the recorder's
+  // decorator and writer thread (docs/recording-format.md); finished at exit.
+  std::unique_ptr<scooter::drivers::Recorder> recorder;
+  scooter::drivers::CanBus* bus = can.get();
+  if (!args.record_dir.empty()) {
+    try {
+      recorder = std::make_unique<scooter::drivers::Recorder>(
+          scooter::app::recorder_options(config, args.record_dir));
+      bus = &recorder->record(*can);
+      recorder->start();
+    } catch (const std::exception& e) {
+      spdlog::error("--record: {}", e.what());
+      return kExitSoftware;
+    }
+    spdlog::info("recording to {}", args.record_dir);
+  }
+
   auto& signals = scooter::rt::install_signal_handlers();
   scooter::rt::SystemdNotifier notifier;
   scooter::rt::WatchdogPinger watchdog(notifier);
   scooter::rt::MonotonicClock clock;
   scooter::app::DaemonBackends backends;
-  backends.can = can.get();
+  backends.can = bus;
   backends.gpio = gpio.get();
   backends.watchdog = &watchdog;
   scooter::app::Daemon daemon(options, backends, clock);
@@ -209,6 +229,17 @@ int run_daemon(const Arguments& args) {
   supervisor_stop = true;
   supervisor_thread.join();
   control.reset();  // stops serving and removes the socket
+  if (recorder) {
+    try {
+      const scooter::drivers::RecordingCounts c = recorder->finish();
+      spdlog::info(
+          "recorded {}: {} CAN frames received, {} sent, {} pairs; dropped {} frames, {} "
+          "pairs",
+          args.record_dir, c.can_rx, c.can_tx, c.frames_written, c.can_dropped, c.frames_dropped);
+    } catch (const std::exception& e) {
+      spdlog::error("--record: {}", e.what());
+    }
+  }
 
   scooter::rt::ExecutiveStats stats;
   daemon.executive().stats(stats);
@@ -236,6 +267,10 @@ int main(int argc, char** argv) {
   app.add_option("--duration", args.duration_s,
                  "Stop after this many seconds (0: run until signalled)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--record", args.record_dir,
+                 "Record the CAN traffic (candump -L), the frames and the effective config into "
+                 "this new directory; replay it with can.uri = replay:DIR")
+      ->type_name("DIR");
   (void)check;
   CLI11_PARSE(app, argc, argv);
 
