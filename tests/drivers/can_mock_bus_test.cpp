@@ -407,7 +407,7 @@ TEST_F(CanMockBus, FactoryOpensUnixAndNamesWhatIsWrongWithABadUri) {
   std::string e = message("vcan:can0");
   EXPECT_NE(e.find("'vcan:can0'"), std::string::npos) << e;
   EXPECT_NE(e.find("unknown scheme 'vcan'"), std::string::npos) << e;
-  EXPECT_NE(e.find("expected socketcan:IF or unix:PATH"), std::string::npos) << e;
+  EXPECT_NE(e.find("expected socketcan:IF, unix:PATH or replay:DIR"), std::string::npos) << e;
   e = message("unix:");
   EXPECT_NE(e.find("expected a socket path"), std::string::npos) << e;
   e = message("socketcan:");
