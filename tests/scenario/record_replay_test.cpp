@@ -11,6 +11,7 @@
 
 #include "config/loader.hpp"
 #include "drivers/replay/recording.hpp"
+#include "rt/atomic_file.hpp"
 #include "sim/scooter_sim/lockstep.hpp"
 #include "sim/scooter_sim/replay.hpp"
 #include "sim/world.hpp"
@@ -42,6 +43,7 @@ TEST(RecordReplay, ATeachRunReplaysToTheSameTrajectoryAndMapBitForBit) {
   options.scenario = Scenario::kTeach;
   options.seed = 3;
   options.record_dir = dir;
+  options.map_file = (tmp.path / "teach.map").string();
   const LockstepResult recorded = run_lockstep(world, config, options, nullptr);
   const PhaseResult& teach = recorded.teach;
   ASSERT_TRUE(teach.faults.empty()) << teach.faults.front();
@@ -57,6 +59,7 @@ TEST(RecordReplay, ATeachRunReplaysToTheSameTrajectoryAndMapBitForBit) {
   ReplayOptions replay;
   replay.directory = dir;
   replay.step_s = options.plant_dt_s;
+  replay.map_file = (tmp.path / "replay.map").string();
   const ReplayResult replayed = run_replay(world, replay_cfg, replay, nullptr);
 
   // Lockstep samples every cycle of the run but the three after the person lets go (the
@@ -95,6 +98,8 @@ TEST(RecordReplay, ATeachRunReplaysToTheSameTrajectoryAndMapBitForBit) {
   EXPECT_EQ(replayed.fixes_applied, teach.fixes_applied);
   EXPECT_EQ(replayed.map_points_pruned, teach.map_points_pruned);
   EXPECT_EQ(replayed.map_error_mean_m, teach.map_error_mean_m);
+  // The saved map files too (points, viewpoint history, taught path): byte for byte.
+  EXPECT_EQ(rt::read_file(replay.map_file), rt::read_file(options.map_file));
 }
 
 TEST(RecordReplay, RecordingIsRefusedForARepeatRunAndACorruptRecordingIsNotReplayed) {
