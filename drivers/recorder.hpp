@@ -86,8 +86,9 @@ class RecordingStereoCamera final : public StereoCamera {
 
 class Recorder {
  public:
-  // Creates DIR and DIR/frames and writes config.toml. Start-up only: throws std::runtime_error naming the directory and what failed (exists and is not
-  // empty, cannot be created, bad options).
+  // Creates DIR and DIR/frames and writes config.toml. Start-up only: throws
+  // std::runtime_error naming the directory and what failed (exists and is not empty, cannot
+  // be created, bad options).
   explicit Recorder(RecorderOptions options);
   // Finishes if finish() was not called (an error is then only logged).
   ~Recorder();
