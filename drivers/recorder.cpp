@@ -214,8 +214,9 @@ StereoCamera& Recorder::record(StereoCamera& camera) {
   // The slots exist before the writer can see them: the queues' release/acquire publish them.
   slots_.resize(options_.frame_slots);
   for (FrameSlot& s : slots_) {
-    s.left.create(height_, width_, CV_8UC1);
-    s.right.create(height_, width_, CV_8UC1);
+    // Written once now, so that the loop's first copies do not fault the pages in.
+    s.left = cv::Mat::zeros(height_, width_, CV_8UC1);
+    s.right = cv::Mat::zeros(height_, width_, CV_8UC1);
   }
   free_slots_ = std::make_unique<rt::SpscQueue<uint32_t>>(slots_.size());
   filled_slots_ = std::make_unique<rt::SpscQueue<uint32_t>>(slots_.size());

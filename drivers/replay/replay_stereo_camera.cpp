@@ -107,8 +107,8 @@ ReplayStereoCamera::ReplayStereoCamera(const std::string& directory, size_t ring
     }
   }
   for (Slot& s : slots_) {
-    s.left.create(height_, width_, CV_8UC1);
-    s.right.create(height_, width_, CV_8UC1);
+    s.left = cv::Mat::zeros(height_, width_, CV_8UC1);
+    s.right = cv::Mat::zeros(height_, width_, CV_8UC1);
   }
 }
 
