@@ -12,7 +12,7 @@ install(FILES systemd/99-scooterd.rules DESTINATION lib/udev/rules.d)
 
 # Documentation (the unit's Documentation= points at README.md there).
 install(FILES README.md docs/can-protocol.md docs/configuration.md docs/hardware.md
-              docs/map-format.md docs/performance.md
+              docs/map-format.md docs/performance.md docs/recording-format.md
         DESTINATION ${CMAKE_INSTALL_DOCDIR})
 if(EXISTS ${PROJECT_SOURCE_DIR}/docs/testing.md)
   install(FILES docs/testing.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

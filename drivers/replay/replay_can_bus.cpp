@@ -1,6 +1,8 @@
 // Replaying can.log (see replay_can_bus.hpp).
 #include "drivers/replay/replay_can_bus.hpp"
 
+#include <algorithm>
+
 #include "drivers/candump_log.hpp"
 #include "drivers/replay/recording.hpp"
 
@@ -15,7 +17,8 @@ ReplayCanBus::ReplayCanBus(const std::string& directory) {
   if (!text.empty() && text.back() != '\n') {
     throw RecordingError(recording.where() + "can.log: the last line has no newline (truncated)");
   }
-  frames_.reserve(recording.can_rx());
+  // The manifest's count, bounded by what the file can hold (a line is at least 20 bytes).
+  frames_.reserve(std::min<uint64_t>(recording.can_rx(), bytes.size() / 20));
   CandumpRecord record;
   std::string error;
   uint64_t line_number = 0;
