@@ -74,6 +74,17 @@ constexpr KeySpec kSchema[] = {
   real("stereo.sigma_disparity_px", 0.5, 0.01, 10.0, "px", kRestart, "Standard deviation of a disparity measurement"),
   integer("stereo.max_disparity_px", 64, 1, 1024, "px", kRestart, "Largest disparity searched"),
   real("stereo.max_range_m", 6.0, 0.1, 100.0, "m", kRestart, "Object points farther than this are not used"),
+  // Vertical line segments (Moon, Miura, Shirai sec. 3.3-3.4; estimation/vertical_segments.hpp).
+  integer("stereo.segment_min_length_px", 20, 3, 8192, "px", kRestart, "Vertical segments shorter than this many image rows are dropped"),
+  integer("stereo.segment_link_gradient", 40, 1, 1020, "", kRestart, "|Sobel x| an edge pixel needs to be linked into a vertical segment (a local maximum along its row)"),
+  integer("stereo.segment_min_mean_gradient", 80, 1, 1020, "", kRestart, "Mean |Sobel x| over its edge pixels a vertical segment needs to be kept"),
+  real("stereo.segment_max_lean", 0.05, 0.0, 1.0, "px/px", kRestart, "A vertical segment may drift by at most 1 + this x its length columns (edge pixels link within +-1 column from row to row)"),
+  integer("stereo.segment_max_count", 512, 1, 100000, "segments", kRestart, "Vertical segments kept per image (preallocated; more are dropped and counted)"),
+  real("stereo.segment_intensity_tolerance", 20.0, 0.1, 255.0, "grey levels", kRestart, "Segment matching: the grey-level differences beside a pair of segments (the smaller side plus half the larger) cost their sum divided by twice this"),
+  real("stereo.segment_max_match_cost", 1.0, 0.0, 100.0, "", kRestart, "Segment matching: pairs costing more (length, endpoints, side intensities) are not matched"),
+  real("stereo.segment_min_length_similarity", 0.7, 0.0, 1.0, "", kRestart, "Matched segments whose length similarity min/max (Moon et al. Eq. 11) is below this are dropped"),
+
+  integer("stereo.feature_row_step", 2, 1, 8, "rows", kRestart, "Edge features are taken from every n-th image row only (1 = every row); 2 halves the matching time for a few per cent fewer object points (docs/performance.md)"),
 
   text("gpio.backend", "gpiod", "gpiod|mock|mock:NAME", kRestart, "GPIO backend: libgpiod character device, the in-process mock, or a mock shared with a test process (/dev/shm/scooter-gpio-NAME)"),
   text("gpio.estop", "gpiochip0:17", "", kRestart, "E-stop input, active low, edge events, debounced").checked(&is_gpio_line, kGpioForm),
@@ -131,7 +142,7 @@ constexpr KeySpec kSchema[] = {
   real("planning.clearance_cost_range_m", 0.25, 0.0, 5.0, "m", kRestart, "Clearance beyond the enlarged regions at which that extra cost falls to zero"),
   real("planning.heuristic_weight", 1.5, 1.0, 10.0, "", kRestart, "Weight of the Hybrid-A* heuristic (1 = admissible; the shortening pass recovers the length)"),
   integer("planning.max_expansions", 200000, 100, 100000000, "nodes", kRestart, "A search that expands this many nodes ends with limit_reached"),
-  real("planning.time_limit_ms", 2000.0, 0.0, 600000.0, "ms", kRestart, "A search that runs this long ends with limit_reached (0 = no time limit)"),
+  real("planning.time_limit_ms", 10000.0, 0.0, 600000.0, "ms", kRestart, "A search that runs this long (wall clock) ends with limit_reached: a safety net far above planning.max_expansions, which is what bounds a search in lockstep simulation (config/sim.toml sets 0 so a result depends only on its inputs; 0 = no time limit)"),
   integer("planning.max_segments", 256, 4, 100000, "segments", kRestart, "Most lines and arcs in a path (preallocated for the hand-over to the loop)"),
   real("planning.stanley_gain", 2.0, 0.0, 100.0, "1/s", kHup, "Stanley gain k of atan(k e / (v + eps)) on the cross-track error e"),
   real("planning.stanley_softening_m_s", 0.3, 0.01, 10.0, "m/s", kHup, "Stanley softening speed eps, so the correction stays finite at standstill"),
@@ -143,6 +154,8 @@ constexpr KeySpec kSchema[] = {
   real("planning.replan_deviation_m", 0.5, 0.01, 10.0, "m", kHup, "Plan again when the cross-track error exceeds this"),
   real("planning.known_corridor_m", 2.0, 0.0, 1000.0, "m", kRestart, "Repeat plans only through space the teach run saw: its lines of sight, and within this distance of the taught path; the rest counts as an obstacle (a surface stereo could not see, like a plain partition, must not be driven through)"),
   real("planning.replan_lookahead_m", 5.0, 0.1, 100.0, "m", kHup, "Length of the remaining path checked for blocking"),
+  // planner2 (issue 7: narrow passages, determinism)
+  real("planning.goal_escape_m", 1.0, 0.0, 100.0, "m", kRestart, "A goal where the footprint fits only without the margin planning.motion_error_m (the teach run may have stopped that close to something) is approached over this distance without it, as the start is left; 0 = such a goal is refused (goal_in_obstacle)"),
 
   real("head.pan_min_deg", -90.0, -180.0, 180.0, "deg", kRestart, "Right-most pan angle (+ = left)"),
   real("head.pan_max_deg", 90.0, -180.0, 180.0, "deg", kRestart, "Left-most pan angle (+ = left)"),

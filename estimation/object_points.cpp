@@ -46,6 +46,7 @@ ObjectPointExtractor::ObjectPointExtractor(const StereoParams& params) : params_
   selected_.assign(width, -1);
   sum_.assign(width, 0.0);
   count_.assign(width, 0);
+  kept_.assign(width * static_cast<size_t>(params_.camera.height), 0);
 }
 
 void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, double pan_rad,
@@ -55,37 +56,34 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
   std::fill(histogram_.begin(), histogram_.end(), uint16_t{0});
   std::fill(own_.begin(), own_.end(), uint8_t{0});
   const CameraModel& cam = params_.camera;
-  const double fb = cam.focal_px * cam.baseline_m;
 
   // Vote: 3-D point of each match (height from the row), floor and ceiling removed.
-  enum class Fate { kKeep, kInvalid, kFar, kFloor, kCeiling };
   auto fate = [&](const StereoMatch& m) {
-    const double d = static_cast<double>(m.disparity_px);
-    if (!(d > 0.0) || m.x_right < 0 || m.x_right >= cam.width) return Fate::kInvalid;
-    const double z = fb / d;
-    if (z > params_.max_range_m) return Fate::kFar;
-    const double height = params_.camera_height_m - (m.y - cam.cy_px) * z / cam.focal_px;
-    if (height < params_.floor_limit_m) return Fate::kFloor;
-    if (height > params_.ceiling_limit_m) return Fate::kCeiling;
-    return Fate::kKeep;
+    return match_use(params_, m.x_right, m.y, m.disparity_px);
   };
-  for (const StereoMatch& m : matches) {
-    switch (fate(m)) {
-      case Fate::kKeep:
+  // The fate of each match is kept for the second pass (it costs two divisions); a list
+  // longer than any matcher of this image size gives is judged again instead.
+  const bool cached = matches.size() <= kept_.size();
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const StereoMatch& m = matches[i];
+    const MatchUse f = fate(m);
+    if (cached) kept_[i] = f == MatchUse::kVote ? 1 : 0;
+    switch (f) {
+      case MatchUse::kVote:
         break;
-      case Fate::kInvalid:
+      case MatchUse::kInvalid:
         continue;
-      case Fate::kFar:
+      case MatchUse::kBeyondRange:
         ++stats_.beyond_range;
         continue;
-      case Fate::kFloor:
+      case MatchUse::kFloor:
         ++stats_.floor;
         continue;
-      case Fate::kCeiling:
+      case MatchUse::kCeiling:
         ++stats_.ceiling;
         continue;
     }
-    const long bin = std::lround(m.disparity_px);
+    const int bin = round_positive(m.disparity_px);  // > 0: fate() checked it
     if (bin < 0 || bin >= bins_) continue;
     // A match votes in its own column and both neighbours: edge features are sparse
     // along a row (one per edge crossing), so a near surface with coarse texture would
@@ -129,8 +127,9 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
   }
   // The column's disparity is the mean of the sub-pixel disparities of its voters within
   // 1 px of the selected bin.
-  for (const StereoMatch& m : matches) {
-    if (fate(m) != Fate::kKeep) continue;
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const StereoMatch& m = matches[i];
+    if (cached ? kept_[i] == 0 : fate(m) != MatchUse::kVote) continue;
     for (int c = std::max(0, m.x_right - 1); c <= std::min(cam.width - 1, m.x_right + 1); ++c) {
       const auto x = static_cast<size_t>(c);
       if (selected_[x] < 0 || std::abs(static_cast<double>(m.disparity_px) - selected_[x]) > 1.0)
