@@ -188,6 +188,10 @@ constexpr KeySpec kSchema[] = {
 
   real("blackbox.seconds", 10.0, 0.0, 600.0, "s", kRestart, "Cycles kept in the black-box ring and written out on every entry into FAULT or ESTOP; 0 = no black box"),
   integer("blackbox.keep", 5, 1, 1000, "files", kRestart, "Newest black-box files kept in paths.state_dir; older ones are removed"),
+  text("record.can_interface", "can0", "", kRestart, "Interface name written in each line of a recording's can.log (candump -L format), so canplayer can map it").checked(&is_not_empty, "an interface name"),
+  integer("record.can_queue_frames", 4096, 16, 1048576, "frames", kRestart, "CAN frames (both directions) a recording holds for its writer thread; more are dropped and counted"),
+  integer("record.frame_slots", 8, 1, 256, "pairs", kRestart, "Stereo pairs a recording holds for its writer thread (preallocated images); more are dropped and counted"),
+  integer("record.png_compression", 1, 0, 9, "", kRestart, "zlib level of a recording's PNG frames (1: fast, 9: smallest)"),
 };
 
 constexpr SectionSpec kSections[] = {
@@ -209,6 +213,7 @@ constexpr SectionSpec kSections[] = {
   {"control", "The control interface used by scooterctl."},
   {"paths", "Where the daemon keeps its files."},
   {"blackbox", "The black box (DESIGN.md section 10): the last seconds of cycles (time, mode, pose, covariance, commands, health, stage times), written to paths.state_dir as JSON lines on every entry into FAULT or ESTOP (docs/operating.md)."},
+  {"record", "Recordings for replay (`scooterd --record DIR`, docs/recording-format.md)."},
 };
 
 constexpr KeyOrder kKeyOrders[] = {
