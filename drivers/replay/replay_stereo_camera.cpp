@@ -1,14 +1,21 @@
 // Replaying the frames of a recording (see replay_stereo_camera.hpp).
 #include "drivers/replay/replay_stereo_camera.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <opencv2/imgcodecs.hpp>
-#include <regex>
 
 #include "drivers/replay/recording.hpp"
 
 namespace scooter::drivers::replay {
 namespace {
+
+// NNNNNN<suffix>: six or more digits, then "-left.png" or "-right.png".
+bool is_frame_name(std::string_view name, std::string_view suffix) {
+  if (name.size() < 6 + suffix.size() || !name.ends_with(suffix)) return false;
+  const std::string_view digits = name.substr(0, name.size() - suffix.size());
+  return std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
 
 std::vector<std::string_view> split(std::string_view line, char sep) {
   std::vector<std::string_view> out;
@@ -47,7 +54,6 @@ ReplayStereoCamera::ReplayStereoCamera(const std::string& directory, size_t ring
   if (!text.empty() && text.back() != '\n') {
     throw RecordingError(where + ": the last line has no newline (truncated)");
   }
-  const std::regex name_pattern("[0-9]{6,}-(left|right)\\.png");
   uint64_t line_number = 0;
   size_t begin = 0;
   while (begin < text.size()) {
@@ -75,8 +81,7 @@ ReplayStereoCamera::ReplayStereoCamera(const std::string& directory, size_t ring
     e.read_ns = read;
     for (int side = 0; side < 2; ++side) {
       const std::string name(f[3 + side]);
-      if (!std::regex_match(name, name_pattern) ||
-          name.find(side == 0 ? "-left" : "-right") == std::string::npos) {
+      if (!is_frame_name(name, side == 0 ? "-left.png" : "-right.png")) {
         throw RecordingError(at + "bad file name '" + name + "', expected NNNNNN-" +
                              (side == 0 ? "left" : "right") + ".png");
       }

@@ -75,3 +75,16 @@ add_test(NAME FailsafeHil.FloodEstopAndBrokerLossAgainstARunningScooterd
                  ${PROJECT_SOURCE_DIR}/config/hil.toml)
 set_tests_properties(FailsafeHil.FloodEstopAndBrokerLossAgainstARunningScooterd
                      PROPERTIES LABELS "hil" TIMEOUT 300)
+
+# The memory budget of the whole daemon (issue 8 item 8): scooterd's peak RSS from `stats`
+# at 640x480 with a 100k-point map, taught and repeated against scooter-sim --serve.
+add_executable(memory_budget_hil_test memory_budget_hil_test.cpp)
+scooter_target_defaults(memory_budget_hil_test)
+target_link_libraries(memory_budget_hil_test PRIVATE scooter::drivers scooter::estimation
+                      scooter::rt nlohmann_json::nlohmann_json)
+add_dependencies(memory_budget_hil_test scooter-sim scooter-canbus scooterd)
+add_test(NAME MemoryBudgetHil.ScooterdStaysWithin100MBWithA100kPointMapAt640x480
+         COMMAND memory_budget_hil_test $<TARGET_FILE:scooter-canbus> $<TARGET_FILE:scooter-sim>
+                 $<TARGET_FILE:scooterd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(MemoryBudgetHil.ScooterdStaysWithin100MBWithA100kPointMapAt640x480
+                     PROPERTIES LABELS hil TIMEOUT 400)
