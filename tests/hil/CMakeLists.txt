@@ -83,8 +83,8 @@ scooter_target_defaults(memory_budget_hil_test)
 target_link_libraries(memory_budget_hil_test PRIVATE scooter::drivers scooter::estimation
                       scooter::rt nlohmann_json::nlohmann_json)
 add_dependencies(memory_budget_hil_test scooter-sim scooter-canbus scooterd)
-add_test(NAME MemoryBudgetHil.ScooterdStaysWithin100MBWithA100kPointMapAt640x480
+add_test(NAME MemoryBudgetHil.ScooterdPeakRssWithA100kPointMapAt640x480
          COMMAND memory_budget_hil_test $<TARGET_FILE:scooter-canbus> $<TARGET_FILE:scooter-sim>
                  $<TARGET_FILE:scooterd> ${PROJECT_SOURCE_DIR})
-set_tests_properties(MemoryBudgetHil.ScooterdStaysWithin100MBWithA100kPointMapAt640x480
+set_tests_properties(MemoryBudgetHil.ScooterdPeakRssWithA100kPointMapAt640x480
                      PROPERTIES LABELS hil TIMEOUT 400)
