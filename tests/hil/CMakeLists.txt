@@ -87,4 +87,4 @@ add_test(NAME MemoryBudgetHil.ScooterdPeakRssWithA100kPointMapAt640x480
          COMMAND memory_budget_hil_test $<TARGET_FILE:scooter-canbus> $<TARGET_FILE:scooter-sim>
                  $<TARGET_FILE:scooterd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(MemoryBudgetHil.ScooterdPeakRssWithA100kPointMapAt640x480
-                     PROPERTIES LABELS hil TIMEOUT 400)
+                     PROPERTIES LABELS hil TIMEOUT 400 SKIP_RETURN_CODE 77)

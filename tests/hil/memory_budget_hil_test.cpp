@@ -109,6 +109,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s SCOOTER_CANBUS SCOOTER_SIM SCOOTERD SOURCE_DIR\n", argv[0]);
     return 2;
   }
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  // A sanitizer's shadow memory and quarantine make the RSS of its build meaningless.
+  std::printf("skipped: a sanitizer build measures its shadow memory, not scooterd's\n");
+  return 77;
+#endif
   const std::string dir = make_temp_dir("memory-hil");
   Rig rig{argv[1],
           argv[2],
