@@ -4,106 +4,15 @@
 // malformed and oversized requests; checks the daemon is unaffected, goes to FAULT when the
 // ECU falls silent and back to IDLE after a reset; then SIGTERM -> scooterd exits 0.
 // Usage: control_hil_test SCOOTERD SCOOTERCTL SCOOTER_CANBUS HIL_TOML
-#include <fcntl.h>
-#include <poll.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/socket.h>
 #include <sys/stat.h>
-#include <sys/un.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <algorithm>
-#include <atomic>
-#include <chrono>
-#include <cstdio>
-#include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <functional>
-#include <nlohmann/json.hpp>
-#include <optional>
-#include <sstream>
-#include <string>
-#include <thread>
-#include <vector>
 
-#include "drivers/can_bus.hpp"
-#include "drivers/can_protocol.hpp"
-
-extern char** environ;
+#include "tests/hil/hil_support.hpp"
 
 namespace {
 
-using namespace std::chrono_literals;
-using nlohmann::json;
-
-int g_failures = 0;
-
-void check(bool ok, const std::string& what) {
-  std::printf("%s: %s\n", ok ? "ok  " : "FAIL", what.c_str());
-  std::fflush(stdout);
-  if (!ok) ++g_failures;
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-pid_t spawn(const std::vector<std::string>& args, const std::string& out, const std::string& err) {
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out.c_str(),
-                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err.c_str(),
-                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  std::vector<char*> argv;
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  return rc == 0 ? pid : -1;
-}
-
-// Exit status, or -1 when it did not end within the limit (then it is killed).
-int wait_exit(pid_t pid, std::chrono::milliseconds limit) {
-  const auto end = std::chrono::steady_clock::now() + limit;
-  int status = 0;
-  while (std::chrono::steady_clock::now() < end) {
-    if (waitpid(pid, &status, WNOHANG) == pid) {
-      return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    }
-    std::this_thread::sleep_for(5ms);
-  }
-  kill(pid, SIGKILL);
-  waitpid(pid, &status, 0);
-  return -1;
-}
-
-bool connectable(const std::string& path, int type) {
-  const int fd = socket(AF_UNIX, type | SOCK_CLOEXEC, 0);
-  sockaddr_un a{};
-  a.sun_family = AF_UNIX;
-  std::strncpy(a.sun_path, path.c_str(), sizeof(a.sun_path) - 1);
-  const bool ok = connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) == 0;
-  close(fd);
-  return ok;
-}
-
-bool eventually(const std::function<bool()>& done, std::chrono::seconds limit) {
-  const auto end = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < end) {
-    if (done()) return true;
-    std::this_thread::sleep_for(50ms);
-  }
-  return done();
-}
+using namespace scooter::hil;
 
 struct Run {
   int code = -1;
@@ -142,110 +51,6 @@ class Rig {
   std::string dir_;
 };
 
-// A raw connection for requests scooterctl would never send.
-class Raw {
- public:
-  explicit Raw(const std::string& path) {
-    fd_ = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    sockaddr_un a{};
-    a.sun_family = AF_UNIX;
-    std::strncpy(a.sun_path, path.c_str(), sizeof(a.sun_path) - 1);
-    ok_ = connect(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) == 0;
-  }
-  ~Raw() { close(fd_); }
-  bool ok() const { return ok_; }
-  void send_all(const std::string& bytes) {
-    size_t sent = 0;
-    while (sent < bytes.size()) {
-      const ssize_t n = ::send(fd_, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL);
-      if (n <= 0) return;
-      sent += static_cast<size_t>(n);
-    }
-  }
-  // The next reply line, or nullopt at end of file / after 10 s.
-  std::optional<json> line() {
-    const auto end = std::chrono::steady_clock::now() + 10s;
-    while (std::chrono::steady_clock::now() < end) {
-      if (const size_t nl = buffer_.find('\n'); nl != std::string::npos) {
-        json j = json::parse(buffer_.substr(0, nl), nullptr, false);
-        buffer_.erase(0, nl + 1);
-        return j;
-      }
-      pollfd p{fd_, POLLIN, 0};
-      if (poll(&p, 1, 50) <= 0) continue;
-      char chunk[4096];
-      const ssize_t n = recv(fd_, chunk, sizeof(chunk), 0);
-      if (n <= 0) {
-        eof_ = n == 0;
-        return std::nullopt;
-      }
-      buffer_.append(chunk, static_cast<size_t>(n));
-    }
-    return std::nullopt;
-  }
-  bool eof() const { return eof_; }
-
- private:
-  int fd_ = -1;
-  bool ok_ = false;
-  bool eof_ = false;
-  std::string buffer_;
-};
-
-// The vehicle's side: ODOMETRY and HEAD_STATE at 100 Hz while `on`.
-class FakeEcu {
- public:
-  explicit FakeEcu(const std::string& can_path)
-      : bus_(scooter::drivers::open_can_bus("unix:" + can_path)) {
-    thread_ = std::thread([this] { run(); });
-  }
-  ~FakeEcu() {
-    stop_ = true;
-    thread_.join();
-  }
-  void set_on(bool on) { on_ = on; }
-  uint64_t drive_commands() const { return drive_commands_; }
-  uint64_t enabled_drive_commands() const { return enabled_drive_commands_; }
-  bool last_drive_enabled() const { return last_drive_enabled_; }
-
- private:
-  void run() {
-    scooter::drivers::CanEncoder encoder;
-    std::vector<scooter::drivers::CanFrame> rx(64);
-    while (!stop_) {
-      const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                              std::chrono::steady_clock::now().time_since_epoch())
-                              .count();
-      bus_->service(now);
-      const size_t n = bus_->read(rx);
-      for (size_t i = 0; i < n; ++i) {
-        if (rx[i].id != encoder.ids().drive_command) continue;
-        ++drive_commands_;
-        const bool enabled = scooter::drivers::decode_drive_command(rx[i]).enable;
-        last_drive_enabled_ = enabled;
-        if (enabled) ++enabled_drive_commands_;
-      }
-      if (on_) {
-        bus_->write(encoder(scooter::drivers::Odometry{}));
-        bus_->write(encoder(scooter::drivers::HeadState{}));
-      }
-      std::this_thread::sleep_for(10ms);
-    }
-  }
-
-  std::unique_ptr<scooter::drivers::CanBus> bus_;
-  std::thread thread_;
-  std::atomic<bool> stop_{false};
-  std::atomic<bool> on_{true};
-  std::atomic<uint64_t> drive_commands_{0};
-  std::atomic<uint64_t> enabled_drive_commands_{0};
-  std::atomic<bool> last_drive_enabled_{false};
-};
-
-bool contains(const std::string& text, const std::string& part) {
-  return text.find(part) != std::string::npos;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -253,12 +58,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s SCOOTERD SCOOTERCTL SCOOTER_CANBUS HIL_TOML\n", argv[0]);
     return 2;
   }
-  char pattern[] = "/tmp/scooter-control-hil-XXXXXX";
-  if (mkdtemp(pattern) == nullptr) {
-    std::perror("mkdtemp");
-    return 1;
-  }
-  const std::string dir = pattern;
+  const std::string dir = make_temp_dir("control-hil");
   const std::string can_path = dir + "/can.sock";
   Rig rig(argv[2], dir);
 
@@ -404,10 +204,10 @@ int main(int argc, char** argv) {
   kill(broker, SIGTERM);
   wait_exit(broker, 20s);
 
-  if (g_failures != 0) {
+  if (failures() != 0) {
     std::printf("--- scooterd stderr ---\n%s\n", slurp(dir + "/scooterd.err").c_str());
   }
   std::filesystem::remove_all(dir);
-  std::printf("%s\n", g_failures == 0 ? "PASS" : "FAIL");
-  return g_failures == 0 ? 0 : 1;
+  std::printf("%s\n", failures() == 0 ? "PASS" : "FAIL");
+  return failures() == 0 ? 0 : 1;
 }

@@ -111,7 +111,7 @@ inline bool connectable(const std::string& path, int type) {
 }
 
 inline bool eventually(const std::function<bool()>& done, std::chrono::milliseconds limit,
-                       std::chrono::milliseconds poll = 50ms) {
+                       std::chrono::milliseconds poll = 20ms) {
   const auto end = std::chrono::steady_clock::now() + limit;
   while (std::chrono::steady_clock::now() < end) {
     if (done()) return true;

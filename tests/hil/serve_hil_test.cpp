@@ -45,6 +45,7 @@
 #include "drivers/can_bus.hpp"
 #include "drivers/can_protocol.hpp"
 #include "drivers/mock/shm_stereo_camera.hpp"
+#include "tests/hil/hil_support.hpp"
 
 extern char** environ;
 
@@ -53,6 +54,12 @@ namespace {
 using namespace std::chrono_literals;
 using scooter::drivers::CanFrame;
 using scooter::drivers::DriveCommand;
+using scooter::hil::check;
+using scooter::hil::connectable;
+using scooter::hil::eventually;
+using scooter::hil::failures;
+using scooter::hil::monotonic_ns;
+using scooter::hil::slurp;
 
 constexpr int64_t kMs = 1'000'000;
 constexpr double kSpeed = 0.3;             // m/s commanded
@@ -61,32 +68,12 @@ constexpr double kBrakeDecel = 1.5;        // the plant's default brake decelera
 constexpr int64_t kTimeoutNs = 100 * kMs;  // the ECU's command timeout
 constexpr int64_t kMarginNs = 150 * kMs;
 
-int g_failures = 0;
 std::vector<pid_t> g_children;  // started and not yet reaped: killed at the end
-
-void check(bool ok, const std::string& what) {
-  std::printf("%s: %s\n", ok ? "ok  " : "FAIL", what.c_str());
-  std::fflush(stdout);
-  if (!ok) ++g_failures;
-}
 
 std::string ms(int64_t ns) {
   char text[32];
   std::snprintf(text, sizeof(text), "%.0f ms", static_cast<double>(ns) * 1e-6);
   return text;
-}
-
-int64_t now_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 pid_t spawn(const std::vector<std::string>& args, const std::string& out, const std::string& err) {
@@ -129,25 +116,6 @@ int wait_exit(pid_t pid, std::chrono::milliseconds limit) {
   return -1;
 }
 
-bool connectable(const std::string& path, int type) {
-  const int fd = socket(AF_UNIX, type | SOCK_CLOEXEC, 0);
-  sockaddr_un a{};
-  a.sun_family = AF_UNIX;
-  std::strncpy(a.sun_path, path.c_str(), sizeof(a.sun_path) - 1);
-  const bool ok = connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) == 0;
-  close(fd);
-  return ok;
-}
-
-bool eventually(const std::function<bool()>& done, std::chrono::milliseconds limit) {
-  const auto end = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < end) {
-    if (done()) return true;
-    std::this_thread::sleep_for(20ms);
-  }
-  return done();
-}
-
 struct OdometrySample {
   int64_t t_ns = 0;
   scooter::drivers::Odometry odometry;
@@ -167,12 +135,13 @@ class Client {
   void poll() {
     std::array<CanFrame, 64> frames{};
     for (;;) {
-      bus_->service(now_ns());
+      bus_->service(monotonic_ns());
       const size_t n = bus_->read(frames);
       for (size_t i = 0; i < n; ++i) {
         auto r = receiver_.receive(frames[i]);
         if (auto* o = std::get_if<scooter::drivers::Odometry>(&r.message)) {
-          samples.push_back({frames[i].timestamp_ns > 0 ? frames[i].timestamp_ns : now_ns(), *o});
+          samples.push_back(
+              {frames[i].timestamp_ns > 0 ? frames[i].timestamp_ns : monotonic_ns(), *o});
         }
       }
       if (n < frames.size()) break;
@@ -182,15 +151,15 @@ class Client {
   // For `duration_ns`: polls every millisecond and, every 50 ms (20 Hz, absolute times), writes
   // make() when it gives a frame. Returns the send time of the last frame written (or -1).
   int64_t run(int64_t duration_ns, const std::function<std::optional<CanFrame>()>& make) {
-    const int64_t start = now_ns();
+    const int64_t start = monotonic_ns();
     int64_t next_send = start;
     int64_t last_sent = -1;
-    while (now_ns() < start + duration_ns) {
+    while (monotonic_ns() < start + duration_ns) {
       poll();
-      if (make && now_ns() >= next_send) {
+      if (make && monotonic_ns() >= next_send) {
         if (const auto frame = make()) {
           bus_->write(*frame);
-          last_sent = now_ns();
+          last_sent = monotonic_ns();
           ++sent;
         }
         next_send += 50 * kMs;
@@ -285,9 +254,9 @@ FrameCount count_frames(const std::string& name, int64_t duration_ns) {
     return count;
   }
   scooter::drivers::StereoFrame frame;
-  const int64_t end = now_ns() + duration_ns;
-  while (now_ns() < end) {
-    camera.service(now_ns());
+  const int64_t end = monotonic_ns() + duration_ns;
+  while (monotonic_ns() < end) {
+    camera.service(monotonic_ns());
     if (camera.latest(frame)) {
       ++count.frames;
       cv::Scalar mean, stddev;
@@ -383,7 +352,7 @@ int drive_test(const std::string& canbus, const std::string& sim, const std::str
 
   // Valid commands at 20 Hz for 3 s: travel ~ v (T - v / 2a).
   const int64_t drive_ns = 3000 * kMs;
-  const int64_t t0 = now_ns();
+  const int64_t t0 = monotonic_ns();
   const int64_t t_last =
       c.run(drive_ns, [&] { return std::optional<CanFrame>(c.drive(kSpeed, true)); });
   const OdometrySample* end = c.at(t_last);
@@ -416,7 +385,7 @@ int drive_test(const std::string& canbus, const std::string& sim, const std::str
   check(connectable(p.can, SOCK_SEQPACKET), "the external broker's socket is left alone");
   kill(broker, SIGTERM);
   wait_exit(broker, 10s);
-  if (g_failures != 0) std::printf("--- scooter-sim stderr ---\n%s\n", slurp(p.sim_err).c_str());
+  if (failures() != 0) std::printf("--- scooter-sim stderr ---\n%s\n", slurp(p.sim_err).c_str());
   return 0;
 }
 
@@ -435,7 +404,7 @@ int own_broker_test(const std::string& sim, const std::string& src, const Paths&
   check(std::filesystem::exists(p.shm_file()), "the ring exists while it serves");
   stop_sim(pid, p);
   check(!std::filesystem::exists(p.can), "scooter-sim removed the socket of its broker");
-  if (g_failures != 0) std::printf("--- scooter-sim stderr ---\n%s\n", slurp(p.sim_err).c_str());
+  if (failures() != 0) std::printf("--- scooter-sim stderr ---\n%s\n", slurp(p.sim_err).c_str());
   return 0;
 }
 
@@ -456,8 +425,8 @@ class Control {
     if (::send(fd_, line.data(), line.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(line.size())) {
       return std::nullopt;
     }
-    const int64_t end = now_ns() + 5000 * kMs;
-    while (now_ns() < end) {
+    const int64_t end = monotonic_ns() + 5000 * kMs;
+    while (monotonic_ns() < end) {
       if (const size_t nl = buffer_.find('\n'); nl != std::string::npos) {
         auto reply = nlohmann::json::parse(buffer_.substr(0, nl), nullptr, false);
         buffer_.erase(0, nl + 1);
@@ -511,12 +480,12 @@ int scooterd_test(const std::string& canbus, const std::string& sim, const std::
             },
             10s),
         "ODOMETRY on the bus");
-  const int64_t t0 = now_ns();
+  const int64_t t0 = monotonic_ns();
   int64_t next = t0;
   bool refused = false;
-  while (now_ns() < t0 + 3000 * kMs) {
+  while (monotonic_ns() < t0 + 3000 * kMs) {
     c.poll();
-    if (now_ns() >= next) {
+    if (monotonic_ns() >= next) {
       const auto r =
           ctl.request({{"id", ++id}, {"cmd", "teleop"}, {"speed", kSpeed}, {"steering_deg", 0.0}});
       refused = refused || !r || !(*r).value("ok", false);
@@ -533,7 +502,7 @@ int scooterd_test(const std::string& canbus, const std::string& sim, const std::
         "teleop through scooterd drives the simulated scooter: " + std::to_string(travelled) +
             " m in 3 s at 0.3 m/s");
 
-  const int64_t t_kill = now_ns();
+  const int64_t t_kill = monotonic_ns();
   kill(daemon, SIGKILL);
   c.run(1500 * kMs, nullptr);
   check_stop(stop_after(c, t_kill), "kill -9 of scooterd", 0);
@@ -543,7 +512,7 @@ int scooterd_test(const std::string& canbus, const std::string& sim, const std::
   stop_sim(pid, p);
   kill(broker, SIGTERM);
   wait_exit(broker, 10s);
-  if (g_failures != 0) {
+  if (failures() != 0) {
     std::printf("--- scooter-sim stderr ---\n%s\n", slurp(p.sim_err).c_str());
     std::printf("--- scooterd stderr ---\n%s\n", slurp(p.dir + "/scooterd.err").c_str());
   }
@@ -662,7 +631,7 @@ int teach_map_test(const std::string& canbus, const std::string& sim, const std:
   stop_sim(pid, p);
   kill(broker, SIGTERM);
   wait_exit(broker, 10s);
-  if (g_failures != 0) {
+  if (failures() != 0) {
     std::printf("--- scooter-sim stderr ---\n%s\n", slurp(p.sim_err).c_str());
     std::printf("--- scooterd stderr ---\n%s\n", slurp(p.dir + "/scooterd.err").c_str());
     std::printf("--- fresh scooterd stderr ---\n%s\n",
@@ -718,6 +687,6 @@ int main(int argc, char** argv) {
   }
   std::filesystem::remove_all(p.dir);
   std::filesystem::remove(p.shm_file());
-  std::printf("%s\n", g_failures == 0 ? "PASS" : "FAIL");
-  return g_failures == 0 ? 0 : 1;
+  std::printf("%s\n", failures() == 0 ? "PASS" : "FAIL");
+  return failures() == 0 ? 0 : 1;
 }
