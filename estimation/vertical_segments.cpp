@@ -21,6 +21,11 @@
 #include <sstream>
 #include <stdexcept>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define SCOOTER_SEGMENTS_X86 1
+#endif
+
 #include "estimation/object_points.hpp"
 
 namespace scooter::estimation {
@@ -57,6 +62,133 @@ StereoStatus check_pair(const cv::Mat& left, const cv::Mat& right, const CameraM
 std::string describe(const cv::Mat& m) {
   return std::to_string(m.cols) + "x" + std::to_string(m.rows) + " " + cv::typeToString(m.type());
 }
+
+#ifdef SCOOTER_SEGMENTS_X86
+// AVX2 versions of passes 1 and 2 (32 pixels per step); the portable code below (the
+// VerticalSegmentExtractor members of the same names) is the reference they must equal.
+
+__attribute__((target("avx2"))) inline __m256i widen(const uint8_t* p) {
+  return _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+}
+
+__attribute__((target("avx2"))) inline __m256i load8(const int8_t* p) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+}
+
+__attribute__((target("avx2"))) inline __m256i load16(const int16_t* p) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+}
+
+// Sobel x of columns 1 .. w - 2 straight from the three rows: [1 2 1]^T [-1 0 1].
+// Columns 0, 1, w - 2 and w - 1 get 0: edge pixels lie in columns 2 .. w - 3.
+__attribute__((target("avx2"))) void sobel_row_avx2(const uint8_t* above, const uint8_t* row,
+                                                    const uint8_t* below, int w,
+                                                    int16_t* gradient) {
+  int x = 1;
+  for (; x + 17 <= w; x += 16) {
+    const __m256i a = _mm256_sub_epi16(widen(above + x + 1), widen(above + x - 1));
+    const __m256i b = _mm256_sub_epi16(widen(row + x + 1), widen(row + x - 1));
+    const __m256i c = _mm256_sub_epi16(widen(below + x + 1), widen(below + x - 1));
+    const __m256i g = _mm256_add_epi16(_mm256_add_epi16(a, c), _mm256_slli_epi16(b, 1));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(gradient + x), g);
+  }
+  for (; x + 1 < w; ++x) {
+    gradient[x] =
+        static_cast<int16_t>((above[x + 1] - above[x - 1]) + 2 * (row[x + 1] - row[x - 1]) +
+                             (below[x + 1] - below[x - 1]));
+  }
+  gradient[0] = 0;
+  gradient[1] = 0;
+  gradient[w - 2] = 0;
+  gradient[w - 1] = 0;
+}
+
+// Longest same-sign chain ending within a column of x in row r, rising (> 0) or falling.
+__attribute__((target("avx2"))) inline __m256i max3(const int8_t* r) {
+  return _mm256_max_epi8(_mm256_max_epi8(load8(r - 1), load8(r)), load8(r + 1));
+}
+__attribute__((target("avx2"))) inline __m256i min3(const int8_t* r) {
+  return _mm256_min_epi8(_mm256_min_epi8(load8(r - 1), load8(r)), load8(r + 1));
+}
+
+// 1 + the longer of the chains from the next row and across a bridged row (one row more),
+// rising in the first result, falling in the second; saturating int8 arithmetic.
+__attribute__((target("avx2"))) inline void extend_chains(const int8_t* next, const int8_t* bridged,
+                                                          __m256i& rising, __m256i& falling) {
+  const __m256i zero = _mm256_setzero_si256();
+  const __m256i one = _mm256_set1_epi8(1);
+  __m256i r2 = _mm256_max_epi8(max3(bridged), zero);
+  r2 = _mm256_adds_epi8(r2, _mm256_min_epi8(r2, one));
+  rising = _mm256_adds_epi8(_mm256_max_epi8(_mm256_max_epi8(max3(next), zero), r2), one);
+  __m256i f2 = _mm256_max_epi8(_mm256_subs_epi8(zero, min3(bridged)), zero);
+  f2 = _mm256_adds_epi8(f2, _mm256_min_epi8(f2, one));
+  falling = _mm256_adds_epi8(
+      _mm256_max_epi8(_mm256_max_epi8(_mm256_subs_epi8(zero, min3(next)), zero), f2), one);
+}
+
+// Pass 1 for one row: edge pixels (|g| >= link, >= the left neighbour's, > the right one's)
+// and their signed chain lengths from above.
+__attribute__((target("avx2"))) void chain_lengths_down_avx2(const int16_t* gradient,
+                                                             const int8_t* above,
+                                                             const int8_t* above2, int w, int link,
+                                                             int8_t* out) {
+  const __m256i threshold = _mm256_set1_epi16(static_cast<int16_t>(link - 1));
+  const __m256i zero = _mm256_setzero_si256();
+  for (int x = 0; x < w; x += 32) {
+    __m256i edge[2], up[2];
+    for (int half = 0; half < 2; ++half) {
+      const int at = x + 16 * half;
+      const __m256i g = load16(gradient + at);
+      const __m256i m = _mm256_abs_epi16(g);
+      const __m256i before = _mm256_abs_epi16(load16(gradient + at - 1));
+      const __m256i after = _mm256_abs_epi16(load16(gradient + at + 1));
+      edge[half] = _mm256_andnot_si256(
+          _mm256_cmpgt_epi16(before, m),
+          _mm256_and_si256(_mm256_cmpgt_epi16(m, threshold), _mm256_cmpgt_epi16(m, after)));
+      up[half] = _mm256_cmpgt_epi16(g, zero);
+    }
+    // packs works within 128-bit lanes; the permute puts the 32 bytes back in column order.
+    const __m256i is_edge = _mm256_permute4x64_epi64(_mm256_packs_epi16(edge[0], edge[1]), 0xD8);
+    const __m256i rising = _mm256_permute4x64_epi64(_mm256_packs_epi16(up[0], up[1]), 0xD8);
+    __m256i r, f;
+    extend_chains(above + x, above2 + x, r, f);
+    const __m256i chain = _mm256_or_si256(_mm256_and_si256(r, rising),
+                                          _mm256_andnot_si256(rising, _mm256_subs_epi8(zero, f)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + x), _mm256_and_si256(chain, is_edge));
+  }
+}
+
+// Pass 2 for one row: chain lengths from below into `up`, and `down` becomes the kept flags
+// (-1 where the chain through the pixel spans at least `wanted` rows, else 0).
+__attribute__((target("avx2"))) void keep_long_chains_avx2(int8_t* down, const int8_t* below,
+                                                           const int8_t* below2, int w,
+                                                           int8_t wanted, int8_t* up) {
+  const __m256i zero = _mm256_setzero_si256();
+  const __m256i above_wanted = _mm256_set1_epi8(wanted);
+  const __m256i below_wanted = _mm256_set1_epi8(static_cast<int8_t>(-wanted));
+  for (int x = 0; x < w; x += 32) {
+    const __m256i d = load8(down + x);
+    __m256i r, f;
+    extend_chains(below + x, below2 + x, r, f);
+    const __m256i u =
+        _mm256_or_si256(_mm256_and_si256(r, _mm256_cmpgt_epi8(d, zero)),
+                        _mm256_and_si256(_mm256_subs_epi8(zero, f), _mm256_cmpgt_epi8(zero, d)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(up + x), u);
+    const __m256i through = _mm256_adds_epi8(d, u);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(down + x),
+                        _mm256_or_si256(_mm256_cmpgt_epi8(through, above_wanted),
+                                        _mm256_cmpgt_epi8(below_wanted, through)));
+  }
+}
+
+bool cpu_has_avx2() {
+  return __builtin_cpu_supports("avx2") != 0;
+}
+#else
+bool cpu_has_avx2() {
+  return false;
+}
+#endif
 
 }  // namespace
 
@@ -141,17 +273,19 @@ std::string describe_segment_input_problem(const cv::Mat& left, const cv::Mat& r
 // Extraction
 
 VerticalSegmentExtractor::VerticalSegmentExtractor(const CameraModel& camera,
-                                                   const VerticalSegmentParams& params)
+                                                   const VerticalSegmentParams& params,
+                                                   SimdLevel max_level)
     : camera_(camera), params_(params) {
   camera_.validate();
   params_.validate();
+  if (max_level >= SimdLevel::kAvx2 && cpu_has_avx2()) level_ = SimdLevel::kAvx2;
   const auto width = static_cast<size_t>(camera_.width);
   const auto height = static_cast<size_t>(camera_.height);
   stride_ = static_cast<size_t>(camera_.width + 2 * kPad);
   smooth_.assign(stride_, 0);
-  gradient_.assign(stride_, 0);
   magnitude_.assign(stride_, 0);
   chains_.assign(height * stride_, 0);
+  gradients_.assign(height * stride_, 0);
   for (auto& u : up_) u.assign(stride_, 0);
   zero_row_.assign(stride_, 0);
   // Edge pixels of a row are never adjacent (local maxima), so a row holds at most width / 2;
@@ -189,12 +323,11 @@ void VerticalSegmentExtractor::close(const Track& t, std::vector<VerticalSegment
 }
 
 void VerticalSegmentExtractor::sobel_row(const uint8_t* above, const uint8_t* row,
-                                         const uint8_t* below) {
+                                         const uint8_t* below, int16_t* gradient) {
   // Sobel x = [1 2 1]^T (vertical smoothing) times [-1 0 1], and its magnitude; 8 or 16
   // pixels per step with OpenCV's universal intrinsics, the ragged ends in scalar code.
   const int w = camera_.width;
   int16_t* smooth = smooth_.data() + kPad;
-  int16_t* gradient = gradient_.data() + kPad;
   int16_t* magnitude = magnitude_.data() + kPad;
   int x = 0;
 #if CV_SIMD128
@@ -225,17 +358,19 @@ void VerticalSegmentExtractor::sobel_row(const uint8_t* above, const uint8_t* ro
     magnitude[x] = static_cast<int16_t>(std::abs(int{gradient[x]}));
   }
   // Edge pixels lie in columns 2 .. w - 3 (their neighbours have a gradient).
+  gradient[1] = 0;
+  gradient[w - 2] = 0;
   magnitude[1] = 0;
   magnitude[w - 2] = 0;
 }
 
-void VerticalSegmentExtractor::add_pixel(int x, int y, const uint8_t* row) {
+void VerticalSegmentExtractor::add_pixel(int x, int y, const uint8_t* row,
+                                         const int16_t* gradient) {
   const int w = camera_.width;
-  const int16_t* magnitude = magnitude_.data() + kPad;
-  const int g = gradient_[static_cast<size_t>(x + kPad)];
-  const int m = magnitude[x];
-  const int a = magnitude[x - 1];
-  const int c = magnitude[x + 1];
+  const int g = gradient[x];
+  const int m = std::abs(g);
+  const int a = std::abs(int{gradient[x - 1]});
+  const int c = std::abs(int{gradient[x + 1]});
   const int sign_index = g > 0 ? 1 : 0;
 
   // The open segment this pixel continues: same sign (separate rings), within a column, ended
@@ -338,7 +473,7 @@ void VerticalSegmentExtractor::chain_lengths_down(int y) {
   // edge pixels). Each gets 1 + the longest chain of its sign ending within a column of it in
   // the row above, or two rows above (a bridged row counts as one), signed by its sign.
   const int16_t* magnitude = magnitude_.data() + kPad;
-  const int16_t* gradient = gradient_.data() + kPad;
+  const int16_t* gradient = gradient_row(y);
   const int w = camera_.width;
   const auto link = static_cast<int16_t>(params_.link_gradient);
   int8_t* out = chain_row(y);
@@ -451,16 +586,42 @@ int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalS
   out.clear();
   dropped_ = 0;
   const int w = camera_.width, h = camera_.height;
+  const bool avx2 = level_ == SimdLevel::kAvx2;
 
-  // Pass 1, top-down: edge pixels and the longest chain ending at each. Pass 2, bottom-up:
-  // the longest chain starting at each, keeping only pixels on chains of min_length_px rows.
-  // Textured surfaces have edge pixels everywhere but few long vertical chains, so the
-  // linking (pass 3) sees a small part of them; the first two passes are vector code.
+  // Pass 1, top-down: Sobel x (kept for pass 3), edge pixels and the longest chain ending at
+  // each. Pass 2, bottom-up: the longest chain starting at each, keeping only pixels on
+  // chains of min_length_px rows. Textured surfaces have edge pixels everywhere but few long
+  // vertical chains, so the linking (pass 3) sees a small part of them; the first two passes
+  // are vector code.
   for (int y = 1; y + 1 < h; ++y) {
-    sobel_row(grey.ptr<uint8_t>(y - 1), grey.ptr<uint8_t>(y), grey.ptr<uint8_t>(y + 1));
+    int16_t* gradient = gradient_row(y);
+    const uint8_t* above = grey.ptr<uint8_t>(y - 1);
+    const uint8_t* row = grey.ptr<uint8_t>(y);
+    const uint8_t* below = grey.ptr<uint8_t>(y + 1);
+#ifdef SCOOTER_SEGMENTS_X86
+    if (avx2) {
+      sobel_row_avx2(above, row, below, w, gradient);
+      chain_lengths_down_avx2(gradient, chain_row(y - 1),
+                              y >= 2 ? chain_row(y - 2) : zero_row_.data() + kPad, w,
+                              params_.link_gradient, chain_row(y));
+      continue;
+    }
+#endif
+    sobel_row(above, row, below, gradient);
     chain_lengths_down(y);
   }
-  for (int y = h - 2; y >= 1; --y) keep_long_chains(y);
+  if (avx2) {
+#ifdef SCOOTER_SEGMENTS_X86
+    const auto wanted = static_cast<int8_t>(std::min(params_.min_length_px, 126));
+    const int8_t* zero_row = zero_row_.data() + kPad;
+    for (int y = h - 2; y >= 1; --y) {
+      keep_long_chains_avx2(chain_row(y), y + 1 < h - 1 ? up_row(y + 1) : zero_row,
+                            y + 2 < h - 1 ? up_row(y + 2) : zero_row, w, wanted, up_row(y));
+    }
+#endif
+  } else {
+    for (int y = h - 2; y >= 1; --y) keep_long_chains(y);
+  }
 
   // Pass 3, top-down: link the kept edge pixels into segments.
   free_.clear();
@@ -470,30 +631,20 @@ int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalS
   for (auto& list : row_pixels_) list.clear();
   for (int y = 1; y + 1 < h; ++y) {
     const int8_t* kept = chain_row(y);
-    bool any = false;
+    const uint8_t* row = grey.ptr<uint8_t>(y);
+    const int16_t* gradient = gradient_row(y);
+    int x = 0;
 #if CV_SIMD128
-    cv::v_int8x16 seen = cv::v_setzero_s8();
-    for (int x = 0; x < w; x += 16) seen = seen | cv::v_load(kept + x);
-    any = cv::v_check_any(seen);
-#else
-    for (int x = 0; x < w && !any; ++x) any = kept[x] != 0;
-#endif
-    if (any) {
-      const uint8_t* row = grey.ptr<uint8_t>(y);
-      sobel_row(grey.ptr<uint8_t>(y - 1), row, grey.ptr<uint8_t>(y + 1));
-      int x = 0;
-#if CV_SIMD128
-      for (; x < w; x += 16) {
-        for (int bits = cv::v_signmask(cv::v_load(kept + x)); bits != 0; bits &= bits - 1) {
-          add_pixel(x + __builtin_ctz(static_cast<unsigned>(bits)), y, row);
-        }
+    for (; x < w; x += 16) {
+      for (int bits = cv::v_signmask(cv::v_load(kept + x)); bits != 0; bits &= bits - 1) {
+        add_pixel(x + __builtin_ctz(static_cast<unsigned>(bits)), y, row, gradient);
       }
-#else
-      for (; x < w; ++x) {
-        if (kept[x] != 0) add_pixel(x, y, row);
-      }
-#endif
     }
+#else
+    for (; x < w; ++x) {
+      if (kept[x] != 0) add_pixel(x, y, row, gradient);
+    }
+#endif
     end_row(y, y + 2 == h, out);
   }
   std::sort(out.begin(), out.end(), [](const VerticalSegment& p, const VerticalSegment& q) {
@@ -506,11 +657,12 @@ int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalS
 // Matching
 
 VerticalSegmentStereo::VerticalSegmentStereo(const StereoParams& stereo,
-                                             const VerticalSegmentParams& params)
+                                             const VerticalSegmentParams& params,
+                                             SimdLevel max_level)
     : stereo_(stereo),
       params_(params),
-      left_extractor_(stereo.camera, params),
-      right_extractor_(stereo.camera, params) {
+      left_extractor_(stereo.camera, params, max_level),
+      right_extractor_(stereo.camera, params, max_level) {
   stereo_.validate();
   const auto count = static_cast<size_t>(params_.max_count);
   left_.reserve(count);

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "estimation/edge_stereo.hpp"
 #include "estimation/stereo_params.hpp"
 #include "estimation/stereo_pipeline.hpp"
 
@@ -113,12 +114,17 @@ std::string describe_segment_input_problem(const cv::Mat& left, const cv::Mat& r
 class VerticalSegmentExtractor {
  public:
   // Preallocates for camera's image size. Throws std::invalid_argument on bad params.
-  VerticalSegmentExtractor(const CameraModel& camera, const VerticalSegmentParams& params);
+  // max_level kScalar forces the portable code (128-bit universal intrinsics where OpenCV has
+  // them) even where the CPU has AVX2; both give the same segments.
+  VerticalSegmentExtractor(const CameraModel& camera, const VerticalSegmentParams& params,
+                           SimdLevel max_level = SimdLevel::kAvx2);
 
   // grey: CV_8UC1 of the configured size (checked by the caller). Replaces `out` (capacity
   // reserved: max_count) with the image's segments sorted by column. Does not allocate.
   // Returns the number of segments dropped for lack of capacity.
   int extract(const cv::Mat& grey, std::vector<VerticalSegment>& out);
+
+  SimdLevel simd_level() const { return level_; }
 
  private:
   struct Track {
@@ -137,12 +143,12 @@ class VerticalSegmentExtractor {
   static constexpr int kRingRows = 3;  // rows y, y - 1, y - 2
   static constexpr int16_t kNoRow = INT16_MIN;
 
-  static constexpr int kPad = 16;  // zero columns either side of every row buffer
+  static constexpr int kPad = 32;  // zero columns either side of every row buffer
 
-  void sobel_row(const uint8_t* above, const uint8_t* row, const uint8_t* below);
+  void sobel_row(const uint8_t* above, const uint8_t* row, const uint8_t* below, int16_t* gradient);
   void chain_lengths_down(int y);
   void keep_long_chains(int y);
-  void add_pixel(int x, int y, const uint8_t* row);
+  void add_pixel(int x, int y, const uint8_t* row, const int16_t* gradient);
   void end_row(int y, bool last, std::vector<VerticalSegment>& out);
   void close(const Track& t, std::vector<VerticalSegment>& out);
   // Per sign and row of the ring: the track id of the edge pixel in each column, 0 = none
@@ -156,16 +162,21 @@ class VerticalSegmentExtractor {
   int8_t* chain_row(int y) { return chains_.data() + static_cast<size_t>(y) * stride_ + kPad; }
   // Chain lengths from below, three rows rolling.
   int8_t* up_row(int y) { return up_[static_cast<size_t>(y % kRingRows)].data() + kPad; }
+  // Sobel x of row y (pass 1), read again by the linking; 0 in columns 0, 1, w - 2, w - 1.
+  int16_t* gradient_row(int y) {
+    return gradients_.data() + static_cast<size_t>(y) * stride_ + kPad;
+  }
 
   CameraModel camera_;
   VerticalSegmentParams params_;
+  SimdLevel level_ = SimdLevel::kScalar;
   size_t stride_ = 0;  // row buffers: width + 2 kPad
   std::vector<int8_t> chains_;
+  std::vector<int16_t> gradients_;  // height x stride_
   std::vector<int8_t> up_[kRingRows];
   std::vector<int8_t> zero_row_;
-  std::vector<int16_t> smooth_;     // vertical [1 2 1] of the row
-  std::vector<int16_t> gradient_;   // Sobel x of the current row
-  std::vector<int16_t> magnitude_;  // its absolute value
+  std::vector<int16_t> smooth_;     // vertical [1 2 1] of the row (portable code)
+  std::vector<int16_t> magnitude_;  // |Sobel x| of the current row (portable code)
   std::vector<Track> tracks_;       // pool, by id - 1
   std::vector<int16_t> last_row_;   // by id: newest row of the track; kNoRow when free or id 0
   std::vector<int> free_;           // free track ids
@@ -180,8 +191,9 @@ class VerticalSegmentStereo {
  public:
   // stereo: camera, disparity range, head offset, camera height and sigma_disparity_px
   // (sigma_pixel of Moon et al. sec. 2.2). Preallocates everything. Throws
-  // std::invalid_argument on bad params.
-  VerticalSegmentStereo(const StereoParams& stereo, const VerticalSegmentParams& params);
+  // std::invalid_argument on bad params. max_level: as for VerticalSegmentExtractor.
+  VerticalSegmentStereo(const StereoParams& stereo, const VerticalSegmentParams& params,
+                        SimdLevel max_level = SimdLevel::kAvx2);
 
   // left, right: rectified CV_8UC1 images of the configured size. On anything but kOk the
   // results are empty. Never throws; does not allocate.
