@@ -295,8 +295,8 @@ VerticalSegmentExtractor::VerticalSegmentExtractor(const CameraModel& camera,
   tracks_.assign(pool, Track{});
   last_row_.assign(pool + 1, kNoRow);
   free_.reserve(pool);
-  for (auto& ring : ends_) ring.assign(width, 0);
-  for (auto& list : row_pixels_) list.reserve(width);
+  for (auto& ring : ends_) ring.assign(2 * width, 0);
+  for (auto& list : row_pixels_) list.pixels.assign(width, 0);
 }
 
 void VerticalSegmentExtractor::close(const Track& t, std::vector<VerticalSegment>& out) {
@@ -372,22 +372,26 @@ void VerticalSegmentExtractor::add_pixel(int x, int y, const uint8_t* row,
   const int a = std::abs(int{gradient[x - 1]});
   const int c = std::abs(int{gradient[x + 1]});
   const int sign_index = g > 0 ? 1 : 0;
+  const size_t slot =
+      static_cast<size_t>(sign_index) * static_cast<size_t>(w) + static_cast<size_t>(x);
 
-  // The open segment this pixel continues: same sign (separate rings), within a column, ended
-  // in the row above (preferred) or the one before it, and not continued since. last_row_[0]
-  // is kNoRow, so an empty slot (id 0) never qualifies.
+  // The open segment this pixel continues: same sign (separate halves of the ring rows),
+  // within a column, ended in the row above (preferred: x, then x - 1, then x + 1) or the one
+  // before it, and not continued since. Chosen without branches, the lowest priority first so
+  // that a better candidate overrides it. last_row_[0] is kNoRow, so an empty slot (id 0)
+  // never qualifies.
+  const uint16_t* e1 = row_ends_[1] + slot;
+  const uint16_t* e2 = row_ends_[2] + slot;
+  const auto w1 = static_cast<int16_t>(y - 1);
+  const auto w2 = static_cast<int16_t>(y - 2);
+  const int16_t* last_row = last_row_.data();
   int id = 0;
-  for (int gap = 1; gap <= 1 + kMaxGapRows && id == 0; ++gap) {
-    const uint16_t* ends = ring(sign_index, y - gap);
-    const int want = y - gap;
-    const int candidates[3] = {ends[x], ends[x - 1], ends[x + 1]};
-    for (int cand : candidates) {
-      if (last_row_[static_cast<size_t>(cand)] == want) {
-        id = cand;
-        break;
-      }
-    }
-  }
+  id = last_row[e2[1]] == w2 ? e2[1] : id;
+  id = last_row[e2[-1]] == w2 ? e2[-1] : id;
+  id = last_row[e2[0]] == w2 ? e2[0] : id;
+  id = last_row[e1[1]] == w1 ? e1[1] : id;
+  id = last_row[e1[-1]] == w1 ? e1[-1] : id;
+  id = last_row[e1[0]] == w1 ? e1[0] : id;
   const auto y16 = static_cast<int16_t>(y);
   const auto x16 = static_cast<int16_t>(x);
   if (id == 0) {
@@ -418,34 +422,39 @@ void VerticalSegmentExtractor::add_pixel(int x, int y, const uint8_t* row,
   t.sum_left += row[std::max(0, x - kSideOffsetPx)];
   t.sum_right += row[std::min(w - 1, x + kSideOffsetPx)];
   last_row_[static_cast<size_t>(id)] = y16;
-  ring(sign_index, y)[x] = static_cast<uint16_t>(id);
-  row_pixels_[static_cast<size_t>(y % kRingRows)].push_back(
-      static_cast<int16_t>(sign_index ? x : -x - 1));
+  row_ends_[0][slot] = static_cast<uint16_t>(id);
+  *row_list_end_++ = static_cast<uint32_t>(id) << 16 | static_cast<uint32_t>(slot);
+}
+
+void VerticalSegmentExtractor::close_ended(int r, std::vector<VerticalSegment>& out) {
+  const RowList& list = row_pixels_[static_cast<size_t>(r % kRingRows)];
+  for (const uint32_t* e = list.pixels.data(); e != list.pixels.data() + list.count; ++e) {
+    const uint32_t id = *e >> 16;
+    if (last_row_[id] != r) continue;  // continued since
+    close(tracks_[id - 1], out);
+    last_row_[id] = kNoRow;
+    free_.push_back(static_cast<int>(id));
+  }
 }
 
 void VerticalSegmentExtractor::end_row(int y, bool last, std::vector<VerticalSegment>& out) {
+  row_pixels_[static_cast<size_t>(y % kRingRows)].count = static_cast<int>(
+      row_list_end_ - row_pixels_[static_cast<size_t>(y % kRingRows)].pixels.data());
   // Segments whose newest pixel is in row y - 2 missed rows y - 1 and y: more than may be
   // bridged, so they are complete. At the last row every open segment is.
-  for (int r = last ? y : y - 1 - kMaxGapRows; r >= y - 1 - kMaxGapRows && r >= 0; --r) {
-    for (int16_t code : row_pixels_[static_cast<size_t>(r % kRingRows)]) {
-      const int sign_index = code >= 0 ? 1 : 0;
-      const int x = code >= 0 ? code : -code - 1;
-      const int id = ring(sign_index, r)[x];
-      if (last_row_[static_cast<size_t>(id)] != r) continue;  // continued since
-      close(tracks_[static_cast<size_t>(id - 1)], out);
-      last_row_[static_cast<size_t>(id)] = kNoRow;
-      free_.push_back(id);
-    }
+  if (last) {
+    close_ended(y, out);
+    if (y >= 1) close_ended(y - 1, out);
   }
+  if (y < 2) return;
+  close_ended(y - 2, out);
   // Row y - 2's slots are reused by row y + 1: clear the ones it set.
-  if (y >= 2) {
-    auto& list = row_pixels_[static_cast<size_t>((y - 2) % kRingRows)];
-    for (int16_t code : list) {
-      const int sign_index = code >= 0 ? 1 : 0;
-      ring(sign_index, y - 2)[code >= 0 ? code : -code - 1] = 0;
-    }
-    list.clear();
+  RowList& list = row_pixels_[static_cast<size_t>((y - 2) % kRingRows)];
+  uint16_t* ends = ends_[static_cast<size_t>((y - 2) % kRingRows)].data();
+  for (const uint32_t* e = list.pixels.data(); e != list.pixels.data() + list.count; ++e) {
+    ends[*e & 0xFFFFu] = 0;
   }
+  list.count = 0;
 }
 
 namespace {
@@ -628,9 +637,13 @@ int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalS
   for (int id = static_cast<int>(tracks_.size()); id >= 1; --id) free_.push_back(id);
   std::fill(last_row_.begin(), last_row_.end(), kNoRow);
   for (auto& r : ends_) std::fill(r.begin(), r.end(), uint16_t{0});
-  for (auto& list : row_pixels_) list.clear();
+  for (auto& list : row_pixels_) list.count = 0;
   for (int y = 1; y + 1 < h; ++y) {
     const int8_t* kept = chain_row(y);
+    for (int back = 0; back < kRingRows; ++back) {
+      row_ends_[back] = ends_[static_cast<size_t>((y - back + kRingRows) % kRingRows)].data();
+    }
+    row_list_end_ = row_pixels_[static_cast<size_t>(y % kRingRows)].pixels.data();
     const uint8_t* row = grey.ptr<uint8_t>(y);
     const int16_t* gradient = gradient_row(y);
     int x = 0;

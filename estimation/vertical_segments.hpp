@@ -150,13 +150,8 @@ class VerticalSegmentExtractor {
   void keep_long_chains(int y);
   void add_pixel(int x, int y, const uint8_t* row, const int16_t* gradient);
   void end_row(int y, bool last, std::vector<VerticalSegment>& out);
+  void close_ended(int r, std::vector<VerticalSegment>& out);
   void close(const Track& t, std::vector<VerticalSegment>& out);
-  // Per sign and row of the ring: the track id of the edge pixel in each column, 0 = none
-  // (y >= -1: row 1 looks two rows up).
-  uint16_t* ring(int sign_index, int y) {
-    return ends_[static_cast<size_t>(sign_index * kRingRows + (y + kRingRows) % kRingRows)].data();
-  }
-
   // Per row: signed chain lengths of the edge pixels from above (+ rising, - falling), then
   // the kept-pixel flags (-1 kept, 0 not).
   int8_t* chain_row(int y) { return chains_.data() + static_cast<size_t>(y) * stride_ + kPad; }
@@ -180,9 +175,17 @@ class VerticalSegmentExtractor {
   std::vector<Track> tracks_;       // pool, by id - 1
   std::vector<int16_t> last_row_;   // by id: newest row of the track; kNoRow when free or id 0
   std::vector<int> free_;           // free track ids
-  std::vector<uint16_t> ends_[2 * kRingRows];
-  // Edge pixels of each ring row: x for a positive gradient, -x - 1 for a negative one.
-  std::vector<int16_t> row_pixels_[kRingRows];
+  // Per row of the ring: the track id of the edge pixel in each slot (sign_index x width + x),
+  // 0 = none (y >= -1: row 1 looks two rows up).
+  std::vector<uint16_t> ends_[kRingRows];
+  // Edge pixels of each ring row: track id << 16 | slot, in column order.
+  struct RowList {
+    std::vector<uint32_t> pixels;  // width entries (edge pixels are never adjacent)
+    int count = 0;
+  };
+  RowList row_pixels_[kRingRows];
+  uint16_t* row_ends_[kRingRows] = {};  // ring rows of y, y - 1, y - 2 while linking row y
+  uint32_t* row_list_end_ = nullptr;    // next entry of row y's list
   int dropped_ = 0;
 };
 
