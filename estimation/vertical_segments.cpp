@@ -181,6 +181,14 @@ __attribute__((target("avx2"))) void keep_long_chains_avx2(int8_t* down, const i
   }
 }
 
+// Bit i of masks[b] = the sign bit of kept[32 b + i] (pass 3's kept flags are -1 or 0).
+__attribute__((target("avx2"))) void kept_masks_avx2(const int8_t* kept, int blocks,
+                                                     uint32_t* masks) {
+  for (int b = 0; b < blocks; ++b) {
+    masks[b] = static_cast<uint32_t>(_mm256_movemask_epi8(load8(kept + 32 * b)));
+  }
+}
+
 bool cpu_has_avx2() {
   return __builtin_cpu_supports("avx2") != 0;
 }
@@ -297,6 +305,7 @@ VerticalSegmentExtractor::VerticalSegmentExtractor(const CameraModel& camera,
   free_.reserve(pool);
   for (auto& ring : ends_) ring.assign(2 * width, 0);
   for (auto& list : row_pixels_) list.pixels.assign(width, 0);
+  kept_masks_.assign((width + 31) / 32, 0);
 }
 
 void VerticalSegmentExtractor::close(const Track& t, std::vector<VerticalSegment>& out) {
@@ -364,8 +373,10 @@ void VerticalSegmentExtractor::sobel_row(const uint8_t* above, const uint8_t* ro
   magnitude[w - 2] = 0;
 }
 
-void VerticalSegmentExtractor::add_pixel(int x, int y, const uint8_t* row,
-                                         const int16_t* gradient) {
+// Inlined into the linking loop: it runs once per kept edge pixel.
+[[gnu::always_inline]] inline void VerticalSegmentExtractor::add_pixel(int x, int y,
+                                                                       const uint8_t* row,
+                                                                       const int16_t* gradient) {
   const int w = camera_.width;
   const int g = gradient[x];
   const int m = std::abs(g);
@@ -646,18 +657,32 @@ int VerticalSegmentExtractor::extract(const cv::Mat& grey, std::vector<VerticalS
     row_list_end_ = row_pixels_[static_cast<size_t>(y % kRingRows)].pixels.data();
     const uint8_t* row = grey.ptr<uint8_t>(y);
     const int16_t* gradient = gradient_row(y);
-    int x = 0;
+    // The row's kept flags as one bit per column, 32 columns a word; then the set bits.
+    uint32_t* masks = kept_masks_.data();
+    const int blocks = (w + 31) / 32;
+#ifdef SCOOTER_SEGMENTS_X86
+    if (avx2) {
+      kept_masks_avx2(kept, blocks, masks);
+    } else
+#endif
+    {
+      for (int b = 0; b < blocks; ++b) {
+        const int8_t* k = kept + 32 * b;
+        uint32_t bits = 0;
 #if CV_SIMD128
-    for (; x < w; x += 16) {
-      for (int bits = cv::v_signmask(cv::v_load(kept + x)); bits != 0; bits &= bits - 1) {
-        add_pixel(x + __builtin_ctz(static_cast<unsigned>(bits)), y, row, gradient);
+        bits = static_cast<uint32_t>(cv::v_signmask(cv::v_load(k))) |
+               static_cast<uint32_t>(cv::v_signmask(cv::v_load(k + 16))) << 16;
+#else
+        for (int i = 0; i < 32; ++i) bits |= k[i] != 0 ? 1u << i : 0u;
+#endif
+        masks[b] = bits;
       }
     }
-#else
-    for (; x < w; ++x) {
-      if (kept[x] != 0) add_pixel(x, y, row, gradient);
+    for (int b = 0; b < blocks; ++b) {
+      for (uint32_t bits = masks[b]; bits != 0; bits &= bits - 1) {
+        add_pixel(32 * b + __builtin_ctz(bits), y, row, gradient);
+      }
     }
-#endif
     end_row(y, y + 2 == h, out);
   }
   std::sort(out.begin(), out.end(), [](const VerticalSegment& p, const VerticalSegment& q) {
@@ -683,8 +708,12 @@ VerticalSegmentStereo::VerticalSegmentStereo(const StereoParams& stereo,
   matches_.reserve(count);
   // Every segment crosses at least one band row: bands are half a minimum length apart.
   band_step_ = std::max(1, params_.min_length_px / 2);
-  band_left_.reserve(kBandCapacity);
-  band_right_.reserve(kBandCapacity);
+  band_count_ = (stereo_.camera.height - band_step_ / 2 + band_step_ - 1) / band_step_;
+  for (BandLists* lists : {&band_left_, &band_right_}) {
+    lists->members.assign(static_cast<size_t>(band_count_) * kBandCapacity, 0);
+    lists->count.assign(static_cast<size_t>(band_count_), 0);
+    lists->overflow.assign(static_cast<size_t>(band_count_), 0);
+  }
   score_.assign((kBandCapacity + 1) * (kBandCapacity + 1), 0.0f);
   move_.assign((kBandCapacity + 1) * (kBandCapacity + 1), 0);
   band_cost_.assign(kBandCapacity * kBandCapacity, -1.0f);
@@ -727,38 +756,61 @@ void VerticalSegmentStereo::add_vote(int right, int left, float cost) {
   if (weakest->votes == 0) *weakest = Vote{left, 1, cost};
 }
 
-void VerticalSegmentStereo::match_band(int row) {
-  band_left_.clear();
-  band_right_.clear();
-  bool overflow = false;
-  auto gather = [&](const std::vector<VerticalSegment>& segments, std::vector<int>& band) {
-    for (size_t i = 0; i < segments.size(); ++i) {
-      if (segments[i].top_row > row || segments[i].bottom_row < row) continue;
-      if (band.size() >= static_cast<size_t>(kBandCapacity)) {
-        overflow = true;
-        break;
+void VerticalSegmentStereo::fill_bands(const std::vector<VerticalSegment>& segments,
+                                       BandLists& lists) const {
+  // Each segment, in column order, joins the lists of the band rows (band_step_ / 2 +
+  // k band_step_) it crosses; a full list keeps its first kBandCapacity members.
+  std::fill(lists.count.begin(), lists.count.end(), 0);
+  std::fill(lists.overflow.begin(), lists.overflow.end(), uint8_t{0});
+  const int half = band_step_ / 2;
+  for (size_t i = 0; i < segments.size(); ++i) {
+    const int top = segments[i].top_row - half, bottom = segments[i].bottom_row - half;
+    if (bottom < 0) continue;
+    const int first = top <= 0 ? 0 : (top + band_step_ - 1) / band_step_;
+    const int last = std::min(bottom / band_step_, band_count_ - 1);
+    for (int k = first; k <= last; ++k) {
+      int& count = lists.count[static_cast<size_t>(k)];
+      if (count >= kBandCapacity) {
+        lists.overflow[static_cast<size_t>(k)] = 1;
+        continue;
       }
-      band.push_back(static_cast<int>(i));
+      lists.members[static_cast<size_t>(k) * kBandCapacity + static_cast<size_t>(count++)] =
+          static_cast<int>(i);
     }
-  };
-  gather(left_, band_left_);
-  gather(right_, band_right_);
-  if (overflow) ++stats_.band_overflows;
-  if (band_left_.empty() || band_right_.empty()) return;
+  }
+}
+
+void VerticalSegmentStereo::match_band(int band) {
+  const auto k = static_cast<size_t>(band);
+  if (band_left_.overflow[k] || band_right_.overflow[k]) ++stats_.band_overflows;
+  const int n = band_right_.count[k];
+  const int m = band_left_.count[k];
+  if (n == 0 || m == 0) return;
   ++stats_.bands;
+  const int* band_right = band_right_.members.data() + k * kBandCapacity;
+  const int* band_left = band_left_.members.data() + k * kBandCapacity;
 
   // Order-preserving assignment by dynamic programming (the segment-based DP matching cited
   // in sec. 3.3): score(i, j) is the best total reward of the first i right and j left
   // segments; a valid pair rewards 1 + max_cost - cost, so more matches win over fewer
   // slightly better ones, and among as many the cheaper set wins.
-  const int n = static_cast<int>(band_right_.size());
-  const int m = static_cast<int>(band_left_.size());
   const int stride = m + 1;
   const auto reward_base = static_cast<float>(1.0 + params_.max_match_cost);
-  for (int i = 0; i < n; ++i) {
-    const VerticalSegment& r = right_[static_cast<size_t>(band_right_[static_cast<size_t>(i)])];
-    for (int j = 0; j < m; ++j) {
-      const VerticalSegment& l = left_[static_cast<size_t>(band_left_[static_cast<size_t>(j)])];
+  // Pair costs only within the disparity range: both lists are in column order, so the left
+  // partners a right segment may have are a window [lo, hi) that moves right with it.
+  const double min_d = stereo_.min_disparity_px - 0.5, max_d = stereo_.max_disparity_px + 0.5;
+  std::fill(band_cost_.begin(), band_cost_.begin() + static_cast<long>(n) * m, -1.0f);
+  for (int i = 0, lo = 0, hi = 0; i < n; ++i) {
+    const VerticalSegment& r = right_[static_cast<size_t>(band_right[i])];
+    const auto column = static_cast<double>(r.column_px);
+    auto left_column = [&](int j) {
+      return static_cast<double>(left_[static_cast<size_t>(band_left[j])].column_px);
+    };
+    while (lo < m && left_column(lo) - column < min_d) ++lo;
+    hi = std::max(hi, lo);
+    while (hi < m && left_column(hi) - column <= max_d) ++hi;
+    for (int j = lo; j < hi; ++j) {
+      const VerticalSegment& l = left_[static_cast<size_t>(band_left[j])];
       band_cost_[static_cast<size_t>(i * m + j)] = static_cast<float>(pair_cost(l, r));
     }
   }
@@ -788,7 +840,7 @@ void VerticalSegmentStereo::match_band(int row) {
   for (int i = n, j = m; i > 0 && j > 0;) {
     const uint8_t move = move_[static_cast<size_t>(i * stride + j)];
     if (move == 2) {
-      add_vote(band_right_[static_cast<size_t>(i - 1)], band_left_[static_cast<size_t>(j - 1)],
+      add_vote(band_right[i - 1], band_left[j - 1],
                band_cost_[static_cast<size_t>((i - 1) * m + (j - 1))]);
       --i;
       --j;
@@ -906,9 +958,9 @@ StereoStatus VerticalSegmentStereo::process(const cv::Mat& left, const cv::Mat& 
   stats_.right_segments = static_cast<int>(right_.size());
   std::fill(votes_.begin(), votes_.begin() + static_cast<long>(right_.size() * kVoteSlots), Vote{});
   if (!left_.empty() && !right_.empty()) {
-    for (int row = band_step_ / 2; row < stereo_.camera.height; row += band_step_) {
-      match_band(row);
-    }
+    fill_bands(left_, band_left_);
+    fill_bands(right_, band_right_);
+    for (int band = 0; band < band_count_; ++band) match_band(band);
   }
   resolve(pan_rad);
   return StereoStatus::kOk;

@@ -186,6 +186,7 @@ class VerticalSegmentExtractor {
   RowList row_pixels_[kRingRows];
   uint16_t* row_ends_[kRingRows] = {};  // ring rows of y, y - 1, y - 2 while linking row y
   uint32_t* row_list_end_ = nullptr;    // next entry of row y's list
+  std::vector<uint32_t> kept_masks_;    // row y's kept pixels, one bit per column
   int dropped_ = 0;
 };
 
@@ -222,7 +223,15 @@ class VerticalSegmentStereo {
   static constexpr int kVoteSlots = 3;
   static constexpr int kBandCapacity = 128;  // segments per image in one DP band
 
-  void match_band(int row);
+  // Per band row: the indices of the segments crossing it, in column order.
+  struct BandLists {
+    std::vector<int> members;  // band_count_ x kBandCapacity
+    std::vector<int> count;
+    std::vector<uint8_t> overflow;  // more segments crossed it than it holds
+  };
+
+  void fill_bands(const std::vector<VerticalSegment>& segments, BandLists& lists) const;
+  void match_band(int band);
   void add_vote(int right, int left, float cost);
   void resolve(double pan_rad);
   int shared_bands(const VerticalSegment& a, const VerticalSegment& b) const;
@@ -237,8 +246,9 @@ class VerticalSegmentStereo {
   SegmentStats stats_;
 
   int band_step_ = 1;
-  std::vector<int> band_left_;  // indices of left segments crossing the band's row
-  std::vector<int> band_right_;
+  int band_count_ = 0;
+  BandLists band_left_;
+  BandLists band_right_;
   std::vector<float> score_;      // (n+1) x (m+1) DP table
   std::vector<uint8_t> move_;     // traceback: 0 skip right, 1 skip left, 2 match
   std::vector<float> band_cost_;  // n x m pair costs
