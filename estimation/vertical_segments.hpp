@@ -209,6 +209,7 @@ class VerticalSegmentStereo {
   const SegmentStats& stats() const { return stats_; }
   const StereoParams& stereo_params() const { return stereo_; }
   const VerticalSegmentParams& params() const { return params_; }
+  SimdLevel simd_level() const { return left_extractor_.simd_level(); }
 
   // The matching cost of two segments (their order aside), or a negative value where they
   // cannot match (signs differ, disparity outside the range, cost above max_match_cost).

@@ -304,6 +304,81 @@ TEST(VerticalSegmentStereo, LengthSimilarityFilterDropsAPartlyHiddenSegment) {
   for (const SegmentMatch& m : lenient.matches()) EXPECT_NEAR(m.length_similarity, 0.47f, 0.03f);
 }
 
+TEST(VerticalSegmentStereo, PairsOnlyWithinAMinimumAndMaximumDisparity) {
+  StereoParams sp = small_stereo();
+  sp.min_disparity_px = 10;
+  sp.max_disparity_px = 20;
+  VerticalSegmentStereo stereo(sp, VerticalSegmentParams{});
+  // Three alike bars far apart, seen at disparities 6 (below the range), 15 and 26 (above).
+  const cv::Mat right = draw(
+      sp.camera,
+      {{30.0, 50.0, 40, 200, 200}, {130.0, 150.0, 40, 200, 200}, {230.0, 250.0, 40, 200, 200}});
+  const cv::Mat left = draw(
+      sp.camera,
+      {{36.0, 56.0, 40, 200, 200}, {145.0, 165.0, 40, 200, 200}, {256.0, 276.0, 40, 200, 200}});
+  ASSERT_EQ(stereo.process(left, right, 0.0), StereoStatus::kOk);
+  EXPECT_EQ(stereo.stats().right_segments, 6);
+  ASSERT_EQ(stereo.matches().size(), 2u);  // both edges of the middle bar
+  for (const SegmentMatch& m : stereo.matches()) EXPECT_NEAR(m.disparity_px, 15.0f, 0.1f);
+}
+
+// The AVX2 passes must find exactly what the portable code finds: same segments, same
+// matches, to the last bit, on textured, boxy and noise images, and on an image whose width
+// is no multiple of the vector width.
+TEST(VerticalSegmentStereo, VectorCodeGivesExactlyThePortableCodesResults) {
+  StereoParams ragged = small_stereo();
+  ragged.camera.width = 333;
+  ragged.camera.height = 251;
+  ragged.camera.cx_px = 166.0;
+  ragged.camera.cy_px = 125.0;
+  for (const StereoParams& sp : {small_stereo(), ragged}) {
+    VerticalSegmentStereo vector_code(sp, VerticalSegmentParams{}, SimdLevel::kAvx2);
+    VerticalSegmentStereo portable(sp, VerticalSegmentParams{}, SimdLevel::kScalar);
+    if (vector_code.simd_level() != SimdLevel::kAvx2) GTEST_SKIP() << "this CPU has no AVX2";
+    ASSERT_EQ(portable.simd_level(), SimdLevel::kScalar);
+    std::vector<testing::RenderedPair> pairs;
+    pairs.push_back(testing::render(testing::random_room(3, sp.camera_height_m), sp.camera));
+    pairs.push_back(testing::render(testing::box_room(2, sp.camera_height_m), sp.camera));
+    testing::RenderedPair noise;
+    noise.left = cv::Mat(sp.camera.height, sp.camera.width, CV_8UC1);
+    noise.right = noise.left.clone();
+    cv::RNG rng(9);
+    rng.fill(noise.left, cv::RNG::UNIFORM, 0, 256);
+    rng.fill(noise.right, cv::RNG::UNIFORM, 0, 256);
+    pairs.push_back(noise);
+    for (size_t k = 0; k < pairs.size(); ++k) {
+      SCOPED_TRACE("pair " + std::to_string(k) + ", " + std::to_string(sp.camera.width) + "x" +
+                   std::to_string(sp.camera.height));
+      ASSERT_EQ(vector_code.process(pairs[k].left, pairs[k].right, 0.1), StereoStatus::kOk);
+      ASSERT_EQ(portable.process(pairs[k].left, pairs[k].right, 0.1), StereoStatus::kOk);
+      EXPECT_GT(vector_code.stats().right_segments, 3);
+      for (int side = 0; side < 2; ++side) {
+        const auto& a = side ? vector_code.right_segments() : vector_code.left_segments();
+        const auto& b = side ? portable.right_segments() : portable.left_segments();
+        ASSERT_EQ(a.size(), b.size()) << (side ? "right" : "left");
+        for (size_t i = 0; i < a.size(); ++i) {
+          EXPECT_EQ(a[i].top_row, b[i].top_row) << i;
+          EXPECT_EQ(a[i].bottom_row, b[i].bottom_row) << i;
+          EXPECT_EQ(a[i].sign, b[i].sign) << i;
+          EXPECT_EQ(a[i].column_px, b[i].column_px) << i;
+          EXPECT_EQ(a[i].mean_gradient, b[i].mean_gradient) << i;
+          EXPECT_EQ(a[i].left_intensity, b[i].left_intensity) << i;
+          EXPECT_EQ(a[i].right_intensity, b[i].right_intensity) << i;
+        }
+      }
+      ASSERT_EQ(vector_code.matches().size(), portable.matches().size());
+      for (size_t i = 0; i < vector_code.matches().size(); ++i) {
+        const SegmentMatch& a = vector_code.matches()[i];
+        const SegmentMatch& b = portable.matches()[i];
+        EXPECT_EQ(a.left, b.left) << i;
+        EXPECT_EQ(a.right, b.right) << i;
+        EXPECT_EQ(a.cost, b.cost) << i;
+        EXPECT_EQ(a.position, b.position) << i;
+      }
+    }
+  }
+}
+
 TEST(VerticalSegmentStereo, BoxEdgesAndDoorFramesLieAtTheirTruePositionWithinThreeSigma) {
   StereoParams sp = small_stereo();
   sp.head_offset_m = Eigen::Vector2d(0.25, -0.05);
