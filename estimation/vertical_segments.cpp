@@ -6,8 +6,10 @@
 // row (one missing row bridged, so sensor noise does not cut a long edge in two). Pass 2
 // (bottom-up, vector code): the same from below, keeping only pixels on chains of at least the
 // minimum length; textured surfaces have edge pixels everywhere but few long vertical chains.
-// Pass 3 (top-down): the kept pixels are linked into segments, each continuing the open
-// segment that ended within one column of it. Matching is dynamic programming over
+// Both passes run as AVX2 where the CPU has it (32 pixels a step), else as portable code with
+// the same results. Pass 3 (top-down): the kept pixels are linked into segments, each
+// continuing the open segment that ended within one column of it, chosen without branches
+// (the candidates' order is unpredictable on texture). Matching is dynamic programming over
 // horizontal bands: every band row takes the segments of both images that cross it, in column
 // order, and finds the order-preserving assignment of least cost; a pair is matched when it
 // wins the majority of the bands both segments cross.

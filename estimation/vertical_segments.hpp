@@ -178,7 +178,8 @@ class VerticalSegmentExtractor {
   // Per row of the ring: the track id of the edge pixel in each slot (sign_index x width + x),
   // 0 = none (y >= -1: row 1 looks two rows up).
   std::vector<uint16_t> ends_[kRingRows];
-  // Edge pixels of each ring row: track id << 16 | slot, in column order.
+  // Edge pixels of each ring row: track id << 16 | slot, in column order (ids and slots are
+  // below 2 x 8192 + 3, the widest camera.width allowed).
   struct RowList {
     std::vector<uint32_t> pixels;  // width entries (edge pixels are never adjacent)
     int count = 0;
