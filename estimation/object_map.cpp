@@ -41,6 +41,14 @@ double mahalanobis_squared(const Eigen::Vector2d& d, const Eigen::Matrix2d& cov)
          det;
 }
 
+std::array<float, 2> to_float(const Eigen::Vector2d& v) {
+  return {static_cast<float>(v.x()), static_cast<float>(v.y())};
+}
+
+Eigen::Vector2d to_double(const std::array<float, 2>& v) {
+  return {static_cast<double>(v[0]), static_cast<double>(v[1])};
+}
+
 void require(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument("object map: " + what);
 }
@@ -86,6 +94,8 @@ ObjectMap::ObjectMap(const MapParams& params) : params_(params) {
   seen_.resize(params.max_points_per_observation);
   clear();
 }
+
+static_assert(sizeof(MapPoint) <= 64, "a map point is 64 bytes");
 
 void ObjectMap::clear() {
   std::fill(buckets_.begin(), buckets_.end(), -1);
@@ -146,9 +156,11 @@ std::optional<PointId> ObjectMap::add(const MapPoint& point) {
   slot.confirmed_in = observation_;
   slot.seen_in = 0;
   slot.misses = 0;
-  slot.found_from = camera_;
-  slot.found_at = point.position;
-  slot.found_covariance = point.covariance;
+  slot.found_from = to_float(camera_);
+  slot.found_at = to_float(point.position);
+  slot.found_covariance = {static_cast<float>(point.covariance(0, 0)),
+                           static_cast<float>(point.covariance(0, 1)),
+                           static_cast<float>(point.covariance(1, 1))};
   link(s);
   ++size_;
   max_point_variance_ =
@@ -235,13 +247,16 @@ bool ObjectMap::try_fuse(const Eigen::Vector2d& xo, const Eigen::Matrix2d& cov_o
   slot.point.covariance = 0.5 * (fused + fused.transpose());
   ++slot.point.observations;
   // Seen again from elsewhere, and still where it was first found: a real surface point.
-  if (slot.point.tentative &&
-      (camera_ - slot.found_from).squaredNorm() >=
-          params_.verify_baseline_m * params_.verify_baseline_m &&
-      mahalanobis_squared(slot.point.position - slot.found_at, slot.found_covariance) <=
-          params_.gate_chi2) {
-    slot.point.tentative = false;
-    ++stats.verified;
+  if (slot.point.tentative && (camera_ - to_double(slot.found_from)).squaredNorm() >=
+                                  params_.verify_baseline_m * params_.verify_baseline_m) {
+    Eigen::Matrix2d first_gate;
+    first_gate << slot.found_covariance[0], slot.found_covariance[1], slot.found_covariance[1],
+        slot.found_covariance[2];
+    if (mahalanobis_squared(slot.point.position - to_double(slot.found_at), first_gate) <=
+        params_.gate_chi2) {
+      slot.point.tentative = false;
+      ++stats.verified;
+    }
   }
   if (cell_of(slot.point.position.x()) != slot.cell_x ||
       cell_of(slot.point.position.y()) != slot.cell_y) {
@@ -348,7 +363,7 @@ IntegrationStats ObjectMap::integrate(const StereoObservation& observation,
     stats.rejected_pose = true;
     return stats;
   }
-  ++observation_;
+  if (++observation_ == 0) observation_ = 1;  // 0 is "never" for seen_in
   const double c = std::cos(pose.mean.z()), s = std::sin(pose.mean.z());
   Eigen::Matrix2d rot;
   rot << c, -s, s, c;

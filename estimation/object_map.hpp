@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -90,6 +91,11 @@ class ObjectMap {
   std::size_t size() const { return size_; }
   std::size_t capacity() const { return slots_.size(); }
   const MapParams& params() const { return params_; }
+  // What the map allocated at construction (slots, grid hash, seen ids), in bytes.
+  std::size_t memory_bytes() const {
+    return slots_.capacity() * sizeof(Slot) + buckets_.capacity() * sizeof(int32_t) +
+           seen_.capacity() * sizeof(PointId);
+  }
 
   // Visits every point (in slot order) as fn(PointId, const MapPoint&).
   template <class Fn>
@@ -120,21 +126,28 @@ class ObjectMap {
   }
 
  private:
+  // 128 bytes a point (issue 8's memory budget): the point itself in double, since the
+  // fusion (Eq. 9-10) and the gates work on it; observation numbers in 32 bits (wrapping after
+  // 2^32 observations, over six years at 20 Hz, only makes one observation treat a point as
+  // its own); the first-gate data of a tentative point in float, since it is only compared
+  // against the verification thresholds.
   struct Slot {
     MapPoint point;
     int32_t cell_x = 0, cell_y = 0;
     int32_t next = -1, prev = -1;  // bucket list, or free list (next only)
     uint32_t generation = 0;
-    uint64_t created_in = 0;    // observation that created it
-    uint64_t confirmed_in = 0;  // last observation that corresponded to it
-    uint64_t seen_in = 0;       // last observation that listed it in last_seen()
+    uint32_t created_in = 0;    // observation that created it
+    uint32_t confirmed_in = 0;  // last observation that corresponded to it
+    uint32_t seen_in = 0;       // last observation that listed it in last_seen()
     uint16_t misses = 0;
     bool live = false;
-    // Where a tentative point was found from, and where it was then (its first gate).
-    Eigen::Vector2d found_from = Eigen::Vector2d::Zero();
-    Eigen::Vector2d found_at = Eigen::Vector2d::Zero();
-    Eigen::Matrix2d found_covariance = Eigen::Matrix2d::Zero();
+    // Where a tentative point was found from, and where it was then (its first gate):
+    // x, y of each, and the covariance's xx, xy, yy.
+    std::array<float, 2> found_from{};
+    std::array<float, 2> found_at{};
+    std::array<float, 3> found_covariance{};
   };
+  static_assert(sizeof(Slot) <= 128, "a map slot is 128 bytes (issue 8's memory budget)");
 
   int32_t cell_of(double v) const;
   std::size_t bucket_of(int32_t cx, int32_t cy) const;
@@ -157,7 +170,7 @@ class ObjectMap {
   std::size_t bucket_mask_;
   int32_t free_head_ = -1;
   std::size_t size_ = 0;
-  uint64_t observation_ = 0;
+  uint32_t observation_ = 0;         // never 0 once one was integrated (0: never seen)
   double max_point_variance_ = 0.0;  // largest eigenvalue of any point ever inserted
   Eigen::Vector2d camera_ = Eigen::Vector2d::Zero();  // this observation's camera, world
   std::vector<PointId> seen_;
