@@ -1,6 +1,9 @@
 // Maps configuration keys onto the daemon's option structs (see daemon_options.hpp).
 #include "app/daemon_options.hpp"
 
+#include <fmt/format.h>
+
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -116,6 +119,23 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.map.delete_after_misses = static_cast<int>(c.get_int("map.delete_after_misses"));
   o.map.verify_baseline_m = c.get_double("map.verify_baseline_m");
   o.map.max_integration_range_m = c.get_double("map.max_integration_range_m");
+  o.viewpoints.capacity = static_cast<std::size_t>(c.get_int("map.history_viewpoints"));
+  {
+    // Point ids over all viewpoints: map.capacity x the sightings per point, and never more
+    // than every viewpoint listing as many points as an observation may.
+    const auto per_point = static_cast<std::size_t>(c.get_int("map.history_ids_per_point"));
+    const std::size_t ids = std::min(o.map.capacity * per_point,
+                                     o.viewpoints.capacity * o.map.max_points_per_observation);
+    constexpr std::size_t kMaxIds = std::size_t{1} << 31;
+    if (ids > kMaxIds) {
+      throw config::ConfigError(
+          "map.history_ids_per_point", 0, "map.history_ids_per_point",
+          fmt::format("the viewpoint history would store {} point ids (map.capacity {} x {} per "
+                      "point): expected at most {}",
+                      ids, o.map.capacity, per_point, kMaxIds));
+    }
+    o.viewpoints.id_capacity = ids;
+  }
   const std::string method = c.get_string("localization.method");
   o.localization = method == "reset" ? LocalizationMethod::kReset
                    : method == "off" ? LocalizationMethod::kOff

@@ -112,6 +112,10 @@ constexpr KeySpec kSchema[] = {
   integer("map.delete_after_misses", 5, 1, 1000, "observations", kRestart, "A point missed by this many consecutive observations that should have seen it is deleted"),
   real("map.verify_baseline_m", 0.5, 0.0, 10.0, "m", kRestart, "A new point stays tentative until it is seen again from a camera this far away, still where it was found (stereo false matches move with the camera); one miss deletes a tentative point, and the saved map leaves tentative points out. 0 = every point is verified at once"),
   real("map.max_integration_range_m", 6.0, 0.1, 100.0, "m", kRestart, "Object points farther from the camera than this are not put into the map (they still serve localization)"),
+  // The viewpoint history's size (issue 8's memory budget): its id store follows the map's
+  // capacity instead of a fixed 4 M ids.
+  integer("map.history_viewpoints", 20000, 100, 10000000, "viewpoints", kRestart, "Teach viewpoints the history keeps for gaze selection, one per integrated stereo pair (20000: about 17 min at 20 Hz); allocated before the loop starts"),
+  integer("map.history_ids_per_point", 20, 1, 1000, "ids", kRestart, "Sightings the history stores per map point on average: its id store holds map.capacity x this ids (8 bytes each; a teach run lists each point about 60 times in the lab world), at most map.history_viewpoints x 2048; a full store refuses further viewpoints (counted)"),
 
   text("localization.method", "ekf", "ekf|reset|off", kRestart, "How a range-profile fix is used: an EKF measurement update, the paper's region reset (Kidono section 2.5), or not at all (odometry only)"),
   integer("localization.subdivisions", 3, 1, 15, "", kRestart, "n x n candidate subregions per search level (the paper's 3 x 3)"),
