@@ -92,21 +92,30 @@ MapSaveResult MapStore::save_held(Daemon& daemon, const std::string& file) const
 }
 
 MapLoadResult MapStore::load(Daemon& daemon, const std::string& file) const {
-  std::vector<uint8_t> bytes;
-  try {
-    bytes = rt::read_file(file);
-  } catch (const std::system_error& e) {
-    throw Error(Error::Kind::kFailed, fmt::format("map load: {}", e.what()));
-  }
   estimation::MapContents contents;
-  try {
-    contents = estimation::decode_map(bytes, file);  // its messages name the file
-  } catch (const estimation::MapFileError& e) {
-    throw Error(Error::Kind::kFailed, fmt::format("map load: {}", e.what()));
+  {
+    // The file's bytes go as soon as they are decoded (issue 8's memory budget).
+    std::vector<uint8_t> bytes;
+    try {
+      bytes = rt::read_file(file);
+    } catch (const std::system_error& e) {
+      throw Error(Error::Kind::kFailed, fmt::format("map load: {}", e.what()));
+    }
+    try {
+      contents = estimation::decode_map(bytes, file);  // its messages name the file
+    } catch (const estimation::MapFileError& e) {
+      throw Error(Error::Kind::kFailed, fmt::format("map load: {}", e.what()));
+    }
   }
+  MapLoadResult result;
+  result.file = file;
+  result.points = contents.points.size();
+  result.viewpoints = contents.viewpoints.size();
+  result.path_poses = contents.path.size();
   std::unique_ptr<RepeatPlan> plan;
   try {
-    plan = std::make_unique<RepeatPlan>(contents, options_.map, options_.viewpoints,
+    // The plan takes the contents over and frees them before its search structures.
+    plan = std::make_unique<RepeatPlan>(std::move(contents), options_.map, options_.viewpoints,
                                         options_.stereo, options_.repeat);
   } catch (const std::exception& e) {
     throw Error(Error::Kind::kFailed,
@@ -118,11 +127,6 @@ MapLoadResult MapStore::load(Daemon& daemon, const std::string& file) const {
                             "yet; try again",
                             file));
   }
-  MapLoadResult result;
-  result.file = file;
-  result.points = contents.points.size();
-  result.viewpoints = contents.viewpoints.size();
-  result.path_poses = contents.path.size();
   return result;
 }
 

@@ -36,6 +36,18 @@ RepeatPlan::RepeatPlan(const estimation::MapContents& contents,
                        const estimation::ViewpointParams& viewpoint_params,
                        const estimation::StereoParams& stereo, const RepeatOptions& options)
     : map_(sized_for(map_params, contents)), history_(sized_for(viewpoint_params, contents)) {
+  build(contents, nullptr, stereo, options);
+}
+
+RepeatPlan::RepeatPlan(estimation::MapContents&& contents, const estimation::MapParams& map_params,
+                       const estimation::ViewpointParams& viewpoint_params,
+                       const estimation::StereoParams& stereo, const RepeatOptions& options)
+    : map_(sized_for(map_params, contents)), history_(sized_for(viewpoint_params, contents)) {
+  build(contents, &contents, stereo, options);
+}
+
+void RepeatPlan::build(const estimation::MapContents& contents, estimation::MapContents* owned,
+                       const estimation::StereoParams& stereo, const RepeatOptions& options) {
   if (contents.points.empty()) throw std::runtime_error("the map has no object points");
   estimation::restore(contents, map_, history_);
   // The grid covers the map and the footprint along the taught path: behind the robot the
@@ -115,6 +127,11 @@ RepeatPlan::RepeatPlan(const estimation::MapContents& contents,
       const double length = d.norm() - 0.1;  // stop short of the surface
       for (double u = 0.0; u < length; u += 0.5 * res) set_known(camera + d * (u / d.norm()));
     }
+  }
+  // The points and what each viewpoint saw are in map_ and history_ now.
+  if (owned != nullptr) {
+    std::vector<estimation::MapPoint>().swap(owned->points);
+    for (estimation::StoredViewpoint& v : owned->viewpoints) std::vector<uint32_t>().swap(v.seen);
   }
   // The corridor: a disc around every point of the footprint's centre line along the taught
   // path, each grid cell the centre line passes carved once (poses come every cycle).

@@ -46,6 +46,13 @@ class RepeatPlan {
   RepeatPlan(const estimation::MapContents& contents, const estimation::MapParams& map_params,
              const estimation::ViewpointParams& viewpoint_params,
              const estimation::StereoParams& stereo, const RepeatOptions& options);
+  // The same, taking the contents over: their points and the viewpoints' point lists are freed
+  // as soon as the map, the history and the known cells have them, before the observable
+  // areas, the gaze selector and the planner's search structures are allocated (a 100k-point
+  // map is then never held three times; issue 8's memory budget).
+  RepeatPlan(estimation::MapContents&& contents, const estimation::MapParams& map_params,
+             const estimation::ViewpointParams& viewpoint_params,
+             const estimation::StereoParams& stereo, const RepeatOptions& options);
   ~RepeatPlan();
   // The selector and the worker refer to the members: neither copied nor moved.
   RepeatPlan(const RepeatPlan&) = delete;
@@ -67,6 +74,10 @@ class RepeatPlan {
   std::size_t points_in_swept_area() const { return points_in_swept_area_; }
 
  private:
+  // `owned`: the contents to free once they are no longer needed (null: the caller's).
+  void build(const estimation::MapContents& contents, estimation::MapContents* owned,
+             const estimation::StereoParams& stereo, const RepeatOptions& options);
+
   estimation::ObjectMap map_;
   estimation::ViewpointHistory history_;
   std::shared_ptr<const planning::GridMap> grid_;
