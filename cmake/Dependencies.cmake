@@ -21,6 +21,10 @@ endmacro()
 scooter_find_package(Threads libc6-dev)
 scooter_find_package(Eigen3 libeigen3-dev 3.4 NO_MODULE)
 scooter_find_package(OpenCV libopencv-dev 4.5 COMPONENTS core imgproc imgcodecs calib3d features2d)
+# The daemon's PNG and JPEG (drivers/image_codec.*): libpng and libjpeg directly, not
+# imgcodecs, which loads some 140 libraries (issue 8's memory budget).
+scooter_find_package(PNG libpng-dev)
+scooter_find_package(JPEG libjpeg-dev)
 scooter_find_package(tomlplusplus libtomlplusplus-dev)
 scooter_find_package(nlohmann_json nlohmann-json3-dev 3.10)
 scooter_find_package(spdlog libspdlog-dev)

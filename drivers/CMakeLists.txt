@@ -5,6 +5,7 @@ scooter_add_library(drivers
     can_bus.cpp
     can_protocol.cpp
     candump_log.cpp
+    image_codec.cpp
     recorder.cpp
     replay/recording.cpp
     replay/replay_can_bus.cpp
@@ -31,7 +32,7 @@ scooter_add_library(drivers
     mock/shm_object.cpp
     mock/shm_stereo_camera.cpp
   DEPS
-    scooter::rt PkgConfig::GPIOD Threads::Threads opencv_core opencv_imgcodecs
+    scooter::rt PkgConfig::GPIOD Threads::Threads opencv_core PNG::PNG JPEG::JPEG
     nlohmann_json::nlohmann_json spdlog::spdlog)
 
 # scooter-canbus: the mock CAN bus broker (DESIGN.md section 4).

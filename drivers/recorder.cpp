@@ -13,10 +13,10 @@
 #include <filesystem>
 #include <limits>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 #include <system_error>
 
+#include "drivers/image_codec.hpp"
 #include "rt/atomic_file.hpp"
 #include "rt/crc32.hpp"
 
@@ -304,15 +304,15 @@ void Recorder::write_frame(FrameSlot& slot) {
   ++frame_number_;
   char stem[32];
   std::snprintf(stem, sizeof(stem), "%06llu", static_cast<unsigned long long>(frame_number_));
-  const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, options_.png_compression};
   std::string names[2];
   const cv::Mat* images[2] = {&slot.left, &slot.right};
   const char* sides[2] = {"left", "right"};
   for (int i = 0; i < 2; ++i) {
     names[i] = std::string(stem) + "-" + sides[i] + ".png";
-    if (!cv::imencode(".png", *images[i], png_, params)) {
+    std::string why;
+    if (!encode_png(*images[i], options_.png_compression, png_, &why)) {
       throw std::runtime_error("recording " + options_.directory + "/frames/" + names[i] +
-                               ": PNG encoding failed");
+                               ": PNG encoding failed: " + why);
     }
     StreamFile file(options_.directory, "frames/" + names[i]);
     file.write(png_);

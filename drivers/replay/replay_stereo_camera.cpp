@@ -3,11 +3,13 @@
 
 #include <algorithm>
 #include <chrono>
-#include <opencv2/imgcodecs.hpp>
 
+#include "drivers/image_codec.hpp"
 #include "drivers/replay/recording.hpp"
+#include "rt/atomic_file.hpp"
 
 namespace scooter::drivers::replay {
+
 namespace {
 
 // NNNNNN<suffix>: six or more digits, then "-left.png" or "-right.png".
@@ -38,6 +40,17 @@ bool parse_int(std::string_view text, int64_t& out) {
   }
   out = v;
   return true;
+}
+
+// A recorded frame as an 8-bit grey image; empty when it cannot be read or decoded.
+cv::Mat read_png(const std::string& path) {
+  cv::Mat image;
+  try {
+    if (!decode_png(rt::read_file(path), image, nullptr)) image.release();
+  } catch (const std::exception&) {
+    image.release();
+  }
+  return image;
 }
 
 }  // namespace
@@ -104,7 +117,7 @@ ReplayStereoCamera::ReplayStereoCamera(const std::string& directory, size_t ring
                          " pairs, the manifest says " + std::to_string(recording.frames_written()));
   }
   if (!entries_.empty()) {
-    const cv::Mat first = cv::imread(entries_.front().left, cv::IMREAD_UNCHANGED);
+    const cv::Mat first = read_png(entries_.front().left);
     if (first.type() != CV_8UC1 || first.cols != width_ || first.rows != height_) {
       throw RecordingError(recording.where() + entries_.front().left +
                            ": expected an 8-bit grey image of " + std::to_string(width_) + "x" +
@@ -208,8 +221,8 @@ void ReplayStereoCamera::run_reader() {
     }
     slot.entry.store(-1, std::memory_order_release);
     const Entry& e = entries_[i];
-    const cv::Mat left = cv::imread(e.left, cv::IMREAD_UNCHANGED);
-    const cv::Mat right = cv::imread(e.right, cv::IMREAD_UNCHANGED);
+    const cv::Mat left = read_png(e.left);
+    const cv::Mat right = read_png(e.right);
     const bool ok = left.type() == CV_8UC1 && right.type() == CV_8UC1 && left.cols == width_ &&
                     left.rows == height_ && right.size == left.size;
     if (ok) {

@@ -9,8 +9,9 @@
 #include <cmath>
 #include <cstring>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
+
+#include "drivers/image_codec.hpp"
 
 namespace scooter::drivers::v4l2 {
 namespace {
@@ -323,10 +324,7 @@ bool V4l2StereoCamera::convert(size_t device, uint32_t index, int x_offset, cv::
       cv::Mat& decoded = decoded_[device];
       // Side by side: one decode serves both halves (x_offset > 0 reuses the left's).
       if (x_offset == 0) {
-        try {
-          const cv::Mat encoded(1, static_cast<int>(view.bytes_used), CV_8UC1, data);
-          cv::imdecode(encoded, cv::IMREAD_GRAYSCALE, &decoded);
-        } catch (const cv::Exception&) {
+        if (!decode_jpeg({view.data, view.bytes_used}, decoded, nullptr)) {
           decoded.release();
         }
         if (decoded.rows != height || decoded.cols != full_width || decoded.type() != CV_8UC1) {

@@ -87,3 +87,9 @@ scooter_add_gtest(drivers_replay_test
   SOURCES replay_test.cpp
   LIBS scooter::drivers nlohmann_json::nlohmann_json opencv_imgcodecs
   LABELS unit)
+
+# PNG and JPEG without imgcodecs (drivers/image_codec.*), checked against OpenCV's codecs.
+scooter_add_gtest(drivers_image_codec_test
+  SOURCES image_codec_test.cpp
+  LIBS scooter::drivers opencv_imgcodecs opencv_imgproc
+  LABELS unit)
