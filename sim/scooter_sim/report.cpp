@@ -2,6 +2,7 @@
 #include "sim/scooter_sim/report.hpp"
 
 #include <fmt/format.h>
+#include <sys/resource.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -133,6 +134,17 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   }
   timing["stages"] = stages;
   report["timing"] = timing;
+
+  // Issue 8's memory budget: the peak resident set size of this process (the daemon's core and
+  // the simulated scooter together; scooterd's own is in `scooterctl stats`). It varies from
+  // run to run, so, like the stage durations, only with --timing real: the virtual-clock
+  // report stays byte-identical for the same world, seed and configuration.
+  Json process;
+  rusage usage{};
+  const bool measured = options.real_stage_timing && getrusage(RUSAGE_SELF, &usage) == 0;
+  process["peak_rss_mb"] =
+      measured ? Json(static_cast<double>(usage.ru_maxrss) / 1024.0) : Json(nullptr);
+  report["process"] = process;
   return report;
 }
 
