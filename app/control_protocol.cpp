@@ -19,11 +19,13 @@ namespace {
 using nlohmann::json;
 using nlohmann::ordered_json;
 
-constexpr std::array<std::string_view, 10> kAllCommands = {
-    "status", "stats", "watch", "teach", "map", "goto", "repeat", "stop", "reset", "teleop"};
+constexpr std::array<std::string_view, 11> kAllCommands = {"status", "stats",  "watch", "teach",
+                                                           "map",    "record", "goto",  "repeat",
+                                                           "stop",   "reset",  "teleop"};
 
 constexpr std::array<std::string_view, 1> kTeachArgs = {"action"};
 constexpr std::array<std::string_view, 2> kMapArgs = {"action", "path"};
+constexpr std::array<std::string_view, 2> kRecordArgs = {"action", "dir"};
 constexpr std::array<std::string_view, 3> kGotoArgs = {"x", "y", "heading_deg"};
 constexpr std::array<std::string_view, 3> kTeleopArgs = {"speed", "steering_deg", "timeout_ms"};
 
@@ -40,6 +42,7 @@ struct CommandSpec {
 CommandSpec spec_of(std::string_view cmd) {
   if (cmd == "teach") return {kTeachArgs, R"({"cmd":"teach","action":"start"})"};
   if (cmd == "map") return {kMapArgs, R"({"cmd":"map","action":"save","path":"lab.map"})"};
+  if (cmd == "record") return {kRecordArgs, R"({"cmd":"record","action":"start","dir":"run1"})"};
   if (cmd == "goto") return {kGotoArgs, R"({"cmd":"goto","x":3.0,"y":1.5,"heading_deg":90})"};
   if (cmd == "teleop") return {kTeleopArgs, R"({"cmd":"teleop","speed":0.3,"steering_deg":10})"};
   return {{}, {}};
@@ -246,6 +249,43 @@ void parse_command(const json& request, std::string_view cmd, const ProtocolLimi
     out.kind = ParsedRequest::Kind::kMap;
     out.map_action = *action == "save" ? MapAction::kSave : MapAction::kLoad;
     out.map_path = path;
+  } else if (cmd == "record") {
+    constexpr std::array<std::string_view, 2> kActions = {"start", "stop"};
+    const auto action = check.choice(request, cmd, "action", kActions);
+    if (!action) return;
+    out.name = fmt::format("record {}", *action);
+    const auto it = request.find("dir");
+    if (*action == "stop") {
+      if (it != request.end()) {
+        return check.fail(
+            "'record stop' takes no 'dir' (it stops the recording that runs), e.g. "
+            R"({"cmd":"record","action":"stop"})");
+      }
+      out.kind = ParsedRequest::Kind::kRecord;
+      out.record_action = RecordAction::kStop;
+      return;
+    }
+    if (it == request.end()) {
+      return check.fail(fmt::format("'record start' needs 'dir' (a directory path), e.g. {}",
+                                    spec_of(cmd).example));
+    }
+    if (!it->is_string() || it->get_ref<const std::string&>().empty()) {
+      return check.fail(fmt::format(
+          "'dir' of 'record start' must be a non-empty string (a directory path), got {}",
+          show(*it)));
+    }
+    const std::string& dir = it->get_ref<const std::string&>();
+    if (dir.size() > kMaxMapPathBytes) {
+      return check.fail(fmt::format("'dir' of 'record start' is {} bytes long: expected at most {}",
+                                    dir.size(), kMaxMapPathBytes));
+    }
+    if (dir.find('\0') != std::string::npos) {
+      return check.fail(
+          "'dir' of 'record start' contains a NUL character: expected a directory path");
+    }
+    out.kind = ParsedRequest::Kind::kRecord;
+    out.record_action = RecordAction::kStart;
+    out.record_dir = dir;
   } else if (cmd == "goto") {
     const double bound = limits.max_goal_coordinate_m;
     const auto x = check.number(request, cmd, "x", "m", true, -bound, bound);
@@ -390,7 +430,8 @@ std::string refusal_message(std::string_view name, std::string_view reason) {
                      reason.empty() ? std::string_view("no reason given") : reason);
 }
 
-ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns) {
+ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns,
+                            const std::optional<RecordingStatus>& recording) {
   ordered_json out;
   out["mode"] = to_string(s.mode);
   out["action"] = to_string(s.action);
@@ -416,6 +457,14 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns) {
   out["status_age_ms"] = status_age_ns >= 0
                              ? ordered_json(static_cast<double>(status_age_ns) * 1e-6)
                              : ordered_json(nullptr);
+  if (recording) {
+    out["recording"] = {{"dir", recording->directory},
+                        {"can_frames", recording->can_frames},
+                        {"pairs", recording->pairs},
+                        {"dropped", recording->dropped}};
+  } else {
+    out["recording"] = nullptr;
+  }
   out["line"] = status_line(s);
   return out;
 }

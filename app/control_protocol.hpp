@@ -49,8 +49,11 @@ std::string_view to_string(ErrorKind kind);
 // map save|load: the server does the file work itself (map save with the loop's map hold).
 enum class MapAction : uint8_t { kSave, kLoad };
 
+// record start DIR|stop: the server switches the recorder itself (app/recording.hpp).
+enum class RecordAction : uint8_t { kStart, kStop };
+
 struct ParsedRequest {
-  enum class Kind : uint8_t { kCommand, kQuery, kMap, kError };
+  enum class Kind : uint8_t { kCommand, kQuery, kMap, kRecord, kError };
   Kind kind = Kind::kError;
   std::optional<uint64_t> id;               // echoed in the reply; null when absent or not readable
   std::string name;                         // "teach start", "goto", ...: for messages
@@ -58,6 +61,8 @@ struct ParsedRequest {
   Query query = Query::kStatus;             // kQuery
   MapAction map_action = MapAction::kSave;  // kMap
   std::string map_path;                     // kMap: as given (resolved by the server)
+  RecordAction record_action = RecordAction::kStart;  // kRecord
+  std::string record_dir;                      // kRecord start: as given (resolved by the server)
   ErrorKind error_kind = ErrorKind::kInvalid;  // kError
   std::string error;                           // kError: what, where, expected
 };
@@ -79,8 +84,18 @@ std::string reply_error(ReplyId id, ErrorKind kind, std::string_view message);
 // The loop refused a command: "'teach start' refused by the daemon: teach starts only from IDLE".
 std::string refusal_message(std::string_view name, std::string_view reason);
 
+// What the status says about a recording (`record start`, `--record`).
+struct RecordingStatus {
+  std::string directory;
+  uint64_t can_frames = 0;  // received and sent, written to can.log
+  uint64_t pairs = 0;       // stereo pairs written
+  uint64_t dropped = 0;     // CAN frames and pairs the writer could not take
+};
+
 // Snapshots as JSON. status_age_ns: how long ago the server last saw a new status (-1: never).
-nlohmann::ordered_json status_to_json(const DaemonStatus& status, int64_t status_age_ns);
+// recording: "recording" is null without one.
+nlohmann::ordered_json status_to_json(const DaemonStatus& status, int64_t status_age_ns,
+                                      const std::optional<RecordingStatus>& recording = {});
 // Per stage budget, p50, p99, max, overruns; the loop's figures; the CAN counters from the
 // status; the camera (null: none in this build); the process's peak resident set size.
 nlohmann::ordered_json stats_to_json(const rt::ExecutiveStats& stats, const DaemonStatus& status,

@@ -79,6 +79,7 @@ ControlServerOptions control_server_options(const config::Config& config) {
   options.limits.max_speed_m_s = config.get_double("robot.max_speed_m_s");
   options.limits.max_steering_deg = config.get_double("robot.max_steer_deg");
   options.maps = map_store_options(daemon_options(config));
+  options.state_dir = config.get_string("paths.state_dir");
   return options;
 }
 
@@ -403,6 +404,49 @@ class ControlServer::Worker {
     }
   }
 
+  // record start DIR|stop: the switch does it at once; the loop only sees its pointers change.
+  void record_request(Client& c, const ParsedRequest& request) {
+    RecordingSwitch* recording = o_.recording;
+    if (recording == nullptr || o_.state_dir.empty()) {
+      error(c, request.id, ErrorKind::kUnavailable,
+            fmt::format("'{}' not available: this server has no recorder", request.name));
+      return;
+    }
+    nlohmann::ordered_json fields;
+    fields["cmd"] = request.name;
+    try {
+      if (request.record_action == RecordAction::kStart) {
+        const std::string dir = resolve_record_dir(request.record_dir, o_.state_dir);
+        recording->start(dir);
+        count(&ControlServerCounters::recordings_started);
+        spdlog::info("record start: recording to {}", dir);
+        fields["dir"] = dir;
+      } else {
+        const RecordingState r = recording->stop();
+        count(&ControlServerCounters::recordings_stopped);
+        const drivers::RecordingCounts& n = r.counts;
+        spdlog::info(
+            "record stop: recorded {}: {} CAN frames received, {} sent, {} pairs; dropped {} "
+            "frames, {} pairs",
+            r.directory, n.can_rx, n.can_tx, n.frames_written, n.can_dropped, n.frames_dropped);
+        fields["dir"] = r.directory;
+        fields["can_rx"] = n.can_rx;
+        fields["can_tx"] = n.can_tx;
+        fields["pairs"] = n.frames_written;
+        fields["can_dropped"] = n.can_dropped;
+        fields["pairs_dropped"] = n.frames_dropped;
+      }
+    } catch (const RecordingError& e) {
+      spdlog::warn("{}: {}", request.name, e.what());
+      const ErrorKind kind = e.kind() == RecordingError::Kind::kPath      ? ErrorKind::kInvalid
+                             : e.kind() == RecordingError::Kind::kRefused ? ErrorKind::kRefused
+                                                                          : ErrorKind::kFailed;
+      error(c, request.id, kind, fmt::format("'{}': {}", request.name, e.what()));
+      return;
+    }
+    c.out += reply_ok(request.id, fields);
+  }
+
   void expire_pending(int64_t now) {
     for (auto it = pending_.begin(); it != pending_.end();) {
       if (now < it->deadline_ns) {
@@ -556,6 +600,9 @@ class ControlServer::Worker {
       case ParsedRequest::Kind::kMap:
         map_request(c, request, now);
         return;
+      case ParsedRequest::Kind::kRecord:
+        record_request(c, request);
+        return;
     }
   }
 
@@ -594,7 +641,15 @@ class ControlServer::Worker {
       std::lock_guard lock(s_.snapshot_mutex_);
       status = s_.status_;
     }
-    return status_to_json(status, status_seen_ns_ > 0 ? now - status_seen_ns_ : -1);
+    std::optional<RecordingStatus> recording;
+    if (o_.recording != nullptr) {
+      if (const std::optional<RecordingState> r = o_.recording->state()) {
+        const drivers::RecordingCounts& n = r->counts;
+        recording = RecordingStatus{r->directory, n.can_rx + n.can_tx, n.frames_written,
+                                    n.can_dropped + n.frames_dropped};
+      }
+    }
+    return status_to_json(status, status_seen_ns_ > 0 ? now - status_seen_ns_ : -1, recording);
   }
 
   void submit(Client& c, const ParsedRequest& request, DaemonCommand command, int64_t now,

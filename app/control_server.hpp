@@ -16,6 +16,7 @@
 #include "app/control_protocol.hpp"
 #include "app/daemon.hpp"
 #include "app/map_store.hpp"
+#include "app/recording.hpp"
 #include "config/config.hpp"
 #include "rt/executive_stats.hpp"
 
@@ -42,10 +43,16 @@ struct ControlServerOptions {
   // map save|load: the state directory and what a repeat plan is built with; nullopt: the
   // server answers them "unavailable".
   std::optional<MapStoreOptions> maps;
+  // record start DIR|stop: the switch between the loop and its bus and camera (it outlives the
+  // server) and the directory a DIR is taken in (paths.state_dir); nullptr or an empty
+  // directory: the server answers them "unavailable".
+  RecordingSwitch* recording = nullptr;
+  std::string state_dir;
 };
 
 // control.socket, the teleop/goal limits from robot.max_speed_m_s and robot.max_steer_deg, and
-// the map store (paths.state_dir and the map, stereo, planning and gaze keys).
+// the map store (paths.state_dir and the map, stereo, planning and gaze keys); the recording
+// switch is the caller's to set.
 ControlServerOptions control_server_options(const config::Config& config);
 
 // What the server has done, for tests and the log.
@@ -60,6 +67,8 @@ struct ControlServerCounters {
   uint64_t clients_dropped = 0;  // output not read, input flood
   uint64_t maps_saved = 0;
   uint64_t maps_loaded = 0;
+  uint64_t recordings_started = 0;
+  uint64_t recordings_stopped = 0;
 };
 
 class ControlServer {

@@ -156,6 +156,12 @@ std::string format_status(const json& s) {
   out += fmt::format("travel     {} m\n", field(s, "travel_m", 2));
   out += fmt::format("manual     {}\n", field(s, "manual"));
   out += fmt::format("CAN        {}\n", field(s, "can_state"));
+  if (const auto r = s.find("recording"); r != s.end() && r->is_object()) {
+    out += fmt::format("recording  {} ({} CAN frames, {} pairs, {} dropped)\n", field(*r, "dir"),
+                       field(*r, "can_frames"), field(*r, "pairs"), field(*r, "dropped"));
+  } else if (r != s.end()) {
+    out += "recording  no\n";
+  }
   out += fmt::format("status     {} ms old\n", field(s, "status_age_ms", 0, "never received"));
   return out;
 }

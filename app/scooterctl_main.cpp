@@ -36,6 +36,8 @@ struct Options {
   std::string teach_action;
   std::string map_action;
   std::string map_path;
+  std::string record_action;
+  std::string record_dir;
   double goto_x = 0.0;
   double goto_y = 0.0;
   std::optional<double> goto_heading_deg;
@@ -60,6 +62,20 @@ int command(ControlClient& client, const Options& o, const json& request, std::s
   if (!reply.value("ok", false)) return refused(reply);
   if (o.json) {
     std::printf("%s\n", reply.dump().c_str());
+  } else if (reply.contains("dir") && reply["dir"].is_string()) {  // record start|stop
+    std::printf("%.*s: ok: %s", static_cast<int>(name.size()), name.data(),
+                reply["dir"].get<std::string>().c_str());
+    if (reply.contains("can_rx")) {
+      std::printf(
+          " (%llu CAN frames received, %llu sent, %llu pairs; dropped %llu frames, %llu "
+          "pairs)",
+          static_cast<unsigned long long>(reply.value("can_rx", uint64_t{0})),
+          static_cast<unsigned long long>(reply.value("can_tx", uint64_t{0})),
+          static_cast<unsigned long long>(reply.value("pairs", uint64_t{0})),
+          static_cast<unsigned long long>(reply.value("can_dropped", uint64_t{0})),
+          static_cast<unsigned long long>(reply.value("pairs_dropped", uint64_t{0})));
+    }
+    std::printf("\n");
   } else if (reply.contains("file") && reply["file"].is_string()) {  // map save|load
     std::printf("%.*s: ok: %s (%llu points, %llu viewpoints)\n", static_cast<int>(name.size()),
                 name.data(), reply["file"].get<std::string>().c_str(),
@@ -208,6 +224,16 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"save", "load"}));
   map->add_option("path", o.map_path, "Map file")->required();
 
+  auto* record = app.add_subcommand(
+      "record",
+      "Record the CAN traffic, the frames and the config into DIR (in the state directory, "
+      "paths.state_dir), or stop recording");
+  record->add_option("action", o.record_action, "start or stop")
+      ->required()
+      ->check(CLI::IsMember({"start", "stop"}));
+  record->add_option("dir", o.record_dir,
+                     "start: a new directory, relative to the state directory (e.g. run1)");
+
   auto* go = app.add_subcommand("goto",
                                 "Drive to a goal (world frame, m; heading in deg, "
                                 "counter-clockwise from x)");
@@ -247,7 +273,7 @@ int main(int argc, char** argv) {
   auto* send = app.add_subcommand("send", "Send one raw JSON request line and print the reply");
   send->add_option("request", o.raw_request, R"(e.g. '{"cmd":"status"}')")->required();
 
-  for (auto* sub : {repeat, stop, reset, teach, map, go})
+  for (auto* sub : {repeat, stop, reset, teach, map, record, go})
     sub->add_flag("--json", o.json, "Print the reply as JSON");
 
   try {
@@ -278,6 +304,19 @@ int main(int argc, char** argv) {
     if (map->parsed()) {
       return command(client, o, {{"cmd", "map"}, {"action", o.map_action}, {"path", o.map_path}},
                      "map " + o.map_action);
+    }
+    if (record->parsed()) {
+      if (o.record_action == "start" && o.record_dir.empty()) {
+        std::fprintf(stderr, "scooterctl: record start needs DIR, e.g. record start run1\n");
+        return kCtlUsage;
+      }
+      if (o.record_action == "stop" && !o.record_dir.empty()) {
+        std::fprintf(stderr, "scooterctl: record stop takes no DIR\n");
+        return kCtlUsage;
+      }
+      json request = {{"cmd", "record"}, {"action", o.record_action}};
+      if (o.record_action == "start") request["dir"] = o.record_dir;
+      return command(client, o, request, "record " + o.record_action);
     }
     if (go->parsed()) {
       const bool finite = std::isfinite(o.goto_x) && std::isfinite(o.goto_y) &&

@@ -200,18 +200,14 @@ int run_daemon(const Arguments& args) {
                  camera->height());
   }
 
-  // --record DIR: what the loop reads and writes on the bus goes to DIR through the recorder's
-  // decorator and writer thread (docs/recording-format.md); finished at exit.
-  std::unique_ptr<scooter::drivers::Recorder> recorder;
-  scooter::drivers::CanBus* bus = can.get();
-  scooter::drivers::StereoCamera* cam = camera.get();
+  // Recording (docs/recording-format.md): the switch sits between the loop and the bus and
+  // camera for the whole run; --record DIR starts a recording now, `record start DIR` over the
+  // control socket later; `record stop` or the exit finishes it.
+  scooter::app::RecordingSwitch recording(*can, camera.get(),
+                                          scooter::app::recorder_options(config, ""));
   if (!args.record_dir.empty()) {
     try {
-      recorder = std::make_unique<scooter::drivers::Recorder>(
-          scooter::app::recorder_options(config, args.record_dir));
-      bus = &recorder->record(*can);
-      if (camera) cam = &recorder->record(*camera);
-      recorder->start();
+      recording.start(args.record_dir);
     } catch (const std::exception& e) {
       spdlog::error("--record: {}", e.what());
       return kExitSoftware;
@@ -224,9 +220,9 @@ int run_daemon(const Arguments& args) {
   scooter::rt::WatchdogPinger watchdog(notifier);
   scooter::rt::MonotonicClock clock;
   scooter::app::DaemonBackends backends;
-  backends.can = bus;
+  backends.can = &recording.bus();
   backends.gpio = gpio.get();
-  backends.camera = cam;
+  backends.camera = recording.camera();
   backends.watchdog = &watchdog;
   scooter::app::Daemon daemon(options, backends, clock);
 
@@ -234,8 +230,10 @@ int run_daemon(const Arguments& args) {
   // they keep normal scheduling.
   std::unique_ptr<scooter::app::ControlServer> control;
   try {
-    control = std::make_unique<scooter::app::ControlServer>(
-        daemon, scooter::app::control_server_options(config));
+    scooter::app::ControlServerOptions control_options =
+        scooter::app::control_server_options(config);
+    control_options.recording = &recording;
+    control = std::make_unique<scooter::app::ControlServer>(daemon, std::move(control_options));
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return kExitSoftware;
@@ -280,15 +278,16 @@ int run_daemon(const Arguments& args) {
   supervisor_thread.join();
   control.reset();  // stops serving and removes the socket
   if (camera) camera->stop();
-  if (recorder) {
+  if (recording.recording()) {
     try {
-      const scooter::drivers::RecordingCounts c = recorder->finish();
+      const scooter::app::RecordingState r = recording.stop();
+      const scooter::drivers::RecordingCounts& c = r.counts;
       spdlog::info(
           "recorded {}: {} CAN frames received, {} sent, {} pairs; dropped {} frames, {} "
           "pairs",
-          args.record_dir, c.can_rx, c.can_tx, c.frames_written, c.can_dropped, c.frames_dropped);
+          r.directory, c.can_rx, c.can_tx, c.frames_written, c.can_dropped, c.frames_dropped);
     } catch (const std::exception& e) {
-      spdlog::error("--record: {}", e.what());
+      spdlog::error("recording: {}", e.what());
     }
   }
 

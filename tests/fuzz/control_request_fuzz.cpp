@@ -4,7 +4,7 @@
 // for lines over 64 KiB), and its reply is one JSON line. What is accepted is in range (finite,
 // within the limits) and survives a round trip: the request written back from the parsed values
 // parses to the same values. A map path resolves inside the state directory or is refused with
-// MapStoreError, never anything else.
+// MapStoreError, a recording directory likewise with RecordingError, never anything else.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -15,6 +15,7 @@
 
 #include "app/control_protocol.hpp"
 #include "app/map_store.hpp"
+#include "app/recording.hpp"
 #include "tests/fuzz/fuzz_check.hpp"
 
 namespace {
@@ -24,6 +25,7 @@ using scooter::app::ErrorKind;
 using scooter::app::MapAction;
 using scooter::app::ParsedRequest;
 using scooter::app::Query;
+using scooter::app::RecordAction;
 using Kind = DaemonCommand::Kind;
 using nlohmann::json;
 
@@ -42,6 +44,12 @@ json request_of(const ParsedRequest& r) {
     j["cmd"] = "map";
     j["action"] = r.map_action == MapAction::kSave ? "save" : "load";
     j["path"] = r.map_path;
+    return j;
+  }
+  if (r.kind == ParsedRequest::Kind::kRecord) {
+    j["cmd"] = "record";
+    j["action"] = r.record_action == RecordAction::kStart ? "start" : "stop";
+    if (r.record_action == RecordAction::kStart) j["dir"] = r.record_dir;
     return j;
   }
   if (r.kind == ParsedRequest::Kind::kQuery) {
@@ -115,6 +123,9 @@ void check_round_trip(const ParsedRequest& r, const scooter::app::ProtocolLimits
   if (r.kind == ParsedRequest::Kind::kMap) {
     FUZZ_CHECK(again.map_action == r.map_action && again.map_path == r.map_path,
                "and the same map action and path");
+  } else if (r.kind == ParsedRequest::Kind::kRecord) {
+    FUZZ_CHECK(again.record_action == r.record_action && again.record_dir == r.record_dir,
+               "and the same record action and directory");
   } else if (r.kind == ParsedRequest::Kind::kQuery) {
     FUZZ_CHECK(again.query == r.query, "and the same query");
   } else {
@@ -145,6 +156,29 @@ void check_map_path(const ParsedRequest& r) {
                "a map path is refused as a path");
     FUZZ_CHECK(e.what()[0] != '\0', "the refusal says why");
     scooter::fuzz::note("map path refused: %s", e.what());
+  }
+}
+
+void check_record_dir(const ParsedRequest& r) {
+  if (r.record_action == RecordAction::kStop) {
+    FUZZ_CHECK(r.record_dir.empty(), "record stop has no directory");
+    return;
+  }
+  FUZZ_CHECK(!r.record_dir.empty() && r.record_dir.size() <= 4096,
+             "a recording directory is 1..4096 bytes");
+  FUZZ_CHECK(r.record_dir.find('\0') == std::string::npos, "a recording directory has no NUL");
+  try {
+    const std::string dir = scooter::app::resolve_record_dir(r.record_dir, kStateDir);
+    FUZZ_CHECK(dir.starts_with(kStateDir + "/") && dir.size() > kStateDir.size() + 1,
+               "a resolved recording directory is inside the state directory");
+    FUZZ_CHECK(dir.find("/../") == std::string::npos && !dir.ends_with("/.."),
+               "a resolved recording directory has no '..' left");
+    scooter::fuzz::note("record %s -> %s", r.record_dir.c_str(), dir.c_str());
+  } catch (const scooter::app::RecordingError& e) {
+    FUZZ_CHECK(e.kind() == scooter::app::RecordingError::Kind::kPath,
+               "a recording directory is refused as a path");
+    FUZZ_CHECK(e.what()[0] != '\0', "the refusal says why");
+    scooter::fuzz::note("recording directory refused: %s", e.what());
   }
 }
 
@@ -181,6 +215,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     case ParsedRequest::Kind::kMap:
       FUZZ_CHECK(r.name == "map save" || r.name == "map load", "a map request is named");
       check_map_path(r);
+      break;
+    case ParsedRequest::Kind::kRecord:
+      FUZZ_CHECK(r.name == "record start" || r.name == "record stop", "a record request is named");
+      check_record_dir(r);
       break;
     case ParsedRequest::Kind::kQuery:
       break;

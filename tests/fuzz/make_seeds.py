@@ -153,6 +153,11 @@ CONTROL_REQUESTS = {
     "map_load_absolute.json": '{"cmd":"map","action":"load","path":"/var/lib/scooterd/maps/lab.map"}',
     "map_load_escape.json": '{"cmd":"map","action":"load","path":"maps/../../../etc/passwd"}',
     "map_bad_action.json": '{"cmd":"map","action":"sav","path":"x"}',
+    "record_start.json": '{"id":9,"cmd":"record","action":"start","dir":"run1"}',
+    "record_stop.json": '{"cmd":"record","action":"stop"}',
+    "record_start_escape.json": '{"cmd":"record","action":"start","dir":"runs/../../../etc"}',
+    "record_start_no_dir.json": '{"cmd":"record","action":"start"}',
+    "record_stop_with_dir.json": '{"cmd":"record","action":"stop","dir":"run1"}',
     "goto.json": '{"id":5,"cmd":"goto","x":3.0,"y":1.5,"heading_deg":90}',
     "goto_negative.json": '{"cmd":"goto","x":-2.5,"y":-1e-3}',
     "goto_out_of_range.json": '{"cmd":"goto","x":1e300,"y":0}',
@@ -208,7 +213,7 @@ write_dict("world_loader")
 CONTROL_WORDS = ['{', '}', '[', ']', ':', ',', '"', '\\', '\\u0000', '\\ud800', 'true', 'false',
                  'null', '-0', '1e308', '-1e308', '18446744073709551616', '"id"', '"cmd"',
                  '"status"', '"stats"', '"watch"', '"teach"', '"map"', '"goto"', '"repeat"',
-                 '"stop"', '"reset"', '"teleop"', '"action"', '"start"', '"save"', '"load"',
+                 '"stop"', '"reset"', '"teleop"', '"record"', '"dir"', '"action"', '"start"', '"save"', '"load"',
                  '"path"', '"x"', '"y"', '"heading_deg"', '"speed"', '"steering_deg"',
                  '"timeout_ms"', '..', '/', '/var/lib/scooterd/', '\n']
 with open(os.path.join(HERE, "dict", "control_request.dict"), "w") as f:

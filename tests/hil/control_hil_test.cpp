@@ -1,13 +1,16 @@
 // The control socket end to end, in separate processes: scooter-canbus, scooterd with
 // config/hil.toml, and scooterctl, with this program as the ECU on the mock bus. Drives the
 // daemon with scooterctl (status, unknown command, teach, stop, reset, refusals) and with raw
-// malformed and oversized requests; checks the daemon is unaffected, goes to FAULT when the
-// ECU falls silent and back to IDLE after a reset; then SIGTERM -> scooterd exits 0.
+// malformed and oversized requests; records the bus with `record start|stop` (refusals first,
+// then a recording the replay loader accepts); checks the daemon is unaffected, goes to FAULT
+// when the ECU falls silent and back to IDLE after a reset; then SIGTERM -> scooterd exits 0.
 // Usage: control_hil_test SCOOTERD SCOOTERCTL SCOOTER_CANBUS HIL_TOML
 #include <sys/stat.h>
 
 #include <filesystem>
 
+#include "drivers/candump_log.hpp"
+#include "drivers/replay/recording.hpp"
 #include "tests/hil/hil_support.hpp"
 
 namespace {
@@ -153,6 +156,78 @@ int main(int argc, char** argv) {
         "... until the dead man expires (no request for 300 ms)");
   r = rig.ctl({"send", R"({"cmd":"teleop","speed":9})"});
   check(r.code == 1 && contains(r.err, "robot.max_speed_m_s"), "teleop too fast: " + r.err);
+
+  // record start DIR / record stop on the running daemon (issue 8 item 6).
+  r = rig.ctl({"record", "stop"});
+  check(r.code == 1 && contains(r.err, "'record stop': not recording"),
+        "record stop without a recording is refused: " + r.err);
+  r = rig.ctl({"record", "start"});
+  check(r.code == 2 && contains(r.err, "record start needs DIR"),
+        "record start without DIR is a usage error: " + r.err);
+  r = rig.ctl({"send", R"({"cmd":"record","action":"start"})"});
+  check(r.code == 1 && contains(r.err, "'record start' needs 'dir'"),
+        "a record start request without dir is invalid: " + r.err);
+  r = rig.ctl({"record", "start", "../elsewhere"});
+  check(r.code == 1 && contains(r.err, "is outside the state directory"),
+        "record start outside the state directory: " + r.err);
+  std::filesystem::create_directories(dir + "/used");
+  std::ofstream(dir + "/used/x") << "x";
+  r = rig.ctl({"record", "start", "used"});
+  check(r.code == 1 && contains(r.err, "exists and is not empty"),
+        "record start into a directory in use: " + r.err);
+  r = rig.ctl({"status"});
+  check(r.code == 0 && contains(r.out, "recording  no"), "status: not recording: " + r.out);
+  const std::string run = dir + "/run1";
+  r = rig.ctl({"record", "start", "run1"});
+  check(r.code == 0 && contains(r.out, "record start: ok: " + run),
+        "record start run1: " + r.out + r.err);
+  r = rig.ctl({"record", "start", "run2"});
+  check(r.code == 1 && contains(r.err, "already recording to " + run),
+        "a second record start is refused: " + r.err);
+  check(!std::filesystem::exists(dir + "/run2"), "... and creates nothing");
+  r = rig.ctl({"send", R"({"cmd":"teleop","speed":0.1})"});
+  check(r.code == 0, "teleop while recording: " + r.err);
+  std::this_thread::sleep_for(1s);
+  r = rig.ctl({"status"});
+  check(r.code == 0 && contains(r.out, "recording  " + run), "status says where: " + r.out);
+  r = rig.ctl({"status", "--json"});
+  {
+    const json s = json::parse(r.out, nullptr, false);
+    check(s.is_object() && s["recording"].is_object() && s["recording"]["dir"] == run &&
+              s["recording"].value("can_frames", 0) > 0,
+          "status --json: recording with CAN frames: " + r.out);
+  }
+  r = rig.ctl({"record", "stop", "--json"});
+  const json stopped = json::parse(r.out, nullptr, false);
+  check(r.code == 0 && stopped.is_object() && stopped["dir"] == run &&
+            stopped.value("can_rx", 0) > 0 && stopped.value("can_tx", 0) > 0,
+        "record stop: " + r.out + r.err);
+  check(rig.mode() == "IDLE" && rig.ctl({"status"}).out.find("recording  no") != std::string::npos,
+        "the daemon is IDLE and no longer records");
+  try {
+    const scooter::drivers::replay::Recording rec(run);
+    const std::vector<uint8_t> log = rec.read_checked("can.log");
+    uint64_t rx = 0, tx = 0;
+    std::string text(log.begin(), log.end());
+    std::size_t begin = 0;
+    bool parsed = true;
+    while (begin < text.size()) {
+      const std::size_t end = text.find('\n', begin);
+      scooter::drivers::CandumpRecord record;
+      std::string error;
+      parsed = parsed && scooter::drivers::parse_candump_line(
+                             std::string_view(text).substr(begin, end - begin), record, &error);
+      (record.direction == scooter::drivers::CanDirection::kRx ? rx : tx) += 1;
+      begin = end == std::string::npos ? text.size() : end + 1;
+    }
+    check(parsed && rx == rec.can_rx() && tx == rec.can_tx() &&
+              rx == stopped.value("can_rx", uint64_t{0}) &&
+              tx == stopped.value("can_tx", uint64_t{0}) && rec.lists("config.toml"),
+          "the recording is complete and readable: manifest and CRCs check, " + std::to_string(rx) +
+              " received and " + std::to_string(tx) + " sent candump lines as the reply counted");
+  } catch (const std::exception& e) {
+    check(false, std::string("the recording is readable: ") + e.what());
+  }
 
   auto black_boxes = [&] {
     std::vector<std::string> files;

@@ -11,3 +11,6 @@ scooter_add_gtest(app_control_server_test SOURCES control_server_test.cpp LIBS s
 scooter_add_gtest(app_scooterctl_test SOURCES scooterctl_test.cpp LIBS scooter::ctl)
 scooter_add_gtest(app_map_store_test SOURCES map_store_test.cpp LIBS scooter::app TIMEOUT 240)
 scooter_add_gtest(app_black_box_test SOURCES black_box_test.cpp LIBS scooter::app)
+scooter_add_gtest(app_recording_test
+  SOURCES recording_test.cpp
+  LIBS scooter::app scooter_alloc_guard)

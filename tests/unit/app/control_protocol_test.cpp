@@ -122,7 +122,8 @@ TEST(ControlProtocol, MissingOrNonStringCommandListsTheCommands) {
   const std::string missing = invalid(R"({"id":1})");
   EXPECT_THAT(missing, HasSubstr("missing 'cmd'"));
   EXPECT_THAT(missing,
-              HasSubstr("status, stats, watch, teach, map, goto, repeat, stop, reset, teleop"));
+              HasSubstr("status, stats, watch, teach, map, record, goto, repeat, stop, reset, "
+                        "teleop"));
   EXPECT_THAT(invalid(R"({"cmd":3})"), HasSubstr("'cmd' must be a string"));
   EXPECT_THAT(invalid(R"({"cmd":3})"), HasSubstr("got 3"));
 }
@@ -219,6 +220,55 @@ TEST(ControlProtocol, MapRequestsAreCheckedAndCarryTheirPathForTheServer) {
   const std::string long_path(5000, 'a');
   EXPECT_THAT(invalid(R"({"cmd":"map","action":"load","path":")" + long_path + "\"}"),
               HasSubstr("'path' of 'map' is 5000 bytes long: expected at most 4096"));
+}
+
+TEST(ControlProtocol, RecordRequestsAreCheckedAndCarryTheirDirectoryForTheServer) {
+  const ParsedRequest start = parse(R"({"id":4,"cmd":"record","action":"start","dir":"run1"})");
+  EXPECT_EQ(start.kind, ParsedRequest::Kind::kRecord);
+  EXPECT_EQ(start.record_action, RecordAction::kStart);
+  EXPECT_EQ(start.record_dir, "run1");
+  EXPECT_EQ(start.name, "record start");
+  EXPECT_EQ(start.id, 4u);
+  const ParsedRequest stop = parse(R"({"cmd":"record","action":"stop"})");
+  EXPECT_EQ(stop.kind, ParsedRequest::Kind::kRecord);
+  EXPECT_EQ(stop.record_action, RecordAction::kStop);
+  EXPECT_TRUE(stop.record_dir.empty());
+  EXPECT_EQ(stop.name, "record stop");
+
+  EXPECT_THAT(invalid(R"({"cmd":"record"})"),
+              HasSubstr("'record' needs 'action' (\"start\" or \"stop\"), e.g. "
+                        R"({"cmd":"record","action":"start","dir":"run1"})"));
+  EXPECT_THAT(invalid(R"({"cmd":"record","action":"strat","dir":"x"})"),
+              HasSubstr("expected \"start\" or \"stop\" (did you mean \"start\"?)"));
+  EXPECT_THAT(invalid(R"({"cmd":"record","action":"start"})"),
+              HasSubstr("'record start' needs 'dir' (a directory path), e.g. "
+                        R"({"cmd":"record","action":"start","dir":"run1"})"));
+  EXPECT_THAT(invalid(R"({"cmd":"record","action":"start","dir":""})"),
+              HasSubstr("'dir' of 'record start' must be a non-empty string (a directory path), "
+                        "got string \"\""));
+  EXPECT_THAT(invalid(R"({"cmd":"record","action":"start","dir":["a"]})"),
+              HasSubstr("'dir' of 'record start' must be a non-empty string (a directory path), "
+                        "got array [\"a\"]"));
+  EXPECT_THAT(invalid(R"({"cmd":"record","action":"start","dir":"a\u0000b"})"),
+              HasSubstr("'dir' of 'record start' contains a NUL character"));
+  const std::string long_dir(5000, 'a');
+  EXPECT_THAT(invalid(R"({"cmd":"record","action":"start","dir":")" + long_dir + "\"}"),
+              HasSubstr("'dir' of 'record start' is 5000 bytes long: expected at most 4096"));
+  EXPECT_THAT(invalid(R"({"cmd":"record","action":"stop","dir":"run1"})"),
+              HasSubstr("'record stop' takes no 'dir'"));
+  EXPECT_THAT(invalid(R"({"cmd":"record","action":"start","path":"run1"})"),
+              HasSubstr("unknown argument 'path' for 'record': expected action, dir"));
+}
+
+TEST(ControlProtocol, StatusJsonSaysWhetherAndWhereItRecords) {
+  DaemonStatus s;
+  s.mode = Mode::kIdle;
+  EXPECT_TRUE(status_to_json(s, -1)["recording"].is_null());
+  const auto j = status_to_json(s, -1, RecordingStatus{"/var/lib/scooterd/run1", 120, 7, 2});
+  EXPECT_EQ(j["recording"]["dir"], "/var/lib/scooterd/run1");
+  EXPECT_EQ(j["recording"]["can_frames"], 120);
+  EXPECT_EQ(j["recording"]["pairs"], 7);
+  EXPECT_EQ(j["recording"]["dropped"], 2);
 }
 
 TEST(ControlProtocol, OverlongLinesAreRefusedBeforeParsing) {
