@@ -21,11 +21,8 @@ namespace {
 using namespace scooter::hil;
 namespace estimation = scooter::estimation;
 
-// Issue 8's budget, not met yet (136 MB measured on 2026-12-13): the test prints which side of
-// it the run is on and fails above the regression limit, today's figure with a margin, so
-// that memory cannot grow unnoticed while the budget is worked on (docs/performance.md).
+// Issue 8's budget (docs/performance.md, "Memory of the whole daemon").
 constexpr double kBudgetMb = 100.0;
-constexpr double kRegressionLimitMb = 160.0;
 constexpr std::size_t kPoints = 100'000;
 
 estimation::MapContents densify(const estimation::MapContents& taught, std::size_t target) {
@@ -68,14 +65,33 @@ struct Rig {
     }
     return spawn(args, dir + "/" + log + ".out", dir + "/" + log + ".err");
   }
-  pid_t start_daemon(const std::string& log) const {
-    return spawn({scooterd, "--config", src + "/config/hil.toml", "--set", "can.uri=unix:" + can,
-                  "--set", "camera.uri=shm:" + shm, "--set", "control.socket=" + control, "--set",
-                  "paths.state_dir=" + state, "--set", "camera.width_px=640", "--set",
-                  "camera.height_px=480", "--set", "map.capacity=100000",
-                  // The memory is tested here, not the 50 ms odometry check, which a rendering
-                  // simulator on a busy 2-core machine can trip.
-                  "--set", "safety.odometry_stale_ms=500", "--set", "safety.head_stale_ms=500"},
+  // stale_ms: the odometry and head-state checks. The memory is tested here, not the 50 ms
+  // odometry check, which a rendering simulator on a busy 2-core machine can trip; for the
+  // teach run also the simulator's start (seconds on a loaded machine), which would latch
+  // FAULT before the person drives.
+  pid_t start_daemon(const std::string& log, int stale_ms) const {
+    const std::string stale = std::to_string(stale_ms);
+    return spawn({scooterd,
+                  "--config",
+                  src + "/config/hil.toml",
+                  "--set",
+                  "can.uri=unix:" + can,
+                  "--set",
+                  "camera.uri=shm:" + shm,
+                  "--set",
+                  "control.socket=" + control,
+                  "--set",
+                  "paths.state_dir=" + state,
+                  "--set",
+                  "camera.width_px=640",
+                  "--set",
+                  "camera.height_px=480",
+                  "--set",
+                  "map.capacity=100000",
+                  "--set",
+                  "safety.odometry_stale_ms=" + stale,
+                  "--set",
+                  "safety.head_stale_ms=" + stale},
                  dir + "/" + log + ".out", dir + "/" + log + ".err");
   }
 };
@@ -132,7 +148,7 @@ int main(int argc, char** argv) {
         "scooter-canbus listens");
 
   // 1. Teach: scooterd first, so it sees the person's manual bit rise.
-  pid_t daemon = rig.start_daemon("teach-scooterd");
+  pid_t daemon = rig.start_daemon("teach-scooterd", 10000);
   check(daemon > 0 && eventually([&] { return connectable(rig.control, SOCK_STREAM); }, 30s),
         "scooterd serves its control socket");
   pid_t sim = rig.start_sim(true, "teach-sim");
@@ -169,7 +185,7 @@ int main(int argc, char** argv) {
 
   // 3. Repeat on it: the simulated scooter back at the start, obeying DRIVE_COMMAND.
   sim = rig.start_sim(false, "repeat-sim");
-  daemon = rig.start_daemon("repeat-scooterd");
+  daemon = rig.start_daemon("repeat-scooterd", 500);
   check(daemon > 0 && eventually([&] { return connectable(rig.control, SOCK_STREAM); }, 30s),
         "a fresh scooterd serves its control socket");
   check(reach_idle(control), "the fresh scooterd reaches IDLE");
@@ -205,11 +221,8 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(status->value("stereo_pairs", uint64_t{0})),
                 status->value("mode", std::string("?")).c_str());
     check(status->value("stereo_pairs", uint64_t{0}) > 20, "stereo ran on the shm camera");
-    std::printf("%s issue 8's budget of %.0f MB\n", rss <= kBudgetMb ? "within" : "NOT within",
-                kBudgetMb);
-    check(rss <= kRegressionLimitMb,
-          "peak RSS " + std::to_string(rss) + " MB within the regression limit of " +
-              std::to_string(static_cast<int>(kRegressionLimitMb)) + " MB");
+    check(rss <= kBudgetMb, "peak RSS " + std::to_string(rss) + " MB within issue 8's budget of " +
+                                std::to_string(static_cast<int>(kBudgetMb)) + " MB");
   }
   stop(daemon);
   stop(sim);
