@@ -91,5 +91,29 @@ TEST(DaemonOptions, TheSegmentKeysReachTheVerticalSegmentParameters) {
   EXPECT_NO_THROW(o.segments.validate());
 }
 
+// Issue 8's memory budget: the viewpoint history's id store follows the map's capacity.
+TEST(DaemonOptions, TheHistoryIdStoreIsSizedFromTheMapCapacity) {
+  const DaemonOptions defaults = daemon_options(with({}));
+  EXPECT_EQ(defaults.viewpoints.capacity, 20'000u);
+  EXPECT_EQ(defaults.viewpoints.id_capacity, 100'000u * 20u);
+  const DaemonOptions small = daemon_options(
+      with({"map.capacity=5000", "map.history_ids_per_point=40", "map.history_viewpoints=300"}));
+  EXPECT_EQ(small.viewpoints.capacity, 300u);
+  EXPECT_EQ(small.viewpoints.id_capacity, 5000u * 40u);
+  // Never more than every viewpoint listing as many points as one observation may.
+  const DaemonOptions few = daemon_options(with(
+      {"map.capacity=1000000", "map.history_ids_per_point=100", "map.history_viewpoints=100"}));
+  EXPECT_EQ(few.viewpoints.id_capacity, 100u * few.map.max_points_per_observation);
+  try {
+    daemon_options(with({"map.capacity=10000000", "map.history_ids_per_point=1000",
+                         "map.history_viewpoints=10000000"}));
+    FAIL() << "2e10 ids accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("map.history_ids_per_point"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("expected at most 2147483648"), std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace scooter::app
