@@ -1,0 +1,5 @@
+# Landmarks (issue 9): accuracy on the simulator's worlds against their ground truth
+# (docs/results.md) and the extraction time beside cv::StereoBM (docs/performance.md).
+scooter_add_executable(landmark_accuracy SOURCES landmark_accuracy.cpp
+                       DEPS scooter::sim_runner opencv_imgcodecs)
+target_compile_definitions(landmark_accuracy PRIVATE SCOOTER_SOURCE_ROOT="${PROJECT_SOURCE_DIR}")
