@@ -31,7 +31,7 @@ Eigen::Matrix2d rotation(double a) {
   r << c, -s, s, c;
   return r;
 }
-// d R(a)^T / da.
+// d R(a)^T / da; its transpose is d R(a) / da.
 Eigen::Matrix2d rotation_transpose_derivative(double a) {
   const double c = std::cos(a), s = std::sin(a);
   Eigen::Matrix2d r;
@@ -134,7 +134,7 @@ Eigen::Matrix<double, 2, 4> project_point_state_jacobian(const MotionState& x,
   dq.leftCols<2>() = -rotation(psi).transpose();
   const Eigen::Vector2d d_psi = rotation_transpose_derivative(psi) * rel;
   // The head axis turns with theta: d axis / d theta = R'(theta) h.
-  const Eigen::Matrix2d r_theta_prime = -rotation_transpose_derivative(x(2)).transpose();
+  const Eigen::Matrix2d r_theta_prime = rotation_transpose_derivative(x(2)).transpose();
   dq.col(2) = d_psi - rotation(psi).transpose() * (r_theta_prime * head_offset_m);
   dq.col(3) = d_psi;
   return image_head_jacobian(q, camera) * dq;
@@ -369,7 +369,8 @@ bool LandmarkExtractor::predict_columns(const RobotState& state, const Reference
 
 void LandmarkExtractor::build_mask(const cv::Mat& disparity) {
   const CameraModel& cam = stereo_.camera;
-  mask_.setTo(0);
+  // Not cv::Mat::setTo, which allocates a scalar buffer per call.
+  std::fill(mask_.data, mask_.data + mask_.total(), uint8_t{0});
   const int lo = std::max(0, detection_.column_lo),
             hi = std::min(cam.width - 1, detection_.column_hi);
   for (int v = 0; v < cam.height; ++v) {
@@ -557,8 +558,8 @@ void LandmarkExtractor::detect_edge(int k, const cv::Mat& disparity, const Refer
   const MotionState& x = state.mean;
   const double psi = x(2) + x(3);
   const Eigen::Vector2d world = head_axis(x, stereo_.head_offset_m) + rotation(psi) * e.head;
-  const Eigen::Matrix2d r_psi_prime = -rotation_transpose_derivative(psi).transpose();
-  const Eigen::Matrix2d r_theta_prime = -rotation_transpose_derivative(x(2)).transpose();
+  const Eigen::Matrix2d r_psi_prime = rotation_transpose_derivative(psi).transpose();
+  const Eigen::Matrix2d r_theta_prime = rotation_transpose_derivative(x(2)).transpose();
   Eigen::Matrix<double, 2, 4> jx;
   jx.leftCols<2>().setIdentity();
   jx.col(2) = r_theta_prime * stereo_.head_offset_m + r_psi_prime * e.head;

@@ -44,3 +44,10 @@ scooter_add_gtest(vertical_segments_tool_test SOURCES vertical_segments_tool_tes
 target_compile_definitions(vertical_segments_tool_test
                            PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
 add_dependencies(vertical_segments_tool_test scooter-vision)
+
+# Landmarks on reference planes (issue 9; Moon, Miura, Shirai sec. 2.3-4.2).
+scooter_add_gtest(estimation_landmarks_test SOURCES landmarks_test.cpp LIBS scooter::estimation)
+if(NOT SCOOTER_SANITIZE)
+  scooter_add_gtest(estimation_landmarks_alloc_test SOURCES landmarks_alloc_test.cpp
+                    LIBS scooter::estimation scooter_alloc_guard)
+endif()
