@@ -479,7 +479,8 @@ void LandmarkExtractor::detect_edge(int k, const cv::Mat& disparity, const Refer
   // Sec. 3.2: per row, the boundary pixel of the planar region in the window. A boundary edge
   // is where the plane ends in front of something farther: a row whose pixels just outside
   // hold a disparity as near as the plane's or nearer (a concave corner, where the next
-  // surface continues; or an occluder) has no boundary pixel. Outside pixels without a
+  // surface continues; or an occluder), or only a little farther (a crease), has no boundary
+  // pixel. Outside pixels without a
   // disparity are accepted, but at least half the rows must show the step.
   // StereoBM's foreground fattening: the nearer surface's disparity reaches up to half a
   // block into the farther one, so the edge is taken a quarter block inwards of the plane's
@@ -509,7 +510,9 @@ void LandmarkExtractor::detect_edge(int k, const cv::Mat& disparity, const Refer
         const int cc = c - side * r;
         if (cc < 0 || cc >= cam.width || d16[cc] <= 0) continue;
         const double d = d16[cc] / 16.0;
-        if (d < expected - tolerance) {
+        // A step, not a crease: a convex corner whose next face recedes in view leaves the
+        // band gradually, so the step must clear it by a tenth of the disparity (1 px at least).
+        if (d < expected - tolerance - std::max(1.0, 0.1 * expected)) {
           farther = true;
         } else {
           not_farther = true;
