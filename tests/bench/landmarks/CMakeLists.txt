@@ -3,3 +3,6 @@
 scooter_add_executable(landmark_accuracy SOURCES landmark_accuracy.cpp
                        DEPS scooter::sim_runner opencv_imgcodecs)
 target_compile_definitions(landmark_accuracy PRIVATE SCOOTER_SOURCE_ROOT="${PROJECT_SOURCE_DIR}")
+scooter_add_executable(landmark_bench SOURCES landmark_bench.cpp
+                       DEPS scooter::sim_runner opencv_calib3d)
+target_compile_definitions(landmark_bench PRIVATE SCOOTER_SOURCE_ROOT="${PROJECT_SOURCE_DIR}")
