@@ -115,6 +115,23 @@ Eigen::Vector2d world_to_head(const MotionState& x, const Eigen::Vector2d& m,
   return rotation(x(2) + x(3)).transpose() * (m - head_axis(x, head_offset_m));
 }
 
+Eigen::Vector2d head_to_world(const MotionState& x, const Eigen::Vector2d& p,
+                              const Eigen::Vector2d& head_offset_m) {
+  return head_axis(x, head_offset_m) + rotation(x(2) + x(3)) * p;
+}
+
+Eigen::Matrix<double, 2, 4> head_to_world_state_jacobian(const MotionState& x,
+                                                         const Eigen::Vector2d& p,
+                                                         const Eigen::Vector2d& head_offset_m) {
+  const Eigen::Matrix2d r_psi_prime = rotation_transpose_derivative(x(2) + x(3)).transpose();
+  const Eigen::Matrix2d r_theta_prime = rotation_transpose_derivative(x(2)).transpose();
+  Eigen::Matrix<double, 2, 4> j;
+  j.leftCols<2>().setIdentity();
+  j.col(2) = r_theta_prime * head_offset_m + r_psi_prime * p;
+  j.col(3) = r_psi_prime * p;
+  return j;
+}
+
 Eigen::Vector2d project_point(const MotionState& x, const Eigen::Vector2d& m,
                               const CameraModel& camera, const Eigen::Vector2d& head_offset_m) {
   // Eq. (4) by inverting Eq. (10): x_l = f (B - L) / F, x_r = f (-B - L) / F.
@@ -560,13 +577,9 @@ void LandmarkExtractor::detect_edge(int k, const cv::Mat& disparity, const Refer
   // detected edge must lie where the map has it (chi^2 gate), else it is some other edge.
   const MotionState& x = state.mean;
   const double psi = x(2) + x(3);
-  const Eigen::Vector2d world = head_axis(x, stereo_.head_offset_m) + rotation(psi) * e.head;
-  const Eigen::Matrix2d r_psi_prime = rotation_transpose_derivative(psi).transpose();
-  const Eigen::Matrix2d r_theta_prime = rotation_transpose_derivative(x(2)).transpose();
-  Eigen::Matrix<double, 2, 4> jx;
-  jx.leftCols<2>().setIdentity();
-  jx.col(2) = r_theta_prime * stereo_.head_offset_m + r_psi_prime * e.head;
-  jx.col(3) = r_psi_prime * e.head;
+  const Eigen::Vector2d world = head_to_world(x, e.head, stereo_.head_offset_m);
+  const Eigen::Matrix<double, 2, 4> jx =
+      head_to_world_state_jacobian(x, e.head, stereo_.head_offset_m);
   const Eigen::Matrix2d s = jx * state.covariance * jx.transpose() +
                             rotation(psi) * e.head_covariance * rotation(psi).transpose() +
                             m.covariance;

@@ -68,6 +68,13 @@ struct LandmarkParams {
 Eigen::Vector2d world_to_head(const MotionState& x, const Eigen::Vector2d& m,
                               const Eigen::Vector2d& head_offset_m);
 
+// The inverse: world position of a head-frame point, and its Jacobian in the state (2x4).
+Eigen::Vector2d head_to_world(const MotionState& x, const Eigen::Vector2d& p,
+                              const Eigen::Vector2d& head_offset_m);
+Eigen::Matrix<double, 2, 4> head_to_world_state_jacobian(const MotionState& x,
+                                                         const Eigen::Vector2d& p,
+                                                         const Eigen::Vector2d& head_offset_m);
+
 // Eq. (4): i = J(x, m) = [x_l, x_r] of a world point (relative to the principal point).
 Eigen::Vector2d project_point(const MotionState& x, const Eigen::Vector2d& m,
                               const CameraModel& camera, const Eigen::Vector2d& head_offset_m);

@@ -80,6 +80,14 @@ TEST(LandmarkEquations, ProjectionJacobiansMatchNumericalDifferentiation) {
   EXPECT_NEAR(disparity_variance(kState, sx, kMapPoint, sm, camera(), kHead, 0.5), expected, 1e-9);
 }
 
+TEST(LandmarkEquations, HeadToWorldInvertsWorldToHeadWithItsJacobian) {
+  const Eigen::Vector2d p = world_to_head(kState, kMapPoint, kHead);
+  EXPECT_NEAR((head_to_world(kState, p, kHead) - kMapPoint).norm(), 0.0, 1e-12);
+  const auto f = [&](const Eigen::Vector4d& x) { return head_to_world(x, p, kHead); };
+  const Eigen::Matrix<double, 2, 4> j = head_to_world_state_jacobian(kState, p, kHead);
+  EXPECT_LT((j - numeric_jacobian<2, 4>(f, kState)).norm(), 1e-6 * j.norm());
+}
+
 TEST(LandmarkEquations, PlanePointJacobianMatchesNumericalDifferentiation) {
   const auto f = [](const Eigen::Vector3d& v) {
     return plane_point_at_column(v(0), v.tail<2>(), camera());
@@ -271,6 +279,29 @@ TEST(ReferencePlanes, SkipsNonFinitePointsAndRefusesBadParameters) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("max_gap_m"), std::string::npos) << e.what();
   }
+}
+
+TEST(ReferencePlanes, FromTheObjectMapUseVerifiedPointsOnly) {
+  std::mt19937_64 rng(13);
+  MapParams mp;
+  mp.capacity = 2000;
+  ObjectMap map(mp);
+  for (MapPoint p : sample_segment({0, 0}, {2, 0}, 0.02, 0.003, rng)) ASSERT_TRUE(map.insert(p));
+  // A second wall of tentative points only: not a plane.
+  for (MapPoint p : sample_segment({0, 1}, {2, 1}, 0.02, 0.003, rng)) {
+    p.tentative = true;
+    ASSERT_TRUE(map.insert(p));
+  }
+  const auto planes = fit_reference_planes(map, ReferencePlaneParams{});
+  ASSERT_EQ(planes.size(), 1u);
+  EXPECT_NEAR(planes[0].m1.position.y(), 0.0, 0.02);
+  EXPECT_NEAR(planes[0].width_m(), 2.0, 0.05);
+  // No map, no planes, nothing to look at.
+  const auto none = fit_reference_planes(ObjectMap(mp), ReferencePlaneParams{});
+  EXPECT_TRUE(none.empty());
+  RobotState state;
+  int order[2];
+  EXPECT_EQ(rank_reference_planes(none, state, StereoParams{}, LandmarkParams{}, order), 0);
 }
 
 // --- Plane and boundary-edge detection on synthetic disparities ------------------------------
