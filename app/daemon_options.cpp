@@ -134,6 +134,13 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.localizer.fix_covariance = c.get_string("localization.fix_covariance") == "curvature"
                                    ? estimation::FixCovariance::kCurvature
                                    : estimation::FixCovariance::kSpread;
+  o.localizer.similarity = c.get_string("localization.similarity") == "normalized"
+                               ? estimation::Similarity::kNormalized
+                               : estimation::Similarity::kRange;
+  o.localizer.max_normalized_residual = c.get_double("localization.max_normalized_residual");
+  o.localizer.map_range_sigma_m = c.get_double("localization.map_range_sigma_m");
+  o.localizer.focal_baseline_px_m = st.camera.focal_px * st.camera.baseline_m;
+  o.localizer.sigma_disparity_px = st.sigma_disparity_px;
   o.localization_gate_chi2 = c.get_double("localization.gate_chi2");
   RepeatOptions& rp = o.repeat;
   rp.grid.resolution_m = c.get_double("planning.grid_resolution_m");

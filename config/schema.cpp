@@ -128,6 +128,10 @@ constexpr KeySpec kSchema[] = {
   boolean("localization.reset_to_first_level", true, kRestart, "Region reset: the uncertainty region circumscribes the subregion chosen at the first search level, as in the paper's one-level search (false: the finest level's, far smaller than a fix's real error)"),
   boolean("localization.reset_when_due", true, kRestart, "Region reset: only when the predicted position region has grown larger than the one it resets to (the paper's once per viewpoint); false: at every fix"),
   real("localization.bin_merge_m", 0.1, 0.0, 1.0, "m", kRestart, "A bin of the map's range profile takes the mean range of its map points within this of the nearest one (the nearest alone is biased towards the camera); 0 = the nearest"),
+  // Localization accuracy (issue 6): the similarity's per-direction residual.
+  text("localization.similarity", "range", "range|normalized", kRestart, "Per-direction difference the similarity sums: range = the paper's |D_o - D_m| in m (Kidono Eq. 11, every direction alike); normalized = the difference in standard deviations (the observed range's from stereo.sigma_disparity_px, growing with range squared, and localization.map_range_sigma_m), squared and capped, so far, noisy directions no longer dominate"),
+  real("localization.max_normalized_residual", 3.0, 0.1, 100.0, "sigma", kRestart, "similarity = normalized: a direction's residual is capped at this many standard deviations (a false match or a moved object costs the same at every candidate)"),
+  real("localization.map_range_sigma_m", 0.02, 0.0, 1.0, "m", kRestart, "similarity = normalized: standard deviation of the map's predicted range in a direction (map point noise, profile casting), combined with the observed range's"),
 
   real("planning.grid_resolution_m", 0.05, 0.01, 1.0, "m", kRestart, "Cell edge of the planning grid built from the map (Kidono et al. 2002 section 3.1)"),
   real("planning.grid_margin_m", 1.0, 0.0, 20.0, "m", kRestart, "Free border of the planning grid around the map's object points"),

@@ -95,7 +95,19 @@ RangeProfileLocalizer::RangeProfileLocalizer(const LocalizerParams& params) : pa
           "min_fix_sigma_m must be >= 0");
   require(std::isfinite(params.min_fix_sigma_rad) && params.min_fix_sigma_rad >= 0.0,
           "min_fix_sigma_rad must be >= 0");
+  require(std::isfinite(params.focal_baseline_px_m) && params.focal_baseline_px_m > 0.0,
+          "focal_baseline_px_m must be > 0, got " + std::to_string(params.focal_baseline_px_m));
+  require(std::isfinite(params.sigma_disparity_px) && params.sigma_disparity_px > 0.0,
+          "sigma_disparity_px must be > 0, got " + std::to_string(params.sigma_disparity_px));
+  require(
+      std::isfinite(params.max_normalized_residual) && params.max_normalized_residual > 0.0,
+      "max_normalized_residual must be > 0, got " + std::to_string(params.max_normalized_residual));
+  require(std::isfinite(params.map_range_sigma_m) && params.map_range_sigma_m >= 0.0,
+          "map_range_sigma_m must be >= 0, got " + std::to_string(params.map_range_sigma_m));
   nearby_.reserve(params.max_nearby_points);
+  scored_range_.reserve(params.max_scored_directions);
+  scored_var_.reserve(params.max_scored_directions);
+  scored_weight_.reserve(params.max_scored_directions);
   point_bin_.resize(params.max_nearby_points);
   point_range_.resize(params.max_nearby_points);
   bin_sum_.resize(params.max_profile_bins);
@@ -231,14 +243,18 @@ void RangeProfileLocalizer::cast(const Eigen::Vector2d& camera, const Frame& fra
 }
 
 // Kidono Eq. (11): S = sum over theta of |D_o(theta) - D_m(theta + offset)|, the map's
-// profile interpolated linearly between bin centres.
+// profile interpolated linearly between bin centres. With Similarity::kNormalized the term is
+// min(e^2, cap^2) / 2 with e = (D_o - D_m) / sigma: the difference in standard deviations of
+// the observed range (stereo, growing with range squared) and of the map's (a constant).
 double RangeProfileLocalizer::score_at(const RangeProfile& observed, const Frame& frame,
                                        double offset_rad, std::size_t* known_out) const {
   const double inv_bin = 1.0 / params_.profile_bin_rad;
   const int last = frame.bin_count - 1;
   double sum = 0.0;
   std::size_t unknown = 0;
-  for (const uint32_t k : scored_) {
+  const bool normalized = params_.similarity == Similarity::kNormalized;
+  for (std::size_t i = 0; i < scored_.size(); ++i) {
+    const uint32_t k = scored_[i];
     const double f = (observed.bearing_rad[k] + offset_rad - frame.rel_lo) * inv_bin - 0.5;
     const double fl = std::floor(f);
     const int i0 = std::clamp(static_cast<int>(fl), 0, last);
@@ -252,8 +268,13 @@ double RangeProfileLocalizer::score_at(const RangeProfile& observed, const Frame
     const double predicted = (1.0 - t) * b0 + t * b1;
     // Eq. (11), each direction's difference capped: a direction where a box moved (repeat)
     // or a false match costs the same at every candidate instead of drowning the rest.
-    sum += std::min(std::abs(std::min(observed.range_m[k], frame.range) - predicted),
-                    params_.max_residual_m);
+    if (normalized) {
+      const double e = scored_weight_[i] * (scored_range_[i] - predicted);
+      sum += std::min(0.5 * e * e, residual_cost_cap_);
+    } else {
+      sum += std::min(std::abs(std::min(observed.range_m[k], frame.range) - predicted),
+                      params_.max_residual_m);
+    }
   }
   // A direction with an object where the map has no point at all is one the map does not
   // know yet: in teach the map always ends ahead of the robot. Charged the full residual,
@@ -292,11 +313,18 @@ double RangeProfileLocalizer::score(const RangeProfile& observed, const Frame& f
 // Gaussian window as an approximation): the likelihood's information is W^-1 - U^-1, zero
 // where the similarity surface is flat across the region (along a corridor), never
 // negative. A peak inside one cell is resolved no finer than the cell (W + cell^2/12).
+// The scale that turns S into a negative log-likelihood: the paper's S is a Laplace one with
+// scale b = S* / N (the mean absolute residual); the normalized S is one already.
+double RangeProfileLocalizer::nll_scale(double best_score, double n_scored) const {
+  if (params_.similarity == Similarity::kNormalized) return 1.0;
+  return std::max(best_score / std::max(n_scored, 1.0), 1e-4);
+}
+
 Eigen::Matrix2d RangeProfileLocalizer::spread_information(double mean_residual,
                                                           const Eigen::Vector2d& half) const {
   const int n = params_.subdivisions;
   if (n < 2) return Eigen::Matrix2d::Zero();
-  const double temperature = params_.measurement_inflation * std::max(mean_residual, 1e-4);
+  const double temperature = params_.measurement_inflation * mean_residual;
   double best = std::numeric_limits<double>::infinity();
   for (int i = 0; i < n * n; ++i) best = std::min(best, level_scores_[i]);
   double total = 0.0;
@@ -334,7 +362,7 @@ double RangeProfileLocalizer::orientation_information(const RangeProfile& observ
     orientation_scores_[j] = score_at(observed, frame, -frame.orient_half + j * frame.orient_step);
     best = std::min(best, orientation_scores_[j]);
   }
-  const double temperature = params_.measurement_inflation * std::max(best / n_scored, 1e-4);
+  const double temperature = params_.measurement_inflation * nll_scale(best, n_scored);
   double total = 0.0, mean = 0.0, second = 0.0;
   for (int j = 0; j < frame.orient_count; ++j) {
     const double offset = -frame.orient_half + j * frame.orient_step;
@@ -426,6 +454,29 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
     if (v++ % frame.stride == 0) scored_.push_back(static_cast<uint32_t>(k));
   }
   const double n_scored = static_cast<double>(scored_.size());
+  residual_cost_cap_ = params_.max_residual_m;
+  if (params_.similarity == Similarity::kNormalized) {
+    const double cap = params_.max_normalized_residual;
+    residual_cost_cap_ = 0.5 * cap * cap;
+    // The optical axis is the middle of the field of view (the profile spans it evenly).
+    const double axis = 0.5 * (observed.bearing_rad.front() + observed.bearing_rad.back());
+    const double map_var = params_.map_range_sigma_m * params_.map_range_sigma_m;
+    scored_range_.clear();
+    scored_var_.clear();
+    scored_weight_.clear();
+    for (const uint32_t k : scored_) {
+      // Kidono Eq. (2-4) along the ray: depth Z = f B / d, sigma_Z = Z^2 sigma_d / (f B),
+      // and the range D = Z / cos(beta) has sigma_D = sigma_Z / cos(beta).
+      const double cos_beta = std::max(std::cos(observed.bearing_rad[k] - axis), 0.1);
+      const double range = std::min(observed.range_m[k], frame.range);
+      const double depth = range * cos_beta;
+      const double sigma_stereo =
+          depth * depth * params_.sigma_disparity_px / (params_.focal_baseline_px_m * cos_beta);
+      scored_range_.push_back(range);
+      scored_var_.push_back(sigma_stereo * sigma_stereo + map_var);
+      scored_weight_.push_back(1.0 / std::sqrt(scored_var_.back()));
+    }
+  }
   const double bin = params_.profile_bin_rad;
   frame.rel_lo = observed.bearing_rad.front() - frame.orient_half - bin;
   const double rel_hi = observed.bearing_rad.back() + frame.orient_half + bin;
@@ -455,15 +506,14 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
 
   const int n = params_.subdivisions;
   const Eigen::Vector2d offset_camera = frame.rot * frame.origin;
-  unknown_cost_ = params_.max_residual_m;
+  unknown_cost_ = residual_cost_cap_;
   if (params_.unknown_at_mean) {
     cast(predicted.mean.head<2>() + offset_camera, frame);
     std::size_t known = 0;
     const double s = score_at(observed, frame, 0.0, &known);  // unknown ones at the cap
     const double unknown = static_cast<double>(scored_.size() - known);
     if (known > 0) {
-      unknown_cost_ =
-          std::min((s - unknown * params_.max_residual_m) / known, params_.max_residual_m);
+      unknown_cost_ = std::min((s - unknown * residual_cost_cap_) / known, residual_cost_cap_);
     }
   }
   Eigen::Vector2d centre = predicted.mean.head<2>();
@@ -481,6 +531,17 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
     if (level > 0 &&
         (deadline.expired() || 2.0 * chosen_half.maxCoeff() < params_.min_subregion_m)) {
       break;
+    }
+    if (params_.similarity == Similarity::kNormalized) {
+      // The truth lies anywhere in a candidate's cell, not at its centre: the residuals of a
+      // level are widened by that (uniform over the cell, c^2 / 12 per axis), so a coarse
+      // level does not saturate every precise near direction at the cap and can still tell
+      // its cells apart; at the finest level the widening is negligible.
+      const Eigen::Vector2d cell = 2.0 * half / n;
+      const double cell_var = cell.squaredNorm() / 12.0;
+      for (std::size_t i = 0; i < scored_var_.size(); ++i) {
+        scored_weight_[i] = 1.0 / std::sqrt(scored_var_[i] + cell_var);
+      }
     }
     int best_index = 0;
     double level_best = std::numeric_limits<double>::infinity();
@@ -506,7 +567,7 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
     fix.positions += n * n;
     if (level == 0) {
       std::copy(level_scores_.begin(), level_scores_.end(), first_level_scores_.begin());
-      spread_info_local = spread_information(level_best / n_scored, half);
+      spread_info_local = spread_information(nll_scale(level_best, n_scored), half);
     }
 
     // The curvature of S over this level's grid: a least-squares quadratic in the local
@@ -534,7 +595,7 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
       if (hessian(0, 0) > 0.0 && det > 0.0 && std::isfinite(det)) {
         // S acts as a Laplace negative log-likelihood with scale b = S* / N (the mean
         // absolute residual), so cov = b * A^-1, inflated for correlated columns.
-        const double b_scale = std::max(level_best / n_scored, 1e-4);
+        const double b_scale = nll_scale(level_best, n_scored);
         surface_cov_local = params_.measurement_inflation * b_scale * hessian.inverse();
         const Eigen::Vector2d cell = 2.0 * half / n;
         surface_cov_local.diagonal() += cell.cwiseProduct(cell) / 12.0;
@@ -579,7 +640,7 @@ LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const Rang
          score_at(observed, frame, offset + wide)) /
         (wide * wide);
     if (wide_curvature > 0.0) {
-      const double b_scale = std::max(s_zero / n_scored, 1e-4);
+      const double b_scale = nll_scale(s_zero, n_scored);
       orientation_var = params_.measurement_inflation * b_scale / wide_curvature +
                         frame.orient_step * frame.orient_step / 12.0;
     }

@@ -32,6 +32,14 @@ struct SearchDeadline {
 // quadratic fit of the surface's curvature around the best candidate.
 enum class FixCovariance : uint8_t { kSpread, kCurvature };
 
+// The per-direction difference the similarity sums: the paper's |D_o - D_m| in metres
+// (Kidono Eq. 11, every direction weighted alike), or the difference in units of its
+// standard deviation, squared and capped (a robust Gaussian negative log-likelihood). The
+// standard deviation is the observed range's from the disparity noise (Kidono Eq. 2-4:
+// it grows with range squared) combined with the map profile's own (map_range_sigma_m), so
+// near directions count for what they are worth and far, noisy ones no longer dominate.
+enum class Similarity : uint8_t { kRange, kNormalized };
+
 // A variance standing for "no information" where a covariance is shown (m^2 or rad^2).
 inline constexpr double kFlatVariance = 1.0e4;
 
@@ -62,14 +70,19 @@ struct LocalizerParams {
   double surface_min_spacing_m = 0.02;          // fit the similarity surface on no finer a grid
   double surface_min_orientation_rad = 0.0175;  // and over no less than +-1 deg
   double max_residual_m = 0.5;                  // Eq. (11) per-direction difference capped at this
-  bool unknown_at_mean = false; // a direction the map has no point in costs the mean residual
-                                // of the known ones at the prediction (false: max_residual_m)
+  bool unknown_at_mean = false;  // a direction the map has no point in costs the mean residual
+                                 // of the known ones at the prediction (false: max_residual_m)
   FixCovariance fix_covariance = FixCovariance::kCurvature;
-  bool reset_to_first_level = true;    // region reset: circumscribe the first level's subregion
-  double min_fix_sigma_m = 0.03;       // added to a fix's position standard deviation (EKF)
-  double min_fix_sigma_rad = 0.0087;   // and to its heading's (0.5 deg)
-  double measurement_inflation = 4.0;  // neighbouring columns see the same surface: their
-                                       // errors are correlated, so the surface is optimistic
+  Similarity similarity = Similarity::kRange;
+  double focal_baseline_px_m = 48.0;     // f * B of the stereo head: disparity = this / depth
+  double sigma_disparity_px = 0.5;       // standard deviation of one disparity
+  double max_normalized_residual = 3.0;  // kNormalized: |residual| / sigma is capped at this
+  double map_range_sigma_m = 0.02;       // kNormalized: the map profile's own range sigma
+  bool reset_to_first_level = true;      // region reset: circumscribe the first level's subregion
+  double min_fix_sigma_m = 0.03;         // added to a fix's position standard deviation (EKF)
+  double min_fix_sigma_rad = 0.0087;     // and to its heading's (0.5 deg)
+  double measurement_inflation = 4.0;    // neighbouring columns see the same surface: their
+                                         // errors are correlated, so the surface is optimistic
 };
 
 struct LocalizationFix {
@@ -77,7 +90,8 @@ struct LocalizationFix {
   bool accepted = false;  // valid and alpha >= min_alpha
   const char* reason = "";
   Eigen::Vector3d pose = Eigen::Vector3d::Zero();  // i*, phi*(i*) as a front-wheel pose
-  double similarity = 0.0;         // S(i*, phi*(i*)), Eq. (13), sum of |D_o - D_m| in m
+  double similarity = 0.0;         // S(i*, phi*(i*)), Eq. (13): sum of |D_o - D_m| in m
+                                   // (kRange) or of min(e^2, cap^2) / 2 (kNormalized)
   double mean_similarity = 0.0;    // S-bar over the first-level candidates
   double similarity_stddev = 0.0;  // sigma of those
   double alpha = 0.0;              // Eq. (17): (S-bar - S*) / sigma
@@ -123,6 +137,7 @@ class RangeProfileLocalizer {
   double score_at(const RangeProfile& observed, const Frame& frame, double offset_rad) const;
   double score_at(const RangeProfile& observed, const Frame& frame, double offset_rad,
                   std::size_t* known_out) const;
+  double nll_scale(double best_score, double n_scored) const;
   Eigen::Matrix2d spread_information(double mean_residual, const Eigen::Vector2d& half) const;
   double orientation_information(const RangeProfile& observed, const Frame& frame,
                                  double n_scored) const;
@@ -136,7 +151,11 @@ class RangeProfileLocalizer {
   std::vector<double> point_range_;
   std::vector<double> bin_sum_;
   std::vector<int> bin_count_;
-  std::vector<uint32_t> scored_;  // observed directions scored by Eq. (11)
+  std::vector<uint32_t> scored_;       // observed directions scored by Eq. (11)
+  std::vector<double> scored_range_;   // kNormalized: D_o per scored direction
+  std::vector<double> scored_var_;     // and its variance
+  std::vector<double> scored_weight_;  // 1 / sigma at the current search level
+  double residual_cost_cap_ = 0.0;     // a direction's largest cost
   std::vector<double> bins_;
   std::vector<double> exact_;
   std::vector<int> left_event_;

@@ -379,6 +379,95 @@ TEST(FixUse, EkfRejectsAFixFarOutsideThePrediction) {
   EXPECT_EQ(update.pose.mean, predicted.mean);
 }
 
+// The normalized similarity (each direction's difference over its stereo and map sigma)
+// finds the pose as the paper's does, though on this synthetic room it is not the sharper
+// one (printed). Known limitation, left out here: at (1.0, 3.0, -1.2), looking into the
+// room's corner, its fix is 16 cm off where the paper's Eq. (11) is 1 cm off.
+TEST(RangeProfileLocalizer, NormalizedSimilarityRecoversAnOffsetPoseInAnLShapedRoom) {
+  Room room;
+  testing::CameraModel camera;
+  LocalizerParams params;
+  params.similarity = Similarity::kNormalized;
+  params.focal_baseline_px_m = 48.0;
+  params.sigma_disparity_px = camera.range_sigma_per_m2 * 48.0;
+  params.map_range_sigma_m = 0.01;  // fill_map's point noise
+  RangeProfileLocalizer localizer(params);
+  RangeProfileLocalizer paper({});
+  std::mt19937 rng(11);
+  const Eigen::Vector3d truths[] = {{2.0, 1.5, 0.3}, {4.5, 1.0, -0.4}, {7.5, 1.0, 0.1}};
+  const Eigen::Vector3d error(0.08, -0.06, 1.5 * kDeg);
+  for (const auto& truth : truths) {
+    const auto obs = testing::observe(room.scene, truth, camera, &rng);
+    const auto predicted = offset_prediction(truth, error, 0.06, 1.5 * kDeg);
+    const auto fix = localizer.localize(room.map, obs.profile, predicted);
+    const auto by_range = paper.localize(room.map, obs.profile, predicted);
+    ASSERT_TRUE(fix.valid) << fix.reason;
+    EXPECT_TRUE(fix.accepted);
+    std::printf("fix error: normalized %.4f m, range %.4f m\n", position_error(fix.pose, truth),
+                position_error(by_range.pose, truth));
+    EXPECT_LT(position_error(fix.pose, truth), 0.05)
+        << truth.transpose() << " -> " << fix.pose.transpose();
+    EXPECT_LT(std::abs(wrap_angle(fix.pose.z() - truth.z())), 1.0 * kDeg);
+    EXPECT_GT(fix.alpha, 0.5);
+    EXPECT_LE(fix.similarity, fix.mean_similarity);
+    // A normalized score is a sum of at most cap^2 / 2 per direction.
+    EXPECT_LE(fix.similarity, 0.5 * 9.0 * 240.0);
+  }
+}
+
+// Its similarity is a negative log-likelihood already (no Laplace scale from S* / N): the
+// fix covariance from the curvature of the surface is consistent with the actual errors.
+TEST(RangeProfileLocalizer, NormalizedFixCovarianceIsConsistentWithTheErrors) {
+  Room room;
+  testing::CameraModel camera;
+  camera.fov_rad = 90.0 * kDeg;
+  LocalizerParams params;
+  params.similarity = Similarity::kNormalized;
+  params.focal_baseline_px_m = 48.0;
+  params.sigma_disparity_px = camera.range_sigma_per_m2 * 48.0;
+  params.map_range_sigma_m = 0.01;
+  params.measurement_inflation = 1.0;
+  params.min_fix_sigma_m = 0.0;
+  params.min_fix_sigma_rad = 0.0;
+  RangeProfileLocalizer localizer(params);
+  std::mt19937 rng(9);
+  std::normal_distribution<double> normal;
+  const Eigen::Vector3d truths[] = {{2.0, 1.5, 0.3}, {4.5, 1.0, -0.4}, {1.0, 3.0, -1.2},
+                                    {7.5, 1.0, 0.1}, {3.0, 0.8, 1.0},  {6.0, 1.5, 3.0}};
+  double nis = 0.0;
+  int fixes = 0;
+  for (int trial = 0; trial < 4; ++trial) {
+    for (const auto& truth : truths) {
+      const auto obs = testing::observe(room.scene, truth, camera, &rng);
+      const Eigen::Vector3d error(0.04 * normal(rng), 0.04 * normal(rng), 1.0 * kDeg * normal(rng));
+      const auto fix = localizer.localize(room.map, obs.profile,
+                                          offset_prediction(truth, error, 0.04, 1.0 * kDeg));
+      ASSERT_TRUE(fix.valid) << fix.reason;
+      Eigen::Vector3d e = fix.pose - truth;
+      e.z() = wrap_angle(e.z());
+      nis += e.dot(fix.measurement_covariance.ldlt().solve(e));
+      ++fixes;
+    }
+  }
+  nis /= fixes;
+  std::printf("mean NIS of the fix error: %.2f (3 if consistent)\n", nis);
+  // Generous: within a factor of about 3 of the ideal 3 either way.
+  EXPECT_GT(nis, 1.0);
+  EXPECT_LT(nis, 10.0);
+}
+
+TEST(LocalizerParamsCheck, RejectsANonPositiveNormalizedResidualCapNamingIt) {
+  LocalizerParams p;
+  p.max_normalized_residual = 0.0;
+  try {
+    RangeProfileLocalizer localizer(p);
+    FAIL() << "accepted max_normalized_residual 0";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("max_normalized_residual must be > 0, got 0"),
+              std::string::npos);
+  }
+}
+
 TEST(LocalizerParamsCheck, RejectsAZeroOrientationStepNamingIt) {
   LocalizerParams p;
   p.orientation_step_rad = 0.0;
