@@ -135,6 +135,7 @@ int main(int argc, char** argv) {
     long obs_n = 0, map_n = 0;
     const bool sweep = world.teach_pan == sim::PanMode::kSweep;
     std::vector<double> errors;
+    std::vector<double> disparity_abs;
     double heading_sum = 0.0, along_sum = 0.0, cross_sum = 0.0, nis_sum = 0.0, sigma_sum = 0.0;
     long valid_sum = 0, nis_over = 0, fixes = 0;
     for (const Sample& s : route_samples(world, 0.025, sweep)) {
@@ -156,6 +157,11 @@ int main(int argc, char** argv) {
           if (!std::isfinite(t) || t > 6.0) continue;
           const double r = obs.profile.range_m[k] - t;
           if (std::abs(r) < 0.5) {
+            // Disparity-space error (depth = range cos beta, beta off the optical axis).
+            const double cos_beta = std::cos(obs.profile.bearing_rad[k] - s.pan);
+            const double fb = options.stereo.camera.focal_px * options.stereo.camera.baseline_m;
+            const double ed = fb / cos_beta * (1.0 / obs.profile.range_m[k] - 1.0 / t);
+            disparity_abs.push_back(std::abs(ed));
             obs_signed += r;
             obs_abs += std::abs(r);
             ++obs_n;
@@ -225,6 +231,14 @@ int main(int argc, char** argv) {
         "%+.4f abs %.4f (%ld)\n",
         obs_signed / std::max(1L, obs_n), obs_abs / std::max(1L, obs_n), obs_n,
         map_signed / std::max(1L, map_n), map_abs / std::max(1L, map_n), map_n);
+    std::sort(disparity_abs.begin(), disparity_abs.end());
+    if (!disparity_abs.empty()) {
+      // 1.4826 x median |e| estimates the standard deviation of the bulk without the outliers.
+      std::printf("    observed disparity error: 1.4826 MAD %.3f px, p90 %.3f px, p99 %.3f px\n",
+                  1.4826 * disparity_abs[disparity_abs.size() / 2],
+                  disparity_abs[disparity_abs.size() * 9 / 10],
+                  disparity_abs[disparity_abs.size() * 99 / 100]);
+    }
   }
   return 0;
 }
