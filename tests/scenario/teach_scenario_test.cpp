@@ -45,11 +45,11 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
   size_t teaching = 0;
   for (const auto& s : t.trajectory) teaching += s.mode == 2 ? 1 : 0;
   EXPECT_GT(teaching, t.trajectory.size() / 2);
-  // Dead reckoning drifts. Issue 6's bars (loc mean <= 0.03 m, max <= 0.10 m, final 3x
-  // better than odometry, map error <= 0.05 m) are NOT met on lab seed 1: the EKF against
-  // the map being built measures 0.068 / 0.129 m, final 0.128 m against odometry's 0.132 m,
-  // map 0.059 m (docs/results.md, scripts/teach-results). What is asserted is the best
-  // honest bound with a margin: no worse than dead reckoning, and bounded.
+  // Dead reckoning drifts. Of issue 6's bars (loc mean <= 0.03 m, max <= 0.10 m, final 3x
+  // better than odometry, map error <= 0.05 m) lab seed 1 meets the max and the map error:
+  // the EKF against the map being built measures 0.041 / 0.084 m, final 0.067 m against
+  // odometry's 0.132 m (2x), map 0.035 m (docs/results.md, scripts/teach-results). Those two
+  // bars are asserted; the others as the best honest bound with a margin.
   const TrajectorySample& last = t.trajectory.back();
   EXPECT_GT(t.odom_error_final_m, 0.05);
   double odometry_error = 0.0;
@@ -57,9 +57,9 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
     odometry_error += std::hypot(s.odometry.x - s.truth.x, s.odometry.y - s.truth.y);
   odometry_error /= static_cast<double>(t.trajectory.size());
   EXPECT_LT(t.loc_error_mean_m, 1.15 * odometry_error);
-  EXPECT_LT(t.loc_error_mean_m, 0.08);
-  EXPECT_LT(t.loc_error_max_m, 0.15);
-  EXPECT_LT(t.final_error_m, 1.1 * t.odom_error_final_m);
+  EXPECT_LT(t.loc_error_mean_m, 0.06);
+  EXPECT_LE(t.loc_error_max_m, 0.10);  // issue 6's bar
+  EXPECT_LT(t.final_error_m, 0.75 * t.odom_error_final_m);
   EXPECT_EQ(t.localization, "ekf");
   EXPECT_GT(t.fixes, 200u);
   EXPECT_GT(t.fixes_applied, t.fixes / 2);
@@ -70,8 +70,7 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
   EXPECT_TRUE(t.map_built);
   EXPECT_GT(t.stereo_pairs, 400u);
   EXPECT_GT(t.map_points, 300u);
-  // A regression bound, not the issue's bar (0.05 m; docs/results.md has the figures).
-  EXPECT_LT(t.map_error_mean_m, 0.07);
+  EXPECT_LE(t.map_error_mean_m, 0.05);  // issue 6's bar
   EXPECT_GT(t.map_points_pruned, 0u);  // the tentative points were dropped at the end
 }
 
