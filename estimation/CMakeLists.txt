@@ -1,7 +1,8 @@
 # estimation: pure computation on numbers (no OS or driver headers): the stereo stage
 # (edge-point matching, object points, range profile, dense disparity, vertical segments,
 # calibration and rectification), motion model, object map, viewpoint history, range-profile
-# localization, map file format.
+# localization, map file format; the appearance-based visual map (attention operator, tracked
+# landmarks, pose without a prior).
 scooter_add_library(estimation
   SOURCES
     stereo_params.cpp
@@ -19,6 +20,8 @@ scooter_add_library(estimation
     viewpoint_history.cpp
     range_profile_localizer.cpp
     map_file.cpp
+    attention.cpp
+    visual_map.cpp
   DEPS
     scooter::rt Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
 

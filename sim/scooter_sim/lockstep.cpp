@@ -72,6 +72,8 @@ const char* to_string(Scenario scenario) {
       return "teach-repeat";
     case Scenario::kExplore:
       return "explore";
+    case Scenario::kRelocalize:
+      return "relocalize";
   }
   return "unknown";
 }
@@ -121,6 +123,9 @@ void finish_phase(PhaseResult& phase, double error_sum, size_t error_count) {
 
 LockstepResult run_lockstep(const World& world, const config::Config& config,
                             const LockstepOptions& options, const ProgressFunction& progress) {
+  if (options.scenario == Scenario::kRelocalize) {
+    throw std::runtime_error("scenario 'relocalize' runs through run_relocalize, not lockstep");
+  }
   if (options.scenario == Scenario::kExplore) {
     throw std::runtime_error(
         "scenario 'explore' is not available yet: exploration (issue 10) is not built");

@@ -16,6 +16,7 @@
 #include "sim/fault_schedule.hpp"
 #include "sim/plant.hpp"
 #include "sim/renderer.hpp"
+#include "sim/scooter_sim/relocalize.hpp"
 #include "sim/world.hpp"
 
 namespace scooter::app {
@@ -24,7 +25,7 @@ class Daemon;
 
 namespace scooter::sim {
 
-enum class Scenario : uint8_t { kTeach, kRepeat, kTeachRepeat, kExplore };
+enum class Scenario : uint8_t { kTeach, kRepeat, kTeachRepeat, kExplore, kRelocalize };
 const char* to_string(Scenario scenario);
 
 struct LockstepOptions {
@@ -131,6 +132,7 @@ struct LockstepResult {
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
   std::optional<drivers::RecordingCounts> recording;  // --record: what was written
+  std::optional<RelocalizeResult> relocalize;         // --scenario relocalize
 };
 
 // Progress for the console: phase, travelled distance, simulation time, speed-up.

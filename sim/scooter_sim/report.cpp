@@ -133,6 +133,7 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   }
   timing["stages"] = stages;
   report["timing"] = timing;
+  report["relocalize"] = relocalize_section(r.relocalize ? &*r.relocalize : nullptr);
   return report;
 }
 

@@ -30,6 +30,7 @@ scooter::sim::Scenario parse_scenario(const std::string& name) {
   if (name == "teach") return Scenario::kTeach;
   if (name == "repeat") return Scenario::kRepeat;
   if (name == "teach-repeat") return Scenario::kTeachRepeat;
+  if (name == "relocalize") return Scenario::kRelocalize;
   return Scenario::kExplore;
 }
 
@@ -60,6 +61,7 @@ int main(int argc, char** argv) {
   std::string camera_uri;
   std::string record_dir;
   std::string replay_dir;
+  std::vector<double> area;
 
   CLI::App app{
       "scooter-sim: the daemon's stack against a simulated scooter, in lockstep; or, with "
@@ -77,7 +79,7 @@ int main(int argc, char** argv) {
       app.add_option("--scenario", scenario,
                      "What to run (--serve: 'teach' lets the simulated person drive; "
                      "without it the ECU obeys DRIVE_COMMAND)")
-          ->check(CLI::IsMember({"teach", "repeat", "teach-repeat", "explore"}))
+          ->check(CLI::IsMember({"teach", "repeat", "teach-repeat", "explore", "relocalize"}))
           ->capture_default_str();
   app.add_option("--seed", seed, "Random seed of noise and the person")->capture_default_str();
   app.add_option("--gaze", gaze, "Gaze policy in repeat")
@@ -132,6 +134,11 @@ int main(int argc, char** argv) {
                  "Replay a recording through the daemon's core (no plant): starts at the "
                  "--world's start pose, uses the recording's config.toml (--set applies on "
                  "top), --report and --map as for teach");
+  app.add_option("--area", area,
+                 "--scenario relocalize: centre X,Y (m) of the trained 2 m x 2 m square "
+                 "(default: the robot start)")
+      ->expected(2)
+      ->delimiter(',');
   CLI11_PARSE(app, argc, argv);
 
   if (serve) {
@@ -214,6 +221,47 @@ int main(int argc, char** argv) {
     scooter::sim::LockstepOptions options;
     options.scenario = parse_scenario(scenario);
     options.seed = seed;
+    if (!area.empty() && options.scenario != scooter::sim::Scenario::kRelocalize) {
+      std::fprintf(stderr, "scooter-sim: --area applies only to --scenario relocalize\n");
+      return kExitUsage;
+    }
+    if (options.scenario == scooter::sim::Scenario::kRelocalize) {
+      for (const char* name :
+           {"--map", "--plot", "--trace", "--fault", "--realtime", "--record", "--duration"}) {
+        if (app.count(name) > 0) {
+          std::fprintf(stderr, "scooter-sim: %s does not apply to --scenario relocalize\n", name);
+          return kExitUsage;
+        }
+      }
+      scooter::sim::RelocalizeOptions ro;
+      ro.seed = seed;
+      if (area.size() == 2) ro.centre = Eigen::Vector2d(area[0], area[1]);
+      scooter::sim::LockstepResult result;
+      result.relocalize = scooter::sim::run_relocalize(world, config, ro);
+      const auto report = scooter::sim::make_report(world, options, result);
+      const std::string text = report.dump(2) + "\n";
+      if (!report_file.empty()) {
+        scooter::rt::write_file_atomically(
+            report_file, {reinterpret_cast<const uint8_t*>(text.data()), text.size()});
+      }
+      const auto& rl = *result.relocalize;
+      std::printf(
+          "%s seed %llu relocalize: %d training images, %d landmarks; taught: %d/%zu estimated, "
+          "success %.2f, error mean %.3f m median %.3f m",
+          world.name.c_str(), static_cast<unsigned long long>(seed), rl.training_images,
+          rl.map.landmarks, rl.taught.estimated, rl.taught.trials.size(),
+          static_cast<double>(rl.taught.successes) / static_cast<double>(rl.taught.trials.size()),
+          rl.taught.pos_error_mean_m, rl.taught.pos_error_median_m);
+      if (rl.moved) {
+        std::printf(
+            "; moved: %d/%zu estimated, success %.2f, error mean %.3f m median %.3f m",
+            rl.moved->estimated, rl.moved->trials.size(),
+            static_cast<double>(rl.moved->successes) / static_cast<double>(rl.moved->trials.size()),
+            rl.moved->pos_error_mean_m, rl.moved->pos_error_median_m);
+      }
+      std::printf("\n");
+      return 0;
+    }
     options.gaze = gaze;
     options.map_file = map_file;
     options.realtime = realtime;

@@ -1,0 +1,537 @@
+// The appearance-based visual map: encoding, tracking, pose from one landmark, robust merging
+// (see visual_map.hpp).
+#include "estimation/visual_map.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+namespace scooter::estimation {
+namespace {
+
+void require(bool ok, const std::string& field, double value, const char* expected) {
+  if (!ok) {
+    throw std::invalid_argument("visual_map: " + field + " = " + std::to_string(value) +
+                                ", expected " + expected);
+  }
+}
+
+// Squared distances between every column of a (search encodings) and of b (prototypes):
+// rows of the result are a's columns.
+Eigen::MatrixXd squared_distances(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  Eigen::MatrixXd d = -2.0 * a.transpose() * b;
+  d.colwise() += a.colwise().squaredNorm().transpose();
+  d.rowwise() += b.colwise().squaredNorm();
+  return d.cwiseMax(0.0);
+}
+
+double median_of(std::vector<double> values) {
+  const size_t n = values.size();
+  std::sort(values.begin(), values.end());
+  return n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+}
+
+cv::Size checked_size(const std::vector<TrainingImage>& images) {
+  if (images.size() < 3) {
+    throw std::invalid_argument("visual_map: " + std::to_string(images.size()) +
+                                " training images, expected at least 3");
+  }
+  const cv::Size size = images.front().grey.size();
+  for (size_t i = 0; i < images.size(); ++i) {
+    const TrainingImage& im = images[i];
+    if (im.grey.empty() || im.grey.type() != CV_8UC1) {
+      throw std::invalid_argument("visual_map: training image " + std::to_string(i) +
+                                  " is not an 8-bit grey image (expected CV_8UC1)");
+    }
+    if (im.grey.size() != size) {
+      throw std::invalid_argument(
+          "visual_map: training image " + std::to_string(i) + " is " +
+          std::to_string(im.grey.cols) + "x" + std::to_string(im.grey.rows) + ", expected " +
+          std::to_string(size.width) + "x" + std::to_string(size.height) + " as image 0");
+    }
+    if (!im.position.allFinite()) {
+      throw std::invalid_argument("visual_map: training image " + std::to_string(i) +
+                                  " has a non-finite position");
+    }
+  }
+  return size;
+}
+
+}  // namespace
+
+void VisualMapParams::validate() const {
+  attention.validate();
+  require(patch_px >= 3 && patch_px % 2 == 1 && patch_px <= 101, "patch_px", patch_px,
+          "an odd number of pixels in 3..101");
+  require(pca_dims >= 1 && pca_dims <= 1000, "pca_dims", pca_dims, "1..1000");
+  require(search_px >= 0 && search_px <= 20, "search_px", search_px, "0..20 px");
+  require(match_threshold > 0.0 && match_threshold <= 2.0, "match_threshold", match_threshold,
+          "(0, 2] (distance of unit vectors)");
+  require(min_observations >= 3 && min_observations <= 100000, "min_observations", min_observations,
+          "3..100000");
+  require(landmark_rank >= 1 && landmark_rank <= 1000, "landmark_rank", landmark_rank, "1..1000");
+  require(image_weight_per_px > 0.0 && std::isfinite(image_weight_per_px), "image_weight_per_px",
+          image_weight_per_px, "a positive number");
+  require(pose_weight_per_m > 0.0 && std::isfinite(pose_weight_per_m), "pose_weight_per_m",
+          pose_weight_per_m, "a positive number");
+  require(max_iterations >= 1 && max_iterations <= 1000000, "max_iterations", max_iterations,
+          "1..1000000");
+  require(convergence_m > 0.0 && std::isfinite(convergence_m), "convergence_m", convergence_m,
+          "a positive number of metres");
+  require(outlier_scale > 0.0 && std::isfinite(outlier_scale), "outlier_scale", outlier_scale,
+          "a positive number of sigmas");
+  require(min_sigma_m > 0.0 && std::isfinite(min_sigma_m), "min_sigma_m", min_sigma_m,
+          "a positive number of metres");
+  require(attention.border_px >= patch_px / 2 + search_px, "attention.border_px",
+          attention.border_px, "at least patch_px / 2 + search_px (the patch stays inside)");
+}
+
+std::optional<Eigen::VectorXd> appearance_vector(const cv::Mat& grey, int x, int y, int patch_px,
+                                                 bool subtract_mean) {
+  const int r = patch_px / 2;
+  if (x - r < 0 || y - r < 0 || x + r >= grey.cols || y + r >= grey.rows) return std::nullopt;
+  Eigen::VectorXd v(patch_px * patch_px);
+  int i = 0;
+  for (int row = y - r; row <= y + r; ++row) {
+    const uint8_t* p = grey.ptr<uint8_t>(row);
+    for (int col = x - r; col <= x + r; ++col) v[i++] = p[col];
+  }
+  if (subtract_mean) v.array() -= v.mean();
+  const double norm = v.norm();
+  if (!(norm > 1e-9)) return std::nullopt;
+  return v / norm;
+}
+
+Eigen::MatrixXd principal_directions(const Eigen::MatrixXd& prototypes, int dims) {
+  if (prototypes.cols() < 1 || prototypes.rows() < 1) {
+    throw std::invalid_argument("visual_map: principal directions of an empty prototype set");
+  }
+  const Eigen::BDCSVD<Eigen::MatrixXd> svd(prototypes, Eigen::ComputeThinU);
+  const Eigen::VectorXd& s = svd.singularValues();
+  const double floor = s.size() > 0 ? s[0] * 1e-9 : 0.0;
+  Eigen::Index keep = 0;
+  while (keep < s.size() && keep < dims && s[keep] > floor) ++keep;
+  return svd.matrixU().leftCols(std::max<Eigen::Index>(keep, 1));
+}
+
+LandmarkSubspace::LandmarkSubspace(const Eigen::MatrixXd& features, int rank) {
+  if (features.cols() < 2 || features.rows() < 3) {
+    throw std::invalid_argument(
+        "visual_map: a landmark subspace needs at least 2 feature "
+        "vectors of at least 3 values, got " +
+        std::to_string(features.cols()) + " of " + std::to_string(features.rows()));
+  }
+  // Sim and Dudek Eq. (3): F = U_F W V^T.
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(features, Eigen::ComputeThinU);
+  const Eigen::Index keep =
+      std::min<Eigen::Index>({rank, svd.matrixU().cols(), features.rows() - 1});
+  basis_ = svd.matrixU().leftCols(keep);
+}
+
+LandmarkSubspace::Recovery LandmarkSubspace::recover(const Eigen::VectorXd& known,
+                                                     const Eigen::Vector2d& c0, int max_iterations,
+                                                     double tolerance) const {
+  const Eigen::Index n = basis_.rows();
+  Eigen::VectorXd f(n);
+  f.head(n - 2) = known;
+  f.tail<2>() = c0;
+  Recovery r;
+  r.c = c0;
+  for (int it = 1; it <= max_iterations; ++it) {
+    // Eq. (4) g = U_F^T f, Eq. (5) f' = U_F g; the c of f' goes back into f (Fig. 6).
+    const Eigen::VectorXd g = basis_.transpose() * f;
+    const Eigen::Vector2d c = (basis_.bottomRows<2>() * g);
+    const double step = (c - r.c).norm();
+    r.c = c;
+    f.tail<2>() = c;
+    r.iterations = it;
+    if (step < tolerance) {
+      r.converged = true;
+      break;
+    }
+  }
+  return r;
+}
+
+Eigen::Vector2d LandmarkSubspace::fixed_point(const Eigen::VectorXd& known) const {
+  const Eigen::Index n = basis_.rows();
+  const Eigen::MatrixXd p = basis_ * basis_.transpose();
+  const Eigen::Matrix2d a = Eigen::Matrix2d::Identity() - p.bottomRightCorner<2, 2>();
+  const Eigen::Vector2d b = p.bottomLeftCorner(2, n - 2) * known;
+  return a.fullPivLu().solve(b);
+}
+
+std::vector<bool> reject_outliers(const std::vector<PositionEstimate>& estimates, double scale) {
+  std::vector<bool> keep(estimates.size(), false);
+  if (estimates.empty()) return keep;
+  std::vector<double> xs, ys, traces;
+  for (const PositionEstimate& e : estimates) {
+    xs.push_back(e.position.x());
+    ys.push_back(e.position.y());
+    traces.push_back(e.covariance.trace());
+  }
+  // 001 VI: the median estimate and the median covariance (that of the median trace; an
+  // element-wise median need not be positive definite).
+  const Eigen::Vector2d median(median_of(xs), median_of(ys));
+  std::vector<size_t> order(estimates.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return traces[a] != traces[b] ? traces[a] < traces[b] : a < b;
+  });
+  const Eigen::Matrix2d cm = estimates[order[(order.size() - 1) / 2]].covariance;
+  const Eigen::Matrix2d info = cm.inverse();
+  for (size_t i = 0; i < estimates.size(); ++i) {
+    const Eigen::Vector2d d = estimates[i].position - median;
+    keep[i] = d.dot(info * d) <= scale * scale;
+  }
+  return keep;
+}
+
+std::optional<PositionEstimate> merge_estimates(const std::vector<PositionEstimate>& estimates,
+                                                const std::vector<bool>& keep) {
+  if (keep.size() != estimates.size()) {
+    throw std::invalid_argument("visual_map: merge of " + std::to_string(estimates.size()) +
+                                " estimates with " + std::to_string(keep.size()) + " flags");
+  }
+  // Smith and Cheeseman's merge, applied in turn: K = C1 (C1 + C2)^-1, x = x1 + K (x2 - x1),
+  // C = C1 - K C1; in information form, the same for any order.
+  Eigen::Matrix2d info = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d weighted = Eigen::Vector2d::Zero();
+  int n = 0;
+  for (size_t i = 0; i < estimates.size(); ++i) {
+    if (!keep[i]) continue;
+    const Eigen::Matrix2d w = estimates[i].covariance.inverse();
+    info += w;
+    weighted += w * estimates[i].position;
+    ++n;
+  }
+  if (n == 0) return std::nullopt;
+  PositionEstimate merged;
+  merged.covariance = info.inverse();
+  merged.position = merged.covariance * weighted;
+  return merged;
+}
+
+VisualMap::VisualMap(const std::vector<TrainingImage>& images, const VisualMapParams& params)
+    : params_((params.validate(), params)),
+      width_(checked_size(images).width),
+      height_(checked_size(images).height),
+      attention_(params.attention, width_, height_) {
+  const size_t n = images.size();
+  for (const TrainingImage& im : images) origin_ += im.position;
+  origin_ /= static_cast<double>(n);
+
+  // 001 V: the bootstrap image is the one taken nearest the centroid of the training poses.
+  size_t bootstrap = 0;
+  for (size_t i = 1; i < n; ++i) {
+    if ((images[i].position - origin_).norm() < (images[bootstrap].position - origin_).norm()) {
+      bootstrap = i;
+    }
+  }
+  stats_.training_images = static_cast<int>(n);
+  stats_.bootstrap_image = static_cast<int>(bootstrap);
+
+  // Its candidates are the first prototypes; their principal directions are U of Eq. (1).
+  std::vector<Candidate> boot_candidates = attention_.detect(images[bootstrap].grey);
+  std::vector<Eigen::VectorXd> boot_vectors;
+  std::vector<Candidate> boot_kept;
+  for (const Candidate& c : boot_candidates) {
+    auto v = appearance_vector(images[bootstrap].grey, c.x, c.y, params_.patch_px,
+                               params_.subtract_mean);
+    if (v) {
+      boot_vectors.push_back(*v);
+      boot_kept.push_back(c);
+    }
+  }
+  if (boot_vectors.size() < 2) {
+    throw std::invalid_argument("visual_map: the bootstrap image (training image " +
+                                std::to_string(bootstrap) + ") has " +
+                                std::to_string(boot_vectors.size()) +
+                                " landmark candidates, expected at least 2 (a textureless "
+                                "view?)");
+  }
+  Eigen::MatrixXd boot(boot_vectors.front().size(), static_cast<Eigen::Index>(boot_vectors.size()));
+  for (size_t i = 0; i < boot_vectors.size(); ++i)
+    boot.col(static_cast<Eigen::Index>(i)) = boot_vectors[i];
+  pca_ = principal_directions(boot, params_.pca_dims);
+
+  std::vector<TrackedLandmark> tracked;
+  for (size_t i = 0; i < boot_kept.size(); ++i) {
+    TrackedLandmark t;
+    t.prototype = pca_.transpose() * boot_vectors[i];
+    t.observations.push_back(
+        {t.prototype, Eigen::Vector2d(boot_kept[i].x, boot_kept[i].y), images[bootstrap].position});
+    tracked.push_back(std::move(t));
+  }
+
+  // The other images, nearest the bootstrap first.
+  std::vector<size_t> order;
+  for (size_t i = 0; i < n; ++i) {
+    if (i != bootstrap) order.push_back(i);
+  }
+  const Eigen::Vector2d boot_pos = images[bootstrap].position;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    const double da = (images[a].position - boot_pos).norm();
+    const double db = (images[b].position - boot_pos).norm();
+    return da != db ? da < db : a < b;
+  });
+
+  const double threshold2 = params_.match_threshold * params_.match_threshold;
+  Encoded enc;
+  for (const size_t index : order) {
+    const TrainingImage& im = images[index];
+    const std::vector<Candidate>& cands = attention_.detect(im.grey);
+    const Eigen::Index p_count = static_cast<Eigen::Index>(tracked.size());
+    Eigen::MatrixXd protos(pca_.cols(), p_count);
+    for (Eigen::Index j = 0; j < p_count; ++j)
+      protos.col(j) = tracked[static_cast<size_t>(j)].prototype;
+
+    // Algorithm 1, step 1: for each candidate and each prototype, the best position of the
+    // local search; then the prototype best matched.
+    struct Choice {
+      int prototype = -1;
+      double d2 = std::numeric_limits<double>::infinity();
+      Eigen::VectorXd code;
+      Eigen::Vector2d px;
+      Eigen::VectorXd own;  // encoding at the candidate itself
+      bool valid = false;
+    };
+    std::vector<Choice> choices(cands.size());
+    Eigen::MatrixXd best_d2(static_cast<Eigen::Index>(cands.size()), p_count);
+    for (size_t i = 0; i < cands.size(); ++i) {
+      encode_search(im.grey, cands[i], enc);
+      if (enc.positions.empty()) {
+        best_d2.row(static_cast<Eigen::Index>(i))
+            .setConstant(std::numeric_limits<double>::infinity());
+        continue;
+      }
+      const Eigen::MatrixXd d2 = squared_distances(enc.codes, protos);
+      Choice& ch = choices[i];
+      ch.valid = true;
+      // The centre of the search is its middle column when the whole square fitted.
+      Eigen::Index centre = 0;
+      for (size_t s = 0; s < enc.positions.size(); ++s) {
+        if (enc.positions[s] == Eigen::Vector2i(cands[i].x, cands[i].y))
+          centre = static_cast<Eigen::Index>(s);
+      }
+      ch.own = enc.codes.col(centre);
+      ch.px = enc.positions[static_cast<size_t>(centre)].cast<double>();
+      for (Eigen::Index j = 0; j < p_count; ++j) {
+        Eigen::Index s = 0;
+        const double d = d2.col(j).minCoeff(&s);
+        best_d2(static_cast<Eigen::Index>(i), j) = d;
+        if (d < ch.d2) {
+          ch.d2 = d;
+          ch.prototype = static_cast<int>(j);
+          ch.code = enc.codes.col(s);
+          ch.px = enc.positions[static_cast<size_t>(s)].cast<double>();
+        }
+      }
+    }
+    // Step 2: a candidate joins its prototype's tracked landmark when it is the image's best
+    // match to it and within the threshold; otherwise it founds a tracked landmark.
+    for (size_t i = 0; i < cands.size(); ++i) {
+      Choice& ch = choices[i];
+      if (!ch.valid) continue;
+      bool joins = ch.prototype >= 0 && ch.d2 <= threshold2;
+      if (joins) {
+        const Eigen::Index j = ch.prototype;
+        for (size_t other = 0; other < cands.size() && joins; ++other) {
+          if (other == i || !choices[other].valid) continue;
+          const double d = best_d2(static_cast<Eigen::Index>(other), j);
+          if (d < ch.d2 || (d == ch.d2 && other < i)) joins = false;
+        }
+      }
+      if (joins) {
+        tracked[static_cast<size_t>(ch.prototype)].observations.push_back(
+            {ch.code, ch.px, im.position});
+      } else {
+        TrackedLandmark t;
+        t.prototype = ch.own;
+        t.observations.push_back({ch.own, Eigen::Vector2d(cands[i].x, cands[i].y), im.position});
+        tracked.push_back(std::move(t));
+      }
+    }
+  }
+  stats_.prototypes_created = static_cast<int>(tracked.size());
+
+  // Keep the tracked landmarks seen often enough, with their subspaces and error models.
+  double obs_sum = 0.0, sigma_sum = 0.0;
+  for (TrackedLandmark& t : tracked) {
+    if (static_cast<int>(t.observations.size()) < params_.min_observations) continue;
+    Eigen::MatrixXd f(pca_.cols() + 4, static_cast<Eigen::Index>(t.observations.size()));
+    t.centroid.setZero();
+    for (size_t i = 0; i < t.observations.size(); ++i) {
+      const TrackedObservation& o = t.observations[i];
+      f.col(static_cast<Eigen::Index>(i)) = feature(o.encoding, o.image_px, o.position);
+      t.centroid += o.position;
+    }
+    t.centroid /= static_cast<double>(t.observations.size());
+    build_error_model(t);
+    subspaces_.emplace_back(f, params_.landmark_rank);
+    obs_sum += static_cast<double>(t.observations.size());
+    sigma_sum += std::sqrt(t.covariance.trace());
+    landmarks_.push_back(std::move(t));
+  }
+  stats_.landmarks = static_cast<int>(landmarks_.size());
+  if (!landmarks_.empty()) {
+    stats_.mean_observations = obs_sum / static_cast<double>(landmarks_.size());
+    stats_.mean_cv_sigma_m = sigma_sum / static_cast<double>(landmarks_.size());
+  }
+}
+
+Eigen::VectorXd VisualMap::feature(const Eigen::VectorXd& k, const Eigen::Vector2d& p,
+                                   const Eigen::Vector2d& c) const {
+  // Eq. (2) f = [k p c], p about the image centre and both scaled to the size of k.
+  Eigen::VectorXd f(k.size() + 4);
+  f.head(k.size()) = k;
+  f.segment<2>(k.size()) =
+      params_.image_weight_per_px * (p - Eigen::Vector2d(0.5 * width_, 0.5 * height_));
+  f.tail<2>() = params_.pose_weight_per_m * (c - origin_);
+  return f;
+}
+
+void VisualMap::encode_search(const cv::Mat& grey, const Candidate& c, Encoded& out) const {
+  const int s = params_.search_px;
+  const int dim = params_.patch_px * params_.patch_px;
+  Eigen::MatrixXd patches(dim, (2 * s + 1) * (2 * s + 1));
+  out.positions.clear();
+  Eigen::Index col = 0;
+  for (int dy = -s; dy <= s; ++dy) {
+    for (int dx = -s; dx <= s; ++dx) {
+      auto v = appearance_vector(grey, c.x + dx, c.y + dy, params_.patch_px, params_.subtract_mean);
+      if (!v) continue;
+      patches.col(col++) = *v;
+      out.positions.emplace_back(c.x + dx, c.y + dy);
+    }
+  }
+  out.codes = pca_.transpose() * patches.leftCols(col);
+}
+
+void VisualMap::build_error_model(TrackedLandmark& t) const {
+  // 001 VI: cross-validation, each observation predicted by the rest of its tracked landmark;
+  // Eq. (6) E = {X, C}, the mean displacement and the covariance of the displacements.
+  const size_t m = t.observations.size();
+  const Eigen::Index kd = pca_.cols();
+  Eigen::MatrixXd all(kd + 4, static_cast<Eigen::Index>(m));
+  for (size_t i = 0; i < m; ++i) {
+    const TrackedObservation& o = t.observations[i];
+    all.col(static_cast<Eigen::Index>(i)) = feature(o.encoding, o.image_px, o.position);
+  }
+  std::vector<Eigen::Vector2d> errors;
+  Eigen::MatrixXd rest(kd + 4, static_cast<Eigen::Index>(m) - 1);
+  for (size_t i = 0; i < m; ++i) {
+    Eigen::Index col = 0;
+    Eigen::Vector2d c0 = Eigen::Vector2d::Zero();
+    for (size_t j = 0; j < m; ++j) {
+      if (j == i) continue;
+      rest.col(col++) = all.col(static_cast<Eigen::Index>(j));
+      c0 += all.col(static_cast<Eigen::Index>(j)).tail<2>();
+    }
+    c0 /= static_cast<double>(m - 1);
+    const LandmarkSubspace sub(rest, params_.landmark_rank);
+    const auto r =
+        sub.recover(all.col(static_cast<Eigen::Index>(i)).head(kd + 2), c0, params_.max_iterations,
+                    params_.convergence_m * params_.pose_weight_per_m);
+    const Eigen::Vector2d estimate = r.c / params_.pose_weight_per_m + origin_;
+    errors.push_back(estimate - t.observations[i].position);
+  }
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const auto& e : errors) mean += e;
+  mean /= static_cast<double>(errors.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const auto& e : errors) cov += (e - mean) * (e - mean).transpose();
+  cov /= static_cast<double>(errors.size());
+  t.bias = mean;
+  t.covariance = cov + params_.min_sigma_m * params_.min_sigma_m * Eigen::Matrix2d::Identity();
+}
+
+Localization VisualMap::localize(const cv::Mat& grey) {
+  if (grey.type() != CV_8UC1 || grey.cols != width_ || grey.rows != height_) {
+    throw std::invalid_argument("visual_map: localization image of " + std::to_string(grey.cols) +
+                                "x" + std::to_string(grey.rows) + " type " +
+                                std::to_string(grey.type()) + ", expected 8-bit grey " +
+                                std::to_string(width_) + "x" + std::to_string(height_));
+  }
+  Localization out;
+  const std::vector<Candidate>& cands = attention_.detect(grey);
+  out.candidates = static_cast<int>(cands.size());
+  const Eigen::Index l_count = static_cast<Eigen::Index>(landmarks_.size());
+  if (l_count == 0 || cands.empty()) {
+    out.consistency = std::numeric_limits<double>::infinity();
+    return out;
+  }
+  Eigen::MatrixXd protos(pca_.cols(), l_count);
+  for (Eigen::Index j = 0; j < l_count; ++j)
+    protos.col(j) = landmarks_[static_cast<size_t>(j)].prototype;
+
+  // Recognition as in tracking: each candidate's best landmark over the local search; each
+  // landmark keeps only its best candidate, within the threshold.
+  const double threshold2 = params_.match_threshold * params_.match_threshold;
+  std::vector<LandmarkMatch> best(static_cast<size_t>(l_count));
+  std::vector<Eigen::VectorXd> best_code(static_cast<size_t>(l_count));
+  Encoded enc;
+  for (const Candidate& c : cands) {
+    encode_search(grey, c, enc);
+    if (enc.positions.empty()) continue;
+    const Eigen::MatrixXd d2 = squared_distances(enc.codes, protos);
+    Eigen::Index s = 0, j = 0;
+    const double d = d2.minCoeff(&s, &j);
+    if (d > threshold2) continue;
+    LandmarkMatch& b = best[static_cast<size_t>(j)];
+    if (b.landmark < 0 || d < b.distance * b.distance) {
+      b.landmark = static_cast<int>(j);
+      b.distance = std::sqrt(d);
+      b.image_px = enc.positions[static_cast<size_t>(s)].cast<double>();
+      best_code[static_cast<size_t>(j)] = enc.codes.col(s);
+    }
+  }
+
+  std::vector<PositionEstimate> estimates;
+  for (size_t j = 0; j < best.size(); ++j) {
+    LandmarkMatch m = best[j];
+    if (m.landmark < 0) continue;
+    const TrackedLandmark& t = landmarks_[j];
+    const Eigen::VectorXd f = feature(best_code[j], m.image_px, t.centroid);
+    const auto r = subspaces_[j].recover(f.head(f.size() - 2), f.tail<2>(), params_.max_iterations,
+                                         params_.convergence_m * params_.pose_weight_per_m);
+    m.iterations = r.iterations;
+    m.converged = r.converged;
+    m.estimate.position = r.c / params_.pose_weight_per_m + origin_ - t.bias;
+    m.estimate.covariance = t.covariance;
+    estimates.push_back(m.estimate);
+    out.matches.push_back(m);
+  }
+  if (estimates.empty()) {
+    out.consistency = std::numeric_limits<double>::infinity();
+    return out;
+  }
+  const std::vector<bool> keep = reject_outliers(estimates, params_.outlier_scale);
+  for (size_t i = 0; i < keep.size(); ++i) {
+    out.matches[i].inlier = keep[i];
+    out.inliers += keep[i] ? 1 : 0;
+  }
+  out.estimate = merge_estimates(estimates, keep);
+
+  // Eq. (7-8): M = C / (G P R), C the spread of the independent estimates.
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const auto& e : estimates) mean += e.position;
+  mean /= static_cast<double>(estimates.size());
+  Eigen::Vector2d var = Eigen::Vector2d::Zero();
+  for (const auto& e : estimates) var += (e.position - mean).cwiseAbs2();
+  var /= static_cast<double>(estimates.size());
+  const double spread = std::sqrt(var.sum());
+  const double g = static_cast<double>(out.inliers) / static_cast<double>(estimates.size());
+  const double p = static_cast<double>(estimates.size()) / static_cast<double>(cands.size());
+  const double r = static_cast<double>(out.inliers);
+  out.consistency =
+      out.inliers > 0 ? spread / (g * p * r) : std::numeric_limits<double>::infinity();
+  return out;
+}
+
+}  // namespace scooter::estimation

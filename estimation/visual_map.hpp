@@ -1,0 +1,172 @@
+// The appearance-based visual map of Sim and Dudek (001 sections V-VI): landmark candidates
+// from the attention operator, encoded by the PCA of their unit-length intensity
+// neighbourhoods, tracked over training images of known position (Algorithm 1) into tracked
+// landmarks; localization without a prior pose from each matched landmark by the iterative
+// subspace reconstruction of its feature vector f = [k p c] (Eq. 1-5, Fig. 6), with a
+// cross-validation error model per landmark, median-based outlier rejection and Kalman merging.
+// Pure computation (Eigen, OpenCV images); runs outside the real-time loop.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <opencv2/core/mat.hpp>
+#include <optional>
+#include <vector>
+
+#include "estimation/attention.hpp"
+
+namespace scooter::estimation {
+
+struct VisualMapParams {
+  AttentionParams attention;
+  int patch_px = 21;                  // appearance neighbourhood edge (odd)
+  bool subtract_mean = true;          // remove the patch mean before the unit-length normalization
+  int pca_dims = 20;                  // principal directions kept of the bootstrap prototypes
+  int search_px = 3;                  // Algorithm 1 local search radius about a candidate
+  double match_threshold = 0.5;       // largest subspace distance of a match (unit-length patches)
+  int min_observations = 8;           // tracked landmarks seen in fewer training images are dropped
+  int landmark_rank = 3;              // singular vectors of F kept (Eq. 3)
+  double image_weight_per_px = 0.01;  // scale of p in f (k is unit-free, c in metres)
+  double pose_weight_per_m = 1.0;     // scale of c in f
+  int max_iterations = 500;           // of the reconstruction of c (Fig. 6)
+  double convergence_m = 1e-5;        // it stops when c moves less than this
+  double outlier_scale = 2.0;         // size of the median ellipse, in its sigmas
+  double min_sigma_m = 0.02;          // floor of an error model's standard deviation
+
+  // Throws std::invalid_argument naming the field, its value and what was expected.
+  void validate() const;
+};
+
+// An image of the training set and the position it was taken from (the heading is the map's
+// fixed training heading).
+struct TrainingImage {
+  cv::Mat grey;  // CV_8UC1
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();
+};
+
+// The unit-length intensity neighbourhood of (x, y) as a column (patch_px^2 values); nullopt
+// when the patch leaves the image or is flat (no direction to normalize).
+std::optional<Eigen::VectorXd> appearance_vector(const cv::Mat& grey, int x, int y, int patch_px,
+                                                 bool subtract_mean);
+
+// Sim and Dudek Eq. (1): the principal directions of the prototypes (one per column), from the
+// SVD of their matrix; at most dims columns, fewer when the prototypes span less.
+Eigen::MatrixXd principal_directions(const Eigen::MatrixXd& prototypes, int dims);
+
+// The subspace of one tracked landmark's feature vectors (Eq. 3) and the recovery of the
+// unknown camera position c of a new observation (Eq. 4-5, Fig. 6). The last two rows of a
+// feature vector are c.
+class LandmarkSubspace {
+ public:
+  // features: one f per column (at least 2 columns); rank: singular vectors kept.
+  LandmarkSubspace(const Eigen::MatrixXd& features, int rank);
+
+  struct Recovery {
+    Eigen::Vector2d c = Eigen::Vector2d::Zero();
+    int iterations = 0;
+    bool converged = false;
+  };
+  // Repeats g = U^T f, f' = U g, c <- c' from c0 until c moves less than tolerance.
+  Recovery recover(const Eigen::VectorXd& known, const Eigen::Vector2d& c0, int max_iterations,
+                   double tolerance) const;
+  // The fixed point of that iteration in closed form: (I - P_cc) c = P_ck k (for tests).
+  Eigen::Vector2d fixed_point(const Eigen::VectorXd& known) const;
+  const Eigen::MatrixXd& basis() const { return basis_; }
+
+ private:
+  Eigen::MatrixXd basis_;  // U_F, the kept columns
+};
+
+// An approximate transform (Smith and Cheeseman): a position and its covariance.
+struct PositionEstimate {
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Identity();
+};
+
+// 001 VI: the median position (per axis) and the covariance of the estimate of median trace;
+// an estimate is kept when its Mahalanobis distance under that covariance is within scale.
+std::vector<bool> reject_outliers(const std::vector<PositionEstimate>& estimates, double scale);
+
+// Kalman (information-weighted) merge of the kept estimates; nullopt when none is kept.
+std::optional<PositionEstimate> merge_estimates(const std::vector<PositionEstimate>& estimates,
+                                                const std::vector<bool>& keep);
+
+struct TrackedObservation {
+  Eigen::VectorXd encoding;                            // k
+  Eigen::Vector2d image_px = Eigen::Vector2d::Zero();  // p
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();  // c, world metres
+};
+
+struct TrackedLandmark {
+  Eigen::VectorXd prototype;  // encoding of the candidate that founded it
+  std::vector<TrackedObservation> observations;
+  // Eq. (6): the cross-validation error model {X, C}.
+  Eigen::Vector2d bias = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Identity();
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();  // start of the recovery, world m
+};
+
+// One matched candidate of a localization image and what it says.
+struct LandmarkMatch {
+  int landmark = -1;
+  Eigen::Vector2d image_px = Eigen::Vector2d::Zero();
+  double distance = 0.0;  // in the subspace
+  PositionEstimate estimate;
+  int iterations = 0;
+  bool converged = false;
+  bool inlier = false;
+};
+
+struct Localization {
+  std::optional<PositionEstimate> estimate;  // nullopt: no landmark survived
+  std::vector<LandmarkMatch> matches;
+  int candidates = 0;
+  int inliers = 0;
+  // Eq. (7-8): M = C / (G P R); +inf when nothing was retained.
+  double consistency = 0.0;
+};
+
+struct VisualMapStats {
+  int training_images = 0;
+  int bootstrap_image = -1;
+  int prototypes_created = 0;  // tracked landmarks before dropping the rarely seen
+  int landmarks = 0;
+  double mean_observations = 0.0;
+  double mean_cv_sigma_m = 0.0;  // mean sqrt(trace C) of the error models
+};
+
+class VisualMap {
+ public:
+  // Learns the map from training images (all of one size, at least 3, distinct positions).
+  // Throws std::invalid_argument naming the image and what is wrong.
+  VisualMap(const std::vector<TrainingImage>& images, const VisualMapParams& params);
+
+  // Position of the camera that took the image (the map's training heading assumed).
+  Localization localize(const cv::Mat& grey);
+
+  const std::vector<TrackedLandmark>& landmarks() const { return landmarks_; }
+  const VisualMapStats& stats() const { return stats_; }
+  const Eigen::MatrixXd& subspace() const { return pca_; }
+
+ private:
+  struct Encoded {
+    Eigen::MatrixXd codes;  // one column per search position
+    std::vector<Eigen::Vector2i> positions;
+  };
+  // Encodings of every position of the local search about a candidate.
+  void encode_search(const cv::Mat& grey, const Candidate& c, Encoded& out) const;
+  Eigen::VectorXd feature(const Eigen::VectorXd& k, const Eigen::Vector2d& p,
+                          const Eigen::Vector2d& c) const;
+  void build_error_model(TrackedLandmark& landmark) const;
+
+  VisualMapParams params_;
+  int width_ = 0, height_ = 0;
+  Eigen::Vector2d origin_ = Eigen::Vector2d::Zero();  // training centroid; c is stored from it
+  AttentionOperator attention_;
+  Eigen::MatrixXd pca_;  // U of Eq. (1)
+  std::vector<TrackedLandmark> landmarks_;
+  std::vector<LandmarkSubspace> subspaces_;
+  VisualMapStats stats_;
+};
+
+}  // namespace scooter::estimation
