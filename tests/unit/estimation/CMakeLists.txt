@@ -44,3 +44,7 @@ scooter_add_gtest(vertical_segments_tool_test SOURCES vertical_segments_tool_tes
 target_compile_definitions(vertical_segments_tool_test
                            PRIVATE SCOOTER_VISION_BIN="$<TARGET_FILE:scooter-vision>")
 add_dependencies(vertical_segments_tool_test scooter-vision)
+
+# The appearance-based visual map (issue 10): attention operator, encoding, tracking, pose.
+scooter_add_gtest(estimation_visual_map_test SOURCES visual_map_test.cpp
+                  LIBS scooter::estimation)
