@@ -9,3 +9,5 @@ scooter_add_gtest(scenario_replan_test SOURCES replan_scenario_test.cpp LIBS sco
                   LABELS scenario TIMEOUT 600)
 scooter_add_gtest(scenario_record_replay_test SOURCES record_replay_test.cpp
                   LIBS scooter::sim_runner LABELS scenario TIMEOUT 900)
+scooter_add_gtest(scenario_relocalize_test SOURCES relocalize_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 900)
