@@ -217,6 +217,17 @@ std::optional<PositionEstimate> merge_estimates(const std::vector<PositionEstima
   return merged;
 }
 
+int most_consistent(const std::vector<double>& consistency) {
+  int best = -1;
+  for (size_t i = 0; i < consistency.size(); ++i) {
+    if (!std::isfinite(consistency[i])) continue;
+    if (best < 0 || consistency[i] < consistency[static_cast<size_t>(best)]) {
+      best = static_cast<int>(i);
+    }
+  }
+  return best;
+}
+
 VisualMap::VisualMap(const std::vector<TrainingImage>& images, const VisualMapParams& params)
     : params_((params.validate(), params)),
       width_(checked_size(images).width),
@@ -529,8 +540,9 @@ Localization VisualMap::localize(const cv::Mat& grey) {
   const double g = static_cast<double>(out.inliers) / static_cast<double>(estimates.size());
   const double p = static_cast<double>(estimates.size()) / static_cast<double>(cands.size());
   const double r = static_cast<double>(out.inliers);
+  // One retained estimate has no spread to judge: it says nothing about consistency.
   out.consistency =
-      out.inliers > 0 ? spread / (g * p * r) : std::numeric_limits<double>::infinity();
+      out.inliers >= 2 ? spread / (g * p * r) : std::numeric_limits<double>::infinity();
   return out;
 }
 

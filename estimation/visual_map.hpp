@@ -122,7 +122,7 @@ struct Localization {
   std::vector<LandmarkMatch> matches;
   int candidates = 0;
   int inliers = 0;
-  // Eq. (7-8): M = C / (G P R); +inf when nothing was retained.
+  // Eq. (7-8): M = C / (G P R); +inf when fewer than two estimates were retained.
   double consistency = 0.0;
 };
 
@@ -134,6 +134,10 @@ struct VisualMapStats {
   double mean_observations = 0.0;
   double mean_cv_sigma_m = 0.0;  // mean sqrt(trace C) of the error models
 };
+
+// 001 VI-A: of the images taken over a sweep of orientations, the one of least M (the first of
+// equals); -1 when none has a finite M.
+int most_consistent(const std::vector<double>& consistency);
 
 class VisualMap {
  public:

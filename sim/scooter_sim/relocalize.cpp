@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -54,13 +55,44 @@ void check_position(const World& world, const CameraModel& camera, const Pose2& 
   }
 }
 
+void summarize(RelocalizeSet& set, double success_radius_m) {
+  std::vector<double> errors;
+  double heading_sum = 0.0, heading_max = 0.0;
+  int headings = 0;
+  set.estimated = 0;
+  set.successes = 0;
+  for (const RelocalizeTrial& t : set.trials) {
+    if (!t.estimated) continue;
+    errors.push_back(t.error_m);
+    ++set.estimated;
+    if (t.error_m <= success_radius_m) ++set.successes;
+    if (t.heading_error_deg) {
+      heading_sum += *t.heading_error_deg;
+      heading_max = std::max(heading_max, *t.heading_error_deg);
+      ++headings;
+    }
+  }
+  if (!errors.empty()) {
+    double sum = 0.0;
+    for (const double e : errors) sum += e;
+    set.pos_error_mean_m = sum / static_cast<double>(errors.size());
+    std::sort(errors.begin(), errors.end());
+    const size_t n = errors.size();
+    set.pos_error_median_m = n % 2 == 1 ? errors[n / 2] : 0.5 * (errors[n / 2 - 1] + errors[n / 2]);
+    set.pos_error_max_m = errors.back();
+  }
+  if (headings > 0) {
+    set.heading_error_mean_deg = heading_sum / headings;
+    set.heading_error_max_deg = heading_max;
+  }
+}
+
 RelocalizeSet run_set(const std::string& condition, estimation::VisualMap& map,
                       StereoRenderer& renderer, const std::vector<Pose2>& poses,
                       double success_radius_m) {
   RelocalizeSet set;
   set.condition = condition;
   cv::Mat left, right;
-  std::vector<double> errors;
   for (const Pose2& pose : poses) {
     renderer.render(pose, 0.0, left, right);
     const estimation::Localization loc = map.localize(left);
@@ -74,22 +106,79 @@ RelocalizeSet run_set(const std::string& condition, estimation::VisualMap& map,
       t.estimate = loc.estimate->position;
       t.error_m = (t.estimate - Eigen::Vector2d(pose.x, pose.y)).norm();
       t.sigma_m = std::sqrt(loc.estimate->covariance.trace());
-      errors.push_back(t.error_m);
-      ++set.estimated;
-      if (t.error_m <= success_radius_m) ++set.successes;
     }
     set.trials.push_back(t);
   }
-  if (!errors.empty()) {
-    double sum = 0.0;
-    for (const double e : errors) sum += e;
-    set.pos_error_mean_m = sum / static_cast<double>(errors.size());
-    std::vector<double> sorted = errors;
-    std::sort(sorted.begin(), sorted.end());
-    const size_t n = sorted.size();
-    set.pos_error_median_m = n % 2 == 1 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]);
-    set.pos_error_max_m = sorted.back();
+  summarize(set, success_radius_m);
+  return set;
+}
+
+Eigen::Vector2d rotate(double a, const Eigen::Vector2d& v) {
+  return {std::cos(a) * v.x() - std::sin(a) * v.y(), std::sin(a) * v.x() + std::cos(a) * v.y()};
+}
+
+// Sim and Dudek 001 VI-A with the pan head instead of turning on the spot: an image at every
+// pan of a coarse sweep, then finer about the best; the pan of least M turns the camera to the
+// training heading h, so the body heading is h - pan. The map's position is that of a training
+// robot whose camera stands where ours does; the front wheel follows from the head offset.
+RelocalizeSet run_heading_set(estimation::VisualMap& map, StereoRenderer& renderer,
+                              const std::vector<Pose2>& poses, const RelocalizeResult& r,
+                              const RelocalizeOptions& o) {
+  RelocalizeSet set;
+  set.condition = "unknown heading";
+  const CameraModel& cam = renderer.camera();
+  const Eigen::Vector2d offset(cam.head_offset_x_m, cam.head_offset_y_m);
+  constexpr double kRad = M_PI / 180.0;
+  cv::Mat left, right;
+  for (const Pose2& pose : poses) {
+    struct Look {
+      double pan;
+      estimation::Localization loc;
+    };
+    std::vector<Look> looks;
+    const auto look = [&](double pan) {
+      renderer.render(pose, pan, left, right);
+      looks.push_back({pan, map.localize(left)});
+    };
+    const auto best = [&]() {
+      std::vector<double> m;
+      for (const Look& l : looks)
+        m.push_back(l.loc.estimate ? l.loc.consistency : std::numeric_limits<double>::infinity());
+      return estimation::most_consistent(m);
+    };
+    for (double pan = r.pan_min_rad; pan <= r.pan_max_rad + 1e-9;
+         pan += o.sweep_coarse_deg * kRad) {
+      look(pan);
+    }
+    int b = best();
+    if (b >= 0) {
+      const double centre = looks[static_cast<size_t>(b)].pan;
+      const int n = static_cast<int>(std::floor(o.sweep_coarse_deg / o.sweep_fine_deg));
+      for (int k = -n + 1; k < n; ++k) {
+        const double pan = centre + k * o.sweep_fine_deg * kRad;
+        if (k != 0 && pan >= r.pan_min_rad && pan <= r.pan_max_rad) look(pan);
+      }
+      b = best();
+    }
+    RelocalizeTrial t;
+    t.truth = pose;
+    if (b >= 0) {
+      const Look& l = looks[static_cast<size_t>(b)];
+      t.candidates = l.loc.candidates;
+      t.matches = static_cast<int>(l.loc.matches.size());
+      t.inliers = l.loc.inliers;
+      t.estimated = true;
+      t.pan_rad = l.pan;
+      t.heading_estimate_rad = wrap_angle(r.heading_rad - l.pan);
+      t.estimate = l.loc.estimate->position + rotate(r.heading_rad, offset) -
+                   rotate(t.heading_estimate_rad, offset);
+      t.error_m = (t.estimate - Eigen::Vector2d(pose.x, pose.y)).norm();
+      t.sigma_m = std::sqrt(l.loc.estimate->covariance.trace());
+      t.heading_error_deg = std::abs(wrap_angle(t.heading_estimate_rad - pose.theta)) / kRad;
+    }
+    set.trials.push_back(t);
   }
+  summarize(set, r.success_radius_m);
   return set;
 }
 
@@ -106,8 +195,10 @@ Json set_json(const RelocalizeSet* s, double success_radius_m) {
   j["pos_error_mean_m"] = err ? Json(s->pos_error_mean_m) : Json(nullptr);
   j["pos_error_median_m"] = err ? Json(s->pos_error_median_m) : Json(nullptr);
   j["pos_error_max_m"] = err ? Json(s->pos_error_max_m) : Json(nullptr);
-  // The heading is that of the training grid and taken as known: no heading is recovered.
-  j["heading_error_mean_deg"] = nullptr;
+  j["heading_error_mean_deg"] =
+      s != nullptr && s->heading_error_mean_deg ? Json(*s->heading_error_mean_deg) : Json(nullptr);
+  j["heading_error_max_deg"] =
+      s != nullptr && s->heading_error_max_deg ? Json(*s->heading_error_max_deg) : Json(nullptr);
   return j;
 }
 
@@ -193,6 +284,24 @@ RelocalizeResult run_relocalize(const World& world, const config::Config& config
     renderer.set_phase(Phase::kRepeat);
     renderer.set_light(world.light);
     result.moved = run_set("moved", map, renderer, tests, result.success_radius_m);
+    renderer.set_phase(Phase::kTeach);
+  }
+  if (options.recover_heading) {
+    result.pan_min_rad = config.get_double("head.pan_min_deg") * M_PI / 180.0;
+    result.pan_max_rad = config.get_double("head.pan_max_deg") * M_PI / 180.0;
+    const double margin = options.heading_margin_deg * M_PI / 180.0;
+    if (result.pan_max_rad - result.pan_min_rad <= 2.0 * margin) {
+      throw std::invalid_argument(
+          "relocalize: the pan range head.pan_min_deg..head.pan_max_deg "
+          "leaves no heading to recover within its margin");
+    }
+    std::vector<Pose2> turned = tests;
+    for (Pose2& p : turned) {
+      p.theta = wrap_angle(result.heading_rad -
+                           rng.uniform(result.pan_min_rad + margin, result.pan_max_rad - margin));
+      check_position(world, camera, p, options.clearance_m, "test position");
+    }
+    result.heading = run_heading_set(map, renderer, turned, result, options);
   }
   return result;
 }
@@ -214,14 +323,23 @@ Json relocalize_section(const RelocalizeResult* r) {
                           : Json(nullptr);
   const RelocalizeSet* moved = r != nullptr && r->moved ? &*r->moved : nullptr;
   j["moved"] = set_json(moved, r != nullptr ? r->success_radius_m : 0.0);
+  const RelocalizeSet* heading = r != nullptr && r->heading ? &*r->heading : nullptr;
+  j["unknown_heading"] = set_json(heading, r != nullptr ? r->success_radius_m : 0.0);
+  // The contract's heading error: that of the unknown-heading trials (the taught and moved
+  // trials are taken at the training heading, known).
+  j["heading_error_mean_deg"] = heading != nullptr && heading->heading_error_mean_deg
+                                    ? Json(*heading->heading_error_mean_deg)
+                                    : Json(nullptr);
   Json per = Json::array();
-  for (const RelocalizeSet* s : {taught, moved}) {
+  for (const RelocalizeSet* s : {taught, moved, heading}) {
     if (s == nullptr) continue;
     for (const RelocalizeTrial& t : s->trials) {
       per.push_back(
           {{"condition", s->condition},
            {"x", t.truth.x},
            {"y", t.truth.y},
+           {"heading_deg", t.truth.theta * 180.0 / M_PI},
+           {"heading_error_deg", t.heading_error_deg ? Json(*t.heading_error_deg) : Json(nullptr)},
            {"estimate", t.estimated ? Json({t.estimate.x(), t.estimate.y()}) : Json(nullptr)},
            {"error_m", t.estimated ? Json(t.error_m) : Json(nullptr)},
            {"sigma_m", t.estimated ? Json(t.sigma_m) : Json(nullptr)},

@@ -27,6 +27,13 @@ struct RelocalizeOptions {
   int trials = 30;                        // test positions per set
   double pixel_noise = 2.0;               // grey levels of sensor noise in every image
   double clearance_m = 0.15;  // grid and test positions (front wheel and camera) from surfaces
+  // Unknown heading: the test positions again, each at a random heading within the pan range
+  // less this margin, recovered by sweeping the pan head (001 VI-A): coarse steps over the
+  // whole range, then fine steps about the best.
+  bool recover_heading = true;
+  double heading_margin_deg = 10.0;
+  double sweep_coarse_deg = 10.0;
+  double sweep_fine_deg = 2.0;
 };
 
 struct RelocalizeTrial {
@@ -36,6 +43,10 @@ struct RelocalizeTrial {
   double error_m = 0.0;
   double sigma_m = 0.0;  // sqrt(trace) of the merged covariance
   int candidates = 0, matches = 0, inliers = 0;
+  // Unknown-heading trials: the heading recovered and its error, and the pan it was seen at.
+  std::optional<double> heading_error_deg;
+  double heading_estimate_rad = 0.0;
+  double pan_rad = 0.0;
 };
 
 struct RelocalizeSet {
@@ -46,6 +57,8 @@ struct RelocalizeSet {
   double pos_error_mean_m = 0.0;  // over the estimated trials
   double pos_error_median_m = 0.0;
   double pos_error_max_m = 0.0;
+  std::optional<double> heading_error_mean_deg;  // the unknown-heading set only
+  std::optional<double> heading_error_max_deg;
 };
 
 struct RelocalizeResult {
@@ -56,7 +69,9 @@ struct RelocalizeResult {
   int training_images = 0;
   estimation::VisualMapStats map;
   RelocalizeSet taught;
-  std::optional<RelocalizeSet> moved;  // nullopt when the world moves no box
+  std::optional<RelocalizeSet> moved;    // nullopt when the world moves no box
+  std::optional<RelocalizeSet> heading;  // unknown heading (RelocalizeOptions::recover_heading)
+  double pan_min_rad = 0.0, pan_max_rad = 0.0;
 };
 
 // The visual map's parameters from the visual_map.* keys.

@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -62,6 +63,7 @@ int main(int argc, char** argv) {
   std::string record_dir;
   std::string replay_dir;
   std::vector<double> area;
+  std::vector<std::string> move_specs;
 
   CLI::App app{
       "scooter-sim: the daemon's stack against a simulated scooter, in lockstep; or, with "
@@ -139,6 +141,10 @@ int main(int argc, char** argv) {
                  "(default: the robot start)")
       ->expected(2)
       ->delimiter(',');
+  app.add_option("--move", move_specs,
+                 "--scenario relocalize: move box INDEX by DX,DY m for the moved-object test "
+                 "images, in addition to the world's [[repeat.move]] (repeatable)")
+      ->type_name("INDEX:DX,DY");
   CLI11_PARSE(app, argc, argv);
 
   if (serve) {
@@ -216,7 +222,29 @@ int main(int argc, char** argv) {
     const scooter::config::Config config = scooter::config::load_config(sources);
     scooter::sim::WorldOptions world_options;
     world_options.robot_width_m = config.get_double("robot.width_m");
-    const scooter::sim::World world = scooter::sim::load_world(world_file, world_options);
+    scooter::sim::World world = scooter::sim::load_world(world_file, world_options);
+    if (!move_specs.empty() && scenario != "relocalize") {
+      std::fprintf(stderr, "scooter-sim: --move applies only to --scenario relocalize\n");
+      return kExitUsage;
+    }
+    for (const std::string& spec : move_specs) {
+      scooter::sim::BoxMove move;
+      double dx = 0.0, dy = 0.0;
+      int used = 0;
+      if (std::sscanf(spec.c_str(), "%d:%lf,%lf%n", &move.box, &dx, &dy, &used) != 3 ||
+          used != static_cast<int>(spec.size()) || !std::isfinite(dx) || !std::isfinite(dy)) {
+        std::fprintf(stderr, "scooter-sim: --move '%s': expected INDEX:DX,DY, e.g. 0:0.5,0\n",
+                     spec.c_str());
+        return kExitUsage;
+      }
+      if (move.box < 0 || static_cast<size_t>(move.box) >= world.boxes.size()) {
+        std::fprintf(stderr, "scooter-sim: --move '%s': no box %d in %s (it has %zu)\n",
+                     spec.c_str(), move.box, world_file.c_str(), world.boxes.size());
+        return kExitUsage;
+      }
+      move.offset = {dx, dy};
+      world.moves.push_back(move);
+    }
 
     scooter::sim::LockstepOptions options;
     options.scenario = parse_scenario(scenario);
@@ -258,6 +286,15 @@ int main(int argc, char** argv) {
             rl.moved->estimated, rl.moved->trials.size(),
             static_cast<double>(rl.moved->successes) / static_cast<double>(rl.moved->trials.size()),
             rl.moved->pos_error_mean_m, rl.moved->pos_error_median_m);
+      }
+      if (rl.heading) {
+        std::printf(
+            "; unknown heading: %d/%zu estimated, success %.2f, error mean %.3f m, heading error "
+            "mean %.1f deg",
+            rl.heading->estimated, rl.heading->trials.size(),
+            static_cast<double>(rl.heading->successes) /
+                static_cast<double>(rl.heading->trials.size()),
+            rl.heading->pos_error_mean_m, rl.heading->heading_error_mean_deg.value_or(NAN));
       }
       std::printf("\n");
       return 0;

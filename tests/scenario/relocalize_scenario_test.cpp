@@ -40,6 +40,16 @@ TEST(RelocalizeScenario, LabPositionsWithoutAPriorBeatThePapersMeanError) {
   EXPECT_GE(r.moved->estimated, 28);
   EXPECT_GE(r.moved->successes, 24);
   EXPECT_LT(r.moved->pos_error_mean_m, 0.13);
+  // Unknown heading (within the pan range less 10 deg), recovered by sweeping the pan head for
+  // the least consistency measure M (001 VI-A). Measured: 30/30, heading error mean 2.1 deg,
+  // max 6.0 deg; the position then 0.22 m mean, as a heading error of 2 deg moves the image by
+  // about as much as 0.2 m sideways does.
+  ASSERT_TRUE(r.heading.has_value());
+  EXPECT_GE(r.heading->estimated, 28);
+  ASSERT_TRUE(r.heading->heading_error_mean_deg.has_value());
+  EXPECT_LT(*r.heading->heading_error_mean_deg, 4.0);
+  EXPECT_LT(*r.heading->heading_error_max_deg, 15.0);
+  EXPECT_LT(r.heading->pos_error_mean_m, 0.35);
 
   // The report: the relocalize section with the contract's keys; the same seed gives the same
   // report bit for bit.
@@ -52,7 +62,8 @@ TEST(RelocalizeScenario, LabPositionsWithoutAPriorBeatThePapersMeanError) {
   const auto& s = report.at("relocalize");
   EXPECT_EQ(s.at("trials"), 30);
   EXPECT_DOUBLE_EQ(s.at("pos_error_mean_m").get<double>(), r.taught.pos_error_mean_m);
-  EXPECT_TRUE(s.at("heading_error_mean_deg").is_null());  // the heading is not recovered
+  EXPECT_DOUBLE_EQ(s.at("heading_error_mean_deg").get<double>(),
+                   *r.heading->heading_error_mean_deg);
   EXPECT_TRUE(report.at("teach").at("distance_m").is_null());
   LockstepResult again;
   again.relocalize = run_relocalize(world, config, options);
@@ -61,7 +72,8 @@ TEST(RelocalizeScenario, LabPositionsWithoutAPriorBeatThePapersMeanError) {
 
 TEST(RelocalizeScenario, OtherScenariosCarryTheSectionWithNullKeys) {
   const auto s = relocalize_section(nullptr);
-  for (const char* key : {"trials", "success_rate", "pos_error_mean_m", "heading_error_mean_deg"}) {
+  for (const char* key :
+       {"trials", "success_rate", "pos_error_mean_m", "heading_error_mean_deg", "grid"}) {
     ASSERT_TRUE(s.contains(key)) << key;
     EXPECT_TRUE(s.at(key).is_null()) << key;
   }
