@@ -25,7 +25,7 @@ struct VisualMapParams {
   int search_px = 3;                  // Algorithm 1 local search radius about a candidate
   double match_threshold = 0.5;       // largest subspace distance of a match (unit-length patches)
   int min_observations = 8;           // tracked landmarks seen in fewer training images are dropped
-  int landmark_rank = 3;              // singular vectors of F kept (Eq. 3)
+  int landmark_rank = 4;              // singular vectors of F kept (Eq. 3)
   double image_weight_per_px = 0.01;  // scale of p in f (k is unit-free, c in metres)
   double pose_weight_per_m = 1.0;     // scale of c in f
   int max_iterations = 500;           // of the reconstruction of c (Fig. 6)

@@ -218,8 +218,8 @@ estimation::VisualMapParams visual_map_params(const config::Config& config) {
   p.match_threshold = config.get_double("visual_map.match_threshold");
   p.min_observations = static_cast<int>(config.get_int("visual_map.min_observations"));
   p.landmark_rank = static_cast<int>(config.get_int("visual_map.landmark_rank"));
-  p.image_weight_per_px = config.get_double("visual_map.image_weight_per_px");
-  p.pose_weight_per_m = config.get_double("visual_map.pose_weight_per_m");
+  p.image_weight_per_px = config.get_double("visual_map.image_weight");
+  p.pose_weight_per_m = config.get_double("visual_map.pose_weight");
   p.max_iterations = static_cast<int>(config.get_int("visual_map.max_iterations"));
   p.convergence_m = config.get_double("visual_map.convergence_m");
   p.outlier_scale = config.get_double("visual_map.outlier_scale");

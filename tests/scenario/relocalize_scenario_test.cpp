@@ -30,8 +30,8 @@ TEST(RelocalizeScenario, LabPositionsWithoutAPriorBeatThePapersMeanError) {
   EXPECT_EQ(r.training_images, 121);
   EXPECT_GT(r.map.landmarks, 50);
   ASSERT_EQ(r.taught.trials.size(), 30u);
-  // Measured on seed 1: 30/30 within 0.2 m, mean 0.051 m; with the desk island moved 29/30,
-  // mean 0.107 m (docs/results.md). The bar: the paper's 6.3 cm (31 % of the spacing) in the
+  // Measured on seed 1: 29/30 within 0.2 m, mean 0.053 m; with the desk island moved 26/30,
+  // mean 0.100 m (docs/results.md). The bar: the paper's 6.3 cm (31 % of the spacing) in the
   // taught world, and, with the box moved, a bound above its 9.4 cm, which we do not beat.
   EXPECT_EQ(r.taught.estimated, 30);
   EXPECT_GE(r.taught.successes, 27);
@@ -41,8 +41,8 @@ TEST(RelocalizeScenario, LabPositionsWithoutAPriorBeatThePapersMeanError) {
   EXPECT_GE(r.moved->successes, 24);
   EXPECT_LT(r.moved->pos_error_mean_m, 0.13);
   // Unknown heading (within the pan range less 10 deg), recovered by sweeping the pan head for
-  // the least consistency measure M (001 VI-A). Measured: 30/30, heading error mean 2.1 deg,
-  // max 6.0 deg; the position then 0.22 m mean, as a heading error of 2 deg moves the image by
+  // the least consistency measure M (001 VI-A). Measured: 30/30, heading error mean 2.2 deg,
+  // max 4.9 deg; the position then 0.25 m mean, as a heading error of 2 deg moves the image by
   // about as much as 0.2 m sideways does.
   ASSERT_TRUE(r.heading.has_value());
   EXPECT_GE(r.heading->estimated, 28);
