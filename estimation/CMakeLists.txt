@@ -1,7 +1,8 @@
 # estimation: pure computation on numbers (no OS or driver headers): the stereo stage
 # (edge-point matching, object points, range profile, dense disparity, vertical segments,
 # calibration and rectification), motion model, object map, viewpoint history, range-profile
-# localization, map file format, reference planes and landmarks (Moon et al., issue 9).
+# localization, map file format, reference planes and landmarks (Moon et al., issue 9); the
+# appearance-based visual map (attention operator, tracked landmarks, pose without a prior).
 scooter_add_library(estimation
   SOURCES
     stereo_params.cpp
@@ -21,6 +22,8 @@ scooter_add_library(estimation
     map_file.cpp
     reference_planes.cpp
     landmarks.cpp
+    attention.cpp
+    visual_map.cpp
   DEPS
     scooter::rt Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
 

@@ -145,6 +145,7 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   process["peak_rss_mb"] =
       measured ? Json(static_cast<double>(usage.ru_maxrss) / 1024.0) : Json(nullptr);
   report["process"] = process;
+  report["relocalize"] = relocalize_section(r.relocalize ? &*r.relocalize : nullptr);
   return report;
 }
 

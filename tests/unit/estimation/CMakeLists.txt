@@ -51,3 +51,7 @@ if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(estimation_landmarks_alloc_test SOURCES landmarks_alloc_test.cpp
                     LIBS scooter::estimation scooter_alloc_guard)
 endif()
+
+# The appearance-based visual map (issue 10): attention operator, encoding, tracking, pose.
+scooter_add_gtest(estimation_visual_map_test SOURCES visual_map_test.cpp
+                  LIBS scooter::estimation)
