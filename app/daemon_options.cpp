@@ -153,6 +153,7 @@ DaemonOptions daemon_options(const config::Config& c) {
   rp.planner.clearance_cost_weight = c.get_double("planning.clearance_cost_weight");
   rp.planner.clearance_cost_range_m = c.get_double("planning.clearance_cost_range_m");
   rp.planner.heuristic_weight = c.get_double("planning.heuristic_weight");
+  rp.planner.search_from_goal = c.get_string("planning.search_from") == "goal";
   rp.planner.max_expansions = static_cast<std::size_t>(c.get_int("planning.max_expansions"));
   rp.planner.time_limit_ms = c.get_double("planning.time_limit_ms");
   rp.planner.goal_escape_m = c.get_double("planning.goal_escape_m");

@@ -141,6 +141,7 @@ constexpr KeySpec kSchema[] = {
   real("planning.clearance_cost_weight", 0.5, 0.0, 10.0, "", kRestart, "Extra path cost per metre driven next to an enlarged region (0 = purely shortest)"),
   real("planning.clearance_cost_range_m", 0.25, 0.0, 5.0, "m", kRestart, "Clearance beyond the enlarged regions at which that extra cost falls to zero"),
   real("planning.heuristic_weight", 1.5, 1.0, 10.0, "", kRestart, "Weight of the Hybrid-A* heuristic (1 = admissible; the shortening pass recovers the length)"),
+  text("planning.search_from", "goal", "goal|start", kRestart, "Where the Hybrid-A* search starts: from the goal (its free headings are the roots; a Dubins path from the start's fixed heading finishes it, so the constrained end, a goal in a pocket, is searched first) or from the start"),
   integer("planning.max_expansions", 200000, 100, 100000000, "nodes", kRestart, "A search that expands this many nodes ends with limit_reached"),
   real("planning.time_limit_ms", 10000.0, 0.0, 600000.0, "ms", kRestart, "A search that runs this long (wall clock) ends with limit_reached: a safety net far above planning.max_expansions, which is what bounds a search in lockstep simulation (config/sim.toml sets 0 so a result depends only on its inputs; 0 = no time limit)"),
   integer("planning.max_segments", 256, 4, 100000, "segments", kRestart, "Most lines and arcs in a path (preallocated for the hand-over to the loop)"),

@@ -196,6 +196,7 @@ bool Planner::segment_free(const Segment& seg, double* cost, double escape_until
   const double du = seg.length / n;
   const double kappa = seg.curvature();
   const double goal_r2 = params_.goal_escape_m * params_.goal_escape_m;
+  const double start_r2 = params_.start_escape_m * params_.start_escape_m;
   // Sphere tracing along the segment: moving the front wheel by d along it moves no point of
   // the body by more than d (1 + |kappa| rho), rho the body's reach from the wheel, so an
   // excess e leaves the next (e - range - 1.5 res) / (1 + |kappa| rho) free and without
@@ -209,7 +210,8 @@ bool Planner::segment_free(const Segment& seg, double* cost, double escape_until
   auto check = [&](double at) {
     const Pose2 p = seg.pose_at(at);
     escape = s_offset + at < escape_until ||
-             (goal_relaxed_ && (p.position() - goal_xy_).squaredNorm() < goal_r2);
+             (goal_relaxed_ && (p.position() - goal_xy_).squaredNorm() < goal_r2) ||
+             (start_disc_ && (p.position() - start_xy_).squaredNorm() < start_r2);
     e = footprint_excess(body_pose(p, kappa), escape);
     return e > 0.0;
   };
@@ -256,7 +258,8 @@ std::size_t Planner::lattice_key(const Pose2& p, bool* inside) const {
 // heuristic (Dolgov et al. 2010). A cell is passable when the front wheel could stand there
 // in some free pose: its clearance exceeds the core threshold less the front wheel's
 // distance to the core (a relaxation, so the heuristic stays a lower bound).
-void Planner::compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vector2d& goal) {
+void Planner::compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vector2d& goal,
+                                const Eigen::Vector2d& seed) {
   const GridParams& gp = grid_.params();
   const double half_w = 0.5 * gp.robot_width_m;
   const double wheel_to_core = std::max(0.0, half_w - params_.footprint.front_overhang_m);
@@ -276,8 +279,8 @@ void Planner::compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vecto
     if (d > thr) return true;
     return d > thr_escape && ((c - start).norm() < start_r || (c - goal).norm() < goal_r);
   };
-  const int gx = static_cast<int>(std::floor((goal.x() - lorigin_.x()) / r));
-  const int gy = static_cast<int>(std::floor((goal.y() - lorigin_.y()) / r));
+  const int gx = static_cast<int>(std::floor((seed.x() - lorigin_.x()) / r));
+  const int gy = static_cast<int>(std::floor((seed.y() - lorigin_.y()) / r));
   if (gx < 0 || gy < 0 || gx >= lnx_ || gy >= lny_) return;
   using Item = std::pair<float, int32_t>;
   std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
@@ -323,6 +326,12 @@ double Planner::heuristic(const Pose2& p, const Goal& goal) const {
     hd = dubins_to_point(p, Eigen::Vector2d(goal.x, goal.y), params_.turning_radius_m);
   }
   return std::max(h2, hd);
+}
+
+double Planner::heuristic_from_start(const Pose2& p) const {
+  const double h2 = obstacle_distance_bound(p);
+  if (!std::isfinite(h2)) return kInf;
+  return std::max(h2, dubins_shortest(start_pose_, p, params_.turning_radius_m).length());
 }
 
 bool Planner::dubins_piece(const Pose2& from, const Pose2& to, double escape_until,
@@ -393,25 +402,49 @@ bool Planner::analytic_expansion(const Pose2& p, const Goal& goal, double g_esca
 }
 
 void Planner::shorten(std::vector<Piece>& pieces, PlanStats& stats) const {
+  // From each waypoint the farthest later one a cheaper Dubins path reaches: galloping
+  // (1, 2, 4, ... pieces ahead; every doubling is tried, since a shortcut may fail close by,
+  // where the chain hugs an obstacle, and hold farther on), then bisection between the
+  // farthest that held and the next that failed: O(log n) checks per waypoint, not n.
+  std::vector<double> prefix;
   for (int pass = 0; pass < params_.shortcut_passes; ++pass) {
     bool changed = false;
+    const std::size_t n = pieces.size();
+    prefix.assign(n + 1, 0.0);
+    for (std::size_t k = 0; k < n; ++k) prefix[k + 1] = prefix[k] + pieces[k].cost;
     std::vector<Piece> out;
-    out.reserve(pieces.size());
+    out.reserve(n);
     Piece cand;
-    for (std::size_t i = 0; i < pieces.size();) {
+    for (std::size_t i = 0; i < n;) {
       const double escape = i == 0 ? params_.start_escape_m : -1.0;
-      double chain = pieces[i].cost;
       std::size_t best_j = i;
       Piece best;
-      int failures = 0;
-      for (std::size_t j = i + 1; j < pieces.size(); ++j) {
-        chain += pieces[j].cost;
-        if (dubins_piece(pieces[i].from, pieces[j].to, escape, &cand) && cand.cost < chain - 1e-6) {
-          best_j = j;
-          best = cand;
-          failures = 0;
-        } else if (++failures > params_.shortcut_max_failures) {
-          break;
+      auto holds = [&](std::size_t j) {
+        if (!dubins_piece(pieces[i].from, pieces[j].to, escape, &cand)) return false;
+        if (!(cand.cost < prefix[j + 1] - prefix[i] - 1e-6)) return false;
+        best_j = j;
+        best = cand;
+        return true;
+      };
+      std::size_t lo = i, hi = n;  // lo: the farthest that held (i: none); hi: next failure
+      for (std::size_t ahead = 1;; ahead *= 2) {
+        const std::size_t j = std::min(n - 1, i + ahead);
+        if (j <= lo && lo > i) break;
+        if (j == i) break;
+        if (holds(j)) {
+          lo = j;
+          hi = n;
+        } else if (hi == n) {
+          hi = j;
+        }
+        if (j == n - 1) break;
+      }
+      while (lo > i && hi < n && hi - lo > 1) {
+        const std::size_t mid = lo + (hi - lo) / 2;
+        if (holds(mid)) {
+          lo = mid;
+        } else {
+          hi = mid;
         }
       }
       if (best_j > i) {
@@ -427,6 +460,213 @@ void Planner::shorten(std::vector<Piece>& pieces, PlanStats& stats) const {
     pieces = std::move(out);
     if (!changed) break;
   }
+}
+
+bool Planner::time_out(std::size_t expansions) const {
+  return (expansions & 255) == 0 && params_.time_limit_ms > 0.0 &&
+         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0_).count() >
+             params_.time_limit_ms;
+}
+
+PlanStatus Planner::search_forward(const Pose2& start, const Goal& goal, PlanStats& stats,
+                                   std::vector<Piece>* pieces) {
+  compute_heuristic(start.position(), goal_xy_, goal_xy_);
+  if (++generation_ == 0) {  // wrapped: clear the stamps once every 2^32 plans
+    std::fill(stamp_.begin(), stamp_.end(), 0);
+    generation_ = 1;
+  }
+  nodes_.clear();
+  nodes_.push_back({start, 0.0, -1, 0.0});
+  using Item = std::pair<double, int32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  {
+    bool inside = false;
+    const std::size_t key = lattice_key(start, &inside);
+    stamp_[key] = generation_;
+    best_g_[key] = 0.0f;
+    open.push({heuristic(start, goal), 0});
+  }
+  const double r = params_.turning_radius_m;
+  const double weight = std::max(1.0, params_.heuristic_weight);
+  Piece tail;
+  int32_t last = -1;
+  int countdown = 0;
+  PlanStatus failure = PlanStatus::kNoPath;
+  while (!open.empty()) {
+    const auto [f, idx] = open.top();
+    open.pop();
+    const Node node = nodes_[idx];
+    bool inside = false;
+    const std::size_t key = lattice_key(node.pose, &inside);
+    if (node.g > static_cast<double>(best_g_[key]) + 1e-4) continue;  // a better one came later
+    if (++stats.expansions > params_.max_expansions || time_out(stats.expansions)) {
+      failure = PlanStatus::kLimitReached;
+      break;
+    }
+    // Dubins analytic expansion, more often as the goal comes nearer.
+    const double h = heuristic(node.pose, goal);
+    if (--countdown <= 0) {
+      ++stats.analytic_attempts;
+      if (analytic_expansion(node.pose, goal, params_.start_escape_m - node.travel, &tail)) {
+        last = idx;
+        break;
+      }
+      countdown = std::max(1, static_cast<int>(h / (4.0 * step_m_)));
+    }
+    for (int turn = -1; turn <= 1; ++turn) {
+      const Segment seg = turn == 0
+                              ? Segment::line(node.pose.position(), node.pose.heading, step_m_)
+                              : Segment::arc_from(node.pose, r, turn * step_m_ / r);
+      Pose2 child = seg.end_pose();
+      bool child_inside = false;
+      const std::size_t ckey = lattice_key(child, &child_inside);
+      if (!child_inside) continue;
+      double cost = 0.0;
+      if (!segment_free(seg, &cost, params_.start_escape_m, node.travel)) continue;
+      const double g = node.g + cost;
+      if (stamp_[ckey] == generation_ && static_cast<double>(best_g_[ckey]) <= g) continue;
+      const double hc = heuristic(child, goal);
+      if (!std::isfinite(hc)) continue;
+      stamp_[ckey] = generation_;
+      best_g_[ckey] = static_cast<float>(g);
+      nodes_.push_back({child, g, idx, node.travel + step_m_});
+      open.push({g + weight * hc, static_cast<int32_t>(nodes_.size() - 1)});
+    }
+  }
+  if (last < 0) return failure;
+
+  // The chain start -> last node (one piece per primitive), then the analytic tail.
+  pieces->clear();
+  for (int32_t i = last; nodes_[i].parent >= 0; i = nodes_[i].parent) {
+    const Node& n = nodes_[i];
+    const Node& p = nodes_[n.parent];
+    Piece piece;
+    piece.from = p.pose;
+    piece.to = n.pose;
+    const double dh = estimation::wrap_angle(n.pose.heading - p.pose.heading);
+    if (std::abs(dh) < 1e-9) {
+      piece.segments.push_back(Segment::line(p.pose.position(), p.pose.heading, step_m_));
+    } else {
+      piece.segments.push_back(Segment::arc_from(p.pose, r, dh > 0 ? step_m_ / r : -step_m_ / r));
+    }
+    piece.cost = n.g - p.g;
+    pieces->push_back(std::move(piece));
+  }
+  std::reverse(pieces->begin(), pieces->end());
+  if (!tail.segments.empty()) pieces->push_back(tail);
+  return PlanStatus::kOk;
+}
+
+// The same lattice searched from the goal: a node is a pose from which the goal can be
+// reached, g the cost of getting there from it, its predecessors the poses one primitive
+// before it. Every free goal heading is a root. A node is finished by a Dubins path from the
+// start to it (the start's heading is fixed, so that path is exact and its length, the
+// heuristic, is the tightest obstacle-free bound).
+PlanStatus Planner::search_backward(const Pose2& start, const Goal& goal, PlanStats& stats,
+                                    std::vector<Piece>* pieces) {
+  compute_heuristic(start.position(), goal_xy_, start.position());
+  if (++generation_ == 0) {
+    std::fill(stamp_.begin(), stamp_.end(), 0);
+    generation_ = 1;
+  }
+  nodes_.clear();
+  using Item = std::pair<double, int32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  const double weight = std::max(1.0, params_.heuristic_weight);
+  auto add_root = [&](double heading) {
+    const Pose2 root{goal.x, goal.y, estimation::wrap_angle(heading)};
+    bool inside = false;
+    const std::size_t key = lattice_key(root, &inside);
+    const double h = heuristic_from_start(root);
+    if (!inside || !std::isfinite(h) || stamp_[key] == generation_) return;
+    stamp_[key] = generation_;
+    best_g_[key] = 0.0f;
+    nodes_.push_back({root, 0.0, -1, 0.0});
+    open.push({weight * h, static_cast<int32_t>(nodes_.size() - 1)});
+  };
+  if (goal.heading) {
+    add_root(*goal.heading);
+  } else {
+    for (double h : goal_headings_) add_root(h);
+  }
+  const double r = params_.turning_radius_m;
+  constexpr double kOctileExcess = 1.0824;  // see analytic_expansion
+  Piece head;
+  int32_t last = -1;
+  int countdown = 0;
+  PlanStatus failure = PlanStatus::kNoPath;
+  while (!open.empty()) {
+    const auto [f, idx] = open.top();
+    open.pop();
+    const Node node = nodes_[idx];
+    bool inside = false;
+    const std::size_t key = lattice_key(node.pose, &inside);
+    if (node.g > static_cast<double>(best_g_[key]) + 1e-4) continue;
+    if (++stats.expansions > params_.max_expansions || time_out(stats.expansions)) {
+      failure = PlanStatus::kLimitReached;
+      break;
+    }
+    const double h = heuristic_from_start(node.pose);
+    if (--countdown <= 0) {
+      ++stats.analytic_attempts;
+      const double bound = obstacle_distance_bound(node.pose) / kOctileExcess - 1e-6;
+      if (dubins_shortest(start, node.pose, r).length() >= bound &&
+          dubins_piece(start, node.pose, params_.start_escape_m, &head)) {
+        last = idx;
+        break;
+      }
+      countdown = std::max(1, static_cast<int>(h / (4.0 * step_m_)));
+    }
+    for (int turn = -1; turn <= 1; ++turn) {
+      // The pose one primitive before this node: drive the primitive backwards from it
+      // (reversed heading, the turn mirrored), then the primitive forwards from there.
+      Pose2 before;
+      if (turn == 0) {
+        before = {node.pose.x - step_m_ * std::cos(node.pose.heading),
+                  node.pose.y - step_m_ * std::sin(node.pose.heading), node.pose.heading};
+      } else {
+        const Pose2 reversed{node.pose.x, node.pose.y, node.pose.heading + std::numbers::pi};
+        before = Segment::arc_from(reversed, r, -turn * step_m_ / r).end_pose();
+        before.heading = estimation::wrap_angle(before.heading - std::numbers::pi);
+      }
+      const Segment seg = turn == 0 ? Segment::line(before.position(), before.heading, step_m_)
+                                    : Segment::arc_from(before, r, turn * step_m_ / r);
+      bool before_inside = false;
+      const std::size_t bkey = lattice_key(before, &before_inside);
+      if (!before_inside) continue;
+      double cost = 0.0;
+      if (!segment_free(seg, &cost)) continue;
+      const double g = node.g + cost;
+      if (stamp_[bkey] == generation_ && static_cast<double>(best_g_[bkey]) <= g) continue;
+      const double hb = heuristic_from_start(before);
+      if (!std::isfinite(hb)) continue;
+      stamp_[bkey] = generation_;
+      best_g_[bkey] = static_cast<float>(g);
+      nodes_.push_back({before, g, idx, node.travel + step_m_});
+      open.push({g + weight * hb, static_cast<int32_t>(nodes_.size() - 1)});
+    }
+  }
+  if (last < 0) return failure;
+
+  // The Dubins head start -> last node, then one piece per primitive down to the root.
+  pieces->clear();
+  pieces->push_back(head);
+  for (int32_t i = last; nodes_[i].parent >= 0; i = nodes_[i].parent) {
+    const Node& n = nodes_[i];
+    const Node& p = nodes_[n.parent];
+    Piece piece;
+    piece.from = n.pose;
+    piece.to = p.pose;
+    const double dh = estimation::wrap_angle(p.pose.heading - n.pose.heading);
+    if (std::abs(dh) < 1e-9) {
+      piece.segments.push_back(Segment::line(n.pose.position(), n.pose.heading, step_m_));
+    } else {
+      piece.segments.push_back(Segment::arc_from(n.pose, r, dh > 0 ? step_m_ / r : -step_m_ / r));
+    }
+    piece.cost = n.g - p.g;
+    pieces->push_back(std::move(piece));
+  }
+  return PlanStatus::kOk;
 }
 
 PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
@@ -471,100 +711,24 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
     }
   }
 
-  compute_heuristic(start.position(), goal_xy);
-  if (++generation_ == 0) {  // wrapped: clear the stamps once every 2^32 plans
-    std::fill(stamp_.begin(), stamp_.end(), 0);
-    generation_ = 1;
-  }
-  nodes_.clear();
-  nodes_.push_back({start, 0.0, -1, 0.0});
-  using Item = std::pair<double, int32_t>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
-  {
-    bool inside = false;
-    const std::size_t key = lattice_key(start, &inside);
-    stamp_[key] = generation_;
-    best_g_[key] = 0.0f;
-    open.push({heuristic(start, goal), 0});
-  }
-  const double r = params_.turning_radius_m;
-  const double weight = std::max(1.0, params_.heuristic_weight);
-  Piece tail;
-  int32_t last = -1;
-  int countdown = 0;
-  PlanStatus failure = PlanStatus::kNoPath;
-  while (!open.empty()) {
-    const auto [f, idx] = open.top();
-    open.pop();
-    const Node node = nodes_[idx];
-    bool inside = false;
-    const std::size_t key = lattice_key(node.pose, &inside);
-    if (node.g > static_cast<double>(best_g_[key]) + 1e-4) continue;  // a better one came later
-    if (++result.stats.expansions > params_.max_expansions) {
-      failure = PlanStatus::kLimitReached;
-      break;
-    }
-    if ((result.stats.expansions & 255) == 0 && params_.time_limit_ms > 0.0 &&
-        std::chrono::duration<double, std::milli>(Clock::now() - t0).count() >
-            params_.time_limit_ms) {
-      failure = PlanStatus::kLimitReached;
-      break;
-    }
-    // Dubins analytic expansion, more often as the goal comes nearer.
-    const double h = heuristic(node.pose, goal);
-    if (--countdown <= 0) {
-      ++result.stats.analytic_attempts;
-      if (analytic_expansion(node.pose, goal, params_.start_escape_m - node.travel, &tail)) {
-        last = idx;
-        break;
-      }
-      countdown = std::max(1, static_cast<int>(h / (4.0 * step_m_)));
-    }
-    for (int turn = -1; turn <= 1; ++turn) {
-      const Segment seg = turn == 0
-                              ? Segment::line(node.pose.position(), node.pose.heading, step_m_)
-                              : Segment::arc_from(node.pose, r, turn * step_m_ / r);
-      Pose2 child = seg.end_pose();
-      bool child_inside = false;
-      const std::size_t ckey = lattice_key(child, &child_inside);
-      if (!child_inside) continue;
-      double cost = 0.0;
-      if (!segment_free(seg, &cost, params_.start_escape_m, node.travel)) continue;
-      const double g = node.g + cost;
-      if (stamp_[ckey] == generation_ && static_cast<double>(best_g_[ckey]) <= g) continue;
-      const double hc = heuristic(child, goal);
-      if (!std::isfinite(hc)) continue;
-      stamp_[ckey] = generation_;
-      best_g_[ckey] = static_cast<float>(g);
-      nodes_.push_back({child, g, idx, node.travel + step_m_});
-      open.push({g + weight * hc, static_cast<int32_t>(nodes_.size() - 1)});
-    }
-  }
-  if (last < 0) return done(failure);
-
-  // The chain start -> last node (one piece per primitive), then the analytic tail.
   std::vector<Piece> pieces;
-  for (int32_t i = last; nodes_[i].parent >= 0; i = nodes_[i].parent) {
-    const Node& n = nodes_[i];
-    const Node& p = nodes_[n.parent];
-    Piece piece;
-    piece.from = p.pose;
-    piece.to = n.pose;
-    const double dh = estimation::wrap_angle(n.pose.heading - p.pose.heading);
-    if (std::abs(dh) < 1e-9) {
-      piece.segments.push_back(Segment::line(p.pose.position(), p.pose.heading, step_m_));
-    } else {
-      piece.segments.push_back(Segment::arc_from(p.pose, r, dh > 0 ? step_m_ / r : -step_m_ / r));
-    }
-    piece.cost = n.g - p.g;
-    pieces.push_back(std::move(piece));
+  start_disc_ = params_.search_from_goal;
+  start_xy_ = start.position();
+  start_pose_ = start;
+  t0_ = t0;
+  const PlanStatus searched = params_.search_from_goal
+                                  ? search_backward(start, goal, result.stats, &pieces)
+                                  : search_forward(start, goal, result.stats, &pieces);
+  result.stats.search_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  if (searched != PlanStatus::kOk) {
+    start_disc_ = false;
+    return done(searched);
   }
-  std::reverse(pieces.begin(), pieces.end());
-  if (!tail.segments.empty()) pieces.push_back(tail);
   for (const Piece& p : pieces) {
     for (const Segment& s : p.segments) result.stats.search_length_m += s.length;
   }
   shorten(pieces, result.stats);
+  start_disc_ = false;
 
   std::vector<Segment> merged;
   for (const Piece& p : pieces) {

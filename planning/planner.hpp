@@ -13,6 +13,7 @@
 // asin(L kappa), so poses are checked with the body heading the tricycle has there.
 #pragma once
 
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -53,10 +54,15 @@ struct PlannerParams {
   // distance of the goal are checked without the margin, as the start's escape is.
   double goal_escape_m = 1.0;
   double heuristic_weight = 1.5;  // f = g + weight * h (1 = admissible; shortening recovers)
+  // Search backwards from the goal (its free headings are the roots) and connect to the start
+  // by a Dubins path, instead of forwards from the start. The constrained end of a repeat is
+  // the goal (a pocket the teach run ended in); from there the start's fixed heading makes the
+  // Dubins distance to it an exact obstacle-free heuristic. The start's escape is then the
+  // disc of start_escape_m around it.
+  bool search_from_goal = true;
   std::size_t max_expansions = 200'000;
   double time_limit_ms = 10000.0;  // wall clock, a safety net; <= 0: none (lockstep)
   int shortcut_passes = 3;
-  int shortcut_max_failures = 24;  // consecutive failed shortcuts before moving on
   std::size_t max_segments = 256;  // longer results are refused (kTooManySegments)
 };
 
@@ -85,6 +91,7 @@ struct PlanStats {
   std::size_t shortcuts = 0;
   double search_length_m = 0.0;  // before shortening
   bool goal_relaxed = false;     // the goal is free only without the margin a (goal_escape_m)
+  double search_ms = 0.0;        // of time_ms, the lattice search (the rest: checks, shortening)
   double time_ms = 0.0;
 };
 
@@ -138,8 +145,18 @@ class Planner {
   };
 
   std::size_t lattice_key(const Pose2& p, bool* inside) const;
-  void compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vector2d& goal);
+  // The obstacle-aware distance from `seed` (the goal, or the start for a search from the goal).
+  void compute_heuristic(const Eigen::Vector2d& start, const Eigen::Vector2d& goal,
+                         const Eigen::Vector2d& seed);
   double heuristic(const Pose2& p, const Goal& goal) const;
+  // A search from the goal: lower bound of the length from the start to p (p's heading fixed).
+  double heuristic_from_start(const Pose2& p) const;
+  // The two searches; each leaves the chain start -> goal in *pieces, or returns a failure.
+  PlanStatus search_forward(const Pose2& start, const Goal& goal, PlanStats& stats,
+                            std::vector<Piece>* pieces);
+  PlanStatus search_backward(const Pose2& start, const Goal& goal, PlanStats& stats,
+                             std::vector<Piece>* pieces);
+  bool time_out(std::size_t expansions) const;
   // Lower bound on the length of any free path of the front wheel from p to the goal (the
   // obstacle-aware 2-D distance less a cell diagonal); infinite where no path is.
   double obstacle_distance_bound(const Pose2& p) const;
@@ -162,6 +179,10 @@ class Planner {
   std::vector<float> h2d_;             // obstacle-aware distance to the goal per lattice cell
   std::vector<double> goal_headings_;  // headings at which the body fits on the goal
   bool goal_relaxed_ = false;          // this plan's goal is free only without the margin a
+  bool start_disc_ = false;            // a search from the goal: the start's escape is a disc
+  Eigen::Vector2d start_xy_ = Eigen::Vector2d::Zero();
+  Pose2 start_pose_{};
+  std::chrono::steady_clock::time_point t0_{};
   Eigen::Vector2d goal_xy_ = Eigen::Vector2d::Zero();
   std::vector<Node> nodes_;
 };

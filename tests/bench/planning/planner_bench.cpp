@@ -170,8 +170,9 @@ int main(int argc, char** argv) {
   // The summary: thread CPU time per plan (median of runs), the ratio to the peer.
   // nav2: the ratio to Nav2 Smac Hybrid-A*'s upper figure, 20 ms (<= 1: at least as fast).
   constexpr double kNav2Ms = 20.0;
-  std::printf("\n%-18s %8s %9s %10s %8s %8s %10s %9s %8s %10s %8s\n", "world", "cells", "grid_ms",
-              "status", "path_m", "peer_m", "hybrid_ms", "peer_ms", "ratio", "expansions", "nav2");
+  std::printf("\n%-18s %8s %9s %10s %8s %8s %10s %9s %8s %10s %9s %8s %8s\n", "world", "cells",
+              "grid_ms", "status", "path_m", "peer_m", "hybrid_ms", "search_ms", "peer_ms", "ratio",
+              "expansions", "analytic", "nav2");
   for (Case& c : cases) {
     std::vector<double> hy, pe;
     pl::PlanResult r;
@@ -187,10 +188,10 @@ int main(int argc, char** argv) {
     std::sort(hy.begin(), hy.end());
     std::sort(pe.begin(), pe.end());
     const double h50 = hy[hy.size() / 2], p50 = pe[pe.size() / 2];
-    std::printf("%-18s %8zu %9.1f %10s %8.2f %8.2f %10.2f %9.2f %8.2f %10zu %8.2f\n",
+    std::printf("%-18s %8zu %9.1f %10s %8.2f %8.2f %10.2f %9.2f %8.2f %10.2f %9zu %8zu %8.2f\n",
                 c.name.c_str(), c.grid->cells(), c.build_ms, pl::plan_status_name(r.status),
-                r.path.length(), peer_len, h50, p50, h50 / std::max(1e-9, p50), r.stats.expansions,
-                h50 / kNav2Ms);
+                r.path.length(), peer_len, h50, r.stats.search_ms, p50, h50 / std::max(1e-9, p50),
+                r.stats.expansions, r.stats.analytic_attempts, h50 / kNav2Ms);
   }
   std::printf(
       "(peer_m: the 8-connected grid A* length of the front-wheel point, -1 when its start or goal "

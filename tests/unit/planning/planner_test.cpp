@@ -101,6 +101,38 @@ TEST(Planner, GoesAroundABoxCloseToTheShortestWay) {
   EXPECT_LE(r.path.size(), 12u);                               // lines and arcs, not a polyline
 }
 
+// A goal at the back of a pocket 2.4 m wide, any heading: both search directions find a
+// drivable path of about the same length; the search from the goal, which meets the pocket
+// first, expands fewer nodes (a count, not a time: deterministic).
+TEST(Planner, GoalInAPocketIsFoundFromEitherEndAndFasterFromTheGoal) {
+  estimation::ObjectMap map = room(14, 10);
+  test::add_wall(map, {9.0, 10.0}, {9.0, 5.0});
+  test::add_wall(map, {11.4, 10.0}, {11.4, 5.0});
+  const GridMap grid = test::build_grid(map);
+  PlannerParams from_goal = params();
+  from_goal.search_from_goal = true;
+  PlannerParams from_start = params();
+  from_start.search_from_goal = false;
+  Planner backward(grid, from_goal);
+  Planner forward(grid, from_start);
+  const Pose2 start{2.0, 2.5, 0.0};
+  const Goal goal{10.2, 8.8, std::nullopt};
+  const PlanResult b = backward.plan(start, goal);
+  const PlanResult f = forward.plan(start, goal);
+  ASSERT_TRUE(b.ok()) << plan_status_name(b.status);
+  ASSERT_TRUE(f.ok()) << plan_status_name(f.status);
+  std::printf("pocket: from the goal %zu expansions, %.2f m; from the start %zu, %.2f m\n",
+              b.stats.expansions, b.path.length(), f.stats.expansions, f.path.length());
+  expect_drivable(backward, b.path);
+  expect_drivable(forward, f.path);
+  EXPECT_NEAR(b.path.end_pose().x, goal.x, 1e-6);
+  EXPECT_NEAR(b.path.end_pose().y, goal.y, 1e-6);
+  EXPECT_NEAR(b.path.start_pose().x, start.x, 1e-6);
+  EXPECT_LT(std::abs(std::remainder(b.path.start_pose().heading - start.heading, 2 * kPi)), 1e-6);
+  EXPECT_LT(b.path.length(), 1.1 * f.path.length());
+  EXPECT_LT(b.stats.expansions, f.stats.expansions);
+}
+
 TEST(Planner, PassesBetweenWallsThroughAGap) {
   // A wall across the room with a 1.6 m gap; the robot (0.6 m + 2 x 0.2 m) fits.
   estimation::ObjectMap map = room(14, 10);
