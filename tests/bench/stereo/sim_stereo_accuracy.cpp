@@ -3,7 +3,8 @@
 // StereoPipeline with the configured camera, every object point compared with the true
 // surfaces (sim::GroundTruth). Pose and pan are exact here, so what it measures is the
 // stereo stage alone. Not a test: prints the table of docs/results.md.
-//   build/dev/tests/bench/stereo/sim_stereo_accuracy [--config FILE] [--verbose] [WORLD...]
+//   build/dev/tests/bench/stereo/sim_stereo_accuracy [--config FILE] [--verbose]
+//       [--pose X Y DEG]... [--pan DEG]... [WORLD...]
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -33,11 +34,13 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 // The bars of issue 5 are on object points 1-6 m from the head; `points` counts those,
 // `all_points` every object point.
 struct Tally {
-  long pairs = 0, all_points = 0, points = 0, within_3_sigma = 0, beyond_10cm = 0, beyond_20cm = 0;
+  long pairs = 0, columns = 0, all_points = 0, points = 0, within_3_sigma = 0, beyond_10cm = 0,
+       beyond_20cm = 0;
   double error_sum = 0.0;
   long by_range[7] = {}, far_by_range[7] = {};
   void add(const Tally& o) {
     pairs += o.pairs;
+    columns += o.columns;
     all_points += o.all_points;
     points += o.points;
     within_3_sigma += o.within_3_sigma;
@@ -68,9 +71,12 @@ std::vector<sim::Pose2> route_poses(const sim::World& world, double step) {
 
 void print_row(const char* name, const Tally& t) {
   const double n = static_cast<double>(std::max(1L, t.points));
-  std::printf("| %s | %ld | %ld | %ld | %.1f %% | %.1f %% | %.1f %% | %.3f m |\n", name, t.pairs,
-              t.all_points, t.points, 100.0 * t.within_3_sigma / n, 100.0 * t.beyond_10cm / n,
-              100.0 * t.beyond_20cm / n, t.error_sum / n);
+  std::printf(
+      "| %s | %ld | %ld | %.1f %% | %ld | %.1f %% | %.1f %% | %.1f %% | %.3f m |\n", name, t.pairs,
+      t.all_points,
+      100.0 * static_cast<double>(t.all_points) / static_cast<double>(std::max(1L, t.columns)),
+      t.points, 100.0 * t.within_3_sigma / n, 100.0 * t.beyond_10cm / n, 100.0 * t.beyond_20cm / n,
+      t.error_sum / n);
 }
 
 }  // namespace
@@ -80,6 +86,7 @@ int main(int argc, char** argv) {
   bool verbose = false;
   std::vector<std::string> worlds;
   std::vector<sim::Pose2> poses;  // --pose X Y DEG: only these (diagnosis)
+  std::vector<double> pans;       // --pan DEG: only these (diagnosis)
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--config") == 0 && i + 1 < argc) {
       config_file = argv[++i];
@@ -87,17 +94,21 @@ int main(int argc, char** argv) {
       poses.push_back(
           {std::atof(argv[i + 1]), std::atof(argv[i + 2]), std::atof(argv[i + 3]) * kDeg});
       i += 3;
+    } else if (std::strcmp(argv[i], "--pan") == 0 && i + 1 < argc) {
+      pans.push_back(std::atof(argv[++i]));
     } else if (std::strcmp(argv[i], "--verbose") == 0) {
       verbose = true;
     } else if (argv[i][0] == '-') {
       std::fprintf(stderr,
-                   "usage: %s [--config FILE] [--verbose] [--pose X Y DEG]... [WORLD.toml...]\n",
+                   "usage: %s [--config FILE] [--verbose] [--pose X Y DEG]... [--pan DEG]... "
+                   "[WORLD.toml...]\n",
                    argv[0]);
       return 2;
     } else {
       worlds.emplace_back(argv[i]);
     }
   }
+  if (pans.empty()) pans = {-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0};
   const std::string root = SCOOTER_SOURCE_ROOT;
   if (worlds.empty()) {
     for (const char* w : {"lab", "corridor", "partition", "exploration_room"})
@@ -111,10 +122,11 @@ int main(int argc, char** argv) {
   estimation::StereoObservation obs;
   pipeline.prepare(obs);
   cv::Mat left, right;
+  sim::StereoTruth column_truth;
 
   std::printf(
-      "| world | pairs | object points | of them 1-6 m | within 3 sigma | > 10 cm from surface | "
-      "> 20 cm | mean distance |\n|---|---|---|---|---|---|---|---|\n");
+      "| world | pairs | object points | columns with one | of them 1-6 m | within 3 sigma | "
+      "> 10 cm from surface | > 20 cm | mean distance |\n|---|---|---|---|---|---|---|---|---|\n");
   Tally all;
   for (const std::string& file : worlds) {
     const sim::World world = sim::load_world(file);
@@ -122,11 +134,12 @@ int main(int argc, char** argv) {
     sim::StereoRenderer renderer(world, sim::Phase::kTeach, sim::camera_model(options.stereo));
     Tally t;
     for (const sim::Pose2& pose : poses.empty() ? route_poses(world, 0.5) : poses) {
-      for (double pan_deg : {-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0}) {
+      for (double pan_deg : pans) {
         const double pan = pan_deg * kDeg;
-        renderer.render(pose, pan, left, right);
+        renderer.render(pose, pan, left, right, &column_truth);
         if (pipeline.process(left, right, pan, 0, obs) != estimation::StereoStatus::kOk) continue;
         ++t.pairs;
+        t.columns += left.cols;
         const Eigen::Rotation2Dd rot(pose.theta);
         for (const estimation::ObjectPoint& p : obs.points) {
           const Eigen::Vector2d w = Eigen::Vector2d(pose.x, pose.y) + rot * p.position;
@@ -154,10 +167,20 @@ int main(int argc, char** argv) {
             cv::Mat vis;
             cv::cvtColor(left, vis, cv::COLOR_GRAY2BGR);
             cv::line(vis, {p.column, 0}, {p.column, vis.rows - 1}, {0, 0, 255});
+            std::printf("  dump: column %d, nearest surface's disparity in the right image %.2f\n",
+                        p.column,
+                        options.stereo.camera.focal_px * options.stereo.camera.baseline_m /
+                            column_truth.right[static_cast<size_t>(p.column)].depth_m);
             for (const auto& m : pipeline.matcher().matches()) {
-              if (std::abs(m.x_right - p.column) <= 1)
-                std::printf("    match row %d disp %.2f cost %d\n", m.y, double{m.disparity_px},
-                            m.cost);
+              if (std::abs(m.x_right - p.column) > 1) continue;
+              std::printf("    match col %d row %d disp %.2f cost %d, costs by disparity:",
+                          m.x_right, m.y, double{m.disparity_px}, m.cost);
+              const int dmax =
+                  std::min(options.stereo.max_disparity_px, right.cols - 3 - m.x_right);
+              for (int d = options.stereo.min_disparity_px; d <= dmax; ++d)
+                std::printf(" %d", estimation::EdgeStereoMatcher::reference_sad(left, right,
+                                                                                m.x_right, m.y, d));
+              std::printf("\n");
             }
             cv::imwrite(dump + "_left.png", vis);
             cv::imwrite(dump + "_right.png", right);
