@@ -1,6 +1,6 @@
 // Sparse edge-point stereo: Sobel-x edge features of the right image, 5x5 SAD search
 // along the left image's row (Kidono, Miura, Shirai 2002, Eq. 1), distinctness test,
-// parabola sub-pixel refinement and an optional left-right check.
+// equiangular sub-pixel refinement and an optional left-right check.
 //
 // Speed comes from two things. A row's 5-pixel SAD is computed for 32 disparities at a
 // time (AVX2, 8-bit saturating: one broadcast right pixel against 32 consecutive left
@@ -255,12 +255,12 @@ EdgeStereoMatcher::EdgeStereoMatcher(const StereoParams& params, SimdLevel max_l
   buckets_.resize(static_cast<size_t>(std::max(width_, height_)) + 1);
   disparity_.create(height_, width_, CV_16SC1);
   disparity_.setTo(0);
-  // floor(c * (1 + uniqueness)) for every cost c <= max_sad: the loop looks it up instead of
-  // a double multiply and floor per feature.
+  // floor(c * (1 + uniqueness)) + distinct_margin for every cost c <= max_sad: the loop looks
+  // it up instead of a double multiply and floor per feature.
   distinct_limit_.resize(static_cast<size_t>(params_.max_sad) + 1);
   for (int c = 0; c <= params_.max_sad; ++c) {
-    distinct_limit_[static_cast<size_t>(c)] =
-        static_cast<uint16_t>(std::min(65534.0, std::floor(c * (1.0 + params_.uniqueness))));
+    distinct_limit_[static_cast<size_t>(c)] = static_cast<uint16_t>(
+        std::min(65534.0, std::floor(c * (1.0 + params_.uniqueness)) + params_.distinct_margin));
   }
 }
 
@@ -482,7 +482,10 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
         ++stats_.rejected_range;
         continue;
       }
-      // Distinct: every cost farther than 1 px from the best exceeds best * (1 + u).
+      // Distinct: every cost farther than 1 px from the best exceeds best * (1 + u) + margin.
+      // The margin is what rejects periodic texture: there the true and a period-shifted
+      // match cost about the same, and which is lower is decided by noise and sampling, so
+      // a small best cost beats the runner-up by a small ratio-free difference.
       const uint16_t limit = distinct_limit_[c0];
 #ifdef SCOOTER_HAVE_X86
       const bool distinct = simd_ ? distinct_avx2(costs, lanes_, best, limit)
@@ -494,12 +497,15 @@ void EdgeStereoMatcher::match(const cv::Mat& left, const cv::Mat& right) {
         ++stats_.rejected_unique;
         continue;
       }
-      // Parabola through the costs at best - 1, best, best + 1.
+      // Equiangular (V) fit through the costs at best - 1, best, best + 1: two lines of
+      // equal and opposite slope, the steeper side's slope. A SAD grows about linearly with
+      // a small shift, which the V models; the parabola (made for squared costs) pulled the
+      // estimates toward whole pixels (docs/results.md, sub-pixel).
       const int cm = costs[best - 1];
       const int cp = costs[best + 1];
-      const int curvature = cm - 2 * int{c0} + cp;
+      const int rise = std::max(cm, cp) - int{c0};
       const float offset =
-          curvature > 0 ? static_cast<float>(cm - cp) / static_cast<float>(2 * curvature) : 0.0f;
+          rise > 0 ? static_cast<float>(cm - cp) / static_cast<float>(2 * rise) : 0.0f;
       const float disparity = static_cast<float>(dmin + best) + std::clamp(offset, -0.5f, 0.5f);
       const int x_left = f.x + round_positive(disparity);
       // Where the search range is cut short by the image border the true match may lie

@@ -54,6 +54,8 @@ void StereoParams::validate() const {
   require(max_sad >= 0 && max_sad <= 6375, "max_sad", max_sad, "0..6375 (25 x 255)");
   require(std::isfinite(uniqueness) && uniqueness >= 0.0 && uniqueness <= 10.0, "uniqueness",
           uniqueness, "0..10");
+  require(distinct_margin >= 0 && distinct_margin <= 6375, "distinct_margin", distinct_margin,
+          "0..6375 (SAD units of a 5x5 window)");
   require(feature_row_step >= 1 && feature_row_step <= 8, "feature_row_step", feature_row_step,
           "1..8 (1 = every row)");
   require(max_features >= 0, "max_features", max_features, ">= 0 (0 = width x height)");

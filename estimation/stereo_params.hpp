@@ -36,6 +36,10 @@ struct StereoParams {
   int edge_threshold = 100;  // minimum |Sobel x| of a feature in the right image (0..1020)
   int max_sad = 1000;        // accept a 5x5 SAD minimum only up to this (0..6375)
   double uniqueness = 0.15;  // second-best (outside +-1 px) must exceed best * (1 + this)
+  // ... plus this many SAD units: on periodic texture a period-shifted match costs about as
+  // much as the true one, and a low best cost (a near-perfect window) beat a runner-up only
+  // tens of units higher by a ratio that passed (docs/results.md, simulator worlds).
+  int distinct_margin = 80;
   // Left-right check everywhere (rejects the half-occluded band beside each near object);
   // when off, the border band where the image edge cuts the search short still gets it.
   bool left_right_check = true;

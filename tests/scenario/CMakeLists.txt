@@ -9,3 +9,6 @@ scooter_add_gtest(scenario_replan_test SOURCES replan_scenario_test.cpp LIBS sco
                   LABELS scenario TIMEOUT 600)
 scooter_add_gtest(scenario_record_replay_test SOURCES record_replay_test.cpp
                   LIBS scooter::sim_runner LABELS scenario TIMEOUT 900)
+# The stereo stage on shipped worlds against their true surfaces (issue 5's accuracy bars).
+scooter_add_gtest(scenario_stereo_worlds_test SOURCES stereo_worlds_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 300)

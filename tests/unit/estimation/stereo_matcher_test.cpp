@@ -3,9 +3,11 @@
 // from its definition, the StereoBM-style disparity image, and rejection of bad matches.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "estimation/edge_stereo.hpp"
 #include "tests/unit/estimation/stereo_scene.hpp"
@@ -244,6 +246,49 @@ TEST(EdgeStereoMatcher, PeriodicStripesAreRejectedAsAmbiguous) {
   EXPECT_LT(matcher.stats().matched, matcher.stats().features / 20);
 }
 
+// Stripes of period 7.3 px with soft edges, seen at a disparity of 13.5 px, each image with
+// its own noise: the true match is half a pixel off the integer grid, while period-shifted
+// candidates (28.1, 35.4 px ...) fall nearer to it and cost less; which one is cheapest is
+// decided by a few tens of SAD units, often more than 15 % of a low best cost. As on the
+// simulator worlds' stripes and checkers (docs/results.md), the ratio test alone keeps
+// most of those wrong matches; the distinctness margin rejects them.
+TEST(EdgeStereoMatcher, NoisyPeriodicTextureIsRejectedByTheDistinctnessMargin) {
+  StereoParams p = default_params();
+  auto stripes = [](double x) {
+    const double period = 7.3;
+    const double phase = std::fmod(x + 100.0 * period, period);
+    const double ramp =
+        std::clamp(std::min(phase, period - phase) - period / 4.0, -1.0, 1.0);  // soft
+    return 120.0 + 60.0 * ramp;
+  };
+  cv::Mat right(p.camera.height, p.camera.width, CV_8UC1);
+  cv::Mat left(p.camera.height, p.camera.width, CV_8UC1);
+  cv::RNG rng(5);
+  for (int y = 0; y < right.rows; ++y) {
+    for (int x = 0; x < right.cols; ++x) {
+      right.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(stripes(x + 0.5) + rng.gaussian(3.0));
+      // The left pixel x shows what the right one shows at x - 13.5.
+      left.at<uint8_t>(y, x) =
+          cv::saturate_cast<uint8_t>(stripes(x - 13.5 + 0.5) + rng.gaussian(3.0));
+    }
+  }
+  auto wrong_matches = [&](int margin) {
+    p.distinct_margin = margin;
+    EdgeStereoMatcher matcher(p);
+    matcher.match(left, right);
+    EXPECT_GT(matcher.stats().features, 2000);
+    int wrong = 0;
+    for (const StereoMatch& m : matcher.matches())
+      wrong += std::abs(double{m.disparity_px} - 13.5) > 1.0;
+    return std::pair{wrong, matcher.stats().features};
+  };
+  const auto [wrong_ratio_only, features] = wrong_matches(0);
+  const auto [wrong_default, features_default] = wrong_matches(StereoParams{}.distinct_margin);
+  EXPECT_GT(wrong_ratio_only, features / 50) << "the ratio test alone should let some through";
+  EXPECT_LT(wrong_default, features_default / 200);
+  EXPECT_LT(wrong_default * 10, wrong_ratio_only);
+}
+
 TEST(EdgeStereoMatcher, FeatureBudgetIsRespectedAndCounted) {
   StereoParams p = default_params();
   p.max_features = 500;
@@ -271,6 +316,16 @@ TEST(StereoParams, InvalidValuesNameTheFieldAndTheExpectedRange) {
   p = default_params();
   p.ceiling_limit_m = 0.0;
   EXPECT_THROW(p.validate(), std::invalid_argument);
+  p = default_params();
+  p.distinct_margin = -1;
+  try {
+    p.validate();
+    FAIL() << "distinct_margin = -1 was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("distinct_margin = -1: expected 0..6375"),
+              std::string::npos)
+        << e.what();
+  }
   p = default_params();
   p.feature_row_step = 0;
   try {
