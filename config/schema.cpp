@@ -85,7 +85,7 @@ constexpr KeySpec kSchema[] = {
   real("stereo.segment_min_length_similarity", 0.7, 0.0, 1.0, "", kRestart, "Matched segments whose length similarity min/max (Moon et al. Eq. 11) is below this are dropped"),
 
   // Rejection of ambiguous matches (periodic texture; estimation/edge_stereo.hpp).
-  integer("stereo.match_distinct_margin", 80, 0, 6375, "SAD", kRestart, "A match is kept only when every cost more than 1 px from the best exceeds the best by 15 % plus this many SAD units (5x5 window): rejects period-shifted matches on repetitive texture; 0 = the ratio alone"),
+  integer("stereo.match_distinct_margin", 60, 0, 6375, "SAD", kRestart, "A match is kept only when every cost more than 1 px from the best exceeds the best by 15 % plus this many SAD units (5x5 window): rejects period-shifted matches on repetitive texture; 0 = the ratio alone"),
 
   integer("stereo.feature_row_step", 2, 1, 8, "rows", kRestart, "Edge features are taken from every n-th image row only (1 = every row); 2 halves the matching time for a few per cent fewer object points (docs/performance.md)"),
 

@@ -39,7 +39,7 @@ struct StereoParams {
   // ... plus this many SAD units: on periodic texture a period-shifted match costs about as
   // much as the true one, and a low best cost (a near-perfect window) beat a runner-up only
   // tens of units higher by a ratio that passed (docs/results.md, simulator worlds).
-  int distinct_margin = 80;
+  int distinct_margin = 60;
   // Left-right check everywhere (rejects the half-occluded band beside each near object);
   // when off, the border band where the image edge cuts the search short still gets it.
   bool left_right_check = true;

@@ -83,7 +83,7 @@ Tally measure(const std::string& world_name, int distinct_margin) {
 
 TEST(StereoOnWorlds, PartitionMeetsTheColumnAndThreeSigmaBars) {
   const Tally t = measure("partition", estimation::StereoParams{}.distinct_margin);
-  // Measured: 16747 points, 99.8 % within 3 sigma, 0.2 % beyond 20 cm.
+  // Measured: 16930 points, 99.7 % within 3 sigma, 0.3 % beyond 20 cm.
   EXPECT_GT(t.points, 12000);
   EXPECT_GE(t.consistent(), 0.97);
   EXPECT_LE(t.off(), 0.01) << t.beyond_20cm << " of " << t.points << " columns beyond 20 cm";
@@ -92,8 +92,8 @@ TEST(StereoOnWorlds, PartitionMeetsTheColumnAndThreeSigmaBars) {
 TEST(StereoOnWorlds, DistinctnessMarginRemovesMostPeriodShiftedColumnsOnTheLab) {
   const Tally ratio_only = measure("lab", 0);
   const Tally with_margin = measure("lab", estimation::StereoParams{}.distinct_margin);
-  // Measured: 1.9 % beyond 20 cm with the ratio alone, 0.9 % with the margin (5-6 m, where
-  // 20 cm is a quarter pixel, makes most of the rest); 5 % fewer object points.
+  // Measured: 1.9 % beyond 20 cm with the ratio alone, 1.0 % with the margin (5-6 m, where
+  // 20 cm is a quarter pixel, makes half of the rest); 3 % fewer object points.
   EXPECT_LT(with_margin.off(), 0.65 * ratio_only.off())
       << with_margin.beyond_20cm << " of " << with_margin.points << " against "
       << ratio_only.beyond_20cm << " of " << ratio_only.points;
