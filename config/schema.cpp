@@ -235,6 +235,7 @@ constexpr KeySpec kSchema[] = {
   integer("visual_map.max_iterations", 500, 1, 1000000, "", kRestart, "Most iterations of the reconstruction of the unknown c (Fig. 6)"),
   real("visual_map.convergence_m", 1e-5, 1e-12, 1.0, "m", kRestart, "The reconstruction of c has converged when it moves less than this"),
   real("visual_map.outlier_scale", 2.0, 0.1, 100.0, "sigma", kRestart, "Size of the median estimate's ellipse within which estimates are kept for merging (sec. VI)"),
+  real("visual_map.consistency_sigma", 3.0, 0.0, 100.0, "sigma", kRestart, "After the median ellipse, the kept estimate least consistent with the merge of the others is dropped while it is further than this (Smith and Cheeseman; 0: off)"),
   real("visual_map.min_sigma_m", 0.02, 1e-6, 10.0, "m", kRestart, "Floor of the standard deviation of a tracked landmark's cross-validation error model"),
 
   real("safety.odometry_stale_ms", 50.0, 1.0, 10000.0, "ms", kHup, "No valid ODOMETRY for this long is a fault"),

@@ -11,8 +11,77 @@
 #include <stdexcept>
 #include <string>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define SCOOTER_HAVE_X86 1
+#endif
+
 namespace scooter::estimation {
 namespace {
+
+// The local search's encodings as correlations: out[d][oy][ox] = sum over the patch of
+// region[oy + ky][ox + kx] * U_d[ky][kx], for every principal direction d (kernels: one
+// patch x patch row-major direction after another) and every search offset (out_w x out_w).
+// region rows are `stride` floats apart and padded so that 8 floats from any offset are
+// readable. The same products as U^T times the search's patch matrix, with no matrix built.
+void correlate_scalar(const float* region, int stride, const float* kernels, int patch, int dims,
+                      int out_w, float* out) {
+  for (int d = 0; d < dims; ++d) {
+    const float* u = kernels + static_cast<ptrdiff_t>(d) * patch * patch;
+    for (int oy = 0; oy < out_w; ++oy) {
+      for (int ox = 0; ox < out_w; ++ox) {
+        float acc = 0.0f;
+        for (int ky = 0; ky < patch; ++ky) {
+          const float* r = region + static_cast<ptrdiff_t>(oy + ky) * stride + ox;
+          const float* k = u + static_cast<ptrdiff_t>(ky) * patch;
+          for (int kx = 0; kx < patch; ++kx) acc += r[kx] * k[kx];
+        }
+        out[(static_cast<ptrdiff_t>(d) * out_w + oy) * out_w + ox] = acc;
+      }
+    }
+  }
+}
+
+#ifdef SCOOTER_HAVE_X86
+// Eight search offsets of a row per register; each kernel weight broadcast once per row.
+__attribute__((target("avx2,fma"))) void correlate_avx2(const float* region, int stride,
+                                                        const float* kernels, int patch, int dims,
+                                                        int out_w, float* out) {
+  alignas(32) float lanes[8];
+  for (int d = 0; d < dims; ++d) {
+    const float* u = kernels + static_cast<ptrdiff_t>(d) * patch * patch;
+    for (int oy = 0; oy < out_w; ++oy) {
+      for (int ox0 = 0; ox0 < out_w; ox0 += 8) {
+        __m256 acc0 = _mm256_setzero_ps(), acc1 = _mm256_setzero_ps();
+        for (int ky = 0; ky < patch; ++ky) {
+          const float* r = region + static_cast<ptrdiff_t>(oy + ky) * stride + ox0;
+          const float* k = u + static_cast<ptrdiff_t>(ky) * patch;
+          int kx = 0;
+          for (; kx + 1 < patch; kx += 2) {
+            acc0 = _mm256_fmadd_ps(_mm256_set1_ps(k[kx]), _mm256_loadu_ps(r + kx), acc0);
+            acc1 = _mm256_fmadd_ps(_mm256_set1_ps(k[kx + 1]), _mm256_loadu_ps(r + kx + 1), acc1);
+          }
+          if (kx < patch) {
+            acc0 = _mm256_fmadd_ps(_mm256_set1_ps(k[kx]), _mm256_loadu_ps(r + kx), acc0);
+          }
+        }
+        _mm256_store_ps(lanes, _mm256_add_ps(acc0, acc1));
+        const int n = std::min(8, out_w - ox0);
+        float* o = out + (static_cast<ptrdiff_t>(d) * out_w + oy) * out_w + ox0;
+        for (int i = 0; i < n; ++i) o[i] = lanes[i];
+      }
+    }
+  }
+}
+
+bool cpu_has_avx2_fma() {
+  return __builtin_cpu_supports("avx2") != 0 && __builtin_cpu_supports("fma") != 0;
+}
+#else
+bool cpu_has_avx2_fma() {
+  return false;
+}
+#endif
 
 void require(bool ok, const std::string& field, double value, const char* expected) {
   if (!ok) {
@@ -85,6 +154,8 @@ void VisualMapParams::validate() const {
           "a positive number of metres");
   require(outlier_scale > 0.0 && std::isfinite(outlier_scale), "outlier_scale", outlier_scale,
           "a positive number of sigmas");
+  require(consistency_sigma >= 0.0 && std::isfinite(consistency_sigma), "consistency_sigma",
+          consistency_sigma, "0 (off) or a positive number of sigmas");
   require(min_sigma_m > 0.0 && std::isfinite(min_sigma_m), "min_sigma_m", min_sigma_m,
           "a positive number of metres");
   require(attention.border_px >= patch_px / 2 + search_px, "attention.border_px",
@@ -131,24 +202,23 @@ LandmarkSubspace::LandmarkSubspace(const Eigen::MatrixXd& features, int rank) {
   const Eigen::Index keep =
       std::min<Eigen::Index>({rank, svd.matrixU().cols(), features.rows() - 1});
   basis_ = svd.matrixU().leftCols(keep);
+  cc_ = basis_.bottomRows<2>() * basis_.bottomRows<2>().transpose();
 }
 
 LandmarkSubspace::Recovery LandmarkSubspace::recover(const Eigen::VectorXd& known,
                                                      const Eigen::Vector2d& c0, int max_iterations,
                                                      double tolerance) const {
+  // Eq. (4) g = U_F^T f, Eq. (5) f' = U_F g; the c of f' goes back into f (Fig. 6). With
+  // f = [known; c] and U_F = [U_k; U_c] that is c' = U_c U_k^T known + U_c U_c^T c: the known
+  // part is projected once, and each iteration is a 2x2 step (the same arithmetic, reordered).
   const Eigen::Index n = basis_.rows();
-  Eigen::VectorXd f(n);
-  f.head(n - 2) = known;
-  f.tail<2>() = c0;
+  const Eigen::Vector2d b = basis_.bottomRows<2>() * (basis_.topRows(n - 2).transpose() * known);
   Recovery r;
   r.c = c0;
   for (int it = 1; it <= max_iterations; ++it) {
-    // Eq. (4) g = U_F^T f, Eq. (5) f' = U_F g; the c of f' goes back into f (Fig. 6).
-    const Eigen::VectorXd g = basis_.transpose() * f;
-    const Eigen::Vector2d c = (basis_.bottomRows<2>() * g);
+    const Eigen::Vector2d c = b + cc_ * r.c;
     const double step = (c - r.c).norm();
     r.c = c;
-    f.tail<2>() = c;
     r.iterations = it;
     if (step < tolerance) {
       r.converged = true;
@@ -190,6 +260,54 @@ std::vector<bool> reject_outliers(const std::vector<PositionEstimate>& estimates
     keep[i] = d.dot(info * d) <= scale * scale;
   }
   return keep;
+}
+
+int reject_inconsistent(const std::vector<PositionEstimate>& estimates, std::vector<bool>& keep,
+                        double gate_sigma) {
+  if (keep.size() != estimates.size()) {
+    throw std::invalid_argument("visual_map: consistency test of " +
+                                std::to_string(estimates.size()) + " estimates with " +
+                                std::to_string(keep.size()) + " flags");
+  }
+  // The merge of all kept estimates in information form; the merge of all but i is the same
+  // less i's information (Smith and Cheeseman's merge is order-free), so a round is O(n).
+  Eigen::Matrix2d info = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d weighted = Eigen::Vector2d::Zero();
+  int kept = 0;
+  for (size_t i = 0; i < estimates.size(); ++i) {
+    if (!keep[i]) continue;
+    const Eigen::Matrix2d w = estimates[i].covariance.inverse();
+    info += w;
+    weighted += w * estimates[i].position;
+    ++kept;
+  }
+  const double gate2 = gate_sigma * gate_sigma;
+  int dropped = 0;
+  while (kept > 2) {
+    size_t worst = estimates.size();
+    double worst_d2 = gate2;
+    for (size_t i = 0; i < estimates.size(); ++i) {
+      if (!keep[i]) continue;
+      const PositionEstimate& e = estimates[i];
+      const Eigen::Matrix2d w = e.covariance.inverse();
+      const Eigen::Matrix2d others_cov = (info - w).inverse();
+      const Eigen::Vector2d others = others_cov * (weighted - w * e.position);
+      const Eigen::Vector2d d = e.position - others;
+      const double d2 = d.dot((e.covariance + others_cov).inverse() * d);
+      if (d2 > worst_d2) {
+        worst_d2 = d2;
+        worst = i;
+      }
+    }
+    if (worst == estimates.size()) break;
+    const Eigen::Matrix2d w = estimates[worst].covariance.inverse();
+    info -= w;
+    weighted -= w * estimates[worst].position;
+    keep[worst] = false;
+    --kept;
+    ++dropped;
+  }
+  return dropped;
 }
 
 std::optional<PositionEstimate> merge_estimates(const std::vector<PositionEstimate>& estimates,
@@ -390,6 +508,33 @@ VisualMap::VisualMap(const std::vector<TrainingImage>& images, const VisualMapPa
     landmarks_.push_back(std::move(t));
   }
   stats_.landmarks = static_cast<int>(landmarks_.size());
+  // Localization's scratch, sized once.
+  const Eigen::Index search = (2 * params_.search_px + 1) * (2 * params_.search_px + 1);
+  const Eigen::Index l_count = static_cast<Eigen::Index>(landmarks_.size());
+  protos_f_.resize(pca_.cols(), l_count);
+  for (Eigen::Index j = 0; j < l_count; ++j)
+    protos_f_.col(j) = landmarks_[static_cast<size_t>(j)].prototype.cast<float>();
+  proto_norm2_f_ = protos_f_.colwise().squaredNorm().transpose();
+  {
+    const int w = 2 * params_.search_px + 1;
+    const int side = w + params_.patch_px - 1;
+    // Rows padded so that the last 8-wide load of a row stays inside it.
+    region_stride_ = ((w + 7) / 8) * 8 + params_.patch_px - 1 + 8;
+    region_f_.assign(static_cast<size_t>(side) * static_cast<size_t>(region_stride_), 0.0f);
+    region_sum_.assign(static_cast<size_t>(side + 1) * static_cast<size_t>(side + 1), 0.0);
+    region_sum2_.assign(region_sum_.size(), 0.0);
+    correlation_f_.assign(static_cast<size_t>(pca_.cols()) * static_cast<size_t>(w * w), 0.0f);
+    kernels_f_.resize(static_cast<size_t>(pca_.size()));
+    for (Eigen::Index d = 0; d < pca_.cols(); ++d) {
+      for (Eigen::Index i = 0; i < pca_.rows(); ++i)
+        kernels_f_[static_cast<size_t>(d * pca_.rows() + i)] = static_cast<float>(pca_(i, d));
+    }
+    direction_sum_f_ = pca_.colwise().sum().transpose().cast<float>();
+  }
+  codes_f_.resize(pca_.cols(), search);
+  code_norm2_f_.resize(search);
+  dots_f_.resize(search, l_count);
+  search_positions_.reserve(static_cast<size_t>(search));
   if (!landmarks_.empty()) {
     stats_.mean_observations = obs_sum / static_cast<double>(landmarks_.size());
     stats_.mean_cv_sigma_m = sigma_sum / static_cast<double>(landmarks_.size());
@@ -422,6 +567,102 @@ void VisualMap::encode_search(const cv::Mat& grey, const Candidate& c, Encoded& 
     }
   }
   out.codes = pca_.transpose() * patches.leftCols(col);
+}
+
+Eigen::Index VisualMap::encode_search_f(const cv::Mat& grey, const Candidate& c) {
+  // Eq. (1) at every offset of the local search: k = U^T (v - m 1) / |v - m 1| of the patch v
+  // with mean m. U^T v is a correlation of the search region with each direction; U^T 1 is
+  // kept per direction (about 0 for mean-free prototypes); m and |v - m 1| come from sums over
+  // the region, so no patch is copied.
+  const int s = params_.search_px;
+  const int w = 2 * s + 1;
+  const int r = params_.patch_px / 2;
+  const int side = w + params_.patch_px - 1;
+  const int x0 = c.x - s - r, y0 = c.y - s - r;
+  search_positions_.clear();
+  if (x0 < 0 || y0 < 0 || x0 + side > grey.cols || y0 + side > grey.rows) {
+    // Only near the image edge (the attention border keeps candidates away from it): the
+    // offsets one by one.
+    Eigen::Index col = 0;
+    for (int dy = -s; dy <= s; ++dy) {
+      for (int dx = -s; dx <= s; ++dx) {
+        const auto v =
+            appearance_vector(grey, c.x + dx, c.y + dy, params_.patch_px, params_.subtract_mean);
+        if (!v) continue;
+        codes_f_.col(col) = (pca_.transpose() * *v).cast<float>();
+        search_positions_.emplace_back(c.x + dx, c.y + dy);
+        ++col;
+      }
+    }
+    code_norm2_f_.head(col) = codes_f_.leftCols(col).colwise().squaredNorm().transpose();
+    return col;
+  }
+  // The region as floats, and its integral of values and squares.
+  const int stride = region_stride_;
+  for (int y = 0; y <= side; ++y) {
+    region_sum_[static_cast<size_t>(y) * (side + 1)] = 0.0;
+    region_sum2_[static_cast<size_t>(y) * (side + 1)] = 0.0;
+  }
+  for (int x = 0; x <= side; ++x) {
+    region_sum_[static_cast<size_t>(x)] = 0.0;
+    region_sum2_[static_cast<size_t>(x)] = 0.0;
+  }
+  for (int y = 0; y < side; ++y) {
+    const uint8_t* p = grey.ptr<uint8_t>(y0 + y) + x0;
+    float* row = region_f_.data() + static_cast<ptrdiff_t>(y) * stride;
+    double run = 0.0, run2 = 0.0;
+    for (int x = 0; x < side; ++x) {
+      const double v = p[x];
+      row[x] = static_cast<float>(v);
+      run += v;
+      run2 += v * v;
+      const size_t at = static_cast<size_t>(y + 1) * (side + 1) + static_cast<size_t>(x + 1);
+      const size_t above = at - static_cast<size_t>(side + 1);
+      region_sum_[at] = region_sum_[above] + run;
+      region_sum2_[at] = region_sum2_[above] + run2;
+    }
+  }
+  const int dims = static_cast<int>(pca_.cols());
+  if (cpu_has_avx2_fma()) {
+#ifdef SCOOTER_HAVE_X86
+    correlate_avx2(region_f_.data(), stride, kernels_f_.data(), params_.patch_px, dims, w,
+                   correlation_f_.data());
+#endif
+  } else {
+    correlate_scalar(region_f_.data(), stride, kernels_f_.data(), params_.patch_px, dims, w,
+                     correlation_f_.data());
+  }
+  const double n = static_cast<double>(params_.patch_px) * params_.patch_px;
+  const auto box = [&](const std::vector<double>& sum, int ox, int oy) {
+    const int p = params_.patch_px;
+    const size_t row0 = static_cast<size_t>(oy) * (side + 1);
+    const size_t row1 = static_cast<size_t>(oy + p) * (side + 1);
+    return sum[row1 + static_cast<size_t>(ox + p)] - sum[row0 + static_cast<size_t>(ox + p)] -
+           sum[row1 + static_cast<size_t>(ox)] + sum[row0 + static_cast<size_t>(ox)];
+  };
+  Eigen::Index col = 0;
+  for (int oy = 0; oy < w; ++oy) {
+    for (int ox = 0; ox < w; ++ox) {
+      const double sum = box(region_sum_, ox, oy);
+      const double mean = params_.subtract_mean ? sum / n : 0.0;
+      const double norm2 = box(region_sum2_, ox, oy) - 2.0 * mean * sum + n * mean * mean;
+      if (!(norm2 > 1e-18)) continue;  // flat: no direction (as appearance_vector)
+      const float m = static_cast<float>(mean);
+      const float inv = static_cast<float>(1.0 / std::sqrt(norm2));
+      for (int d = 0; d < dims; ++d) {
+        const float raw =
+            correlation_f_[(static_cast<size_t>(d) * w + static_cast<size_t>(oy)) * w +
+                           static_cast<size_t>(ox)];
+        codes_f_(d, col) = (raw - m * direction_sum_f_[d]) * inv;
+      }
+      search_positions_.emplace_back(c.x - s + ox, c.y - s + oy);
+      ++col;
+    }
+  }
+  if (col > 0) {
+    code_norm2_f_.head(col) = codes_f_.leftCols(col).colwise().squaredNorm().transpose();
+  }
+  return col;
 }
 
 void VisualMap::build_error_model(TrackedLandmark& t) const {
@@ -477,29 +718,39 @@ Localization VisualMap::localize(const cv::Mat& grey) {
     out.consistency = std::numeric_limits<double>::infinity();
     return out;
   }
-  Eigen::MatrixXd protos(pca_.cols(), l_count);
-  for (Eigen::Index j = 0; j < l_count; ++j)
-    protos.col(j) = landmarks_[static_cast<size_t>(j)].prototype;
-
   // Recognition as in tracking: each candidate's best landmark over the local search; each
   // landmark keeps only its best candidate, within the threshold.
-  const double threshold2 = params_.match_threshold * params_.match_threshold;
+  const float threshold2 = static_cast<float>(params_.match_threshold * params_.match_threshold);
   std::vector<LandmarkMatch> best(static_cast<size_t>(l_count));
   std::vector<Eigen::VectorXd> best_code(static_cast<size_t>(l_count));
-  Encoded enc;
   for (const Candidate& c : cands) {
-    encode_search(grey, c, enc);
-    if (enc.positions.empty()) continue;
-    const Eigen::MatrixXd d2 = squared_distances(enc.codes, protos);
+    const Eigen::Index n = encode_search_f(grey, c);
+    if (n == 0) continue;
+    // ||a - b||^2 = ||a||^2 + ||b||^2 - 2 a.b, the dot products in one product of matrices.
+    auto codes = codes_f_.leftCols(n);
+    auto dots = dots_f_.topRows(n);
+    dots.noalias() = codes.transpose() * protos_f_;
+    float d = std::numeric_limits<float>::infinity();
     Eigen::Index s = 0, j = 0;
-    const double d = d2.minCoeff(&s, &j);
+    for (Eigen::Index jj = 0; jj < l_count; ++jj) {
+      const float pn = proto_norm2_f_[jj];
+      for (Eigen::Index ss = 0; ss < n; ++ss) {
+        const float dd = code_norm2_f_[ss] + pn - 2.0f * dots(ss, jj);
+        if (dd < d) {
+          d = dd;
+          s = ss;
+          j = jj;
+        }
+      }
+    }
+    d = std::max(d, 0.0f);
     if (d > threshold2) continue;
     LandmarkMatch& b = best[static_cast<size_t>(j)];
-    if (b.landmark < 0 || d < b.distance * b.distance) {
+    if (b.landmark < 0 || static_cast<double>(d) < b.distance * b.distance) {
       b.landmark = static_cast<int>(j);
-      b.distance = std::sqrt(d);
-      b.image_px = enc.positions[static_cast<size_t>(s)].cast<double>();
-      best_code[static_cast<size_t>(j)] = enc.codes.col(s);
+      b.distance = std::sqrt(static_cast<double>(d));
+      b.image_px = search_positions_[static_cast<size_t>(s)].cast<double>();
+      best_code[static_cast<size_t>(j)] = codes.col(s).cast<double>();
     }
   }
 
@@ -522,7 +773,9 @@ Localization VisualMap::localize(const cv::Mat& grey) {
     out.consistency = std::numeric_limits<double>::infinity();
     return out;
   }
-  const std::vector<bool> keep = reject_outliers(estimates, params_.outlier_scale);
+  std::vector<bool> keep = reject_outliers(estimates, params_.outlier_scale);
+  if (params_.consistency_sigma > 0.0)
+    reject_inconsistent(estimates, keep, params_.consistency_sigma);
   for (size_t i = 0; i < keep.size(); ++i) {
     out.matches[i].inlier = keep[i];
     out.inliers += keep[i] ? 1 : 0;

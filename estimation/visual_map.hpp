@@ -31,7 +31,10 @@ struct VisualMapParams {
   int max_iterations = 500;           // of the reconstruction of c (Fig. 6)
   double convergence_m = 1e-5;        // it stops when c moves less than this
   double outlier_scale = 2.0;         // size of the median ellipse, in its sigmas
-  double min_sigma_m = 0.02;          // floor of an error model's standard deviation
+  // Smith-Cheeseman consistency of the kept estimates: each within this many sigmas of the merge
+  // of the others (their covariances summed); 0: the paper's median ellipse alone.
+  double consistency_sigma = 3.0;
+  double min_sigma_m = 0.02;  // floor of an error model's standard deviation
 
   // Throws std::invalid_argument naming the field, its value and what was expected.
   void validate() const;
@@ -75,6 +78,7 @@ class LandmarkSubspace {
 
  private:
   Eigen::MatrixXd basis_;  // U_F, the kept columns
+  Eigen::Matrix2d cc_;     // U_c U_c^T, the c rows of U_F times their transpose
 };
 
 // An approximate transform (Smith and Cheeseman): a position and its covariance.
@@ -86,6 +90,15 @@ struct PositionEstimate {
 // 001 VI: the median position (per axis) and the covariance of the estimate of median trace;
 // an estimate is kept when its Mahalanobis distance under that covariance is within scale.
 std::vector<bool> reject_outliers(const std::vector<PositionEstimate>& estimates, double scale);
+
+// After the median ellipse: while a kept estimate disagrees with the Kalman merge of the other
+// kept ones by more than gate_sigma (Mahalanobis under the sum of its covariance and the
+// merge's), the worst of them is dropped; at least two are kept. An object moved since training
+// gives estimates that agree with each other but not with the rest; an estimate whose error
+// model is tight would otherwise dominate the merge. keep is updated in place; returns how many
+// were dropped.
+int reject_inconsistent(const std::vector<PositionEstimate>& estimates, std::vector<bool>& keep,
+                        double gate_sigma);
 
 // Kalman (information-weighted) merge of the kept estimates; nullopt when none is kept.
 std::optional<PositionEstimate> merge_estimates(const std::vector<PositionEstimate>& estimates,
@@ -159,6 +172,9 @@ class VisualMap {
   };
   // Encodings of every position of the local search about a candidate.
   void encode_search(const cv::Mat& grey, const Candidate& c, Encoded& out) const;
+  // The same for localization, in single precision into the preallocated scratch below (codes
+  // in codes_f_, positions in search_positions_, in the same order); returns how many.
+  Eigen::Index encode_search_f(const cv::Mat& grey, const Candidate& c);
   Eigen::VectorXd feature(const Eigen::VectorXd& k, const Eigen::Vector2d& p,
                           const Eigen::Vector2d& c) const;
   void build_error_model(TrackedLandmark& landmark) const;
@@ -171,6 +187,20 @@ class VisualMap {
   std::vector<TrackedLandmark> landmarks_;
   std::vector<LandmarkSubspace> subspaces_;
   VisualMapStats stats_;
+  // Localization scratch, sized at construction. Single precision: the encoding of 8-bit
+  // patches needs no more, and it halves the work of the two products.
+  std::vector<float> kernels_f_;     // U, one direction after another (patch rows)
+  Eigen::VectorXf direction_sum_f_;  // U^T 1
+  int region_stride_ = 0;
+  std::vector<float> region_f_;                   // the local search's region of the image
+  std::vector<double> region_sum_, region_sum2_;  // its integral images (values, squares)
+  std::vector<float> correlation_f_;              // U^T v per direction and offset
+  Eigen::MatrixXf protos_f_;                      // the landmarks' prototypes, one per column
+  Eigen::VectorXf proto_norm2_f_;                 // their squared norms
+  Eigen::MatrixXf codes_f_;                       // encodings k of a local search
+  Eigen::VectorXf code_norm2_f_;                  // and squared norms
+  Eigen::MatrixXf dots_f_;                        // k . prototype, search position x landmark
+  std::vector<Eigen::Vector2i> search_positions_;
 };
 
 }  // namespace scooter::estimation

@@ -223,6 +223,7 @@ estimation::VisualMapParams visual_map_params(const config::Config& config) {
   p.max_iterations = static_cast<int>(config.get_int("visual_map.max_iterations"));
   p.convergence_m = config.get_double("visual_map.convergence_m");
   p.outlier_scale = config.get_double("visual_map.outlier_scale");
+  p.consistency_sigma = config.get_double("visual_map.consistency_sigma");
   p.min_sigma_m = config.get_double("visual_map.min_sigma_m");
   return p;
 }

@@ -232,6 +232,36 @@ TEST(OutlierRejection, KeepsTheClusterAroundTheMedianAndDropsFarEstimates) {
   EXPECT_TRUE(reject_outliers({}, 2.0).empty());
 }
 
+// Sim and Dudek VII's moved chair: estimates from a moved object inside the median ellipse, one
+// of them with a tight error model; the merge of all would follow the tight one.
+TEST(ConsistencyTest, DropsATightEstimateThatDisagreesWithTheRest) {
+  const std::vector<PositionEstimate> es = {
+      at(1.0, 1.0, 0.15),  at(1.08, 0.95, 0.2), at(0.93, 1.04, 0.15), at(1.03, 1.1, 0.2),
+      at(0.97, 0.92, 0.2), at(0.75, 0.8, 0.03), at(0.7, 0.76, 0.3)};
+  std::vector<bool> keep = reject_outliers(es, 2.0);
+  ASSERT_EQ(std::count(keep.begin(), keep.end(), true), 7) << "the moved ones are inside";
+  const auto before = merge_estimates(es, keep);
+  ASSERT_TRUE(before.has_value());
+  EXPECT_GT((before->position - Eigen::Vector2d(1.0, 1.0)).norm(), 0.2);  // pulled to it
+  EXPECT_EQ(reject_inconsistent(es, keep, 3.0), 1);
+  // The loose one agrees within its covariance and stays; it weighs little.
+  EXPECT_EQ(keep, (std::vector<bool>{true, true, true, true, true, false, true}));
+  const auto after = merge_estimates(es, keep);
+  EXPECT_LT((after->position - Eigen::Vector2d(1.0, 1.0)).norm(), 0.05);
+  // Consistent estimates lose nothing; two are always kept; the flags must fit.
+  std::vector<bool> all(5, true);
+  const std::vector<PositionEstimate> fine(es.begin(), es.begin() + 5);
+  EXPECT_EQ(reject_inconsistent(fine, all, 3.0), 0);
+  const std::vector<PositionEstimate> two = {at(0.0, 0.0, 0.01), at(5.0, 0.0, 0.01)};
+  std::vector<bool> both(2, true);
+  EXPECT_EQ(reject_inconsistent(two, both, 3.0), 0);
+  std::vector<bool> short_flags(3, true);
+  EXPECT_NE(message_of([&] {
+              reject_inconsistent(es, short_flags, 3.0);
+            }).find("7 estimates with 3 flags"),
+            std::string::npos);
+}
+
 TEST(KalmanMerge, WeightsByInformationAndShrinksTheCovariance) {
   const std::vector<PositionEstimate> es = {at(0.0, 0.0, 0.1), at(1.0, 0.0, 0.2),
                                             at(9.0, 9.0, 0.01)};
@@ -313,6 +343,33 @@ TEST(VisualMap, LocalizesWithoutAPriorWhereTheImageShiftsWithPosition) {
   EXPECT_LT(sum / static_cast<double>(tests.size()), 0.1);
 }
 
+// The localization's encoding (correlations of the search region with U, in single precision)
+// is the training's (U^T of each unit-length patch): the bootstrap image localized finds the
+// landmarks it founded at their own pixels, at a distance of rounding only.
+TEST(VisualMap, LocalizationEncodesAsTrainingDid) {
+  const cv::Mat pano = textured_panorama();
+  std::vector<TrainingImage> training;
+  for (int i = 0; i <= 6; ++i) {
+    for (int j = 0; j <= 6; ++j) {
+      const Eigen::Vector2d c(-0.6 + 0.2 * i, -0.6 + 0.2 * j);
+      training.push_back({view_from(pano, c), c});
+    }
+  }
+  VisualMap map(training, small_params());
+  const TrainingImage& boot = training[static_cast<size_t>(map.stats().bootstrap_image)];
+  const Localization loc = map.localize(boot.grey);
+  int founded = 0;
+  for (const LandmarkMatch& m : loc.matches) {
+    const TrackedObservation& first =
+        map.landmarks()[static_cast<size_t>(m.landmark)].observations.front();
+    if ((first.position - boot.position).norm() > 1e-12) continue;  // founded elsewhere
+    ++founded;
+    EXPECT_LT(m.distance, 1e-3) << "landmark " << m.landmark;
+    EXPECT_EQ(m.image_px, first.image_px) << "landmark " << m.landmark;
+  }
+  EXPECT_GT(founded, 3);
+}
+
 TEST(VisualMap, RefusesBadTrainingSetsAndImages) {
   const cv::Mat pano = textured_panorama();
   std::vector<TrainingImage> two = {{view_from(pano, {0, 0}), {0, 0}},
@@ -340,6 +397,9 @@ TEST(VisualMap, RefusesBadTrainingSetsAndImages) {
   bad = small_params();
   bad.patch_px = 14;
   EXPECT_NE(message_of([&] { bad.validate(); }).find("patch_px = 14"), std::string::npos);
+  bad = small_params();
+  bad.consistency_sigma = -1.0;
+  EXPECT_NE(message_of([&] { bad.validate(); }).find("consistency_sigma = -1"), std::string::npos);
   three[2].position = {0.4, 0};
   VisualMap map(three, small_params());
   EXPECT_NE(message_of([&] { map.localize(cv::Mat(240, 321, CV_8UC1)); }).find("321x240"),
