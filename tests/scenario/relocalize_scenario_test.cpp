@@ -1,6 +1,7 @@
 // scooter-sim --scenario relocalize as the program runs it: a visual map trained on the 20 cm
 // grid over 2 m x 2 m of the lab world, 30 random test positions with no prior pose, in the
-// taught world and with the world's moved box (Sim and Dudek 2001 section VII).
+// taught world and with the world's moved box (Sim and Dudek 2001 section VII); both of the
+// paper's mean errors are bars.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -30,16 +31,17 @@ TEST(RelocalizeScenario, LabPositionsWithoutAPriorBeatThePapersMeanError) {
   EXPECT_EQ(r.training_images, 121);
   EXPECT_GT(r.map.landmarks, 50);
   ASSERT_EQ(r.taught.trials.size(), 30u);
-  // Measured on seed 1: 29/30 within 0.2 m, mean 0.053 m; with the desk island moved 26/30,
-  // mean 0.100 m (docs/results.md). The bar: the paper's 6.3 cm (31 % of the spacing) in the
-  // taught world, and, with the box moved, a bound above its 9.4 cm, which we do not beat.
+  // Measured on seed 1: 29/30 within 0.2 m, mean 0.044 m; with the desk island moved 28/30,
+  // mean 0.062 m (docs/results.md; seeds 1-5: 0.040-0.047 m and 0.057-0.099 m). The bars: the
+  // paper's 6.3 cm (31 % of the spacing) in the taught world and its 9.4 cm with an object
+  // moved. Without the consistency test (the median ellipse alone) the moved mean was 0.100 m.
   EXPECT_EQ(r.taught.estimated, 30);
   EXPECT_GE(r.taught.successes, 27);
   EXPECT_LT(r.taught.pos_error_mean_m, 0.063);
   ASSERT_TRUE(r.moved.has_value());
   EXPECT_GE(r.moved->estimated, 28);
-  EXPECT_GE(r.moved->successes, 24);
-  EXPECT_LT(r.moved->pos_error_mean_m, 0.13);
+  EXPECT_GE(r.moved->successes, 26);
+  EXPECT_LT(r.moved->pos_error_mean_m, 0.094);
   // Unknown heading (within the pan range less 10 deg), recovered by sweeping the pan head for
   // the least consistency measure M (001 VI-A). Measured: 30/30, heading error mean 2.2 deg,
   // max 4.9 deg; the position then 0.25 m mean, as a heading error of 2 deg moves the image by

@@ -2,7 +2,9 @@
 // image, local maxima; goal <= 3 ms on a 640x480 image) beside cv::goodFeaturesToTrack (Shi-Tomasi
 // corners, the same count) on the same rendered images, and one localization (candidates,
 // matching, pose per landmark, outlier rejection, merge) against a map trained on the 2 m x 2 m
-// grid of the relocalize scenario. One thread; the summary is thread CPU time, median of runs.
+// grid of the relocalize scenario, beside its peer: the attention operator and cv::matchTemplate
+// of the same search windows with the same principal directions. One thread; the summary is thread
+// CPU time, median of runs.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -121,15 +123,44 @@ int main(int argc, char** argv) {
     corners(images.views[static_cast<size_t>(i) % images.views.size()], out);
   });
   size_t matches = 0;
-  const double loc = median_ms(16, [&](int i) {
+  const double loc = median_ms(32, [&](int i) {
     matches =
         map.localize(images.views[static_cast<size_t>(i) % images.views.size()]).matches.size();
+  });
+  // The peer of the encoding: OpenCV's own correlation of the same search windows (each
+  // candidate's (2 search + patch - 1)^2 region) with the same principal directions
+  // (cv::matchTemplate, TM_CCORR, float), after the same attention operator.
+  const Eigen::MatrixXd& u = map.subspace();
+  std::vector<cv::Mat> directions;
+  for (Eigen::Index d = 0; d < u.cols(); ++d) {
+    cv::Mat k(params.patch_px, params.patch_px, CV_32F);
+    for (int i = 0; i < params.patch_px * params.patch_px; ++i)
+      k.at<float>(i / params.patch_px, i % params.patch_px) = static_cast<float>(u(i, d));
+    directions.push_back(k);
+  }
+  const int side = 2 * params.search_px + params.patch_px;
+  cv::Mat region_f, response;
+  const double peer = median_ms(32, [&](int i) {
+    const cv::Mat& im = images.views[static_cast<size_t>(i) % images.views.size()];
+    for (const est::Candidate& c : attention.detect(im)) {
+      const cv::Rect r(c.x - side / 2, c.y - side / 2, side, side);
+      if ((r & cv::Rect(0, 0, im.cols, im.rows)) != r) continue;
+      im(r).convertTo(region_f, CV_32F);
+      for (const cv::Mat& k : directions) {
+        cv::matchTemplate(region_f, k, response, cv::TM_CCORR);
+        benchmark::DoNotOptimize(response.data);
+      }
+    }
   });
   std::printf(
       "\nthread CPU time, median: attention %.2f ms (goal <= 3 ms), goodFeaturesToTrack "
       "%.2f ms, ratio attention / goodFeaturesToTrack %.2f\n",
       att, gftt, att / std::max(1e-9, gftt));
-  std::printf("localization against %d landmarks (%zu matched in the last image): %.1f ms\n",
-              map.stats().landmarks, matches, loc);
+  std::printf(
+      "localization against %d landmarks (%zu matched in the last image): %.2f ms (localize "
+      "budget 5 ms)\npeer: attention + cv::matchTemplate of the same search windows with the "
+      "%d principal directions %.2f ms, ratio localization / peer %.2f\n",
+      map.stats().landmarks, matches, loc, static_cast<int>(u.cols()), peer,
+      loc / std::max(1e-9, peer));
   return 0;
 }
