@@ -468,6 +468,23 @@ bool Planner::time_out(std::size_t expansions) const {
              params_.time_limit_ms;
 }
 
+// One lattice primitive as a piece: a straight step or an arc of the turning radius from
+// `from` to `to` (the chain of either search, walked from its last node to its root).
+Planner::Piece Planner::primitive_piece(const Pose2& from, const Pose2& to, double cost) const {
+  const double r = params_.turning_radius_m;
+  Piece piece;
+  piece.from = from;
+  piece.to = to;
+  const double dh = estimation::wrap_angle(to.heading - from.heading);
+  if (std::abs(dh) < 1e-9) {
+    piece.segments.push_back(Segment::line(from.position(), from.heading, step_m_));
+  } else {
+    piece.segments.push_back(Segment::arc_from(from, r, dh > 0 ? step_m_ / r : -step_m_ / r));
+  }
+  piece.cost = cost;
+  return piece;
+}
+
 PlanStatus Planner::search_forward(const Pose2& start, const Goal& goal, PlanStats& stats,
                                    std::vector<Piece>* pieces) {
   compute_heuristic(start.position(), goal_xy_, goal_xy_);
@@ -540,17 +557,7 @@ PlanStatus Planner::search_forward(const Pose2& start, const Goal& goal, PlanSta
   for (int32_t i = last; nodes_[i].parent >= 0; i = nodes_[i].parent) {
     const Node& n = nodes_[i];
     const Node& p = nodes_[n.parent];
-    Piece piece;
-    piece.from = p.pose;
-    piece.to = n.pose;
-    const double dh = estimation::wrap_angle(n.pose.heading - p.pose.heading);
-    if (std::abs(dh) < 1e-9) {
-      piece.segments.push_back(Segment::line(p.pose.position(), p.pose.heading, step_m_));
-    } else {
-      piece.segments.push_back(Segment::arc_from(p.pose, r, dh > 0 ? step_m_ / r : -step_m_ / r));
-    }
-    piece.cost = n.g - p.g;
-    pieces->push_back(std::move(piece));
+    pieces->push_back(primitive_piece(p.pose, n.pose, n.g - p.g));
   }
   std::reverse(pieces->begin(), pieces->end());
   if (!tail.segments.empty()) pieces->push_back(tail);
@@ -654,17 +661,7 @@ PlanStatus Planner::search_backward(const Pose2& start, const Goal& goal, PlanSt
   for (int32_t i = last; nodes_[i].parent >= 0; i = nodes_[i].parent) {
     const Node& n = nodes_[i];
     const Node& p = nodes_[n.parent];
-    Piece piece;
-    piece.from = n.pose;
-    piece.to = p.pose;
-    const double dh = estimation::wrap_angle(p.pose.heading - n.pose.heading);
-    if (std::abs(dh) < 1e-9) {
-      piece.segments.push_back(Segment::line(n.pose.position(), n.pose.heading, step_m_));
-    } else {
-      piece.segments.push_back(Segment::arc_from(n.pose, r, dh > 0 ? step_m_ / r : -step_m_ / r));
-    }
-    piece.cost = n.g - p.g;
-    pieces->push_back(std::move(piece));
+    pieces->push_back(primitive_piece(n.pose, p.pose, n.g - p.g));
   }
   return PlanStatus::kOk;
 }

@@ -163,6 +163,7 @@ class Planner {
   // Collision-free Dubins path from p to the goal (any heading: the best candidate).
   bool analytic_expansion(const Pose2& p, const Goal& goal, double g_escape, Piece* out) const;
   bool dubins_piece(const Pose2& from, const Pose2& to, double escape_until, Piece* out) const;
+  Piece primitive_piece(const Pose2& from, const Pose2& to, double cost) const;
   void shorten(std::vector<Piece>& pieces, PlanStats& stats) const;
   double pen(double excess) const;
 

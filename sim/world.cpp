@@ -508,4 +508,18 @@ World load_world(const std::filesystem::path& file, const WorldOptions& options)
   return parse_world(ss.str(), file.string(), options);
 }
 
+std::vector<Pose2> route_poses(const World& world, double step_m) {
+  std::vector<Pose2> poses;
+  for (std::size_t i = 0; i + 1 < world.route.size(); ++i) {
+    const Eigen::Vector2d a = world.route[i], b = world.route[i + 1];
+    const double length = (b - a).norm();
+    const double heading = std::atan2(b.y() - a.y(), b.x() - a.x());
+    for (double s = 0.0; s < length; s += step_m) {
+      const Eigen::Vector2d p = a + (b - a) * (s / length);
+      poses.push_back({p.x(), p.y(), heading});
+    }
+  }
+  return poses;
+}
+
 }  // namespace scooter::sim

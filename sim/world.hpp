@@ -106,4 +106,8 @@ World load_world(const std::filesystem::path& file, const WorldOptions& options 
 World parse_world(std::string_view toml_text, std::string_view source,
                   const WorldOptions& options = {});
 
+// Poses every `step_m` metres along the teach route, each heading along its leg (the poses
+// benches and tests render from; the person of sim/person.hpp drives the route itself).
+std::vector<Pose2> route_poses(const World& world, double step_m);
+
 }  // namespace scooter::sim

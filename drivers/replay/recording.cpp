@@ -121,4 +121,23 @@ std::vector<uint8_t> Recording::read_checked(const std::string& name) const {
   return bytes;
 }
 
+uint64_t Recording::read_lines(const std::string& name,
+                               const std::function<void(uint64_t, std::string_view)>& line,
+                               const std::function<void(std::size_t)>& bytes) const {
+  const std::vector<uint8_t> data = read_checked(name);
+  const std::string_view text(reinterpret_cast<const char*>(data.data()), data.size());
+  if (!text.empty() && text.back() != '\n') {
+    throw RecordingError(where() + name + ": the last line has no newline (truncated)");
+  }
+  if (bytes) bytes(data.size());
+  uint64_t number = 0;
+  std::size_t begin = 0;
+  while (begin < text.size()) {
+    const std::size_t end = text.find('\n', begin);
+    line(++number, text.substr(begin, end - begin));
+    begin = end + 1;
+  }
+  return number;
+}
+
 }  // namespace scooter::drivers::replay

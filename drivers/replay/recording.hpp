@@ -4,9 +4,11 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace scooter::drivers::replay {
@@ -44,6 +46,12 @@ class Recording {
   // RecordingError naming the file.
   std::vector<uint8_t> read_checked(const std::string& name) const;
   bool lists(const std::string& name) const { return files_.count(name) != 0; }
+  // A text file read as read_checked does, whose last line must end in a newline (else it was
+  // truncated): line(number, text) for each line, numbered from 1, without its newline.
+  // Returns the number of lines; `bytes`, if given, receives the file's size first.
+  uint64_t read_lines(const std::string& name,
+                      const std::function<void(uint64_t, std::string_view)>& line,
+                      const std::function<void(std::size_t)>& bytes = {}) const;
 
   // "recording DIR: " for messages.
   std::string where() const { return "recording " + directory_ + ": "; }

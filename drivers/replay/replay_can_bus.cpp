@@ -12,34 +12,28 @@ ReplayCanBus::ReplayCanBus(const std::string& directory) {
   const Recording recording(directory);
   start_ns_ = recording.start_time_ns();
   end_ns_ = recording.end_time_ns();
-  const std::vector<uint8_t> bytes = recording.read_checked("can.log");
-  const std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
-  if (!text.empty() && text.back() != '\n') {
-    throw RecordingError(recording.where() + "can.log: the last line has no newline (truncated)");
-  }
-  // The manifest's count, bounded by what the file can hold (a line is at least 20 bytes).
-  frames_.reserve(std::min<uint64_t>(recording.can_rx(), bytes.size() / 20));
   CandumpRecord record;
   std::string error;
-  uint64_t line_number = 0;
   uint64_t tx = 0;
-  size_t begin = 0;
-  while (begin < text.size()) {
-    const size_t end = text.find('\n', begin);
-    const std::string_view line = text.substr(begin, end - begin);
-    begin = end + 1;
-    ++line_number;
-    if (!parse_candump_line(line, record, &error)) {
-      throw RecordingError(recording.where() + "can.log line " + std::to_string(line_number) +
-                           ": " + error + ": '" + std::string(line) + "'");
-    }
-    if (record.direction == CanDirection::kTx) {
-      ++tx;
-      continue;
-    }
-    record.frame.timestamp_ns -= recording.can_log_time_offset_ns();  // the loop's time
-    frames_.push_back(record.frame);
-  }
+  const auto reserve = [&](std::size_t bytes) {
+    // The manifest's count, bounded by what the file can hold (a line is at least 20 bytes).
+    frames_.reserve(std::min<uint64_t>(recording.can_rx(), bytes / 20));
+  };
+  recording.read_lines(
+      "can.log",
+      [&](uint64_t line_number, std::string_view line) {
+        if (!parse_candump_line(line, record, &error)) {
+          throw RecordingError(recording.where() + "can.log line " + std::to_string(line_number) +
+                               ": " + error + ": '" + std::string(line) + "'");
+        }
+        if (record.direction == CanDirection::kTx) {
+          ++tx;
+          return;
+        }
+        record.frame.timestamp_ns -= recording.can_log_time_offset_ns();  // the loop's time
+        frames_.push_back(record.frame);
+      },
+      reserve);
   if (frames_.size() != recording.can_rx() || tx != recording.can_tx()) {
     throw RecordingError(recording.where() + "can.log has " + std::to_string(frames_.size()) +
                          " received and " + std::to_string(tx) +

@@ -61,26 +61,16 @@ ReplayStereoCamera::ReplayStereoCamera(const std::string& directory, size_t ring
   start_ns_ = recording.start_time_ns();
   width_ = recording.frame_width();
   height_ = recording.frame_height();
-  const std::vector<uint8_t> bytes = recording.read_checked("frames/index.csv");
-  const std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
   const std::string where = recording.where() + "frames/index.csv";
-  if (!text.empty() && text.back() != '\n') {
-    throw RecordingError(where + ": the last line has no newline (truncated)");
-  }
-  uint64_t line_number = 0;
-  size_t begin = 0;
-  while (begin < text.size()) {
-    const size_t end = text.find('\n', begin);
-    const std::string_view line = text.substr(begin, end - begin);
-    begin = end + 1;
-    ++line_number;
+  const uint64_t lines = recording.read_lines("frames/index.csv", [&](uint64_t line_number,
+                                                                      std::string_view line) {
     const std::string at = where + " line " + std::to_string(line_number) + ": ";
     if (line_number == 1) {
       if (line != "sequence,timestamp_ns,read_ns,left,right") {
         throw RecordingError(at + "expected the header 'sequence,timestamp_ns,read_ns,left,right'" +
                              ", got '" + std::string(line) + "'");
       }
-      continue;
+      return;
     }
     const std::vector<std::string_view> f = split(line, ',');
     int64_t seq = 0, ts = 0, read = 0;
@@ -110,8 +100,8 @@ ReplayStereoCamera::ReplayStereoCamera(const std::string& directory, size_t ring
       }
     }
     entries_.push_back(std::move(e));
-  }
-  if (line_number == 0) throw RecordingError(where + ": empty (no header)");
+  });
+  if (lines == 0) throw RecordingError(where + ": empty (no header)");
   if (entries_.size() != recording.frames_written()) {
     throw RecordingError(where + ": " + std::to_string(entries_.size()) +
                          " pairs, the manifest says " + std::to_string(recording.frames_written()));

@@ -146,7 +146,7 @@ int main(int argc, char** argv) {
                     p.m2.blocked_positive, p.m2.blocked_negative);
     }
     Tally t;
-    for (const sim::Pose2& pose : bench::route_poses(world, 0.5)) {
+    for (const sim::Pose2& pose : sim::route_poses(world, 0.5)) {
       for (double pan_deg : {-40.0, -20.0, 0.0, 20.0, 40.0}) {
         const double pan = pan_deg * kDeg;
         estimation::MotionState truth_state(pose.x, pose.y, pose.theta, pan);

@@ -65,21 +65,6 @@ inline estimation::DenseDisparityParams dense_params(const config::Config& c) {
   return p;
 }
 
-// Teach poses every `step` metres along the route, heading along the leg.
-inline std::vector<sim::Pose2> route_poses(const sim::World& world, double step) {
-  std::vector<sim::Pose2> poses;
-  for (size_t i = 0; i + 1 < world.route.size(); ++i) {
-    const Eigen::Vector2d a = world.route[i], b = world.route[i + 1];
-    const double length = (b - a).norm();
-    const double heading = std::atan2(b.y() - a.y(), b.x() - a.x());
-    for (double s = 0.0; s < length; s += step) {
-      const Eigen::Vector2d p = a + (b - a) * (s / length);
-      poses.push_back({p.x(), p.y(), heading});
-    }
-  }
-  return poses;
-}
-
 // The taught map: every route pose, pans -60..60 deg, integrated at the exact pose with a
 // small pose covariance; tentative points pruned as a teach run ends.
 inline void teach_map(const sim::World& world, const app::DaemonOptions& options,
@@ -88,7 +73,7 @@ inline void teach_map(const sim::World& world, const app::DaemonOptions& options
   estimation::StereoObservation obs;
   pipeline.prepare(obs);
   cv::Mat left, right;
-  for (const sim::Pose2& pose : route_poses(world, 0.25)) {
+  for (const sim::Pose2& pose : sim::route_poses(world, 0.25)) {
     for (double pan_deg : {-60.0, -30.0, 0.0, 30.0, 60.0}) {
       const double pan = pan_deg * std::numbers::pi / 180.0;
       renderer.render(pose, pan, left, right);

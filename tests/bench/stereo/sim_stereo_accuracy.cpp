@@ -54,21 +54,6 @@ struct Tally {
   }
 };
 
-// Poses every `step` metres along the route, heading along the leg.
-std::vector<sim::Pose2> route_poses(const sim::World& world, double step) {
-  std::vector<sim::Pose2> poses;
-  for (size_t i = 0; i + 1 < world.route.size(); ++i) {
-    const Eigen::Vector2d a = world.route[i], b = world.route[i + 1];
-    const double length = (b - a).norm();
-    const double heading = std::atan2(b.y() - a.y(), b.x() - a.x());
-    for (double s = 0.0; s < length; s += step) {
-      const Eigen::Vector2d p = a + (b - a) * (s / length);
-      poses.push_back({p.x(), p.y(), heading});
-    }
-  }
-  return poses;
-}
-
 void print_row(const char* name, const Tally& t) {
   const double n = static_cast<double>(std::max(1L, t.points));
   std::printf(
@@ -133,7 +118,7 @@ int main(int argc, char** argv) {
     const sim::GroundTruth truth(world, sim::Phase::kTeach);
     sim::StereoRenderer renderer(world, sim::Phase::kTeach, sim::camera_model(options.stereo));
     Tally t;
-    for (const sim::Pose2& pose : poses.empty() ? route_poses(world, 0.5) : poses) {
+    for (const sim::Pose2& pose : poses.empty() ? sim::route_poses(world, 0.5) : poses) {
       for (double pan_deg : pans) {
         const double pan = pan_deg * kDeg;
         renderer.render(pose, pan, left, right, &column_truth);
