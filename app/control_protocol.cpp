@@ -502,7 +502,7 @@ ordered_json rx_json(const drivers::RxCounts& c) {
 }  // namespace
 
 ordered_json stats_to_json(const rt::ExecutiveStats& st, const DaemonStatus& status,
-                           int64_t peak_rss_kb) {
+                           int64_t peak_rss_kb, int64_t locked_kb) {
   ordered_json out;
   out["period_ms"] = rt::ns_to_ms(st.period_ns);
   out["cycles"] = st.cycles;
@@ -556,7 +556,10 @@ ordered_json stats_to_json(const rt::ExecutiveStats& st, const DaemonStatus& sta
   } else {
     out["camera"] = nullptr;  // camera.uri = "none": a key that does not apply is null
   }
-  out["process"] = {{"peak_rss_mb", static_cast<double>(peak_rss_kb) / 1024.0}};
+  out["process"] = {
+      {"peak_rss_mb", static_cast<double>(peak_rss_kb) / 1024.0},
+      {"locked_mb", locked_kb < 0 ? ordered_json(nullptr)
+                                  : ordered_json(static_cast<double>(locked_kb) / 1024.0)}};
   return out;
 }
 

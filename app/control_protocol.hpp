@@ -97,8 +97,9 @@ struct RecordingStatus {
 nlohmann::ordered_json status_to_json(const DaemonStatus& status, int64_t status_age_ns,
                                       const std::optional<RecordingStatus>& recording = {});
 // Per stage budget, p50, p99, max, overruns; the loop's figures; the CAN counters from the
-// status; the camera (null: none in this build); the process's peak resident set size.
+// status; the camera (null: none in this build); the process's peak resident set size and
+// the size of its mappings under mlockall (VmLck; locked_kb < 0: unknown, null).
 nlohmann::ordered_json stats_to_json(const rt::ExecutiveStats& stats, const DaemonStatus& status,
-                                     int64_t peak_rss_kb);
+                                     int64_t peak_rss_kb, int64_t locked_kb = -1);
 
 }  // namespace scooter::app

@@ -20,6 +20,7 @@
 #include <cstring>
 #include <deque>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <stdexcept>
 #include <system_error>
@@ -69,6 +70,24 @@ int64_t peak_rss_kb() {
   rusage usage{};
   if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
   return usage.ru_maxrss;  // kilobytes on Linux
+}
+
+// VmLck of /proc/self/status, kilobytes; -1 if it cannot be read. The size of the mappings
+// under mlockall: with MCL_ONFAULT a page of them is resident only once touched (peak RSS
+// is what is in memory).
+int64_t locked_kb() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmLck:", 0) == 0) {
+      try {
+        return std::stoll(line.substr(6));
+      } catch (const std::exception&) {
+        return -1;
+      }
+    }
+  }
+  return -1;
 }
 
 }  // namespace
@@ -620,7 +639,7 @@ class ControlServer::Worker {
           stats = s_.stats_;
           status = s_.status_;
         }
-        fields["stats"] = stats_to_json(stats, status, peak_rss_kb());
+        fields["stats"] = stats_to_json(stats, status, peak_rss_kb(), locked_kb());
         break;
       }
       case Query::kWatch:

@@ -37,6 +37,7 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.rt.priority = static_cast<int>(c.get_int("rt.priority"));
   o.rt.cpu = static_cast<int>(c.get_int("rt.cpu"));
   o.rt.lock_memory = c.get_bool("rt.mlockall");
+  o.rt.lock_on_fault = c.get_bool("rt.mlockall_onfault");
   o.rt.prefault_stack_kb = static_cast<int>(c.get_int("rt.prefault_stack_kb"));
   o.rt.require = c.get_bool("rt.require");
 

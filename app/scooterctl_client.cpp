@@ -207,7 +207,8 @@ std::string format_stats(const json& st) {
                                             ? std::string("none in this build")
                                             : camera->dump());
   const json process = st.value("process", json::object());
-  out += fmt::format("memory     peak RSS {} MB\n", field(process, "peak_rss_mb", 1));
+  out += fmt::format("memory     peak RSS {} MB, locked {} MB\n", field(process, "peak_rss_mb", 1),
+                     field(process, "locked_mb", 1));
   return out;
 }
 

@@ -30,6 +30,7 @@ constexpr KeySpec kSchema[] = {
   integer("rt.priority", 80, 0, 99, "", kRestart, "SCHED_FIFO priority of the loop thread; 0 = normal scheduling"),
   integer("rt.cpu", -1, -1, 1023, "", kRestart, "CPU the loop thread is pinned to; -1 = no affinity"),
   boolean("rt.mlockall", true, kRestart, "Lock all current and future memory pages (mlockall) so the loop never page-faults"),
+  boolean("rt.mlockall_onfault", true, kRestart, "With rt.mlockall: lock each page when it is first touched (MCL_ONFAULT), not every mapped library page and reserve at once; warm-up touches what the loop uses"),
   integer("rt.prefault_stack_kb", 256, 0, 65536, "KiB", kRestart, "Stack touched at start-up so the loop thread never faults on it"),
   boolean("rt.require", false, kRestart, "Fail at start-up instead of warning once when an RT setting is not permitted"),
 

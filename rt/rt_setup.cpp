@@ -23,8 +23,13 @@ int set_fifo_priority(int priority) {
   return pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
 }
 
-int lock_all_memory() {
-  return mlockall(MCL_CURRENT | MCL_FUTURE) == 0 ? 0 : errno;
+// MCL_ONFAULT (Linux 4.4): a page is locked when it is first touched, not when it is mapped,
+// so the code of every linked library (OpenCV's, LAPACK's: tens of MB the daemon never runs)
+// and reserves the daemon has not used yet stay out of memory. What the loop touches during
+// warm-up stays locked; see rt_setup.hpp.
+int lock_all_memory(bool on_fault) {
+  const int flags = MCL_CURRENT | MCL_FUTURE | (on_fault ? MCL_ONFAULT : 0);
+  return mlockall(flags) == 0 ? 0 : errno;
 }
 
 int pin_to_cpu(int cpu) {
@@ -111,7 +116,10 @@ RtSetupResult apply_rt_setup(const RtOptions& options, const RtSystemCalls& call
     return true;
   };
 
-  if (options.lock_memory && !step("mlockall(MCL_CURRENT|MCL_FUTURE)", calls.lock_all_memory())) {
+  if (options.lock_memory &&
+      !step(options.lock_on_fault ? "mlockall(MCL_CURRENT|MCL_FUTURE|MCL_ONFAULT)"
+                                  : "mlockall(MCL_CURRENT|MCL_FUTURE)",
+            calls.lock_all_memory(options.lock_on_fault))) {
     return result;
   }
   if (options.prefault_stack_kb > 0 &&

@@ -71,27 +71,15 @@ struct Rig {
   // FAULT before the person drives.
   pid_t start_daemon(const std::string& log, int stale_ms) const {
     const std::string stale = std::to_string(stale_ms);
-    return spawn({scooterd,
-                  "--config",
-                  src + "/config/hil.toml",
-                  "--set",
-                  "can.uri=unix:" + can,
-                  "--set",
-                  "camera.uri=shm:" + shm,
-                  "--set",
-                  "control.socket=" + control,
-                  "--set",
-                  "paths.state_dir=" + state,
-                  "--set",
-                  "camera.width_px=640",
-                  "--set",
-                  "camera.height_px=480",
-                  "--set",
-                  "map.capacity=100000",
-                  "--set",
-                  "safety.odometry_stale_ms=" + stale,
-                  "--set",
-                  "safety.head_stale_ms=" + stale},
+    return spawn({scooterd, "--config", src + "/config/hil.toml", "--set", "can.uri=unix:" + can,
+                  "--set", "camera.uri=shm:" + shm, "--set", "control.socket=" + control, "--set",
+                  "paths.state_dir=" + state, "--set", "camera.width_px=640", "--set",
+                  "camera.height_px=480", "--set", "map.capacity=100000",
+                  // The vehicle's memory lock (config/hil.toml leaves it off): every page the
+                  // daemon touches is locked (MCL_ONFAULT). Without CAP_IPC_LOCK it degrades
+                  // with a warning and the figure is the unlocked one; the test says which.
+                  "--set", "rt.mlockall=true", "--set", "safety.odometry_stale_ms=" + stale,
+                  "--set", "safety.head_stale_ms=" + stale},
                  dir + "/" + log + ".out", dir + "/" + log + ".err");
   }
 };
@@ -216,6 +204,12 @@ int main(int argc, char** argv) {
   check(stats.has_value() && status.has_value(), "stats and status");
   if (stats && status) {
     const double rss = (*stats)["process"].value("peak_rss_mb", 1e9);
+    const auto& locked = (*stats)["process"]["locked_mb"];
+    const double locked_mb = locked.is_number() ? locked.get<double>() : 0.0;
+    std::printf("scooterd: %s\n", locked_mb > 0.0 ? ("memory locked (rt.mlockall, MCL_ONFAULT): " +
+                                                     std::to_string(locked_mb) + " MB")
+                                                        .c_str()
+                                                  : "memory not locked (mlockall not permitted)");
     std::printf("scooterd: peak RSS %.1f MB with %llu map points, %llu stereo pairs; mode %s\n",
                 rss, static_cast<unsigned long long>(status->value("map_points", uint64_t{0})),
                 static_cast<unsigned long long>(status->value("stereo_pairs", uint64_t{0})),

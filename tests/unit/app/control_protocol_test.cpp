@@ -366,6 +366,8 @@ TEST(ControlProtocol, StatsJsonHasEveryStageAndTheCanCounters) {
   EXPECT_EQ(j["can"]["rejected"], 3);
   EXPECT_TRUE(j["camera"].is_null());
   EXPECT_DOUBLE_EQ(j["process"]["peak_rss_mb"].get<double>(), 20.0);
+  EXPECT_TRUE(j["process"]["locked_mb"].is_null());  // not known: null, never left out
+  EXPECT_DOUBLE_EQ(stats_to_json(st, s, 20480, 5120)["process"]["locked_mb"].get<double>(), 5.0);
 }
 
 TEST(ControlProtocol, StatsCarryTheCameraCountersWhenThereIsACamera) {

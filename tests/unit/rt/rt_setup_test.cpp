@@ -5,8 +5,12 @@
 #include <gtest/gtest.h>
 #include <spdlog/sinks/ringbuffer_sink.h>
 #include <spdlog/spdlog.h>
+#include <sys/mman.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cerrno>
+#include <fstream>
 #include <memory>
 #include <string>
 #include <vector>
@@ -42,7 +46,7 @@ int g_calls = 0;
 int fail_priority(int) {
   return ++g_calls, EPERM;
 }
-int fail_lock() {
+int fail_lock(bool) {
   return ++g_calls, EPERM;
 }
 int fail_pin(int) {
@@ -76,7 +80,8 @@ TEST(RtSetup, StepsNotPermittedDegradeWithOneWarningEach) {
   ASSERT_EQ(result.degraded.size(), 4u);
   const auto warnings = capture.warnings();
   ASSERT_EQ(warnings.size(), 4u);
-  EXPECT_TRUE(contains(warnings[0], "mlockall(MCL_CURRENT|MCL_FUTURE): Operation not permitted"))
+  EXPECT_TRUE(contains(warnings[0],
+                       "mlockall(MCL_CURRENT|MCL_FUTURE|MCL_ONFAULT): Operation not permitted"))
       << warnings[0];
   EXPECT_TRUE(contains(warnings[1], "stack prefault 64 KiB")) << warnings[1];
   EXPECT_TRUE(contains(warnings[1], "ENOMEM")) << warnings[1];
@@ -95,7 +100,8 @@ TEST(RtSetup, RequireMakesTheFirstFailureAnErrorNamingTheStep) {
   const RtSetupResult result = apply_rt_setup(options, kNotPermitted);
   ASSERT_FALSE(result.ok());
   EXPECT_TRUE(contains(result.error, "rt.require")) << result.error;
-  EXPECT_TRUE(contains(result.error, "mlockall(MCL_CURRENT|MCL_FUTURE): Operation not permitted"))
+  EXPECT_TRUE(contains(result.error,
+                       "mlockall(MCL_CURRENT|MCL_FUTURE|MCL_ONFAULT): Operation not permitted"))
       << result.error;
   EXPECT_EQ(g_calls, 1);  // nothing after the failed step was tried
   EXPECT_TRUE(capture.warnings().empty());
@@ -155,6 +161,57 @@ TEST(RtSetupOnThisMachine, StackPrefaultBeyondTheLimitIsRefused) {
   const RtSetupResult result = apply_rt_setup(options);
   ASSERT_FALSE(result.ok());
   EXPECT_TRUE(contains(result.error, "stack prefault 67108864 KiB")) << result.error;
+}
+
+// VmRSS of this process, kB (VmLck counts the locked mappings' whole size, touched or not).
+long resident_kb() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
+  }
+  return -1;
+}
+
+// In a child process (the lock is the whole process's): locks memory as the options say, maps
+// 64 MiB, touches 16 MiB of it; exits 0 if the resident size grew as the flag says, 77 when
+// mlockall is not permitted here, 1..3 for the step that failed.
+int lock_child(bool on_fault) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    RtOptions options;
+    options.lock_memory = true;
+    options.lock_on_fault = on_fault;
+    if (!apply_rt_setup(options).degraded.empty()) _exit(77);
+    constexpr std::size_t kMapped = std::size_t{64} << 20, kTouched = std::size_t{16} << 20;
+    const long before = resident_kb();
+    auto* area = static_cast<char*>(
+        mmap(nullptr, kMapped, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0));
+    if (area == MAP_FAILED) _exit(1);
+    const long mapped = resident_kb() - before;
+    for (std::size_t i = 0; i < kTouched; i += 4096) area[i] = 1;
+    const long touched = resident_kb() - before;
+    if (on_fault) {
+      // Nothing made resident by the mapping; the touched pages are (and locked).
+      if (mapped > 1024) _exit(2);
+      if (touched < 15 * 1024 || touched > 20 * 1024) _exit(3);
+    } else if (mapped < 63 * 1024) {
+      _exit(2);  // without MCL_ONFAULT the whole mapping is made resident
+    }
+    _exit(0);
+  }
+  int status = 0;
+  if (pid < 0 || waitpid(pid, &status, 0) != pid || !WIFEXITED(status)) return -1;
+  return WEXITSTATUS(status);
+}
+
+TEST(RtSetupOnThisMachine, LockOnFaultLocksTouchedPagesOnly) {
+  const int on_fault = lock_child(true);
+  if (on_fault == 77) GTEST_SKIP() << "mlockall is not permitted here (no CAP_IPC_LOCK)";
+  EXPECT_EQ(on_fault, 0) << "1: mmap failed, 2: the mapping was locked before it was touched, "
+                            "3: the 16 MiB touched are not what became resident";
+  EXPECT_EQ(lock_child(false), 0)
+      << "without MCL_ONFAULT the whole 64 MiB mapping should be made resident";
 }
 
 }  // namespace
