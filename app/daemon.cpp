@@ -3,6 +3,7 @@
 #include "app/daemon.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace scooter::app {
@@ -99,7 +100,11 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
     add_timed_stage("stereo", options.budgets.stereo_ns, false, &Daemon::stereo);
     if (options.localization != LocalizationMethod::kOff) {
       localizer_ = std::make_unique<estimation::RangeProfileLocalizer>(options.localizer);
-      add_timed_stage("localize", options.budgets.localize_ns, false, &Daemon::localize);
+      if (options.landmarks.enabled) {
+        landmarks_ = std::make_unique<estimation::LandmarkTracker>(
+            pipeline_->params(), options.segments, options.landmarks.tracker);
+      }
+      add_timed_stage("localize", options.budgets.localize_ns, false, &Daemon::localize_stage);
     }
     add_timed_stage("map", options.budgets.map_ns, false, &Daemon::build_map);
     add_timed_stage("gaze", options.budgets.gaze_ns, false, &Daemon::gaze);
@@ -381,6 +386,9 @@ void Daemon::start_repeat(const DaemonCommand& c) {
   follow_ = planning::FollowerOutput{};
   gaze_count_ = 0;
   next_gaze_ns_ = 0;
+  if (landmarks_) landmarks_->reset();
+  next_landmarks_ns_ = 0;
+  landmark_deferrals_ = 0;
   have_gaze_ = false;
   raise(Health::kNoPath, false, clock_.now_ns());
   raise(Health::kCrossTrack, false, clock_.now_ns());
@@ -562,6 +570,38 @@ void Daemon::localize(const rt::Deadline& deadline) {
     fix_applied_ = true;
     ++fixes_applied_;
   }
+}
+
+void Daemon::localize_stage(const rt::Deadline& deadline) {
+  localize(deadline);
+  fuse_landmarks(deadline);
+}
+
+void Daemon::fuse_landmarks(const rt::Deadline& deadline) {
+  // Moon, Miura, Shirai sec. 4-5: stable landmarks on the taught map's reference planes,
+  // extracted on-line; each one re-observed in a later pair corrects the pose after the
+  // range-profile fix (estimation/landmark_localizer.hpp).
+  landmarks_used_ = 0;
+  if (!landmarks_ || !observation_fresh_ || modes_.mode() != Mode::kRepeat || plan_ == nullptr)
+    return;
+  const std::span<const estimation::ReferencePlane> planes = plan_->reference_planes();
+  const int64_t now = clock_.now_ns();
+  if (planes.empty() || now < next_landmarks_ns_) return;
+  // The dense disparity cannot stop half-way: the work starts only when what is left of the
+  // deadline covers its recent cost, else it waits for a later pair (the stages after this
+  // one, and the critical actuate stage, keep their time).
+  if (deadline.remaining_ns() < std::max(options_.landmarks.min_remaining_ns, landmark_cost_ns_)) {
+    ++landmark_deferrals_;
+    return;
+  }
+  landmarks_used_ =
+      landmarks_->update(pipeline_->left_grey(), pipeline_->right_grey(), observation_.pan_rad,
+                         observation_.timestamp_ns, planes, robot_);
+  const int64_t took = clock_.now_ns() - now;
+  // A slow run counts at once, fast ones bring the estimate down gradually.
+  landmark_cost_ns_ = took >= landmark_cost_ns_ ? took : (7 * landmark_cost_ns_ + took) / 8;
+  next_landmarks_ns_ =
+      now + static_cast<int64_t>(std::llround(options_.landmarks.update_interval_s * 1e9));
 }
 
 void Daemon::track_teach_run() {

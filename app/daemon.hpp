@@ -17,6 +17,7 @@
 #include "drivers/can_bus.hpp"
 #include "drivers/gpio_lines.hpp"
 #include "drivers/stereo_camera.hpp"
+#include "estimation/landmark_localizer.hpp"
 #include "estimation/motion_model.hpp"
 #include "estimation/object_map.hpp"
 #include "estimation/observation.hpp"
@@ -141,6 +142,11 @@ class Daemon {
   double fix_nis() const { return fix_nis_; }        // EKF: its normalized innovation squared
   uint64_t fixes() const { return fixes_; }
   uint64_t fixes_applied() const { return fixes_applied_; }
+  // The loop's thread: the landmarks of this repeat run (nullptr: landmarks.enabled is false),
+  // the measurements fused in this cycle, and the landmark runs deferred for lack of time.
+  const estimation::LandmarkTracker* landmarks() const { return landmarks_.get(); }
+  int landmarks_used() const { return landmarks_used_; }
+  uint64_t landmark_deferrals() const { return landmark_deferrals_; }
   // Tentative points the end of the last teach run dropped from the map.
   uint64_t pruned_at_teach_end() const { return pruned_at_teach_end_; }
 
@@ -205,6 +211,8 @@ class Daemon {
   void predict(const rt::Deadline& deadline);
   void stereo(const rt::Deadline& deadline);
   void localize(const rt::Deadline& deadline);
+  void localize_stage(const rt::Deadline& deadline);  // localize, then fuse_landmarks
+  void fuse_landmarks(const rt::Deadline& deadline);
   void build_map(const rt::Deadline& deadline);
   void gaze(const rt::Deadline& deadline);
   void track_teach_run();  // a new teach run clears the map, its end prunes it
@@ -254,6 +262,12 @@ class Daemon {
   double fix_nis_ = 0.0;
   uint64_t fixes_ = 0;
   uint64_t fixes_applied_ = 0;
+  // Landmarks (issue 9 items 6-7, Moon et al.).
+  std::unique_ptr<estimation::LandmarkTracker> landmarks_;
+  int64_t next_landmarks_ns_ = 0;
+  int64_t landmark_cost_ns_ = 0;  // what the last runs took (the deferral test)
+  uint64_t landmark_deferrals_ = 0;
+  int landmarks_used_ = 0;
   estimation::ObjectMap map_;
   const estimation::ObjectMap& active_map() const {
     return plan_ != nullptr && is_autonomous(modes_.mode()) ? plan_->map() : map_;

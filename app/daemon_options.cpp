@@ -239,6 +239,64 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.black_box_records = static_cast<std::size_t>(std::ceil(
       c.get_double("blackbox.seconds") * 1e9 / static_cast<double>(o.executive.period_ns)));
   o.black_box_keep = static_cast<std::size_t>(c.get_int("blackbox.keep"));
+  o.landmarks = landmark_options(c);
+  o.repeat.reference_planes = o.landmarks.enabled;
+  o.repeat.planes = reference_plane_params(c);
+  return o;
+}
+
+estimation::LandmarkParams landmark_params(const config::Config& c) {
+  estimation::LandmarkParams p;
+  p.block_size = static_cast<int>(c.get_int("landmarks.dense_block_size"));
+  p.sample_step = static_cast<int>(c.get_int("landmarks.sample_step_px"));
+  p.min_plane_pixels = static_cast<int>(c.get_int("landmarks.min_plane_pixels"));
+  p.disparity_bias_px = c.get_double("landmarks.disparity_bias_px");
+  p.max_incidence_deg = c.get_double("landmarks.max_incidence_deg");
+  p.min_window_px = c.get_double("landmarks.min_window_px");
+  p.edge_run_px = static_cast<int>(c.get_int("landmarks.edge_run_px"));
+  p.edge_min_rows = static_cast<int>(c.get_int("landmarks.edge_min_rows"));
+  p.dense_tolerance_px = c.get_double("landmarks.dense_tolerance_px");
+  p.min_plane_fraction = c.get_double("landmarks.min_plane_fraction");
+  p.edge_margin_m = c.get_double("landmarks.edge_margin_m");
+  p.min_length_similarity = c.get_double("landmarks.min_length_similarity");
+  p.plane_gate_sigma = c.get_double("landmarks.plane_gate_sigma");
+  p.max_candidates = static_cast<int>(c.get_int("landmarks.max_candidates"));
+  p.capacity = static_cast<int>(c.get_int("landmarks.capacity"));
+  p.history = static_cast<int>(c.get_int("landmarks.history"));
+  p.gate_chi2 = c.get_double("landmarks.gate_chi2");
+  p.stop_distance_m = c.get_double("landmarks.stop_distance_m");
+  p.stop_gaze_deg = c.get_double("landmarks.stop_gaze_deg");
+  return p;
+}
+
+estimation::ReferencePlaneParams reference_plane_params(const config::Config& c) {
+  estimation::ReferencePlaneParams p;
+  p.inlier_band_m = c.get_double("landmarks.plane_inlier_band_m");
+  p.max_gap_m = c.get_double("landmarks.plane_max_gap_m");
+  p.min_points = static_cast<int>(c.get_int("landmarks.plane_min_points"));
+  p.min_width_m = c.get_double("landmarks.plane_min_width_m");
+  p.pca_radius_m = c.get_double("landmarks.plane_pca_radius_m");
+  p.max_candidates = static_cast<int>(c.get_int("landmarks.plane_max_candidates"));
+  p.max_planes = static_cast<int>(c.get_int("landmarks.max_planes"));
+  p.edge_clearance_m = c.get_double("landmarks.edge_clearance_m");
+  return p;
+}
+
+estimation::DenseDisparityParams landmark_dense_params(const config::Config& c) {
+  estimation::DenseDisparityParams p;
+  p.num_disparities = static_cast<int>(c.get_int("landmarks.dense_num_disparities"));
+  p.block_size = static_cast<int>(c.get_int("landmarks.dense_block_size"));
+  return p;
+}
+
+LandmarkOptions landmark_options(const config::Config& c) {
+  LandmarkOptions o;
+  o.enabled = c.get_bool("landmarks.enabled");
+  o.tracker.landmarks = landmark_params(c);
+  o.tracker.dense = landmark_dense_params(c);
+  o.tracker.fuse_gate_chi2 = c.get_double("landmarks.fuse_gate_chi2");
+  o.update_interval_s = c.get_double("landmarks.update_interval_s");
+  o.min_remaining_ns = ms_to_ns(c.get_double("landmarks.min_remaining_ms"));
   return o;
 }
 

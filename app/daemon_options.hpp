@@ -11,6 +11,9 @@
 #include "config/config.hpp"
 #include "drivers/gpio_backend.hpp"
 #include "drivers/stereo_camera_factory.hpp"
+#include "estimation/dense_disparity.hpp"
+#include "estimation/landmark_localizer.hpp"
+#include "estimation/landmarks.hpp"
 #include "estimation/motion_model.hpp"
 #include "estimation/object_map.hpp"
 #include "estimation/range_profile_localizer.hpp"
@@ -53,6 +56,15 @@ struct ReloadableOptions {
   double accel_m_s2 = 0.5;
 };
 
+// The landmarks.* keys (issue 9; Moon, Miura, Shirai): extraction, the store, and their use as
+// EKF measurements in the localize stage during REPEAT.
+struct LandmarkOptions {
+  bool enabled = false;  // landmarks.enabled
+  estimation::LandmarkTrackerParams tracker;
+  double update_interval_s = 0.2;  // landmarks.update_interval_s
+  int64_t min_remaining_ns = 0;    // landmarks.min_remaining_ms: defer when less is left
+};
+
 struct DaemonOptions {
   rt::ExecutiveOptions executive;
   rt::RtOptions rt;
@@ -73,6 +85,7 @@ struct DaemonOptions {
   LocalizationMethod localization = LocalizationMethod::kEkf;
   double localization_gate_chi2 = 16.27;
   RepeatOptions repeat;
+  LandmarkOptions landmarks;
   double cross_track_limit_m = 1.0;  // safety.cross_track_limit_m
   bool reset_when_due = true;        // region reset only when estimation::region_reset_due()
   estimation::ViewpointParams viewpoints;
@@ -86,6 +99,12 @@ struct DaemonOptions {
 };
 
 DaemonOptions daemon_options(const config::Config& config);
+
+// The landmarks.* keys onto the estimation structs (also for the landmark bench programs).
+estimation::LandmarkParams landmark_params(const config::Config& config);
+estimation::ReferencePlaneParams reference_plane_params(const config::Config& config);
+estimation::DenseDisparityParams landmark_dense_params(const config::Config& config);
+LandmarkOptions landmark_options(const config::Config& config);
 
 // camera.uri says to run without a camera ("none", or empty): no stereo, map or localization.
 bool camera_disabled(std::string_view camera_uri);

@@ -50,6 +50,7 @@ void RepeatPlan::build(const estimation::MapContents& contents, estimation::MapC
                        const estimation::StereoParams& stereo, const RepeatOptions& options) {
   if (contents.points.empty()) throw std::runtime_error("the map has no object points");
   estimation::restore(contents, map_, history_);
+  if (options.reference_planes) planes_ = estimation::fit_reference_planes(map_, options.planes);
   // The grid covers the map and the footprint along the taught path: behind the robot the
   // camera may never have looked (no points), and outside the grid counts as occupied.
   std::vector<Eigen::Vector2d> include;

@@ -7,11 +7,13 @@
 
 #include <cstddef>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "estimation/map_file.hpp"
 #include "estimation/object_map.hpp"
+#include "estimation/reference_planes.hpp"
 #include "estimation/stereo_params.hpp"
 #include "estimation/viewpoint_history.hpp"
 #include "planning/follower.hpp"
@@ -37,6 +39,10 @@ struct RepeatOptions {
   // Free space the planner may use: the teach run's lines of sight, and within this distance
   // of the taught path's footprint centre line. Everything else is unknown (occupied).
   double known_corridor_m = 2.0;
+  // Landmarks (issue 9): the taught map's reference planes are fitted with the plan (they
+  // allocate) when landmarks.enabled.
+  bool reference_planes = false;
+  estimation::ReferencePlaneParams planes;
 };
 
 class RepeatPlan {
@@ -63,6 +69,8 @@ class RepeatPlan {
   planning::PlannerWorker& planner() { return *worker_; }
   planning::GazeSelector& gaze() { return *gaze_; }
   const planning::ObservableAreas& areas() const { return *areas_; }
+  // The taught map's reference planes (Moon et al. sec. 3.1; empty unless asked for).
+  std::span<const estimation::ReferencePlane> reference_planes() const { return planes_; }
   // The taught path's last pose: where "repeat" goes when no goal is given.
   const Eigen::Vector3d& default_goal() const { return default_goal_; }
   // Why a goal cannot be driven to (outside the map's grid, or on an obstacle); empty when
@@ -87,6 +95,7 @@ class RepeatPlan {
   std::unique_ptr<planning::PlannerWorker> worker_;
   Eigen::Vector3d default_goal_ = Eigen::Vector3d::Zero();
   std::size_t points_in_swept_area_ = 0;
+  std::vector<estimation::ReferencePlane> planes_;
 };
 
 }  // namespace scooter::app

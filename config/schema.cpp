@@ -198,6 +198,11 @@ constexpr KeySpec kSchema[] = {
   integer("landmarks.plane_max_candidates", 400, 1, 1000000, "lines", kRestart, "Candidate lines tried when fitting the reference planes"),
   integer("landmarks.max_planes", 64, 1, 100000, "planes", kRestart, "Reference planes kept"),
   real("landmarks.edge_clearance_m", 0.3, 0.0, 10.0, "m", kRestart, "A boundary edge with other map points within this in front of its plane is a corner, not a boundary edge, from that side"),
+  // Landmarks in the loop (issue 9 items 6-7; app/daemon.cpp fuse_landmarks, estimation/landmark_localizer.hpp).
+  boolean("landmarks.enabled", false, kRestart, "REPEAT: extract stable landmarks on the taught map's reference planes and fuse every re-observed one as an EKF measurement (range from disparity, bearing from the image column) after the range-profile fix; off by default, see docs/results.md"),
+  real("landmarks.fuse_gate_chi2", 13.82, 0.1, 1000.0, "", kRestart, "A landmark measurement whose normalized innovation squared (2 dof) exceeds this is not fused (13.82 = 99.9 %)"),
+  real("landmarks.update_interval_s", 0.2, 0.0, 60.0, "s", kRestart, "Landmarks are processed on a fresh pair at most this often (each run costs a dense disparity and the vertical segments)"),
+  real("landmarks.min_remaining_ms", 0.0, 0.0, 1000.0, "ms", kRestart, "Landmark work is deferred to a later cycle when less than this, or less than its measured cost, is left of the localize stage's deadline"),
 
   real("head.pan_min_deg", -90.0, -180.0, 180.0, "deg", kRestart, "Right-most pan angle (+ = left)"),
   real("head.pan_max_deg", 90.0, -180.0, 180.0, "deg", kRestart, "Left-most pan angle (+ = left)"),

@@ -22,6 +22,7 @@ scooter_add_library(estimation
     map_file.cpp
     reference_planes.cpp
     landmarks.cpp
+    landmark_localizer.cpp
     attention.cpp
     visual_map.cpp
   DEPS

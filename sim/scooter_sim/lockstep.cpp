@@ -464,6 +464,21 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     repeat.localization = app::to_string(daemon_opts.localization);
     repeat.fixes = daemon.fixes();
     repeat.fixes_applied = daemon.fixes_applied();
+    if (const estimation::LandmarkTracker* lt = daemon.landmarks()) {
+      const estimation::LandmarkTrackerStats& st = lt->stats();
+      LandmarkRunResult lm;
+      lm.pairs = st.pairs;
+      lm.planes = st.planes;
+      lm.extracted = st.extracted;
+      lm.reobserved = st.reobserved;
+      lm.used = st.used;
+      lm.gated = st.gated;
+      lm.fixes = st.fixes;
+      lm.deferred = daemon.landmark_deferrals();
+      lm.stored = static_cast<uint64_t>(lt->store().size());
+      lm.nis_mean = st.used > 0 ? st.nis_sum / static_cast<double>(st.used) : 0.0;
+      result.landmarks = lm;
+    }
     for (const app::GazeRecord& g : daemon.gaze_records()) {
       result.gaze.push_back({static_cast<double>(g.time_ns) / kNsPerS, to_pose(g.viewpoint.mean),
                              g.pan_rad, g.log_det_u, g.log_det_u_forward, g.points_in_view,

@@ -121,6 +121,20 @@ struct StageTiming {
   uint64_t overruns = 0;
 };
 
+// The landmarks of the repeat run (issue 9; app::Daemon::fuse_landmarks), when enabled.
+struct LandmarkRunResult {
+  uint64_t pairs = 0;       // pairs with a reference plane in view that were processed
+  uint64_t planes = 0;      // of those, with the plane detected
+  uint64_t extracted = 0;   // stable landmarks extracted
+  uint64_t reobserved = 0;  // matched to a landmark stored from an earlier pair
+  uint64_t used = 0;        // measurements that corrected the pose
+  uint64_t gated = 0;       // beyond the NIS gate
+  uint64_t fixes = 0;       // pairs with at least one landmark measurement used
+  uint64_t deferred = 0;    // landmark runs deferred for lack of time
+  uint64_t stored = 0;      // landmarks in the store at the end
+  double nis_mean = 0.0;    // of the used measurements
+};
+
 struct LockstepResult {
   PhaseResult teach;
   PhaseResult repeat;
@@ -133,6 +147,7 @@ struct LockstepResult {
   double wall_time_s = 0.0;
   std::optional<drivers::RecordingCounts> recording;  // --record: what was written
   std::optional<RelocalizeResult> relocalize;         // --scenario relocalize
+  std::optional<LandmarkRunResult> landmarks;         // repeat with landmarks.enabled
 };
 
 // Progress for the console: phase, travelled distance, simulation time, speed-up.

@@ -145,6 +145,28 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   process["peak_rss_mb"] =
       measured ? Json(static_cast<double>(usage.ru_maxrss) / 1024.0) : Json(nullptr);
   report["process"] = process;
+  // Landmarks (issue 9): null where the run used none (landmarks.enabled false, no repeat).
+  // stops: the stop-and-go rules of sec. 5 are not built yet, so never applicable.
+  Json landmarks;
+  const LandmarkRunResult* lm = r.landmarks ? &*r.landmarks : nullptr;
+  const auto count = [&](uint64_t v) { return lm != nullptr ? Json(v) : Json(nullptr); };
+  landmarks["enabled"] = lm != nullptr;
+  landmarks["extracted"] = count(lm != nullptr ? lm->extracted : 0);
+  landmarks["used_per_fix_mean"] =
+      lm != nullptr && lm->fixes > 0
+          ? Json(static_cast<double>(lm->used) / static_cast<double>(lm->fixes))
+          : Json(nullptr);
+  landmarks["stops"] = Json(nullptr);
+  landmarks["pairs"] = count(lm != nullptr ? lm->pairs : 0);
+  landmarks["planes_detected"] = count(lm != nullptr ? lm->planes : 0);
+  landmarks["reobserved"] = count(lm != nullptr ? lm->reobserved : 0);
+  landmarks["used"] = count(lm != nullptr ? lm->used : 0);
+  landmarks["gated"] = count(lm != nullptr ? lm->gated : 0);
+  landmarks["fixes"] = count(lm != nullptr ? lm->fixes : 0);
+  landmarks["deferred"] = count(lm != nullptr ? lm->deferred : 0);
+  landmarks["stored"] = count(lm != nullptr ? lm->stored : 0);
+  landmarks["nis_mean"] = number_or_null(lm != nullptr && lm->used > 0, lm ? lm->nis_mean : 0.0);
+  report["landmarks"] = landmarks;
   report["relocalize"] = relocalize_section(r.relocalize ? &*r.relocalize : nullptr);
   return report;
 }

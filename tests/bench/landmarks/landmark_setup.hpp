@@ -1,4 +1,4 @@
-// Shared by the landmark bench programs: the landmarks.* keys onto the estimation structs, and
+// Shared by the landmark bench programs: the landmarks.* keys (mapped in app/daemon_options), and
 // a taught map of a simulator world built by the daemon's own stereo stage and map from pairs
 // rendered along the world's teach route at exact poses.
 #pragma once
@@ -21,48 +21,15 @@
 
 namespace scooter::bench {
 
+// The landmarks.* keys: app/daemon_options.hpp maps them, as for every other stage.
 inline estimation::LandmarkParams landmark_params(const config::Config& c) {
-  estimation::LandmarkParams p;
-  p.block_size = static_cast<int>(c.get_int("landmarks.dense_block_size"));
-  p.sample_step = static_cast<int>(c.get_int("landmarks.sample_step_px"));
-  p.min_plane_pixels = static_cast<int>(c.get_int("landmarks.min_plane_pixels"));
-  p.disparity_bias_px = c.get_double("landmarks.disparity_bias_px");
-  p.max_incidence_deg = c.get_double("landmarks.max_incidence_deg");
-  p.min_window_px = c.get_double("landmarks.min_window_px");
-  p.edge_run_px = static_cast<int>(c.get_int("landmarks.edge_run_px"));
-  p.edge_min_rows = static_cast<int>(c.get_int("landmarks.edge_min_rows"));
-  p.dense_tolerance_px = c.get_double("landmarks.dense_tolerance_px");
-  p.min_plane_fraction = c.get_double("landmarks.min_plane_fraction");
-  p.edge_margin_m = c.get_double("landmarks.edge_margin_m");
-  p.min_length_similarity = c.get_double("landmarks.min_length_similarity");
-  p.plane_gate_sigma = c.get_double("landmarks.plane_gate_sigma");
-  p.max_candidates = static_cast<int>(c.get_int("landmarks.max_candidates"));
-  p.capacity = static_cast<int>(c.get_int("landmarks.capacity"));
-  p.history = static_cast<int>(c.get_int("landmarks.history"));
-  p.gate_chi2 = c.get_double("landmarks.gate_chi2");
-  p.stop_distance_m = c.get_double("landmarks.stop_distance_m");
-  p.stop_gaze_deg = c.get_double("landmarks.stop_gaze_deg");
-  return p;
+  return app::landmark_params(c);
 }
-
 inline estimation::ReferencePlaneParams reference_plane_params(const config::Config& c) {
-  estimation::ReferencePlaneParams p;
-  p.inlier_band_m = c.get_double("landmarks.plane_inlier_band_m");
-  p.max_gap_m = c.get_double("landmarks.plane_max_gap_m");
-  p.min_points = static_cast<int>(c.get_int("landmarks.plane_min_points"));
-  p.min_width_m = c.get_double("landmarks.plane_min_width_m");
-  p.pca_radius_m = c.get_double("landmarks.plane_pca_radius_m");
-  p.max_candidates = static_cast<int>(c.get_int("landmarks.plane_max_candidates"));
-  p.max_planes = static_cast<int>(c.get_int("landmarks.max_planes"));
-  p.edge_clearance_m = c.get_double("landmarks.edge_clearance_m");
-  return p;
+  return app::reference_plane_params(c);
 }
-
 inline estimation::DenseDisparityParams dense_params(const config::Config& c) {
-  estimation::DenseDisparityParams p;
-  p.num_disparities = static_cast<int>(c.get_int("landmarks.dense_num_disparities"));
-  p.block_size = static_cast<int>(c.get_int("landmarks.dense_block_size"));
-  return p;
+  return app::landmark_dense_params(c);
 }
 
 // Teach poses every `step` metres along the route, heading along the leg.

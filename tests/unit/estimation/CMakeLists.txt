@@ -47,8 +47,13 @@ add_dependencies(vertical_segments_tool_test scooter-vision)
 
 # Landmarks on reference planes (issue 9; Moon, Miura, Shirai sec. 2.3-4.2).
 scooter_add_gtest(estimation_landmarks_test SOURCES landmarks_test.cpp LIBS scooter::estimation)
+scooter_add_gtest(estimation_landmark_localizer_test SOURCES landmark_localizer_test.cpp
+                  LIBS scooter::estimation)
 if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(estimation_landmarks_alloc_test SOURCES landmarks_alloc_test.cpp
+                    LIBS scooter::estimation scooter_alloc_guard)
+  scooter_add_gtest(estimation_landmark_localizer_alloc_test
+                    SOURCES landmark_localizer_alloc_test.cpp
                     LIBS scooter::estimation scooter_alloc_guard)
 endif()
 

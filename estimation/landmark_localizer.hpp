@@ -1,0 +1,112 @@
+// Localization with the stable landmarks of Moon, Miura, Shirai (issue 9 item 6): each landmark
+// re-observed in a later pair is an EKF measurement of the robot state, range from disparity
+// and bearing from the image column (the head-frame point p_f of Eq. 12-13 in polar form, with
+// its covariance), against the stored world position (Eq. 14-15, fused over its observations),
+// gated by its Mahalanobis distance. The tracker runs the whole chain on one pair — dense
+// disparity, vertical segments, reference plane, boundary edges, extraction, association,
+// fusion, the store — allocation-free after construction (cv::StereoBM aside: OpenCV's).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <opencv2/core/mat.hpp>
+#include <span>
+
+#include "estimation/dense_disparity.hpp"
+#include "estimation/landmarks.hpp"
+#include "estimation/motion_model.hpp"
+#include "estimation/reference_planes.hpp"
+#include "estimation/stereo_params.hpp"
+#include "estimation/vertical_segments.hpp"
+
+namespace scooter::estimation {
+
+// --- The measurement, with its Jacobians (tested against numerical differentiation) -------
+
+// z = [range, bearing] of a head-frame point p = (forward, left): r = |p|, beta = atan2(l, f).
+Eigen::Vector2d range_bearing(const Eigen::Vector2d& head);
+Eigen::Matrix2d range_bearing_jacobian(const Eigen::Vector2d& head);
+// d world_to_head / dx (2x4) and / dm (2x2).
+Eigen::Matrix<double, 2, 4> world_to_head_state_jacobian(const MotionState& x,
+                                                         const Eigen::Vector2d& m,
+                                                         const Eigen::Vector2d& head_offset_m);
+Eigen::Matrix2d world_to_head_map_jacobian(const MotionState& x);
+// h(x, m) = range_bearing(world_to_head(x, m)) and its Jacobians.
+Eigen::Vector2d predict_range_bearing(const MotionState& x, const Eigen::Vector2d& m,
+                                      const Eigen::Vector2d& head_offset_m);
+Eigen::Matrix<double, 2, 4> range_bearing_state_jacobian(const MotionState& x,
+                                                         const Eigen::Vector2d& m,
+                                                         const Eigen::Vector2d& head_offset_m);
+Eigen::Matrix2d range_bearing_map_jacobian(const MotionState& x, const Eigen::Vector2d& m,
+                                           const Eigen::Vector2d& head_offset_m);
+
+struct LandmarkEkfUpdate {
+  bool applied = false;
+  bool gated = false;  // the innovation was beyond the gate (state untouched)
+  double nis = 0.0;    // normalized innovation squared (2 dof)
+};
+
+// One EKF measurement update of `state` (mean and 4x4 covariance, Joseph form): the landmark
+// at world m ~ (m, m_cov) observed at head-frame p ~ (p, p_cov). Not applied (state untouched)
+// when the NIS exceeds gate_chi2 or anything is not finite / not positive definite.
+LandmarkEkfUpdate apply_landmark_ekf(RobotState& state, const Eigen::Vector2d& m,
+                                     const Eigen::Matrix2d& m_cov, const Eigen::Vector2d& p,
+                                     const Eigen::Matrix2d& p_cov,
+                                     const Eigen::Vector2d& head_offset_m, double gate_chi2);
+
+// --- The tracker: one pair through the whole chain ----------------------------------------
+
+struct LandmarkTrackerParams {
+  LandmarkParams landmarks;
+  DenseDisparityParams dense;
+  double fuse_gate_chi2 = 13.82;  // NIS gate of a landmark measurement (2 dof, 99.9 %)
+  int max_planes_tried = 3;       // best-ranked reference planes tried per pair
+
+  // Throws std::invalid_argument naming the field, its value and the expected range.
+  void validate() const;
+};
+
+struct LandmarkTrackerStats {
+  uint64_t pairs = 0;       // pairs processed
+  uint64_t planes = 0;      // of those, with a reference plane detected
+  uint64_t extracted = 0;   // stable landmarks extracted (all pairs)
+  uint64_t reobserved = 0;  // of those, matched to a landmark stored from an earlier pair
+  uint64_t used = 0;        // measurements that corrected the state
+  uint64_t gated = 0;       // measurements beyond the NIS gate
+  uint64_t fixes = 0;       // pairs in which at least one landmark corrected the state
+  double nis_sum = 0.0;     // over the used measurements
+};
+
+class LandmarkTracker {
+ public:
+  // Preallocates everything. Throws std::invalid_argument on bad params.
+  LandmarkTracker(const StereoParams& stereo, const VerticalSegmentParams& segments,
+                  const LandmarkTrackerParams& params);
+
+  // A new run: the store and the statistics are cleared. No allocation.
+  void reset();
+
+  // One rectified grey pair seen at pan_rad: the stable landmarks of the best reference plane
+  // in view; each one stored from an earlier pair corrects `state` (EKF), then all go into
+  // the store. Returns how many corrected the state. Never throws; no allocation.
+  int update(const cv::Mat& left, const cv::Mat& right, double pan_rad, int64_t timestamp_ns,
+             std::span<const ReferencePlane> planes, RobotState& state);
+
+  const LandmarkTrackerStats& stats() const { return stats_; }
+  const LandmarkMap& store() const { return store_; }
+  const LandmarkExtractor& extractor() const { return extractor_; }
+  // The reference plane of the last pair's landmarks (-1: none).
+  int last_plane() const { return last_plane_; }
+
+ private:
+  StereoParams stereo_;
+  LandmarkTrackerParams params_;
+  DenseDisparity dense_;
+  VerticalSegmentStereo segments_;
+  LandmarkExtractor extractor_;
+  LandmarkMap store_;
+  LandmarkTrackerStats stats_;
+  int last_plane_ = -1;
+};
+
+}  // namespace scooter::estimation

@@ -1,0 +1,89 @@
+// The landmark tracker on a rendered partition (issue 9 item 6): landmarks stored from one pair
+// correct a pose estimate that is off when the pair is seen again, and after construction and
+// the first pair the whole chain (segments, plane, edges, extraction, association, EKF, store)
+// does not allocate. The one exception is cv::StereoBM (OpenCV 4.6 takes a few small scratch
+// buffers per call inside its SAD kernel): the tracker allocates exactly what StereoBM alone
+// does on the same pair, and nothing of its own.
+#include <gtest/gtest.h>
+
+#include "estimation/landmark_localizer.hpp"
+#include "tests/support/alloc_guard.hpp"
+#include "tests/unit/estimation/stereo_scene.hpp"
+
+namespace scooter::estimation {
+namespace {
+
+TEST(LandmarkTracker, ReObservedLandmarksCorrectThePoseWithoutAllocating) {
+  StereoParams stereo;
+  stereo.camera.width = 320;
+  stereo.camera.height = 240;
+  stereo.camera.focal_px = 250.0;
+  stereo.camera.cx_px = 159.5;
+  stereo.camera.cy_px = 119.5;
+  stereo.camera.baseline_m = 0.24;
+  stereo.max_disparity_px = 47;
+  testing::Scene scene;
+  scene.planes.push_back(testing::vertical_wall(-0.7, 3.0, 0.5, 3.0, 1.0, 1.8, 21));
+  scene.planes.push_back(testing::vertical_wall(-4.0, 6.0, 4.0, 6.0, 1.0, 2.4, 22));
+  scene.planes.push_back(testing::floor_plane(1.0, 23));
+  for (auto& p : scene.planes) p.scale_m = 0.06, p.contrast = 0.6;
+  const testing::RenderedPair pair = testing::render(scene, stereo.camera);
+  std::vector<ReferencePlane> planes(1);
+  planes[0].m1.position = {3.0, 0.7};
+  planes[0].m2.position = {3.0, -0.5};
+  planes[0].m1.covariance = planes[0].m2.covariance = 1e-4 * Eigen::Matrix2d::Identity();
+  planes[0].normal = {1.0, 0.0};
+  LandmarkTrackerParams params;
+  params.landmarks.min_plane_pixels = 100;
+  params.landmarks.edge_min_rows = 15;
+  params.dense = DenseDisparityParams{48, 15, 10, 10};
+  LandmarkTracker tracker(stereo, VerticalSegmentParams{}, params);
+
+  // Pair 1 at the true pose (the origin): landmarks stored, nothing to re-observe yet.
+  RobotState state;
+  state.covariance = Eigen::Vector4d(1e-4, 1e-4, 1e-5, 1e-6).asDiagonal();
+  EXPECT_EQ(tracker.update(pair.left, pair.right, 0.0, 1, planes, state), 0);
+  ASSERT_GT(tracker.stats().extracted, 0u);
+  ASSERT_GT(tracker.store().size(), 0);
+  EXPECT_EQ(tracker.last_plane(), 0);
+  EXPECT_NEAR(state.mean.norm(), 0.0, 1e-12);  // no measurement from its own pair
+
+  // The same view again, the estimate 6 cm off to the side: the re-observed landmarks pull
+  // it back, and this costs no allocation.
+  DenseDisparity peer(params.dense, 320, 240);
+  peer.compute(pair.left, pair.right);
+  uint64_t per_stereo_bm = 0;
+  {
+    const scooter::test::AllocationScope scope;
+    peer.compute(pair.left, pair.right);
+    per_stereo_bm = scope.count();
+  }
+  const double off = 0.06;
+  int used = 0;
+  {
+    const scooter::test::AllocationScope scope;
+    for (int i = 0; i < 2; ++i) {
+      state.mean = MotionState(0.0, off, 0.0, 0.0);
+      state.covariance = Eigen::Vector4d(4e-3, 4e-3, 1e-5, 1e-6).asDiagonal();
+      used = tracker.update(pair.left, pair.right, 0.0, 2 + i, planes, state);
+    }
+    {
+      scooter::test::ExpectNoAllocations guard("landmark tracker update without planes");
+      EXPECT_EQ(tracker.update(pair.left, pair.right, 0.0, 9, {}, state), 0);
+    }
+    EXPECT_EQ(scope.count(), 2 * per_stereo_bm) << "StereoBM alone: " << per_stereo_bm;
+  }
+  EXPECT_GT(used, 0);
+  EXPECT_LT(std::abs(state.mean(1)), 0.5 * off) << state.mean.transpose();
+  EXPECT_LT(state.covariance(1, 1), 4e-3);
+  const LandmarkTrackerStats& st = tracker.stats();
+  EXPECT_GE(st.reobserved, st.used);
+  EXPECT_GT(st.fixes, 0u);
+  EXPECT_LE(st.fixes, 2u);
+  tracker.reset();
+  EXPECT_EQ(tracker.store().size(), 0);
+  EXPECT_EQ(tracker.stats().extracted, 0u);
+}
+
+}  // namespace
+}  // namespace scooter::estimation
