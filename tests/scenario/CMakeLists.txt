@@ -14,3 +14,6 @@ scooter_add_gtest(scenario_relocalize_test SOURCES relocalize_scenario_test.cpp
 # The stereo stage on shipped worlds against their true surfaces (issue 5's accuracy bars).
 scooter_add_gtest(scenario_stereo_worlds_test SOURCES stereo_worlds_scenario_test.cpp
                   LIBS scooter::sim_runner LABELS scenario TIMEOUT 300)
+# Landmarks in the loop (issue 9 items 6-7): the changed scene's bar, the report section.
+scooter_add_gtest(scenario_landmark_test SOURCES landmark_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 600)

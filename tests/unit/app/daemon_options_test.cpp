@@ -91,6 +91,28 @@ TEST(DaemonOptions, TheSegmentKeysReachTheVerticalSegmentParameters) {
   EXPECT_NO_THROW(o.segments.validate());
 }
 
+// Issue 9: the landmarks.* keys reach the tracker, the reference planes of the repeat plan and
+// the loop's schedule; landmarks are off unless asked for.
+TEST(DaemonOptions, TheLandmarkKeysReachTheTrackerAndTheRepeatPlan) {
+  const DaemonOptions off = daemon_options(with({}));
+  EXPECT_FALSE(off.landmarks.enabled);
+  EXPECT_FALSE(off.repeat.reference_planes);
+  const DaemonOptions o = daemon_options(
+      with({"landmarks.enabled=true", "landmarks.fuse_gate_chi2=20", "landmarks.capacity=64",
+            "landmarks.dense_block_size=21", "landmarks.update_interval_s=0.5",
+            "landmarks.min_remaining_ms=2.5", "landmarks.plane_min_points=30"}));
+  EXPECT_TRUE(o.landmarks.enabled);
+  EXPECT_TRUE(o.repeat.reference_planes);
+  EXPECT_DOUBLE_EQ(o.landmarks.tracker.fuse_gate_chi2, 20.0);
+  EXPECT_EQ(o.landmarks.tracker.landmarks.capacity, 64);
+  EXPECT_EQ(o.landmarks.tracker.landmarks.block_size, 21);
+  EXPECT_EQ(o.landmarks.tracker.dense.block_size, 21);  // one StereoBM for both
+  EXPECT_DOUBLE_EQ(o.landmarks.update_interval_s, 0.5);
+  EXPECT_EQ(o.landmarks.min_remaining_ns, 2'500'000);
+  EXPECT_EQ(o.repeat.planes.min_points, 30);
+  EXPECT_NO_THROW(o.landmarks.tracker.validate());
+}
+
 // Issue 8's memory budget: the viewpoint history's id store follows the map's capacity.
 TEST(DaemonOptions, TheHistoryIdStoreIsSizedFromTheMapCapacity) {
   const DaemonOptions defaults = daemon_options(with({}));

@@ -63,7 +63,8 @@ std::string replace(std::string text, const std::string& from, const std::string
 }
 
 TEST(WorldFile, EveryShippedWorldLoads) {
-  for (const char* name : {"lab", "corridor", "partition", "exploration_room"}) {
+  for (const char* name :
+       {"lab", "corridor", "partition", "partition_changed", "exploration_room"}) {
     SCOPED_TRACE(name);
     const World w = load_world(source_dir() + "/sim/worlds/" + name + ".toml");
     EXPECT_EQ(w.name, name);

@@ -1,0 +1,97 @@
+// Landmarks in the loop (issue 9 items 6-7): teach on the paper's changed scene
+// (sim/worlds/partition_changed.toml: repeat light 0.5, the white board moved), then repeat with
+// landmarks.enabled; and the report's landmarks section, null where a run used none.
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "config/loader.hpp"
+#include "sim/scooter_sim/lockstep.hpp"
+#include "sim/scooter_sim/report.hpp"
+#include "sim/world.hpp"
+
+namespace scooter::sim {
+namespace {
+
+std::string source_dir() {
+  const char* dir = std::getenv("SCOOTER_SOURCE_DIR");
+  return dir != nullptr ? dir : ".";
+}
+
+TEST(LandmarkScenario, TheChangedSceneIsRepeatedWithLandmarksWithinTheBar) {
+  config::ConfigSources sources;
+  sources.file = source_dir() + "/config/sim.toml";
+  sources.overrides = {"landmarks.enabled=true"};
+  const config::Config config = config::load_config(sources);
+  const World world = load_world(source_dir() + "/sim/worlds/partition_changed.toml");
+  LockstepOptions options;
+  options.scenario = Scenario::kTeachRepeat;
+  options.seed = 1;
+  const LockstepResult r = run_lockstep(world, config, options, nullptr);
+  const PhaseResult& rp = r.repeat;
+  ASSERT_TRUE(rp.ran);
+  EXPECT_TRUE(rp.faults.empty()) << rp.faults.front();
+  ASSERT_TRUE(r.landmarks.has_value());
+  const LandmarkRunResult& lm = *r.landmarks;
+  // Landmarks were extracted on the reference planes in the dimmer light and re-observed ones
+  // corrected the pose; the gate kept most of them.
+  EXPECT_GT(lm.extracted, 20u);
+  EXPECT_GT(lm.used, 10u);
+  EXPECT_GT(lm.fixes, 3u);
+  EXPECT_GE(lm.reobserved, lm.used + lm.gated);
+  EXPECT_EQ(lm.deferred, 0u);  // the virtual clock leaves the localize stage its budget
+  // Issue 9's bar for the changed scene.
+  EXPECT_TRUE(rp.reached_goal);
+  EXPECT_LE(rp.loc_error_mean_m, 0.05);
+
+  const nlohmann::ordered_json report = make_report(world, options, r);
+  const auto& section = report.at("landmarks");
+  EXPECT_EQ(section.at("enabled"), true);
+  EXPECT_EQ(section.at("extracted").get<uint64_t>(), lm.extracted);
+  EXPECT_NEAR(section.at("used_per_fix_mean").get<double>(),
+              static_cast<double>(lm.used) / static_cast<double>(lm.fixes), 1e-12);
+  EXPECT_TRUE(section.at("stops").is_null());  // the stop rules of sec. 5 are not built
+}
+
+// The dense disparity cannot stop half-way, so landmark work starts only when the localize
+// stage's deadline leaves room for it: asked for more than the stage's whole budget, it is
+// deferred on every pair, and the run goes on without it (the other stages keep their time).
+TEST(LandmarkScenario, LandmarkWorkIsDeferredWhenTheStageHasNoTimeLeft) {
+  config::ConfigSources sources;
+  sources.file = source_dir() + "/config/sim.toml";
+  sources.overrides = {"landmarks.enabled=true", "stages.localize_ms=5",
+                       "landmarks.min_remaining_ms=6"};
+  const config::Config config = config::load_config(sources);
+  const World world = load_world(source_dir() + "/sim/worlds/partition.toml");
+  LockstepOptions options;
+  options.scenario = Scenario::kTeachRepeat;
+  const LockstepResult r = run_lockstep(world, config, options, nullptr);
+  ASSERT_TRUE(r.repeat.ran);
+  EXPECT_TRUE(r.repeat.reached_goal);
+  ASSERT_TRUE(r.landmarks.has_value());
+  EXPECT_GT(r.landmarks->deferred, 20u);
+  EXPECT_EQ(r.landmarks->pairs, 0u);
+  EXPECT_EQ(r.landmarks->used, 0u);
+  EXPECT_GT(r.repeat.fixes, 50u);  // the range-profile fixes went on
+}
+
+TEST(LandmarkScenario, ARunWithoutLandmarksReportsTheirKeysAsNull) {
+  const World world = load_world(source_dir() + "/sim/worlds/partition.toml");
+  const nlohmann::ordered_json report = make_report(world, LockstepOptions{}, LockstepResult{});
+  const auto& section = report.at("landmarks");
+  EXPECT_EQ(section.at("enabled"), false);
+  for (const char* key : {"extracted", "used_per_fix_mean", "stops", "used", "fixes"}) {
+    ASSERT_TRUE(section.contains(key)) << key;
+    EXPECT_TRUE(section.at(key).is_null()) << key;
+  }
+  // Enabled, but no pair had a re-observed landmark: the mean per fix does not apply.
+  LockstepResult r;
+  r.landmarks = LandmarkRunResult{};
+  r.landmarks->extracted = 7;
+  const nlohmann::ordered_json some = make_report(world, LockstepOptions{}, r);
+  EXPECT_EQ(some.at("landmarks").at("extracted").get<uint64_t>(), 7u);
+  EXPECT_TRUE(some.at("landmarks").at("used_per_fix_mean").is_null());
+}
+
+}  // namespace
+}  // namespace scooter::sim
