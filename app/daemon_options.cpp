@@ -295,6 +295,7 @@ LandmarkOptions landmark_options(const config::Config& c) {
   o.tracker.landmarks = landmark_params(c);
   o.tracker.dense = landmark_dense_params(c);
   o.tracker.fuse_gate_chi2 = c.get_double("landmarks.fuse_gate_chi2");
+  o.tracker.max_fused_per_pair = static_cast<int>(c.get_int("landmarks.max_fused_per_pair"));
   o.update_interval_s = c.get_double("landmarks.update_interval_s");
   o.min_remaining_ns = ms_to_ns(c.get_double("landmarks.min_remaining_ms"));
   return o;

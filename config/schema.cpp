@@ -201,6 +201,7 @@ constexpr KeySpec kSchema[] = {
   // Landmarks in the loop (issue 9 items 6-7; app/daemon.cpp fuse_landmarks, estimation/landmark_localizer.hpp).
   boolean("landmarks.enabled", false, kRestart, "REPEAT: extract stable landmarks on the taught map's reference planes and fuse every re-observed one as an EKF measurement (range from disparity, bearing from the image column) after the range-profile fix; off by default, see docs/results.md"),
   real("landmarks.fuse_gate_chi2", 13.82, 0.1, 1000.0, "", kRestart, "A landmark measurement whose normalized innovation squared (2 dof) exceeds this is not fused (13.82 = 99.9 %)"),
+  integer("landmarks.max_fused_per_pair", 5, 1, 10000, "landmarks", kRestart, "Landmark measurements fused per pair: one pair's landmarks share its boundary edge and the map's edges (Eq. 14), errors that independent EKF updates would count once per landmark"),
   real("landmarks.update_interval_s", 0.2, 0.0, 60.0, "s", kRestart, "Landmarks are processed on a fresh pair at most this often (each run costs a dense disparity and the vertical segments)"),
   real("landmarks.min_remaining_ms", 0.0, 0.0, 1000.0, "ms", kRestart, "Landmark work is deferred to a later cycle when less than this, or less than its measured cost, is left of the localize stage's deadline"),
 

@@ -133,6 +133,8 @@ void LandmarkTrackerParams::validate() const {
     fail("fuse_gate_chi2", fuse_gate_chi2, "(0, 1000]");
   if (max_planes_tried < 1 || max_planes_tried > 8)
     fail("max_planes_tried", max_planes_tried, "1..8");
+  if (max_fused_per_pair < 1 || max_fused_per_pair > 10000)
+    fail("max_fused_per_pair", max_fused_per_pair, "1..10000");
   if (dense.block_size != landmarks.block_size)
     fail("dense.block_size", dense.block_size, "the landmarks' block_size (the same StereoBM)");
 }
@@ -178,6 +180,7 @@ int LandmarkTracker::update(const cv::Mat& left, const cv::Mat& right, double pa
   stats_.extracted += static_cast<uint64_t>(n);
   int used = 0;
   for (const ExtractedLandmark& lm : extractor_.landmarks()) {
+    if (used >= params_.max_fused_per_pair) break;
     // Association in the world, where Eq. (14) puts a landmark through the observed boundary
     // edge without the robot pose: the nearest landmark of the same plane stored from an
     // earlier pair within the store's gate.

@@ -61,6 +61,9 @@ struct LandmarkTrackerParams {
   DenseDisparityParams dense;
   double fuse_gate_chi2 = 13.82;  // NIS gate of a landmark measurement (2 dof, 99.9 %)
   int max_planes_tried = 3;       // best-ranked reference planes tried per pair
+  // Measurements fused per pair: the landmarks of one pair share its boundary edge p_b and the
+  // map's edges (Eq. 14), errors the EKF's independent updates would count once per landmark.
+  int max_fused_per_pair = 5;
 
   // Throws std::invalid_argument naming the field, its value and the expected range.
   void validate() const;

@@ -74,6 +74,7 @@ TEST(LandmarkTracker, ReObservedLandmarksCorrectThePoseWithoutAllocating) {
     EXPECT_EQ(scope.count(), 2 * per_stereo_bm) << "StereoBM alone: " << per_stereo_bm;
   }
   EXPECT_GT(used, 0);
+  EXPECT_LE(used, params.max_fused_per_pair);
   EXPECT_LT(std::abs(state.mean(1)), 0.5 * off) << state.mean.transpose();
   EXPECT_LT(state.covariance(1, 1), 4e-3);
   const LandmarkTrackerStats& st = tracker.stats();

@@ -131,6 +131,9 @@ TEST(LandmarkTrackerParamsValidation, NamesTheBadFieldAndTheExpectedRange) {
   p.max_planes_tried = 9;
   EXPECT_NE(error_of(p).find("max_planes_tried = 9: expected 1..8"), std::string::npos);
   p = LandmarkTrackerParams{};
+  p.max_fused_per_pair = 0;
+  EXPECT_NE(error_of(p).find("max_fused_per_pair = 0: expected 1..10000"), std::string::npos);
+  p = LandmarkTrackerParams{};
   p.dense.block_size = 21;
   EXPECT_NE(error_of(p).find("dense.block_size = 21"), std::string::npos);
   p = LandmarkTrackerParams{};
