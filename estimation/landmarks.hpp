@@ -5,7 +5,7 @@
 // into stable landmarks (sec. 3.3-3.4, Eq. 11), each constrained to its plane by a Kalman
 // update (Eq. 12-13) and placed in the world through the boundary edge (Eq. 14-15), and a
 // bounded store of landmarks with their observation history. Allocation-free after
-// construction; the localize stage calls it (items 6-7 come later).
+// construction; the localize stage runs it through LandmarkTracker (landmark_localizer.hpp).
 //
 // Frames. World W; robot state x = [x y theta phi] (front wheel, heading, pan; MotionState).
 // Head frame: origin at the stereo centre on the pan axis, x forward, y left, turned by
