@@ -2,7 +2,8 @@
 # (edge-point matching, object points, range profile, dense disparity, vertical segments,
 # calibration and rectification), motion model, object map, viewpoint history, range-profile
 # localization, map file format, reference planes and landmarks (Moon et al., issue 9); the
-# appearance-based visual map (attention operator, tracked landmarks, pose without a prior).
+# appearance-based visual map (attention operator, tracked landmarks, pose without a prior) and
+# its interpolated form with the pose EKF (Sim and Dudek 003).
 scooter_add_library(estimation
   SOURCES
     stereo_params.cpp
@@ -24,6 +25,7 @@ scooter_add_library(estimation
     landmarks.cpp
     attention.cpp
     visual_map.cpp
+    visual_map_filter.cpp
   DEPS
     scooter::rt Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
 

@@ -55,3 +55,10 @@ endif()
 # The appearance-based visual map (issue 10): attention operator, encoding, tracking, pose.
 scooter_add_gtest(estimation_visual_map_test SOURCES visual_map_test.cpp
                   LIBS scooter::estimation)
+# Its interpolated form and the pose EKF (issue 10 item 5; Sim and Dudek 003 III-IV).
+scooter_add_gtest(estimation_visual_map_filter_test SOURCES visual_map_filter_test.cpp
+                  LIBS scooter::estimation)
+if(NOT SCOOTER_SANITIZE)
+  scooter_add_gtest(estimation_visual_map_filter_alloc_test SOURCES visual_map_filter_alloc_test.cpp
+                    LIBS scooter::estimation scooter_alloc_guard)
+endif()
