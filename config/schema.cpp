@@ -236,6 +236,17 @@ constexpr KeySpec kSchema[] = {
   real("visual_map.convergence_m", 1e-5, 1e-12, 1.0, "m", kRestart, "The reconstruction of c has converged when it moves less than this"),
   real("visual_map.outlier_scale", 2.0, 0.1, 100.0, "sigma", kRestart, "Size of the median estimate's ellipse within which estimates are kept for merging (sec. VI)"),
   real("visual_map.min_sigma_m", 0.02, 1e-6, 10.0, "m", kRestart, "Floor of the standard deviation of a tracked landmark's cross-validation error model"),
+  // The interpolated visual map and its pose EKF (issue 10 item 5; Sim and Dudek 2003 III-IV).
+  real("visual_map.filter_search_radius_px", 60.0, 1.0, 2000.0, "px", kRestart, "The EKF matches a landmark only to candidates this near its predicted image position"),
+  integer("visual_map.filter_min_observations", 6, 3, 100000, "images", kRestart, "A landmark of the interpolated map takes part in the EKF once it has this many observations (and a Delaunay face)"),
+  real("visual_map.filter_max_extrapolation_m", 0.3, 0.0, 100.0, "m", kRestart, "Farthest from a landmark's triangulated observation positions that its image position is extrapolated (the nearest face's plane)"),
+  real("visual_map.filter_min_sigma_px", 1.0, 0.01, 100.0, "px", kRestart, "Floor of each axis of a landmark's cross-validation covariance R (2003 Eq. 2)"),
+  real("visual_map.filter_gate_base", 3.0, 0.1, 100.0, "sigma", kRestart, "g_base of the adaptive gate g = max(g_base, mean + 2 sigma) of the innovations' Mahalanobis distances (2003 Eq. 3-4)"),
+  real("visual_map.filter_new_image_distance_m", 0.15, 0.001, 100.0, "m", kRestart, "An image is added to the visual map only when no map image was taken this near (2003 IV-B, V)"),
+  real("visual_map.filter_merge_distance_m", 0.01, 0.001, 10.0, "m", kRestart, "Observations of one landmark nearer than this are averaged into one vertex of its triangulation"),
+  integer("visual_map.filter_max_landmarks", 1500, 1, 1000000, "", kRestart, "Most landmarks of the interpolated map (the EKF's buffers are this size)"),
+  integer("visual_map.filter_prune_after_images", 10, 1, 1000000, "images", kRestart, "A landmark with fewer than filter_min_observations observations that no map image matched for this long is dropped"),
+  real("visual_map.filter_map_heading_deg", 0.0, -180.0, 180.0, "deg", kRestart, "World heading of the camera in every image of the interpolated map (the pan head turns to it)"),
 
   real("safety.odometry_stale_ms", 50.0, 1.0, 10000.0, "ms", kHup, "No valid ODOMETRY for this long is a fault"),
   real("safety.head_stale_ms", 100.0, 1.0, 10000.0, "ms", kHup, "No valid HEAD_STATE for this long is a fault"),

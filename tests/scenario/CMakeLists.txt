@@ -14,3 +14,6 @@ scooter_add_gtest(scenario_relocalize_test SOURCES relocalize_scenario_test.cpp
 # The stereo stage on shipped worlds against their true surfaces (issue 5's accuracy bars).
 scooter_add_gtest(scenario_stereo_worlds_test SOURCES stereo_worlds_scenario_test.cpp
                   LIBS scooter::sim_runner LABELS scenario TIMEOUT 300)
+# The visual-map EKF along a path through a trained square (issue 10 item 5).
+scooter_add_gtest(scenario_visual_map_filter_test SOURCES visual_map_filter_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 600)
