@@ -4,7 +4,8 @@
 // the 001 method (VisualMap::localize) of the same images, against the localize budget (5 ms).
 // With --seeds A-B it first runs the lawn-mower path of visual_map_filter_run.hpp for each seed
 // and prints the filter-vs-odometry table of docs/results.md (--noise-scale=K multiplies the
-// paper's odometry noise). One thread; the timing summary is
+// paper's odometry noise, --spacing=M sets the training grid's spacing: at 0.4 m the map update
+// adds the path's images where no grid image is near). One thread; the timing summary is
 // thread CPU time, median of runs.
 #include <benchmark/benchmark.h>
 
@@ -19,6 +20,7 @@
 
 #include "app/daemon_options.hpp"
 #include "config/loader.hpp"
+#include "estimation/attention.hpp"
 #include "estimation/visual_map.hpp"
 #include "estimation/visual_map_filter.hpp"
 #include "rt/clock.hpp"
@@ -52,7 +54,7 @@ double median_ms(int runs, F&& f) {
 }
 
 void accuracy_table(const sim::World& world, const scooter::config::Config& config, int first,
-                    int last, double noise_scale) {
+                    int last, double noise_scale, double spacing_m) {
   std::printf(
       "| seed | steps | path m | usable landmarks | filter mean | max | final | odometry mean | "
       "max | final | heading filter / odometry | fused per update | within 3 sigma | images "
@@ -63,6 +65,7 @@ void accuracy_table(const sim::World& world, const scooter::config::Config& conf
     opt.seed = static_cast<uint64_t>(seed);
     opt.translation_noise *= noise_scale;
     opt.rotation_noise *= noise_scale;
+    opt.spacing_m = spacing_m;
     const sim::FilterPathResult r = sim::run_filter_path(world, config, opt);
     std::printf(
         "| %d | %zu | %.1f | %d | %.3f m | %.3f m | %.3f m | %.3f m | %.3f m | %.3f m | %.2f / "
@@ -86,12 +89,20 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);
   int first = 0, last = -1;
   double noise_scale = 1.0;
+  double spacing_m = 0.2;
   std::vector<char*> rest;
   for (int i = 0; i < argc; ++i) {
     if (std::strncmp(argv[i], "--seeds=", 8) == 0) {
       if (std::sscanf(argv[i] + 8, "%d-%d", &first, &last) != 2 || first < 1 || last < first) {
         std::fprintf(stderr, "visual_map_filter_bench: --seeds=%s, expected A-B (1 <= A <= B)\n",
                      argv[i] + 8);
+        return 2;
+      }
+    } else if (std::strncmp(argv[i], "--spacing=", 10) == 0) {
+      spacing_m = std::atof(argv[i] + 10);
+      if (!(spacing_m >= 0.05 && spacing_m <= 2.0)) {
+        std::fprintf(stderr, "visual_map_filter_bench: --spacing=%s, expected 0.05..2 m\n",
+                     argv[i] + 10);
         return 2;
       }
     } else if (std::strncmp(argv[i], "--noise-scale=", 14) == 0) {
@@ -110,7 +121,7 @@ int main(int argc, char** argv) {
   const scooter::config::Config config =
       scooter::config::load_config(SCOOTER_SOURCE_DIR "/config/sim.toml");
   const sim::World world = sim::load_world(SCOOTER_SOURCE_DIR "/sim/worlds/lab.toml");
-  if (last >= first) accuracy_table(world, config, first, last, noise_scale);
+  if (last >= first) accuracy_table(world, config, first, last, noise_scale, spacing_m);
 
   // The relocalize grid of lab (centre (1.8, 2.4), heading 0), both maps trained on it.
   const sim::CameraModel camera = sim::camera_model(scooter::app::daemon_options(config).stereo);
@@ -181,6 +192,9 @@ int main(int argc, char** argv) {
     matched += s.matched;
     predicted += s.predicted;
   });
+  est::AttentionOperator attention(filter.params().attention, camera.width, camera.height);
+  const double att = median_ms(
+      64, [&](int i) { attention.detect(views[static_cast<size_t>(i) % views.size()].image); });
   const double loc = median_ms(
       16, [&](int i) { map.localize(views[static_cast<size_t>(i) % views.size()].image); });
   std::printf(
@@ -188,6 +202,10 @@ int main(int argc, char** argv) {
       "landmarks matched of %.0f usable on average; 001 localization without a prior %.2f ms; "
       "ratio update / localization %.2f\n",
       upd, matched / 64.0, predicted / 64.0, loc, upd / std::max(1e-9, loc));
+  std::printf(
+      "of the update, the attention operator alone %.2f ms, the rest (encoding, prediction, "
+      "matching, gating, fusion) %.2f ms\n",
+      att, upd - att);
   std::printf("interpolated map: %d landmarks, %d usable, %d images\n",
               static_cast<int>(filter.landmarks().size()), filter.usable_landmarks(),
               filter.images());
