@@ -483,8 +483,6 @@ FilterUpdateStats VisualMapFilter::update(const cv::Mat& grey, double pan_rad,
   }
   detect_and_encode(grey);
   stats.candidates = cand_count_;
-  last_image_valid_ = true;
-  last_pan_ = pan_rad;
   if (deadline.expired()) {
     stats.status = FilterStatus::kDeadlineMissed;
     return stats;
@@ -496,6 +494,9 @@ FilterUpdateStats VisualMapFilter::update(const cv::Mat& grey, double pan_rad,
   }
   const FilterUpdateStats fused =
       update_with(matches_.data(), static_cast<int>(matches_.size()), pan_rad);
+  // The map update may take this image now: its candidates and matches are the ones fused.
+  last_image_valid_ = true;
+  last_pan_ = pan_rad;
   stats.status = fused.status;
   stats.predicted = fused.predicted;
   stats.matched = fused.matched;
@@ -509,6 +510,8 @@ FilterUpdateStats VisualMapFilter::update_with(const FilterMatch* matches, int c
                                                double pan_rad) {
   FilterUpdateStats stats;
   if (matches != matches_.data()) {
+    // Matches from outside refer to no image's candidates here: no map update from them.
+    last_image_valid_ = false;
     matches_.clear();
     for (int i = 0; i < count && matches_.size() < matches_.capacity(); ++i)
       matches_.push_back(matches[i]);

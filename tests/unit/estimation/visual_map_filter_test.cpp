@@ -239,7 +239,6 @@ TEST_F(FilterOnBlobs, GatesOutAGrossMismatchAndKeepsTheRest) {
   prior.covariance = Eigen::Vector3d(1e-4, 1e-4, 1e-5).asDiagonal();
   VisualMapFilter f = scene.trained(prior);
   std::vector<FilterMatch> matches;
-  const Eigen::Vector2d cam = f.camera_position(truth);
   for (int l = 0; l < static_cast<int>(f.landmarks().size()); ++l) {
     const auto p = f.predict_observation(l, truth, 0.0);
     if (!p) continue;
@@ -250,22 +249,31 @@ TEST_F(FilterOnBlobs, GatesOutAGrossMismatchAndKeepsTheRest) {
   }
   ASSERT_GE(matches.size(), 6u);
   matches[2].uv += Eigen::Vector2d(70.0, -30.0);
-  (void)cam;
   const FilterUpdateStats s = f.update_with(matches.data(), static_cast<int>(matches.size()), 0.0);
   EXPECT_EQ(s.status, FilterStatus::kUpdated);
   EXPECT_EQ(s.accepted, static_cast<int>(matches.size()) - 1);
   EXPECT_FALSE(f.last_matches()[2].accepted);
   EXPECT_GT(f.last_matches()[2].gate_value, s.gate);
   EXPECT_LT((f.pose().mean.head<2>() - truth.head<2>()).norm(), 0.01);
+  // Matches given from outside name no candidates of an image: never a map image.
+  PoseEstimate beyond = f.pose();
+  beyond.mean = Eigen::Vector3d(1.15, 0.0, 0.0);
+  f.set_pose(beyond);
+  EXPECT_FALSE(f.update_map().has_value());
 }
 
 TEST_F(FilterOnBlobs, ExpiredDeadlineOrBadImageLeavesThePrediction) {
   VisualMapFilter f = scene.trained(start());
+  // Beyond the grid, where a good update would give the map a new image.
+  PoseEstimate beyond = start();
+  beyond.mean = Eigen::Vector3d(1.15, 0.0, 0.0);
+  f.set_pose(beyond);
   rt::VirtualClock clock(10);
   const rt::Deadline past(clock, 5);
   const Eigen::Vector3d before = f.pose().mean;
   const cv::Mat im = scene.render(f.camera_position(before), 0.0);
   EXPECT_EQ(f.update(im, 0.0, past).status, FilterStatus::kDeadlineMissed);
+  EXPECT_FALSE(f.update_map().has_value()) << "a map image from an update that did not run";
   const rt::Deadline later(clock, 1'000'000'000);
   EXPECT_EQ(f.update(cv::Mat(10, 10, CV_8UC1), 0.0, later).status, FilterStatus::kBadImage);
   EXPECT_EQ(f.update(cv::Mat(BlobScene::kHeight, BlobScene::kWidth, CV_8UC3), 0.0, later).status,
