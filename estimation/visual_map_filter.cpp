@@ -40,6 +40,8 @@ constexpr double kMinFaceShape = 0.05;
 // bounding box's corner, with a margin.
 constexpr double kSubdivScale = 1000.0;
 constexpr double kSubdivMargin = 1000.0;
+// Rays further than this from the optical axis (80 deg) are behind any real lens's field.
+constexpr double kMaxRayAngle = 1.4;
 // cv::Subdiv2D numbers its three outer (virtual) vertices 1..3 and the inserted points from 4.
 constexpr int kFirstSubdivVertex = 4;
 
@@ -358,6 +360,13 @@ std::optional<PredictedObservation> VisualMapFilter::predict_observation(
   p.jacobian.col(2) = d_c * dc_dtheta + r.d_delta;
   p.r = r.d_uv * l.interpolant.covariance() * r.d_uv.transpose();
   p.distance_m = value->distance_m;
+  // A ray turned to or past the image plane (the camera far from the map heading) is no
+  // observation.
+  if (std::abs(std::atan((value->uv.x() - params_.cx_px) / params_.focal_px) + delta) >
+          kMaxRayAngle ||
+      !p.uv.allFinite() || !p.jacobian.allFinite()) {
+    return std::nullopt;
+  }
   return p;
 }
 
@@ -430,7 +439,12 @@ int VisualMapFilter::match(const Eigen::Vector3d& pose, double pan_rad, bool usa
         nearest = static_cast<Eigen::Index>(k);
       }
     }
-    if (!l.usable) expected = heading_shift(l.image_px[static_cast<size_t>(nearest)], delta);
+    if (!l.usable) {
+      const Eigen::Vector2d& seen = l.image_px[static_cast<size_t>(nearest)];
+      if (std::abs(std::atan((seen.x() - params_.cx_px) / params_.focal_px) + delta) > kMaxRayAngle)
+        continue;
+      expected = heading_shift(seen, delta);
+    }
     int best = -1;
     double best_d2 = t2;
     for (int i = 0; i < cand_count_; ++i) {

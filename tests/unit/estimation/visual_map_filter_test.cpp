@@ -182,6 +182,11 @@ TEST_F(FilterOnBlobs, LearnsLandmarksWhosePredictionFollowsTheProjection) {
     ++checked;
   }
   EXPECT_GE(checked, 6);
+  // With the camera turned 2.5 rad from the map heading no landmark is predicted (no ray
+  // through the image plane), rather than a non-finite position.
+  for (int l = 0; l < static_cast<int>(f.landmarks().size()); ++l) {
+    EXPECT_FALSE(f.predict_observation(l, pose, 2.5 - pose.z()).has_value()) << "landmark " << l;
+  }
 }
 
 TEST_F(FilterOnBlobs, JacobianMatchesNumericalDifferentiation) {
