@@ -242,6 +242,7 @@ constexpr KeySpec kSchema[] = {
   real("visual_map.filter_max_extrapolation_m", 0.3, 0.0, 100.0, "m", kRestart, "Farthest from a landmark's triangulated observation positions that its image position is extrapolated (the nearest face's plane)"),
   real("visual_map.filter_min_sigma_px", 1.0, 0.01, 100.0, "px", kRestart, "Floor of each axis of a landmark's cross-validation covariance R (2003 Eq. 2)"),
   real("visual_map.filter_gate_base", 3.0, 0.1, 100.0, "sigma", kRestart, "g_base of the adaptive gate g = max(g_base, mean + 2 sigma) of the innovations' Mahalanobis distances (2003 Eq. 3-4)"),
+  real("visual_map.filter_observation_correlation", 0.1, 0.0, 1.0, "", kRestart, "Correlation assumed between the errors of the landmarks matched in one image; their R is fused as R (1 + rho (n - 1)) (0 = independent, as the paper; 0.1 brings the lab path to 93-100 % of its errors within 3 sigma)"),
   real("visual_map.filter_new_image_distance_m", 0.15, 0.001, 100.0, "m", kRestart, "An image is added to the visual map only when no map image was taken this near (2003 IV-B, V)"),
   real("visual_map.filter_merge_distance_m", 0.01, 0.001, 10.0, "m", kRestart, "Observations of one landmark nearer than this are averaged into one vertex of its triangulation"),
   integer("visual_map.filter_max_landmarks", 1500, 1, 1000000, "", kRestart, "Most landmarks of the interpolated map (the EKF's buffers are this size)"),

@@ -88,6 +88,8 @@ void VisualMapFilterParams::validate() const {
           max_extrapolation_m, "a non-negative number of metres");
   require(positive(min_sigma_px), "min_sigma_px", min_sigma_px, "a positive number of pixels");
   require(positive(gate_base), "gate_base", gate_base, "a positive number of sigmas");
+  require(observation_correlation >= 0.0 && observation_correlation <= 1.0,
+          "observation_correlation", observation_correlation, "0..1");
   require(positive(new_image_distance_m), "new_image_distance_m", new_image_distance_m,
           "a positive number of metres");
   require(positive(merge_distance_m) && merge_distance_m >= 1e-3, "merge_distance_m",
@@ -556,6 +558,11 @@ FilterUpdateStats VisualMapFilter::update_with(const FilterMatch* matches, int c
   // The gated innovations compounded into one observation: with independent R per landmark
   // and every Jacobian taken at the prior, applying them one after the other (each innovation
   // corrected for the state's move so far) is the stacked least-squares update exactly.
+  int fused = 0;
+  for (const FilterMatch& m : matches_) fused += m.gate_value <= stats.gate ? 1 : 0;
+  // Observations of one image whose errors share a correlation rho: fused as independent with
+  // R (1 + rho (n - 1)), their mean has the variance it should (0 = independent, the paper).
+  const double inflation = 1.0 + params_.observation_correlation * std::max(0, fused - 1);
   Eigen::Vector3d x = prior;
   Eigen::Matrix3d pc = p_prior;
   for (FilterMatch& m : matches_) {
@@ -563,14 +570,15 @@ FilterUpdateStats VisualMapFilter::update_with(const FilterMatch* matches, int c
     m.accepted = true;
     ++stats.accepted;
     const PredictedObservation& p = predictions_[static_cast<size_t>(m.landmark)];
+    const Eigen::Matrix2d r = inflation * p.r;
     Eigen::Vector3d dx = x - prior;
     dx.z() = wrap_angle(dx.z());
     const Eigen::Vector2d v = m.uv - p.uv - p.jacobian * dx;
-    const Eigen::Matrix2d s = p.jacobian * pc * p.jacobian.transpose() + p.r;
+    const Eigen::Matrix2d s = p.jacobian * pc * p.jacobian.transpose() + r;
     const Eigen::Matrix<double, 3, 2> k = pc * p.jacobian.transpose() * s.inverse();
     x += k * v;
     const Eigen::Matrix3d ikh = Eigen::Matrix3d::Identity() - k * p.jacobian;
-    pc = ikh * pc * ikh.transpose() + k * p.r * k.transpose();  // Joseph form
+    pc = ikh * pc * ikh.transpose() + k * r * k.transpose();  // Joseph form
   }
   if (stats.accepted == 0) {
     stats.status = FilterStatus::kNoMatches;

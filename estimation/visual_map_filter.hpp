@@ -33,11 +33,12 @@ struct VisualMapFilterParams {
   double max_extrapolation_m = 0.3;  // farthest from its triangulation a landmark is predicted
   double min_sigma_px = 1.0;         // floor of each axis of the cross-validation covariance R
   double gate_base = 3.0;            // g_base of Eq. (4), in Mahalanobis sigmas
-  double new_image_distance_m = 0.15;  // a new image only when no map image is this near
-  double merge_distance_m = 0.01;      // observations of a landmark this near are one vertex
-  int max_landmarks = 1500;            // cap of the map (and of update()'s buffers)
-  int prune_after_images = 10;         // a landmark below min_observations unmatched this long goes
-  double map_heading_rad = 0.0;        // the fixed camera heading of every map image (003 IV)
+  double observation_correlation = 0.1;  // assumed between the landmarks of one image (0..1)
+  double new_image_distance_m = 0.15;    // a new image only when no map image is this near
+  double merge_distance_m = 0.01;        // observations of a landmark this near are one vertex
+  int max_landmarks = 1500;              // cap of the map (and of update()'s buffers)
+  int prune_after_images = 10;   // a landmark below min_observations unmatched this long goes
+  double map_heading_rad = 0.0;  // the fixed camera heading of every map image (003 IV)
   // The camera (pinhole, pixels) and where its pan axis sits in the robot frame.
   double focal_px = 420.0;
   double cx_px = 319.5;

@@ -95,6 +95,7 @@ estimation::VisualMapFilterParams visual_map_filter_params(const config::Config&
   p.max_extrapolation_m = config.get_double("visual_map.filter_max_extrapolation_m");
   p.min_sigma_px = config.get_double("visual_map.filter_min_sigma_px");
   p.gate_base = config.get_double("visual_map.filter_gate_base");
+  p.observation_correlation = config.get_double("visual_map.filter_observation_correlation");
   p.new_image_distance_m = config.get_double("visual_map.filter_new_image_distance_m");
   p.merge_distance_m = config.get_double("visual_map.filter_merge_distance_m");
   p.max_landmarks = static_cast<int>(config.get_int("visual_map.filter_max_landmarks"));

@@ -30,15 +30,16 @@ TEST(VisualMapFilterScenario, LabPathFilterErrorBeatsOdometry) {
   EXPECT_EQ(r.training_images, 121);
   EXPECT_GT(r.usable_landmarks, 50);
   ASSERT_EQ(r.steps.size(), 256u);
-  // Measured on seed 1 (docs/results.md): filter mean 0.010 m, max 0.025 m; odometry mean
-  // 0.041 m, max 0.101 m; 21.6 observations fused per update. Bars with room for a busy
-  // machine's nothing (the run is deterministic) and for small changes of the map.
+  // Measured on seed 1 (docs/results.md): filter mean 0.010 m, max 0.024 m; odometry mean
+  // 0.041 m, max 0.101 m; 21.7 observations fused per update, 100 % of the errors within the
+  // 3-sigma ellipse. The run is deterministic; the bars leave room for small changes of the map.
   EXPECT_LT(r.filter_error_mean_m, 0.03);
   EXPECT_LT(r.filter_error_max_m, 0.08);
   EXPECT_LT(r.filter_error_mean_m, 0.5 * r.odom_error_mean_m);
   EXPECT_LT(r.filter_heading_error_mean_deg, r.odom_heading_error_mean_deg);
   EXPECT_GT(r.accepted_mean, 10.0);
   EXPECT_LT(r.updates_without_fusion, 5);
+  EXPECT_GT(r.within_3_sigma, 0.9);
 }
 
 TEST(VisualMapFilterScenario, RefusesASquareInTheDesksAPathOutOfItAndBadKeys) {

@@ -4,9 +4,9 @@
 // the 001 method (VisualMap::localize) of the same images, against the localize budget (5 ms).
 // With --seeds A-B it first runs the lawn-mower path of visual_map_filter_run.hpp for each seed
 // and prints the filter-vs-odometry table of docs/results.md (--noise-scale=K multiplies the
-// paper's odometry noise, --spacing=M sets the training grid's spacing: at 0.4 m the map update
-// adds the path's images where no grid image is near). One thread; the timing summary is
-// thread CPU time, median of runs.
+// paper's odometry noise, --set=KEY=VALUE overrides a config key, --spacing=M sets the training
+// grid's spacing: at 0.4 m the map update adds the path's images where no grid image is near). One
+// thread; the timing summary is thread CPU time, median of runs.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -91,6 +91,7 @@ int main(int argc, char** argv) {
   double noise_scale = 1.0;
   double spacing_m = 0.2;
   std::vector<char*> rest;
+  std::vector<std::string> overrides;
   for (int i = 0; i < argc; ++i) {
     if (std::strncmp(argv[i], "--seeds=", 8) == 0) {
       if (std::sscanf(argv[i] + 8, "%d-%d", &first, &last) != 2 || first < 1 || last < first) {
@@ -98,6 +99,8 @@ int main(int argc, char** argv) {
                      argv[i] + 8);
         return 2;
       }
+    } else if (std::strncmp(argv[i], "--set=", 6) == 0) {
+      overrides.emplace_back(argv[i] + 6);
     } else if (std::strncmp(argv[i], "--spacing=", 10) == 0) {
       spacing_m = std::atof(argv[i] + 10);
       if (!(spacing_m >= 0.05 && spacing_m <= 2.0)) {
@@ -119,7 +122,7 @@ int main(int argc, char** argv) {
   }
   int rest_argc = static_cast<int>(rest.size());
   const scooter::config::Config config =
-      scooter::config::load_config(SCOOTER_SOURCE_DIR "/config/sim.toml");
+      scooter::config::load_config(SCOOTER_SOURCE_DIR "/config/sim.toml", overrides);
   const sim::World world = sim::load_world(SCOOTER_SOURCE_DIR "/sim/worlds/lab.toml");
   if (last >= first) accuracy_table(world, config, first, last, noise_scale, spacing_m);
 

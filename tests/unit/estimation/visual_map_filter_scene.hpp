@@ -81,8 +81,9 @@ struct BlobScene {
   }
 
   // A filter trained on a grid of robot poses at heading 0 (the map heading), pan 0.
-  VisualMapFilter trained(const PoseEstimate& start) const {
-    VisualMapFilter f(params(), MotionParams{}, kWidth, kHeight, start);
+  VisualMapFilter trained(const PoseEstimate& start,
+                          const VisualMapFilterParams& filter_params = params()) const {
+    VisualMapFilter f(filter_params, MotionParams{}, kWidth, kHeight, start);
     // Centre first (it gives the appearance subspace), then the rest.
     std::vector<Eigen::Vector2d> grid = {{0.5, 0.0}};
     for (int i = 0; i <= 5; ++i)

@@ -148,6 +148,10 @@ TEST(VisualMapFilterParams, RefusesBadValuesNamingThem) {
   p = BlobScene::params();
   p.merge_distance_m = 1e-4;
   EXPECT_NE(message_of([&] { p.validate(); }).find("merge_distance_m"), std::string::npos);
+  p = BlobScene::params();
+  p.observation_correlation = 1.5;
+  EXPECT_NE(message_of([&] { p.validate(); }).find("observation_correlation = 1.5"),
+            std::string::npos);
 }
 
 class FilterOnBlobs : public ::testing::Test {
@@ -265,6 +269,43 @@ TEST_F(FilterOnBlobs, GatesOutAGrossMismatchAndKeepsTheRest) {
   beyond.mean = Eigen::Vector3d(1.15, 0.0, 0.0);
   f.set_pose(beyond);
   EXPECT_FALSE(f.update_map().has_value());
+}
+
+TEST_F(FilterOnBlobs, CorrelatedObservationsAreFusedWithAnInflatedR) {
+  const Eigen::Vector3d truth(0.55, 0.05, 0.0);
+  PoseEstimate prior = start();
+  prior.mean = truth + Eigen::Vector3d(0.05, -0.04, 0.01);
+  VisualMapFilterParams independent = BlobScene::params();
+  independent.observation_correlation = 0.0;
+  VisualMapFilterParams correlated = independent;
+  correlated.observation_correlation = 0.5;
+  VisualMapFilter a = scene.trained(prior, independent);
+  VisualMapFilter b = scene.trained(prior, correlated);
+  std::vector<FilterMatch> matches;
+  for (int l = 0; l < static_cast<int>(a.landmarks().size()); ++l) {
+    const auto p = a.predict_observation(l, truth, 0.0);
+    if (!p) continue;
+    FilterMatch m;
+    m.landmark = l;
+    m.uv = p->uv;
+    matches.push_back(m);
+  }
+  const int n = static_cast<int>(matches.size());
+  ASSERT_GE(n, 6);
+  const FilterUpdateStats sa = a.update_with(matches.data(), n, 0.0);
+  const FilterUpdateStats sb = b.update_with(matches.data(), n, 0.0);
+  EXPECT_EQ(sa.accepted, n);
+  EXPECT_EQ(sb.accepted, n);
+  // R (1 + rho (n - 1)): a larger posterior covariance, by at most the inflation (the prior
+  // keeps its weight), and a smaller step from the same innovations, both toward the truth.
+  const double ratio = b.pose().covariance.topLeftCorner<2, 2>().trace() /
+                       a.pose().covariance.topLeftCorner<2, 2>().trace();
+  EXPECT_GT(ratio, 1.5);
+  EXPECT_LT(ratio, 1.0 + 0.5 * (n - 1) + 0.1);
+  EXPECT_LT(sb.correction.head<2>().norm(), sa.correction.head<2>().norm());
+  const double before = (prior.mean.head<2>() - truth.head<2>()).norm();
+  EXPECT_LT((a.pose().mean.head<2>() - truth.head<2>()).norm(), 0.5 * before);
+  EXPECT_LT((b.pose().mean.head<2>() - truth.head<2>()).norm(), 0.8 * before);
 }
 
 TEST_F(FilterOnBlobs, ExpiredDeadlineOrBadImageLeavesThePrediction) {
