@@ -138,8 +138,9 @@ void LandmarkInterpolant::rebuild(const std::vector<Eigen::Vector2d>& positions,
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
-  // Delaunay triangulation by cv::Subdiv2D (Bowyer-Watson style incremental insertion with
-  // edge flips, inside an outer triangle of virtual vertices).
+  // Delaunay triangulation by cv::Subdiv2D (incremental insertion with Lawson's edge flips on
+  // Guibas and Stolfi's quad-edge structure, inside an outer triangle of virtual vertices).
+  // OpenCV is a dependency already; it saves a hand-written Bowyer-Watson.
   const Eigen::Vector2d size = (hi - lo) * kSubdivScale;
   cv::Subdiv2D subdiv(cv::Rect(0, 0, static_cast<int>(std::ceil(size.x() + 2 * kSubdivMargin)),
                                static_cast<int>(std::ceil(size.y() + 2 * kSubdivMargin))));
