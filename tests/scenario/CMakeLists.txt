@@ -17,3 +17,6 @@ scooter_add_gtest(scenario_stereo_worlds_test SOURCES stereo_worlds_scenario_tes
 # Landmarks in the loop (issue 9 items 6-7): the changed scene's bar, the report section.
 scooter_add_gtest(scenario_landmark_test SOURCES landmark_scenario_test.cpp
                   LIBS scooter::sim_runner LABELS scenario TIMEOUT 600)
+# The visual-map EKF along a path through a trained square (issue 10 item 5).
+scooter_add_gtest(scenario_visual_map_filter_test SOURCES visual_map_filter_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 600)
