@@ -30,6 +30,7 @@ constexpr KeySpec kSchema[] = {
   integer("rt.priority", 80, 0, 99, "", kRestart, "SCHED_FIFO priority of the loop thread; 0 = normal scheduling"),
   integer("rt.cpu", -1, -1, 1023, "", kRestart, "CPU the loop thread is pinned to; -1 = no affinity"),
   boolean("rt.mlockall", true, kRestart, "Lock all current and future memory pages (mlockall) so the loop never page-faults"),
+  boolean("rt.mlockall_onfault", true, kRestart, "With rt.mlockall: lock each page when it is first touched (MCL_ONFAULT), not every mapped library page and reserve at once; warm-up touches what the loop uses"),
   integer("rt.prefault_stack_kb", 256, 0, 65536, "KiB", kRestart, "Stack touched at start-up so the loop thread never faults on it"),
   boolean("rt.require", false, kRestart, "Fail at start-up instead of warning once when an RT setting is not permitted"),
 
@@ -198,6 +199,12 @@ constexpr KeySpec kSchema[] = {
   integer("landmarks.plane_max_candidates", 400, 1, 1000000, "lines", kRestart, "Candidate lines tried when fitting the reference planes"),
   integer("landmarks.max_planes", 64, 1, 100000, "planes", kRestart, "Reference planes kept"),
   real("landmarks.edge_clearance_m", 0.3, 0.0, 10.0, "m", kRestart, "A boundary edge with other map points within this in front of its plane is a corner, not a boundary edge, from that side"),
+  // Landmarks in the loop (issue 9 items 6-7; app/daemon.cpp fuse_landmarks, estimation/landmark_localizer.hpp).
+  boolean("landmarks.enabled", false, kRestart, "REPEAT: extract stable landmarks on the taught map's reference planes and fuse every re-observed one as an EKF measurement (range from disparity, bearing from the image column) after the range-profile fix; off by default, see docs/results.md"),
+  real("landmarks.fuse_gate_chi2", 13.82, 0.1, 1000.0, "", kRestart, "A landmark measurement whose normalized innovation squared (2 dof) exceeds this is not fused (13.82 = 99.9 %)"),
+  integer("landmarks.max_fused_per_pair", 5, 1, 10000, "landmarks", kRestart, "Landmark measurements fused per pair: one pair's landmarks share its boundary edge and the map's edges (Eq. 14), errors that independent EKF updates would count once per landmark"),
+  real("landmarks.update_interval_s", 0.2, 0.0, 60.0, "s", kRestart, "Landmarks are processed on a fresh pair at most this often (each run costs a dense disparity and the vertical segments)"),
+  real("landmarks.min_remaining_ms", 0.0, 0.0, 1000.0, "ms", kRestart, "Landmark work is deferred to a later cycle when less than this, or less than its measured cost, is left of the localize stage's deadline"),
 
   real("head.pan_min_deg", -90.0, -180.0, 180.0, "deg", kRestart, "Right-most pan angle (+ = left)"),
   real("head.pan_max_deg", 90.0, -180.0, 180.0, "deg", kRestart, "Left-most pan angle (+ = left)"),
@@ -237,6 +244,18 @@ constexpr KeySpec kSchema[] = {
   real("visual_map.outlier_scale", 2.0, 0.1, 100.0, "sigma", kRestart, "Size of the median estimate's ellipse within which estimates are kept for merging (sec. VI)"),
   real("visual_map.consistency_sigma", 3.0, 0.0, 100.0, "sigma", kRestart, "After the median ellipse, the kept estimate least consistent with the merge of the others is dropped while it is further than this (Smith and Cheeseman; 0: off)"),
   real("visual_map.min_sigma_m", 0.02, 1e-6, 10.0, "m", kRestart, "Floor of the standard deviation of a tracked landmark's cross-validation error model"),
+  // The interpolated visual map and its pose EKF (issue 10 item 5; Sim and Dudek 2003 III-IV).
+  real("visual_map.filter_search_radius_px", 60.0, 1.0, 2000.0, "px", kRestart, "The EKF matches a landmark only to candidates this near its predicted image position"),
+  integer("visual_map.filter_min_observations", 6, 3, 100000, "images", kRestart, "A landmark of the interpolated map takes part in the EKF once it has this many observations (and a Delaunay face)"),
+  real("visual_map.filter_max_extrapolation_m", 0.3, 0.0, 100.0, "m", kRestart, "Farthest from a landmark's triangulated observation positions that its image position is extrapolated (the nearest face's plane)"),
+  real("visual_map.filter_min_sigma_px", 1.0, 0.01, 100.0, "px", kRestart, "Floor of each axis of a landmark's cross-validation covariance R (2003 Eq. 2)"),
+  real("visual_map.filter_gate_base", 3.0, 0.1, 100.0, "sigma", kRestart, "g_base of the adaptive gate g = max(g_base, mean + 2 sigma) of the innovations' Mahalanobis distances (2003 Eq. 3-4)"),
+  real("visual_map.filter_observation_correlation", 0.1, 0.0, 1.0, "", kRestart, "Correlation assumed between the errors of the landmarks matched in one image; their R is fused as R (1 + rho (n - 1)) (0 = independent, as the paper; 0.1 brings the lab path to 93-100 % of its errors within 3 sigma)"),
+  real("visual_map.filter_new_image_distance_m", 0.15, 0.001, 100.0, "m", kRestart, "An image is added to the visual map only when no map image was taken this near (2003 IV-B, V)"),
+  real("visual_map.filter_merge_distance_m", 0.01, 0.001, 10.0, "m", kRestart, "Observations of one landmark nearer than this are averaged into one vertex of its triangulation"),
+  integer("visual_map.filter_max_landmarks", 1500, 1, 1000000, "", kRestart, "Most landmarks of the interpolated map (the EKF's buffers are this size)"),
+  integer("visual_map.filter_prune_after_images", 10, 1, 1000000, "images", kRestart, "A landmark with fewer than filter_min_observations observations that no map image matched for this long is dropped"),
+  real("visual_map.filter_map_heading_deg", 0.0, -180.0, 180.0, "deg", kRestart, "World heading of the camera in every image of the interpolated map (the pan head turns to it)"),
 
   real("safety.odometry_stale_ms", 50.0, 1.0, 10000.0, "ms", kHup, "No valid ODOMETRY for this long is a fault"),
   real("safety.head_stale_ms", 100.0, 1.0, 10000.0, "ms", kHup, "No valid HEAD_STATE for this long is a fault"),
