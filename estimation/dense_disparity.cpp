@@ -1,12 +1,214 @@
-// cv::StereoBM behind a small interface with its parameters checked once.
+// Block-matching SAD in place of cv::StereoBM, with StereoBM's prefilter, tests and output
+// convention, but allocation-free: x-Sobel prefilter clipped to +-31, window SAD from column
+// sums updated incrementally down the image and a running sum along each row (O(W H D)),
+// winner-take-all, uniqueness and texture tests, equiangular sub-pixel fit, left-right check.
+// The row kernels are plain loops over the disparities that GCC vectorizes; they are compiled
+// twice, once for AVX2, chosen at run time like estimation/edge_stereo.cpp.
 #include "estimation/dense_disparity.hpp"
 
+#include <algorithm>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
+
+#if defined(__x86_64__) || defined(__i386__)
+#define SCOOTER_HAVE_X86 1
+#endif
 
 namespace scooter::estimation {
+namespace {
 
-DenseDisparity::DenseDisparity(const DenseDisparityParams& p, int width, int height) {
+constexpr int kCap = DenseDisparity::kPrefilterCap;
+
+// Everything one run of the matcher needs; the buffers belong to DenseDisparity.
+template <typename Cost>
+struct Job {
+  const uint8_t* left;   // prefiltered, width x height, contiguous
+  const uint8_t* right;  // prefiltered
+  int width, height, num_disparities, block_size;
+  int uniqueness_ratio, texture_threshold, left_right_max_diff;
+  uint16_t* column_sad;      // width x num_disparities
+  uint16_t* column_texture;  // width
+  Cost* window;              // (valid columns) x num_disparities
+  Cost* right_best;          // width
+  int16_t* right_best_d;     // width
+  int16_t* out;              // width x height, row stride out_step elements
+  size_t out_step;
+};
+
+// Column sums: add image row `add` and take away row `sub` (nullptr: nothing). Disparity index
+// k = D - 1 - d, so that the right pixels x - d of one column are contiguous in k.
+template <typename Cost>
+[[gnu::always_inline]] inline void update_columns(const Job<Cost>& j, int add, int sub) {
+  const int d_count = j.num_disparities;
+  const uint8_t* la = j.left + static_cast<size_t>(add) * j.width;
+  const uint8_t* ra = j.right + static_cast<size_t>(add) * j.width;
+  const uint8_t* ls = sub >= 0 ? j.left + static_cast<size_t>(sub) * j.width : nullptr;
+  const uint8_t* rs = sub >= 0 ? j.right + static_cast<size_t>(sub) * j.width : nullptr;
+  for (int x = d_count - 1; x < j.width; ++x) {
+    uint16_t* c = j.column_sad + static_cast<size_t>(x) * d_count;
+    const uint8_t* rpa = ra + x - d_count + 1;
+    const int lva = la[x];
+    if (ls != nullptr) {
+      const uint8_t* rps = rs + x - d_count + 1;
+      const int lvs = ls[x];
+      for (int k = 0; k < d_count; ++k) {
+        c[k] = static_cast<uint16_t>(c[k] + std::abs(lva - rpa[k]) - std::abs(lvs - rps[k]));
+      }
+      j.column_texture[x] =
+          static_cast<uint16_t>(j.column_texture[x] + std::abs(lva - kCap) - std::abs(lvs - kCap));
+    } else {
+      for (int k = 0; k < d_count; ++k) {
+        c[k] = static_cast<uint16_t>(c[k] + std::abs(lva - rpa[k]));
+      }
+      j.column_texture[x] = static_cast<uint16_t>(j.column_texture[x] + std::abs(lva - kCap));
+    }
+  }
+}
+
+// One output row from the column sums of the rows centred on y.
+template <typename Cost>
+[[gnu::always_inline]] inline void match_row(const Job<Cost>& j, int y) {
+  const int d_count = j.num_disparities, r = j.block_size / 2;
+  const int x_first = d_count - 1;  // first column with all disparities inside the image
+  const int x_lo = x_first + r, x_hi = j.width - 1 - r;
+  const size_t dn = static_cast<size_t>(d_count);
+
+  // Window sums along the row: Cost at column x = Cost at x - 1 + column x + r - column x - r - 1.
+  Cost* w = j.window;
+  for (int k = 0; k < d_count; ++k) w[k] = 0;
+  for (int xx = x_first; xx <= x_first + 2 * r; ++xx) {
+    const uint16_t* c = j.column_sad + xx * dn;
+    for (int k = 0; k < d_count; ++k) w[k] = static_cast<Cost>(w[k] + c[k]);
+  }
+  for (int x = x_lo + 1; x <= x_hi; ++x) {
+    Cost* cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+    const Cost* prev = cur - dn;
+    const uint16_t* a = j.column_sad + static_cast<size_t>(x + r) * dn;
+    const uint16_t* s = j.column_sad + static_cast<size_t>(x - r - 1) * dn;
+    for (int k = 0; k < d_count; ++k) cur[k] = static_cast<Cost>(prev[k] + a[k] - s[k]);
+  }
+
+  // The right image's winner at each right column xr = x - d, from the same costs.
+  const bool lr = j.left_right_max_diff >= 0;
+  if (lr) {
+    std::fill(j.right_best, j.right_best + j.width, std::numeric_limits<Cost>::max());
+    std::fill(j.right_best_d, j.right_best_d + j.width, static_cast<int16_t>(-1));
+    for (int x = x_lo; x <= x_hi; ++x) {
+      const Cost* cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+      Cost* rb = j.right_best + (x - d_count + 1);
+      int16_t* rd = j.right_best_d + (x - d_count + 1);
+      for (int k = 0; k < d_count; ++k) {
+        const bool better = cur[k] < rb[k];
+        rd[k] = better ? static_cast<int16_t>(d_count - 1 - k) : rd[k];
+        rb[k] = better ? cur[k] : rb[k];
+      }
+    }
+  }
+
+  int texture = 0;
+  for (int xx = x_first; xx <= x_first + 2 * r; ++xx) texture += j.column_texture[xx];
+  int16_t* out = j.out + static_cast<size_t>(y) * j.out_step;
+  for (int x = x_lo; x <= x_hi; ++x) {
+    if (x > x_lo) texture += j.column_texture[x + r] - j.column_texture[x - r - 1];
+    if (texture < j.texture_threshold) continue;  // StereoBM's textureThreshold
+    const Cost* cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+    Cost best_cost = std::numeric_limits<Cost>::max();
+    for (int k = 0; k < d_count; ++k) best_cost = std::min(best_cost, cur[k]);
+    int best = 0;
+    while (cur[best] != best_cost) ++best;
+    if (j.uniqueness_ratio > 0) {
+      // StereoBM's uniquenessRatio: no disparity farther than 1 from the best within the ratio.
+      const unsigned limit = static_cast<unsigned>(best_cost) +
+                             static_cast<unsigned>(best_cost) * j.uniqueness_ratio / 100;
+      int rival = 0;
+      for (int k = 0; k < d_count; ++k) {
+        rival |= static_cast<int>(cur[k] <= limit) &
+                 static_cast<int>(static_cast<unsigned>(k - best + 1) > 2u);
+      }
+      if (rival != 0) continue;
+    }
+    const int d = d_count - 1 - best;
+    if (lr) {
+      const int rd = j.right_best_d[x - d];
+      if (rd < 0 || std::abs(rd - d) > j.left_right_max_diff) continue;
+    }
+    if (best > 0 && best < d_count - 1) {
+      // Equiangular fit through the costs at d - 1, d, d + 1 (StereoBM's own fit), x16.
+      const int p = static_cast<int>(cur[best + 1]), n = static_cast<int>(cur[best - 1]);
+      const int den = p + n - 2 * static_cast<int>(best_cost) + std::abs(p - n);
+      out[x] = static_cast<int16_t>((d * 256 + (den != 0 ? (p - n) * 256 / den : 0) + 15) >> 4);
+    } else {
+      out[x] = static_cast<int16_t>(d * 16);
+    }
+    if (out[x] <= 0) out[x] = DenseDisparity::kInvalid;  // disparity 0 is not a match here
+  }
+}
+
+template <typename Cost>
+[[gnu::always_inline]] inline void match_body(const Job<Cost>& j) {
+  const int r = j.block_size / 2;
+  std::memset(j.column_sad, 0, sizeof(uint16_t) * static_cast<size_t>(j.width) * j.num_disparities);
+  std::memset(j.column_texture, 0, sizeof(uint16_t) * static_cast<size_t>(j.width));
+  for (int y = 0; y < j.block_size; ++y) update_columns(j, y, -1);
+  for (int y = r; y < j.height - r; ++y) {
+    if (y > r) update_columns(j, y + r, y - r - 1);
+    match_row(j, y);
+  }
+}
+
+template <typename Cost>
+void match_portable(const Job<Cost>& j) {
+  match_body(j);
+}
+
+#ifdef SCOOTER_HAVE_X86
+template <typename Cost>
+__attribute__((target("avx2"))) void match_avx2(const Job<Cost>& j) {
+  match_body(j);
+}
+bool cpu_has_avx2() {
+  return __builtin_cpu_supports("avx2") != 0;
+}
+#else
+template <typename Cost>
+void match_avx2(const Job<Cost>& j) {
+  match_body(j);
+}
+bool cpu_has_avx2() {
+  return false;
+}
+#endif
+
+// StereoBM's PREFILTER_XSOBEL: the 3x3 Sobel x derivative clipped to +-cap, offset by cap.
+void prefilter_xsobel(const cv::Mat& src, uint8_t* dst) {
+  const int w = src.cols, h = src.rows;
+  std::memset(dst, kCap, static_cast<size_t>(w));
+  std::memset(dst + static_cast<size_t>(h - 1) * w, kCap, static_cast<size_t>(w));
+  for (int y = 1; y + 1 < h; ++y) {
+    const uint8_t* a = src.ptr<uint8_t>(y - 1);
+    const uint8_t* m = src.ptr<uint8_t>(y);
+    const uint8_t* b = src.ptr<uint8_t>(y + 1);
+    uint8_t* o = dst + static_cast<size_t>(y) * w;
+    o[0] = o[w - 1] = kCap;
+    for (int x = 1; x + 1 < w; ++x) {
+      const int g = (a[x + 1] - a[x - 1]) + 2 * (m[x + 1] - m[x - 1]) + (b[x + 1] - b[x - 1]);
+      o[x] = static_cast<uint8_t>(std::clamp(g, -kCap, kCap) + kCap);
+    }
+  }
+}
+
+}  // namespace
+
+DenseDisparity::DenseDisparity(const DenseDisparityParams& p, int width, int height)
+    : params_(p), width_(width), height_(height) {
+  if (width < 16 || height < 5) {
+    throw std::invalid_argument("dense disparity: image size " + std::to_string(width) + "x" +
+                                std::to_string(height) + ": expected at least 16x5");
+  }
   if (p.num_disparities < 16 || p.num_disparities % 16 != 0 || p.num_disparities >= width) {
     throw std::invalid_argument(
         "dense disparity: num_disparities = " + std::to_string(p.num_disparities) +
@@ -17,19 +219,77 @@ DenseDisparity::DenseDisparity(const DenseDisparityParams& p, int width, int hei
     throw std::invalid_argument("dense disparity: block_size = " + std::to_string(p.block_size) +
                                 ": expected an odd value in 5..255 smaller than the image");
   }
+  if (p.num_disparities + p.block_size > width) {
+    throw std::invalid_argument("dense disparity: num_disparities + block_size = " +
+                                std::to_string(p.num_disparities + p.block_size) +
+                                ": expected at most the image width " + std::to_string(width) +
+                                " (no column would have every disparity inside the image)");
+  }
   if (p.uniqueness_ratio < 0 || p.texture_threshold < 0) {
     throw std::invalid_argument(
-        "dense disparity: uniqueness_ratio and texture_threshold must "
-        "be >= 0");
+        "dense disparity: uniqueness_ratio = " + std::to_string(p.uniqueness_ratio) +
+        ", texture_threshold = " + std::to_string(p.texture_threshold) + ": must be >= 0");
   }
-  matcher_ = cv::StereoBM::create(p.num_disparities, p.block_size);
-  matcher_->setUniquenessRatio(p.uniqueness_ratio);
-  matcher_->setTextureThreshold(p.texture_threshold);
+  avx2_ = cpu_has_avx2();
+  const size_t w = static_cast<size_t>(width), dn = static_cast<size_t>(p.num_disparities);
+  const size_t columns = w - (dn - 1) - static_cast<size_t>(p.block_size / 2) * 2;
   disparity_.create(height, width, CV_16SC1);
+  left_pf_.resize(w * height);
+  right_pf_.resize(w * height);
+  column_sad_.resize(w * dn);
+  column_texture_.resize(w);
+  right_best_d_.resize(w);
+  const long max_window = 2L * kCap * p.block_size * p.block_size;
+  if (max_window <= std::numeric_limits<uint16_t>::max()) {
+    cost16_.window.resize(columns * dn);
+    cost16_.right_best.resize(w);
+  } else {
+    cost32_.window.resize(columns * dn);
+    cost32_.right_best.resize(w);
+  }
 }
 
 const cv::Mat& DenseDisparity::compute(const cv::Mat& left, const cv::Mat& right) {
-  matcher_->compute(left, right, disparity_);
+  if (left.type() != CV_8UC1 || right.type() != CV_8UC1 || left.cols != width_ ||
+      left.rows != height_ || right.size() != left.size()) {
+    throw std::invalid_argument("dense disparity: expected two CV_8UC1 images of " +
+                                std::to_string(width_) + "x" + std::to_string(height_));
+  }
+  prefilter_xsobel(left, left_pf_.data());
+  prefilter_xsobel(right, right_pf_.data());
+  for (int y = 0; y < height_; ++y) {
+    int16_t* row = disparity_.ptr<int16_t>(y);
+    std::fill(row, row + width_, kInvalid);
+  }
+  const auto run = [&](auto& buffers) {
+    using Cost = typename std::remove_reference_t<decltype(buffers.window)>::value_type;
+    const Job<Cost> job{left_pf_.data(),
+                        right_pf_.data(),
+                        width_,
+                        height_,
+                        params_.num_disparities,
+                        params_.block_size,
+                        params_.uniqueness_ratio,
+                        params_.texture_threshold,
+                        params_.left_right_max_diff,
+                        column_sad_.data(),
+                        column_texture_.data(),
+                        buffers.window.data(),
+                        buffers.right_best.data(),
+                        right_best_d_.data(),
+                        disparity_.ptr<int16_t>(0),
+                        disparity_.step1()};
+    if (avx2_) {
+      match_avx2(job);
+    } else {
+      match_portable(job);
+    }
+  };
+  if (!cost16_.window.empty()) {
+    run(cost16_);
+  } else {
+    run(cost32_);
+  }
   return disparity_;
 }
 

@@ -1,31 +1,60 @@
-// Dense disparity for stages that ask for it (Moon et al. sec. 3.1, reference planes):
-// cv::StereoBM on the rectified grey pair, output in OpenCV's fixed-point convention.
+// Dense disparity for stages that ask for it (Moon et al. sec. 3.1, reference planes): our own
+// block-matching SAD on the rectified grey pair, in cv::StereoBM's output convention, with every
+// buffer allocated in the constructor so that compute() allocates nothing.
 #pragma once
 
-#include <opencv2/calib3d.hpp>
+#include <cstdint>
 #include <opencv2/core/mat.hpp>
+#include <vector>
 
 namespace scooter::estimation {
 
+// What each parameter means, next to the cv::StereoBM parameter it stands for:
 struct DenseDisparityParams {
-  int num_disparities = 64;  // multiple of 16
-  int block_size = 15;       // odd, 5..255
+  int num_disparities = 64;  // multiple of 16; disparities 0 .. num_disparities - 1 searched
+  int block_size = 15;       // odd, 5..255: the SAD window is block_size x block_size
+  // A match is refused when another disparity more than 1 px from the best has a cost within
+  // uniqueness_ratio percent of the best (StereoBM's uniquenessRatio, same test). 0: off.
   int uniqueness_ratio = 10;
+  // A pixel is invalid when the window's sum of |prefiltered left - prefilter cap| is below
+  // this (StereoBM's textureThreshold, same sum on the same x-Sobel prefilter). 0: off.
   int texture_threshold = 10;
+  // Left-right check: the right image's best disparity at x - d must be within this many
+  // pixels of d (StereoBM's disp12MaxDiff, off there by default). < 0: off.
+  int left_right_max_diff = 1;
 };
 
 class DenseDisparity {
  public:
   // Throws std::invalid_argument naming a bad parameter.
   DenseDisparity(const DenseDisparityParams& params, int width, int height);
-  // left, right: rectified CV_8UC1 images of the configured size. Result: CV_16S,
-  // disparity x 16, invalid pixels <= 0 (StereoBM's convention: (min disparity - 1) x 16).
+  // left, right: rectified CV_8UC1 images of the configured size (otherwise throws
+  // std::invalid_argument: a programming error, not a run-time condition). Result: CV_16S,
+  // disparity x 16, invalid pixels <= 0 (StereoBM's convention: (min disparity - 1) x 16 = -16).
+  // Allocates nothing.
   const cv::Mat& compute(const cv::Mat& left, const cv::Mat& right);
   const cv::Mat& disparity() const { return disparity_; }
 
+  static constexpr int kPrefilterCap = 31;  // StereoBM's default preFilterCap
+  static constexpr int16_t kInvalid = -16;
+
  private:
-  cv::Ptr<cv::StereoBM> matcher_;
+  template <typename Cost>
+  struct CostBuffers {
+    std::vector<Cost> window;      // [x][k]: window SAD of one row, k = D - 1 - d
+    std::vector<Cost> right_best;  // [x]: left-right check, the right image's best cost
+  };
+
+  DenseDisparityParams params_;
+  int width_, height_;
+  bool avx2_ = false;
   cv::Mat disparity_;
+  std::vector<uint8_t> left_pf_, right_pf_;  // x-Sobel prefiltered, 0 .. 2 * kPrefilterCap
+  std::vector<uint16_t> column_sad_;         // [x][k]: SAD summed over block_size rows
+  std::vector<uint16_t> column_texture_;     // [x]: sum over block_size rows of |pf - cap|
+  CostBuffers<uint16_t> cost16_;             // blocks whose window sums fit 16 bits (<= 32)
+  CostBuffers<uint32_t> cost32_;             // larger blocks
+  std::vector<int16_t> right_best_d_;        // [x]: the right image's best disparity
 };
 
 }  // namespace scooter::estimation

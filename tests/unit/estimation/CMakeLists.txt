@@ -3,6 +3,7 @@ scooter_add_gtest(stereo_matcher_test SOURCES stereo_matcher_test.cpp LIBS scoot
 scooter_add_gtest(stereo_geometry_test SOURCES stereo_geometry_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_pipeline_test SOURCES stereo_pipeline_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_calibration_test SOURCES stereo_calibration_test.cpp LIBS scooter::estimation)
+scooter_add_gtest(dense_disparity_test SOURCES dense_disparity_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(vertical_segments_test SOURCES vertical_segments_test.cpp
                   LIBS scooter::estimation scooter::config)
 
@@ -20,6 +21,8 @@ scooter_add_gtest(estimation_map_file_test SOURCES map_file_test.cpp
 # Replaces the global operator new to count allocations: not with sanitizers, which own it.
 if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(stereo_alloc_test SOURCES stereo_alloc_test.cpp LIBS scooter::estimation)
+  scooter_add_gtest(dense_disparity_alloc_test SOURCES dense_disparity_alloc_test.cpp
+                    LIBS scooter::estimation scooter_alloc_guard)
   scooter_add_gtest(vertical_segments_alloc_test SOURCES vertical_segments_alloc_test.cpp
                     LIBS scooter::estimation scooter_alloc_guard)
 endif()

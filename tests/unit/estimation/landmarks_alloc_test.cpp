@@ -40,7 +40,7 @@ TEST(LandmarksRealTime, DetectionExtractionAndStoreDoNotAllocateAfterConstructio
   params.edge_min_rows = 15;
 
   DenseDisparity dense(DenseDisparityParams{48, 15, 10, 10}, 320, 240);
-  const cv::Mat& disparity = dense.compute(pair.left, pair.right);  // StereoBM: not ours
+  const cv::Mat& disparity = dense.compute(pair.left, pair.right);  // also allocation-free, own test
   VerticalSegmentStereo segments(stereo, VerticalSegmentParams{});
   ASSERT_EQ(segments.process(pair.left, pair.right, 0.0), StereoStatus::kOk);
   LandmarkExtractor extractor(stereo, params);

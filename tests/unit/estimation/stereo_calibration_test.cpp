@@ -211,7 +211,7 @@ TEST(Rectifier, CalibrationForAnotherImageSizeIsRefused) {
   }
 }
 
-TEST(DenseDisparity, StereoBmFindsTheWallInOpenCvsFixedPoint) {
+TEST(DenseDisparity, FindsTheWallInOpenCvsFixedPoint) {
   StereoParams p;
   p.camera.width = 320;
   p.camera.height = 240;

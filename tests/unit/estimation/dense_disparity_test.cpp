@@ -1,0 +1,218 @@
+// DenseDisparity, our block-matching SAD: the true disparity of shifted textures and of a rendered
+// room, agreement with cv::StereoBM, invalid pixels where there is no texture, and named refusals
+// of bad parameters (no allocation in compute(): dense_disparity_alloc_test.cpp).
+#include "estimation/dense_disparity.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <opencv2/calib3d.hpp>
+#include <stdexcept>
+#include <string>
+
+#include "tests/unit/estimation/stereo_scene.hpp"
+
+namespace scooter::estimation {
+namespace {
+
+// A textured image whose rows are shifted by a disparity growing with the row (like a floor),
+// fractional, 6.3 .. 29.3 px; columns [200, 260) of rows [80, 150) in the left image are plain.
+struct ShiftedPair {
+  cv::Mat left, right;
+  static double truth(int y) { return 6.3 + 23.0 * y / 240.0; }
+  static bool plain(double x, int y) { return x >= 200.0 && x < 260.0 && y >= 80 && y < 150; }
+};
+
+double texture(double x, int y) {
+  if (ShiftedPair::plain(x, y)) return 128.0;
+  return 40.0 + 175.0 * (0.6 * testing::value_noise(x, y, 3.0, 7) +
+                         0.4 * testing::value_noise(x, y, 1.5, 8));
+}
+
+ShiftedPair shifted_pair() {
+  ShiftedPair p;
+  p.left.create(240, 320, CV_8UC1);
+  p.right.create(240, 320, CV_8UC1);
+  for (int y = 0; y < 240; ++y) {
+    for (int x = 0; x < 320; ++x) {
+      // Box-average the texture over the pixel so that a fractional shift is a true resampling.
+      double l = 0.0, r = 0.0;
+      for (int s = 0; s < 4; ++s) {
+        const double u = x + (s + 0.5) / 4.0;
+        l += texture(u, y);
+        r += texture(u + ShiftedPair::truth(y), y);
+      }
+      p.left.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(l / 4.0);
+      p.right.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(r / 4.0);
+    }
+  }
+  return p;
+}
+
+TEST(DenseDisparity, FindsTheTrueShiftWithinOnePixelOnTexture) {
+  const ShiftedPair pair = shifted_pair();
+  DenseDisparity dense(DenseDisparityParams{48, 11, 10, 10}, 320, 240);
+  const cv::Mat& d = dense.compute(pair.left, pair.right);
+  ASSERT_EQ(d.type(), CV_16SC1);
+  int textured = 0, valid = 0, close = 0, subpixel = 0;
+  for (int y = 10; y < 230; ++y) {
+    for (int x = 60; x < 310; ++x) {
+      if (x >= 190 && x < 270 && y >= 70 && y < 160) continue;  // near the plain patch
+      ++textured;
+      const int v = d.at<int16_t>(y, x);
+      if (v <= 0) continue;
+      ++valid;
+      const double err = std::abs(v / 16.0 - ShiftedPair::truth(y));
+      close += err <= 1.0 ? 1 : 0;
+      subpixel += err <= 0.35 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(valid, textured * 80 / 100) << valid << " of " << textured;
+  EXPECT_GE(close, valid * 95 / 100) << close << " of " << valid;
+  EXPECT_GE(subpixel, valid * 70 / 100) << subpixel << " of " << valid << " within 0.35 px";
+}
+
+TEST(DenseDisparity, PlainRegionsAreInvalid) {
+  const ShiftedPair pair = shifted_pair();
+  DenseDisparity dense(DenseDisparityParams{48, 11, 10, 10}, 320, 240);
+  const cv::Mat& d = dense.compute(pair.left, pair.right);
+  int inside = 0, invalid = 0;
+  for (int y = 80 + 7; y < 150 - 7; ++y) {
+    for (int x = 200 + 7; x < 260 - 7; ++x) {
+      ++inside;
+      invalid += d.at<int16_t>(y, x) <= 0 ? 1 : 0;
+    }
+  }
+  EXPECT_EQ(invalid, inside);
+  // The left border, where not every disparity is inside the right image, too.
+  for (int y = 0; y < 240; y += 17) EXPECT_LE(d.at<int16_t>(y, 40), 0) << "row " << y;
+  // Without the texture threshold, the prefiltered SAD is 0 at every disparity there: not unique.
+  DenseDisparity no_texture(DenseDisparityParams{48, 11, 10, 0}, 320, 240);
+  EXPECT_LE(no_texture.compute(pair.left, pair.right).at<int16_t>(115, 230), 0);
+}
+
+testing::RenderedPair room(CameraModel& cam, double& camera_height) {
+  cam.width = 320;
+  cam.height = 240;
+  cam.focal_px = 250;
+  cam.cx_px = 159.5;
+  cam.cy_px = 119.5;
+  cam.baseline_m = 0.24;
+  camera_height = 1.0;
+  testing::Scene scene;
+  scene.planes.push_back(testing::vertical_wall(-9, 4.0, 9, 4.0, camera_height, 3.0, 5));
+  scene.planes.push_back(testing::vertical_wall(-0.6, 2.0, 0.6, 2.0, camera_height, 1.6, 9));
+  scene.planes.push_back(testing::floor_plane(camera_height, 11));
+  return testing::render(scene, cam);
+}
+
+TEST(DenseDisparity, RenderedRoomWithinOnePixelOfTruthAndOfStereoBm) {
+  CameraModel cam;
+  double camera_height = 0.0;
+  const testing::RenderedPair pair = room(cam, camera_height);
+  DenseDisparity dense({}, 320, 240);
+  const cv::Mat& d = dense.compute(pair.left, pair.right);
+  const cv::Ptr<cv::StereoBM> bm = cv::StereoBM::create(64, 15);
+  bm->setUniquenessRatio(10);
+  bm->setTextureThreshold(10);
+  cv::Mat peer;
+  bm->compute(pair.left, pair.right, peer);
+
+  // Truth from the right camera's depth map: disparity f b / Z at the left pixel x = xr + d.
+  cv::Mat truth(240, 320, CV_64FC1, cv::Scalar(0.0));
+  for (int y = 0; y < 240; ++y) {
+    for (int xr = 0; xr < 320; ++xr) {
+      const double z = pair.depth_right.at<double>(y, xr);
+      if (z <= 0.0) continue;
+      const double disp = cam.focal_px * cam.baseline_m / z;
+      const int xl = static_cast<int>(std::lround(xr + disp));
+      if (xl < 320) truth.at<double>(y, xl) = disp;
+    }
+  }
+  int valid = 0, close = 0, both = 0, agree = 0;
+  for (int y = 0; y < 240; ++y) {
+    for (int x = 0; x < 320; ++x) {
+      const int v = d.at<int16_t>(y, x), w = peer.at<int16_t>(y, x);
+      const double t = truth.at<double>(y, x);
+      if (v <= 0 || t <= 0.0) continue;
+      // Skip pixels whose 15x15 window crosses a depth edge: block matching fattens them.
+      bool edge = false;
+      for (int dx = -8; dx <= 8 && !edge; dx += 2) {
+        const int xx = std::clamp(x + dx, 0, 319);
+        edge = std::abs(truth.at<double>(y, xx) - t) > 1.5;
+      }
+      if (edge) continue;
+      ++valid;
+      close += std::abs(v / 16.0 - t) <= 1.0 ? 1 : 0;
+      if (w > 0) {
+        ++both;
+        agree += std::abs(v - w) <= 16 ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_GT(valid, 15000);
+  EXPECT_GE(close, valid * 95 / 100) << close << " of " << valid;
+  EXPECT_GT(both, valid * 70 / 100);
+  EXPECT_GE(agree, both * 95 / 100) << agree << " of " << both;
+}
+
+TEST(DenseDisparity, LargeBlocksUseWideSumsAndStillMatch) {
+  const ShiftedPair pair = shifted_pair();
+  DenseDisparity dense(DenseDisparityParams{32, 35, 10, 10}, 320, 240);  // 62 x 35^2 > 65535
+  const cv::Mat& d = dense.compute(pair.left, pair.right);
+  int valid = 0, close = 0;
+  for (int y = 20; y < 220; ++y) {
+    for (int x = 60; x < 300; ++x) {
+      if (x >= 170 && x < 290 && y >= 50 && y < 180) continue;
+      const int v = d.at<int16_t>(y, x);
+      if (v <= 0 || ShiftedPair::truth(y) > 30.0) continue;
+      ++valid;
+      close += std::abs(v / 16.0 - ShiftedPair::truth(y)) <= 1.0 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(valid, 10000);
+  EXPECT_GE(close, valid * 95 / 100) << close << " of " << valid;
+}
+
+std::string refusal(const DenseDisparityParams& p, int width, int height) {
+  try {
+    DenseDisparity(p, width, height);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "accepted";
+}
+
+TEST(DenseDisparity, BadParametersAreRefusedByName) {
+  DenseDisparityParams p;
+  p.num_disparities = 40;
+  EXPECT_NE(refusal(p, 320, 240).find("num_disparities = 40"), std::string::npos);
+  p = {};
+  p.block_size = 8;
+  EXPECT_NE(refusal(p, 320, 240).find("block_size = 8"), std::string::npos);
+  p = {};
+  p.num_disparities = 96;
+  p.block_size = 31;
+  EXPECT_NE(refusal(p, 120, 100).find("num_disparities + block_size = 127"), std::string::npos);
+  p = {};
+  p.uniqueness_ratio = -1;
+  EXPECT_NE(refusal(p, 320, 240).find("uniqueness_ratio = -1"), std::string::npos);
+  p = {};
+  p.texture_threshold = -3;
+  EXPECT_NE(refusal(p, 320, 240).find("texture_threshold = -3"), std::string::npos);
+  EXPECT_EQ(refusal({}, 320, 240), "accepted");
+
+  DenseDisparity dense({}, 320, 240);
+  const cv::Mat small(120, 160, CV_8UC1, cv::Scalar(0));
+  try {
+    dense.compute(small, small);
+    FAIL() << "accepted 160x120 images for 320x240";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("320x240"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace scooter::estimation
