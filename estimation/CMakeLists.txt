@@ -29,3 +29,6 @@ scooter_add_library(estimation
 
 # Programs built on the stereo stage (file I/O lives there, not in the library).
 add_subdirectory(tools)
+# The dense SAD's row loops rely on GCC's loop vectorizer, which -O2 (RelWithDebInfo) runs with
+# its "very cheap" cost model only; -O3 lets it vectorize loops of any trip count.
+set_source_files_properties(dense_disparity.cpp PROPERTIES COMPILE_OPTIONS "-O3")

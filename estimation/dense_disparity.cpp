@@ -23,6 +23,11 @@ namespace {
 
 constexpr int kCap = DenseDisparity::kPrefilterCap;
 
+// |a - b| in 8 bits, which the vectorizer maps to unsigned max, min and subtract.
+[[gnu::always_inline]] inline uint8_t abs_diff(uint8_t a, uint8_t b) {
+  return static_cast<uint8_t>(std::max(a, b) - std::min(a, b));
+}
+
 // Everything one run of the matcher needs; the buffers belong to DenseDisparity.
 template <typename Cost>
 struct Job {
@@ -49,21 +54,19 @@ template <typename Cost>
   const uint8_t* ls = sub >= 0 ? j.left + static_cast<size_t>(sub) * j.width : nullptr;
   const uint8_t* rs = sub >= 0 ? j.right + static_cast<size_t>(sub) * j.width : nullptr;
   for (int x = d_count - 1; x < j.width; ++x) {
-    uint16_t* c = j.column_sad + static_cast<size_t>(x) * d_count;
-    const uint8_t* rpa = ra + x - d_count + 1;
-    const int lva = la[x];
+    uint16_t* __restrict c = j.column_sad + static_cast<size_t>(x) * d_count;
+    const uint8_t* __restrict rpa = ra + x - d_count + 1;
+    const uint8_t lva = la[x];
     if (ls != nullptr) {
-      const uint8_t* rps = rs + x - d_count + 1;
-      const int lvs = ls[x];
+      const uint8_t* __restrict rps = rs + x - d_count + 1;
+      const uint8_t lvs = ls[x];
       for (int k = 0; k < d_count; ++k) {
-        c[k] = static_cast<uint16_t>(c[k] + std::abs(lva - rpa[k]) - std::abs(lvs - rps[k]));
+        c[k] = static_cast<uint16_t>(c[k] + abs_diff(lva, rpa[k]) - abs_diff(lvs, rps[k]));
       }
       j.column_texture[x] =
           static_cast<uint16_t>(j.column_texture[x] + std::abs(lva - kCap) - std::abs(lvs - kCap));
     } else {
-      for (int k = 0; k < d_count; ++k) {
-        c[k] = static_cast<uint16_t>(c[k] + std::abs(lva - rpa[k]));
-      }
+      for (int k = 0; k < d_count; ++k) c[k] = static_cast<uint16_t>(c[k] + abs_diff(lva, rpa[k]));
       j.column_texture[x] = static_cast<uint16_t>(j.column_texture[x] + std::abs(lva - kCap));
     }
   }
@@ -85,10 +88,10 @@ template <typename Cost>
     for (int k = 0; k < d_count; ++k) w[k] = static_cast<Cost>(w[k] + c[k]);
   }
   for (int x = x_lo + 1; x <= x_hi; ++x) {
-    Cost* cur = j.window + static_cast<size_t>(x - x_lo) * dn;
-    const Cost* prev = cur - dn;
-    const uint16_t* a = j.column_sad + static_cast<size_t>(x + r) * dn;
-    const uint16_t* s = j.column_sad + static_cast<size_t>(x - r - 1) * dn;
+    Cost* __restrict cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+    const Cost* __restrict prev = cur - dn;
+    const uint16_t* __restrict a = j.column_sad + static_cast<size_t>(x + r) * dn;
+    const uint16_t* __restrict s = j.column_sad + static_cast<size_t>(x - r - 1) * dn;
     for (int k = 0; k < d_count; ++k) cur[k] = static_cast<Cost>(prev[k] + a[k] - s[k]);
   }
 
@@ -98,9 +101,9 @@ template <typename Cost>
     std::fill(j.right_best, j.right_best + j.width, std::numeric_limits<Cost>::max());
     std::fill(j.right_best_d, j.right_best_d + j.width, static_cast<int16_t>(-1));
     for (int x = x_lo; x <= x_hi; ++x) {
-      const Cost* cur = j.window + static_cast<size_t>(x - x_lo) * dn;
-      Cost* rb = j.right_best + (x - d_count + 1);
-      int16_t* rd = j.right_best_d + (x - d_count + 1);
+      const Cost* __restrict cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+      Cost* __restrict rb = j.right_best + (x - d_count + 1);
+      int16_t* __restrict rd = j.right_best_d + (x - d_count + 1);
       for (int k = 0; k < d_count; ++k) {
         const bool better = cur[k] < rb[k];
         rd[k] = better ? static_cast<int16_t>(d_count - 1 - k) : rd[k];
@@ -115,11 +118,14 @@ template <typename Cost>
   for (int x = x_lo; x <= x_hi; ++x) {
     if (x > x_lo) texture += j.column_texture[x + r] - j.column_texture[x - r - 1];
     if (texture < j.texture_threshold) continue;  // StereoBM's textureThreshold
-    const Cost* cur = j.window + static_cast<size_t>(x - x_lo) * dn;
-    Cost best_cost = std::numeric_limits<Cost>::max();
-    for (int k = 0; k < d_count; ++k) best_cost = std::min(best_cost, cur[k]);
-    int best = 0;
-    while (cur[best] != best_cost) ++best;
+    const Cost* __restrict cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+    // Winner-take-all as one vectorizable minimum of cost x 256 + k: the first k on ties.
+    uint32_t key = std::numeric_limits<uint32_t>::max();
+    for (int k = 0; k < d_count; ++k) {
+      key = std::min(key, static_cast<uint32_t>(cur[k]) << 8 | static_cast<uint32_t>(k));
+    }
+    const int best = static_cast<int>(key & 0xFFu);
+    const Cost best_cost = cur[best];
     if (j.uniqueness_ratio > 0) {
       // StereoBM's uniquenessRatio: no disparity farther than 1 from the best within the ratio.
       const unsigned limit = static_cast<unsigned>(best_cost) +

@@ -20,8 +20,8 @@ struct DenseDisparityParams {
   // this (StereoBM's textureThreshold, same sum on the same x-Sobel prefilter). 0: off.
   int texture_threshold = 10;
   // Left-right check: the right image's best disparity at x - d must be within this many
-  // pixels of d (StereoBM's disp12MaxDiff, off there by default). < 0: off.
-  int left_right_max_diff = 1;
+  // pixels of d (StereoBM's disp12MaxDiff). < 0: off, as in StereoBM by default.
+  int left_right_max_diff = -1;
 };
 
 class DenseDisparity {

@@ -2,9 +2,10 @@
 // 15, one thread) on the same pair in the same run: the partition world's pair from its start,
 // the map taught along its route (landmark_setup.hpp). Timed: ranking the reference planes,
 // plane detection with its boundary edges (sec. 3.1-3.2) and landmark extraction (sec.
-// 3.3-4.2) on the dense disparity and the matched segments the stage already has; the dense
-// disparity is StereoBM itself, and the segments are the stereo stage's (segments_bench).
-// Prints p50/p90 of thread CPU time and the ratio at p50.
+// 3.3-4.2) on the dense disparity and the matched segments the stage already has, and the
+// dense disparity itself (DenseDisparity, our block-matching SAD, same disparities and block);
+// the segments are the stereo stage's (segments_bench). Prints p50/p90 of thread CPU time and
+// the ratios to StereoBM at p50.
 //   build/dev/tests/bench/landmarks/landmark_bench [runs]
 #include <algorithm>
 #include <cstdio>
@@ -66,12 +67,15 @@ int main(int argc, char** argv) {
   const cv::Mat& disparity = dense.compute(left, right);
   segments.process(left, right, 0.0);
 
-  std::vector<double> bm_ms, landmark_ms;
+  std::vector<double> bm_ms, dense_ms, landmark_ms;
   int landmarks = 0, detected = 0;
   for (int i = 0; i < runs; ++i) {
     double t0 = thread_ms();
     bm->compute(left, right, peer);
     bm_ms.push_back(thread_ms() - t0);
+    t0 = thread_ms();
+    dense.compute(left, right);
+    dense_ms.push_back(thread_ms() - t0);
     t0 = thread_ms();
     int order[8];
     const int ranked = estimation::rank_reference_planes(planes, state, stereo, params, order);
@@ -92,6 +96,10 @@ int main(int argc, char** argv) {
       planes.size(), detected, landmarks, runs);
   std::printf("cv::StereoBM (64, 15)              p50 %6.2f ms  p90 %6.2f ms\n",
               percentile(bm_ms, 0.5), percentile(bm_ms, 0.9));
+  std::printf("DenseDisparity (%d, %d)            p50 %6.2f ms  p90 %6.2f ms  ratio %.3f\n",
+              bench::dense_params(config).num_disparities, bench::dense_params(config).block_size,
+              percentile(dense_ms, 0.5), percentile(dense_ms, 0.9),
+              percentile(dense_ms, 0.5) / percentile(bm_ms, 0.5));
   std::printf("landmarks (rank, plane, edges, extract) p50 %6.2f ms  p90 %6.2f ms  ratio %.3f\n",
               percentile(landmark_ms, 0.5), percentile(landmark_ms, 0.9),
               percentile(landmark_ms, 0.5) / percentile(bm_ms, 0.5));

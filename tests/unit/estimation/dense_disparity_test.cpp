@@ -158,6 +158,37 @@ TEST(DenseDisparity, RenderedRoomWithinOnePixelOfTruthAndOfStereoBm) {
   EXPECT_GE(agree, both * 95 / 100) << agree << " of " << both;
 }
 
+TEST(DenseDisparity, LeftRightCheckRemovesOcclusionsOnly) {
+  CameraModel cam;
+  double camera_height = 0.0;
+  const testing::RenderedPair pair = room(cam, camera_height);
+  DenseDisparity plain({}, 320, 240);
+  DenseDisparityParams checked_params;
+  checked_params.left_right_max_diff = 1;
+  DenseDisparity checked(checked_params, 320, 240);
+  const cv::Mat& a = plain.compute(pair.left, pair.right);
+  const cv::Mat& b = checked.compute(pair.left, pair.right);
+  int kept = 0, removed = 0, changed = 0, removed_beside_box = 0;
+  for (int y = 0; y < 240; ++y) {
+    for (int x = 0; x < 320; ++x) {
+      const int va = a.at<int16_t>(y, x), vb = b.at<int16_t>(y, x);
+      if (vb > 0) {
+        ++kept;
+        changed += vb != va ? 1 : 0;
+      } else if (va > 0) {
+        ++removed;
+        // The near box (2 m, 30 px) hides a strip of the wall (4 m, 15 px) from the right camera
+        // just left of its left edge, at x around 160 - 0.6 / 2 x 250 = 85.
+        removed_beside_box += x >= 60 && x < 110 ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_EQ(changed, 0);  // the check only removes pixels
+  EXPECT_GT(kept, 20000);
+  EXPECT_GT(removed, 50);
+  EXPECT_GT(removed_beside_box, removed / 4) << removed_beside_box << " of " << removed;
+}
+
 TEST(DenseDisparity, LargeBlocksUseWideSumsAndStillMatch) {
   const ShiftedPair pair = shifted_pair();
   DenseDisparity dense(DenseDisparityParams{32, 35, 10, 10}, 320, 240);  // 62 x 35^2 > 65535
