@@ -94,6 +94,26 @@ int main(int argc, char** argv) {
   std::printf(
       "partition start pair 640x480, %zu reference planes, plane %d, %d landmarks, %d runs\n",
       planes.size(), detected, landmarks, runs);
+  // How close our disparity is to StereoBM's on this pair (the last runs of both).
+  long both = 0, equal = 0, within = 0, ours_only = 0, peer_only = 0;
+  for (int y = 0; y < peer.rows; ++y) {
+    for (int x = 0; x < peer.cols; ++x) {
+      const int v = disparity.at<int16_t>(y, x), w = peer.at<int16_t>(y, x);
+      if (v > 0 && w > 0) {
+        ++both;
+        equal += v == w ? 1 : 0;
+        within += std::abs(v - w) <= 16 ? 1 : 0;
+      } else {
+        ours_only += v > 0 ? 1 : 0;
+        peer_only += w > 0 ? 1 : 0;
+      }
+    }
+  }
+  std::printf(
+      "valid in both %ld: equal %.1f %%, within 1 px %.1f %%; valid only ours %ld, only StereoBM "
+      "%ld\n",
+      both, 100.0 * equal / std::max(1L, both), 100.0 * within / std::max(1L, both), ours_only,
+      peer_only);
   std::printf("cv::StereoBM (64, 15)              p50 %6.2f ms  p90 %6.2f ms\n",
               percentile(bm_ms, 0.5), percentile(bm_ms, 0.9));
   std::printf("DenseDisparity (%d, %d)            p50 %6.2f ms  p90 %6.2f ms  ratio %.3f\n",
