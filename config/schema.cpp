@@ -170,7 +170,7 @@ constexpr KeySpec kSchema[] = {
   real("planning.goal_escape_m", 1.0, 0.0, 100.0, "m", kRestart, "A goal where the footprint fits only without the margin planning.motion_error_m (the teach run may have stopped that close to something) is approached over this distance without it, as the start is left; 0 = such a goal is refused (goal_in_obstacle)"),
 
   // Landmarks (issue 9; Moon, Miura, Shirai sec. 3-5; estimation/reference_planes.hpp, landmarks.hpp).
-  integer("landmarks.dense_num_disparities", 64, 16, 256, "px", kRestart, "Disparities searched by the dense SAD disparity (cv::StereoBM) the reference planes are detected in (a multiple of 16)"),
+  integer("landmarks.dense_num_disparities", 64, 16, 256, "px", kRestart, "Disparities searched by the dense SAD disparity (DenseDisparity, StereoBM-compatible) the reference planes are detected in (a multiple of 16)"),
   integer("landmarks.dense_block_size", 15, 5, 255, "px", kRestart, "SAD block of the dense disparity (odd); also how many neighbouring pixels share one measurement in the plane fit and the boundary edges"),
   integer("landmarks.sample_step_px", 2, 1, 64, "px", kRestart, "Every n-th row and column of the plane's valid disparities enters its line fit (Eq. 10)"),
   integer("landmarks.min_plane_pixels", 400, 3, 10000000, "px", kRestart, "Sampled valid disparities (Eq. 8-9) a reference plane needs to be detected"),

@@ -112,7 +112,8 @@ int run(int argc, char** argv) {
   app.add_option("--camera-height-m", camera_height_m, "optical axes above the floor, m")
       ->capture_default_str();
   app.add_option("--pan-deg", pan_deg, "head angle, deg, + = left")->capture_default_str();
-  app.add_flag("--dense", dense, "also write dense_disparity.png (cv::StereoBM)");
+  app.add_flag("--dense", dense,
+               "also write dense_disparity.png (DenseDisparity, block-matching SAD)");
   app.add_option("--out", out_dir, "output folder (created)")->required();
   try {
     app.parse(argc, argv);
