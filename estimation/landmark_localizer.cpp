@@ -136,7 +136,7 @@ void LandmarkTrackerParams::validate() const {
   if (max_fused_per_pair < 1 || max_fused_per_pair > 10000)
     fail("max_fused_per_pair", max_fused_per_pair, "1..10000");
   if (dense.block_size != landmarks.block_size)
-    fail("dense.block_size", dense.block_size, "the landmarks' block_size (the same StereoBM)");
+    fail("dense.block_size", dense.block_size, "the landmarks' block_size (the same block matcher)");
 }
 
 LandmarkTracker::LandmarkTracker(const StereoParams& stereo, const VerticalSegmentParams& segments,

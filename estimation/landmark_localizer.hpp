@@ -4,7 +4,8 @@
 // its covariance), against the stored world position (Eq. 14-15, fused over its observations),
 // gated by its Mahalanobis distance. The tracker runs the whole chain on one pair — dense
 // disparity, vertical segments, reference plane, boundary edges, extraction, association,
-// fusion, the store — allocation-free after construction (cv::StereoBM aside: OpenCV's).
+// fusion, the store — allocation-free after construction (the dense disparity too: our SAD
+// matcher).
 #pragma once
 
 #include <Eigen/Core>

@@ -1,9 +1,8 @@
 // The landmark tracker on a rendered partition (issue 9 item 6): landmarks stored from one pair
 // correct a pose estimate that is off when the pair is seen again, and after construction and
 // the first pair the whole chain (segments, plane, edges, extraction, association, EKF, store)
-// does not allocate. The one exception is cv::StereoBM (OpenCV 4.6 takes a few small scratch
-// buffers per call inside its SAD kernel): the tracker allocates exactly what StereoBM alone
-// does on the same pair, and nothing of its own.
+// does not allocate, the dense disparity included (our own SAD matcher, which replaced
+// cv::StereoBM and its per-call scratch buffers).
 #include <gtest/gtest.h>
 
 #include "estimation/landmark_localizer.hpp"
@@ -50,14 +49,6 @@ TEST(LandmarkTracker, ReObservedLandmarksCorrectThePoseWithoutAllocating) {
 
   // The same view again, the estimate 6 cm off to the side: the re-observed landmarks pull
   // it back, and this costs no allocation.
-  DenseDisparity peer(params.dense, 320, 240);
-  peer.compute(pair.left, pair.right);
-  uint64_t per_stereo_bm = 0;
-  {
-    const scooter::test::AllocationScope scope;
-    peer.compute(pair.left, pair.right);
-    per_stereo_bm = scope.count();
-  }
   const double off = 0.06;
   int used = 0;
   {
@@ -71,7 +62,7 @@ TEST(LandmarkTracker, ReObservedLandmarksCorrectThePoseWithoutAllocating) {
       scooter::test::ExpectNoAllocations guard("landmark tracker update without planes");
       EXPECT_EQ(tracker.update(pair.left, pair.right, 0.0, 9, {}, state), 0);
     }
-    EXPECT_EQ(scope.count(), 2 * per_stereo_bm) << "StereoBM alone: " << per_stereo_bm;
+    EXPECT_EQ(scope.count(), 0u) << "allocations in two tracker updates";
   }
   EXPECT_GT(used, 0);
   EXPECT_LE(used, params.max_fused_per_pair);
