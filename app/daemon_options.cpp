@@ -71,6 +71,8 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.motion.wheelbase_m = c.get_double("robot.wheelbase_m");
   o.motion.travel_variance_per_m = c.get_double("motion.travel_variance");
   o.motion.steering_stddev_rad = c.get_double("motion.steering_stddev_deg") * kRad;
+  o.motion.steering_scale_stddev = c.get_double("motion.steering_scale_stddev");
+  o.motion.steering_scale_corr_m = c.get_double("motion.steering_scale_corr_m");
   o.motion.pan_stddev_rad = c.get_double("motion.pan_stddev_deg") * kRad;
   o.vehicle.max_step_m = c.get_double("motion.max_step_m");
   estimation::StereoParams& st = o.stereo;

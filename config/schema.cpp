@@ -106,6 +106,8 @@ constexpr KeySpec kSchema[] = {
   real("motion.travel_variance", 1.0e-4, 0.0, 1.0, "m^2/m", kRestart, "Odometry travel variance per metre travelled (Moon et al. Eq. 3: sigma_s^2 = k |s|)"),
   real("motion.steering_stddev_deg", 0.5, 0.0, 10.0, "deg", kRestart, "Standard deviation of a steering-angle reading"),
   real("motion.pan_stddev_deg", 0.2, 0.0, 10.0, "deg", kRestart, "Standard deviation of a pan-angle reading"),
+  real("motion.steering_scale_stddev", 0.0, 0.0, 0.5, "", kRestart, "Standard deviation of the steering reading's relative (scale) error, which varies slowly over the distance travelled; modelled as a heading random walk in the prediction (0 = white steering noise only, Moon et al. Eq. 3)"),
+  real("motion.steering_scale_corr_m", 5.0, 0.01, 1000.0, "m", kRestart, "Correlation length of the steering scale error over the distance travelled"),
   real("motion.max_step_m", 0.5, 0.01, 10.0, "m", kRestart, "Largest plausible front-wheel travel between two ODOMETRY frames; more is an odometry fault"),
 
   integer("map.capacity", 100000, 1000, 10000000, "points", kRestart, "Object points the map holds; allocated before the loop starts"),

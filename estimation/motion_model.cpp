@@ -36,6 +36,11 @@ MotionModel::MotionModel(const MotionParams& params) : params_(params) {
           "steering_stddev_rad must be >= 0, got " + std::to_string(params.steering_stddev_rad));
   require(std::isfinite(params.pan_stddev_rad) && params.pan_stddev_rad >= 0.0,
           "pan_stddev_rad must be >= 0, got " + std::to_string(params.pan_stddev_rad));
+  require(
+      std::isfinite(params.steering_scale_stddev) && params.steering_scale_stddev >= 0.0,
+      "steering_scale_stddev must be >= 0, got " + std::to_string(params.steering_scale_stddev));
+  require(std::isfinite(params.steering_scale_corr_m) && params.steering_scale_corr_m > 0.0,
+          "steering_scale_corr_m must be > 0, got " + std::to_string(params.steering_scale_corr_m));
 }
 
 MotionState MotionModel::propagate(const MotionState& x, const MotionInput& u) const {
@@ -92,6 +97,20 @@ Eigen::Matrix3d MotionModel::input_covariance(const MotionInput& u) const {
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
   cov(0, 0) = params_.travel_variance_per_m * std::abs(u(0));
   cov(1, 1) = params_.steering_stddev_rad * params_.steering_stddev_rad;
+  // A relative steering error e that is correlated over travelled distance (a Gauss-Markov
+  // process, std sigma_e, correlation length l) turns each heading change by e times that
+  // change. Summed over a run much longer than l, e * dtheta acts as a random walk with
+  // variance 2 sigma_e^2 l (dtheta/ds)^2 per metre, which white steering noise of sigma_lambda
+  // cannot represent: at 100 Hz its heading share shrinks with the step, so the predicted
+  // heading uncertainty barely grew in turns while the real one grew with every degree turned,
+  // and the filter trusted odometry over the fixes. Written as the steering variance that gives
+  // that heading variance for this step: var(lambda) = 2 sigma_e^2 l lambda^2 / |s| (the input
+  // Jacobian's lambda column is proportional to s, so the covariance grows with |s|).
+  const double s = std::abs(u(0));
+  if (params_.steering_scale_stddev > 0.0 && s > 1e-9) {
+    const double e2 = params_.steering_scale_stddev * params_.steering_scale_stddev;
+    cov(1, 1) += 2.0 * e2 * params_.steering_scale_corr_m * u(1) * u(1) / s;
+  }
   cov(2, 2) = params_.pan_stddev_rad * params_.pan_stddev_rad;
   return cov;
 }

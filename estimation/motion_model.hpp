@@ -15,6 +15,11 @@ struct MotionParams {
   double travel_variance_per_m = 1.0e-4;  // sigma_s^2 = k * |s|, m^2 per m travelled
   double steering_stddev_rad = 0.5 * std::numbers::pi / 180.0;  // sigma_lambda
   double pan_stddev_rad = 0.2 * std::numbers::pi / 180.0;       // sigma_psi
+  // A steering reading off by a slowly varying relative error e (calibration, tyre
+  // deformation): std of e and its correlation length in metres travelled. 0 = off (Moon's
+  // Eq. 3 as it stands: white steering noise only). See input_covariance().
+  double steering_scale_stddev = 0.0;
+  double steering_scale_corr_m = 5.0;
 };
 
 // Moon Eq. (1): the state x = [x y theta phi] (front-wheel position, heading, pan angle).
@@ -51,7 +56,8 @@ class MotionModel {
   StateJacobian state_jacobian(const MotionState& x, const MotionInput& u) const;
   InputJacobian input_jacobian(const MotionState& x, const MotionInput& u) const;
 
-  // Moon Eq. (3): diagonal input covariance, sigma_s^2 proportional to |s|.
+  // Moon Eq. (3): diagonal input covariance, sigma_s^2 proportional to |s|; the steering
+  // variance adds the scale error's share (steering_scale_stddev), see the definition.
   Eigen::Matrix3d input_covariance(const MotionInput& u) const;
 
   // Moon Eq. (2): mean through F, covariance through the linearization.

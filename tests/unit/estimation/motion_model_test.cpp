@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <random>
 
 #include "estimation/odometry_decoder.hpp"
 
@@ -114,6 +115,95 @@ TEST(MotionModel, UncertaintyAccumulatesAcrossTrackWhenHeadingIsUncertain) {
   EXPECT_LT(std::sqrt(state.covariance(1, 1)), 0.03);
   EXPECT_NEAR(state.covariance(0, 0), 20 * 0.1 * 4e-4, 1e-9);
   EXPECT_TRUE((state.covariance - state.covariance.transpose()).norm() < 1e-15);
+}
+
+// The predicted heading variance of driving an arc of curvature kappa for d metres with the
+// steering scale error on, in steps of `step` metres (white steering noise off).
+double heading_variance_on_arc(const MotionModel& model, double lambda, double d, double step) {
+  RobotState state;
+  const int steps = static_cast<int>(std::lround(d / step));
+  for (int i = 0; i < steps; ++i) state = model.predict(state, {step, lambda, 0.0});
+  return state.covariance(2, 2);
+}
+
+TEST(MotionModel, SteeringScaleErrorGrowsHeadingVarianceWithTheTurnNotTheStepRate) {
+  MotionParams p = test_params();
+  p.travel_variance_per_m = 0.0;
+  p.steering_stddev_rad = 0.0;
+  p.steering_scale_stddev = 0.02;
+  p.steering_scale_corr_m = 5.0;
+  const MotionModel model(p);
+  const double lambda = 0.3, d = 10.0;
+  const double kappa = std::sin(lambda) / p.wheelbase_m;
+  // A random walk with 2 sigma_e^2 l kappa^2 per metre (up to the linearization through
+  // lambda: d theta / d lambda = s cos(lambda) / L, the variance was set for lambda^2).
+  const double expected = 2.0 * 0.02 * 0.02 * 5.0 * kappa * kappa * d *
+                          std::pow(lambda * std::cos(lambda) / std::sin(lambda), 2);
+  const double at_100hz = heading_variance_on_arc(model, lambda, d, 0.005);
+  const double at_10hz = heading_variance_on_arc(model, lambda, d, 0.05);
+  EXPECT_NEAR(at_100hz, expected, 0.02 * expected);
+  EXPECT_NEAR(at_10hz, at_100hz, 0.02 * at_100hz);
+  // Straight driving is not affected by a scale error.
+  EXPECT_NEAR(heading_variance_on_arc(model, 0.0, d, 0.005), 0.0, 1e-15);
+  // White steering noise alone: the heading variance shrinks as the odometry rate rises,
+  // which is why it cannot stand for a calibration error.
+  MotionParams white = test_params();
+  white.travel_variance_per_m = 0.0;
+  const MotionModel white_model(white);
+  EXPECT_LT(heading_variance_on_arc(white_model, lambda, d, 0.005),
+            0.2 * heading_variance_on_arc(white_model, lambda, d, 0.05));
+}
+
+// Monte Carlo against the simulator's error model (sim/plant.cpp): the steering reading is
+// lambda (1 + e), e a Gauss-Markov process over distance. Over a run several correlation
+// lengths long the predicted heading variance matches the spread of the true heading error.
+TEST(MotionModel, SteeringScaleVarianceMatchesAGaussMarkovScaleError) {
+  MotionParams p = test_params();
+  p.steering_stddev_rad = 0.0;
+  p.steering_scale_stddev = 0.03;
+  p.steering_scale_corr_m = 1.0;
+  const MotionModel model(p);
+  const double lambda = 0.2, d = 20.0, step = 0.02;
+  const int steps = static_cast<int>(d / step);
+  std::mt19937 rng(7);
+  std::normal_distribution<double> normal;
+  const double rho = std::exp(-step / p.steering_scale_corr_m);
+  const int trials = 600;
+  double sum2 = 0.0;
+  for (int t = 0; t < trials; ++t) {
+    double e = p.steering_scale_stddev * normal(rng);
+    MotionState truth = MotionState::Zero(), measured = MotionState::Zero();
+    for (int i = 0; i < steps; ++i) {
+      e = rho * e + p.steering_scale_stddev * std::sqrt(1.0 - rho * rho) * normal(rng);
+      truth = model.propagate(truth, {step, lambda, 0.0});
+      measured = model.propagate(measured, {step, lambda * (1.0 + e), 0.0});
+    }
+    const double error = wrap_angle(measured(2) - truth(2));
+    sum2 += error * error;
+  }
+  const double observed = sum2 / trials;
+  const double predicted = heading_variance_on_arc(model, lambda, d, step);
+  EXPECT_GT(observed, 0.75 * predicted);
+  EXPECT_LT(observed, 1.25 * predicted);
+}
+
+TEST(MotionModel, RejectsABadSteeringScaleErrorNamingIt) {
+  MotionParams p = test_params();
+  p.steering_scale_stddev = -0.01;
+  try {
+    MotionModel model(p);
+    FAIL() << "accepted steering_scale_stddev -0.01";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("steering_scale_stddev must be >= 0"), std::string::npos);
+  }
+  p = test_params();
+  p.steering_scale_corr_m = 0.0;
+  try {
+    MotionModel model(p);
+    FAIL() << "accepted steering_scale_corr_m 0";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("steering_scale_corr_m must be > 0"), std::string::npos);
+  }
 }
 
 TEST(MotionModel, RejectsANonPositiveWheelbaseNamingIt) {
