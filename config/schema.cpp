@@ -127,7 +127,7 @@ constexpr KeySpec kSchema[] = {
   integer("localization.max_levels", 5, 1, 12, "", kRestart, "Coarse-to-fine refinement levels while the stage budget allows (1 = the paper's single level)"),
   real("localization.min_alpha", 0.0, -100.0, 100.0, "", kRestart, "A fix less distinct than this (Kidono Eq. 17) is not used"),
   real("localization.gate_chi2", 16.27, 0.1, 1000.0, "", kRestart, "EKF: a fix whose normalized innovation squared exceeds this (3 degrees of freedom) is rejected"),
-  real("localization.measurement_inflation", 4.0, 0.1, 1000.0, "", kRestart, "EKF: factor on the fix covariance from the similarity surface (neighbouring columns see correlated errors)"),
+  real("localization.measurement_inflation", 20.0, 0.1, 1000.0, "", kRestart, "EKF: factor on the fix covariance from the similarity surface: neighbouring columns see correlated errors, and so do consecutive fixes at the frame rate (the same map points and stereo errors; measured frame-to-frame correlation 0.57, still 0.25-0.49 ten frames apart), so the EKF must not count each fix as independent"),
   real("localization.min_fix_sigma_m", 0.03, 0.0, 1.0, "m", kRestart, "EKF: added to a fix's position standard deviation, since no fix is better than the map it was matched against"),
   real("localization.min_fix_sigma_deg", 0.5, 0.0, 10.0, "deg", kRestart, "EKF: added to a fix's heading standard deviation"),
   real("localization.max_residual_m", 0.5, 0.01, 10.0, "m", kRestart, "Eq. 11's per-direction difference is capped at this, so directions the map does not know yet do not drown the ones that match"),

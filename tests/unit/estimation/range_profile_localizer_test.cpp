@@ -141,6 +141,8 @@ TEST(RangeProfileLocalizer, MeasurementCovarianceFollowsTheShapeOfTheSimilarityS
   LocalizerParams params;
   params.fix_covariance = FixCovariance::kSpread;  // the spread of the candidates' likelihood
   params.unknown_at_mean = true;
+  // One fix on its own (no frame-to-frame correlation to allow for): the columns' share only.
+  params.measurement_inflation = 4.0;
   RangeProfileLocalizer localizer(params);
   testing::CameraModel camera;
   const Eigen::Vector3d truth(0.0, 1.0, 0.0);
@@ -159,6 +161,40 @@ TEST(RangeProfileLocalizer, MeasurementCovarianceFollowsTheShapeOfTheSimilarityS
   // prior here), so one fix shrinks the across variance by about 3x, not more.
   EXPECT_LT(update.pose.covariance(1, 1), 0.4 * predicted.covariance(1, 1));
   EXPECT_GT(update.pose.covariance(0, 0), 0.5 * predicted.covariance(0, 0));
+}
+
+// Consecutive fixes share the map's and the stereo's errors, so the default inflation counts
+// a fix for less than one independent measurement: the surface's share of the covariance
+// scales with measurement_inflation (the floor min_fix_sigma and the cell do not), and the
+// pose does not move.
+TEST(RangeProfileLocalizer, MeasurementInflationScalesTheSurfaceCovariance) {
+  Room room;
+  testing::CameraModel camera;
+  const Eigen::Vector3d truth(2.0, 1.5, 0.3);
+  std::mt19937 rng(5);
+  const auto obs = testing::observe(room.scene, truth, camera, &rng);
+  const auto predicted = offset_prediction(truth, {0.04, -0.03, 0.0}, 0.06, 1.0 * kDeg);
+  LocalizerParams one, twenty;
+  one.measurement_inflation = 1.0;
+  one.min_fix_sigma_m = twenty.min_fix_sigma_m = 0.0;
+  one.min_fix_sigma_rad = twenty.min_fix_sigma_rad = 0.0;
+  EXPECT_EQ(twenty.measurement_inflation, 20.0);  // the default
+  RangeProfileLocalizer a(one), b(twenty);
+  const auto fa = a.localize(room.map, obs.profile, predicted);
+  const auto fb = b.localize(room.map, obs.profile, predicted);
+  ASSERT_TRUE(fa.valid && fb.valid) << fa.reason << fb.reason;
+  ASSERT_TRUE(fa.surface_curvature_ok && fb.surface_curvature_ok);
+  EXPECT_NEAR(position_error(fa.pose, fb.pose), 0.0, 1e-12);
+  const double ta = fa.measurement_covariance.topLeftCorner<2, 2>().trace();
+  const double tb = fb.measurement_covariance.topLeftCorner<2, 2>().trace();
+  EXPECT_GT(tb, 5.0 * ta);
+  EXPECT_LT(tb, 20.0 * ta * 1.0001);
+  EXPECT_GT(fb.measurement_covariance(2, 2), 5.0 * fa.measurement_covariance(2, 2));
+  // The EKF then moves a prediction less towards one fix.
+  const auto ua = apply_fix_ekf(predicted, fa), ub = apply_fix_ekf(predicted, fb);
+  ASSERT_TRUE(ua.applied && ub.applied);
+  EXPECT_LT((ub.pose.mean - predicted.mean).head<2>().norm(),
+            (ua.pose.mean - predicted.mean).head<2>().norm());
 }
 
 // The spread model: along a featureless corridor the first level's candidates all score
