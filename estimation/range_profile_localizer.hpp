@@ -81,7 +81,7 @@ struct LocalizerParams {
   bool reset_to_first_level = true;      // region reset: circumscribe the first level's subregion
   double min_fix_sigma_m = 0.03;         // added to a fix's position standard deviation (EKF)
   double min_fix_sigma_rad = 0.0087;     // and to its heading's (0.5 deg)
-  double measurement_inflation = 20.0;   // neighbouring columns see the same surface, and
+  double measurement_inflation = 4.0;    // neighbouring columns see the same surface, and
                                          // consecutive fixes the same map points and stereo
                                          // errors: correlated, so the surface is optimistic
 };

@@ -46,10 +46,9 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
   for (const auto& s : t.trajectory) teaching += s.mode == 2 ? 1 : 0;
   EXPECT_GT(teaching, t.trajectory.size() / 2);
   // Dead reckoning drifts. Of issue 6's bars (loc mean <= 0.03 m, max <= 0.10 m, final 3x
-  // better than odometry, map error <= 0.05 m) lab seed 1 meets the max and the map error:
-  // the EKF against the map being built measures 0.037 / 0.094 m, final 0.089 m against
-  // odometry's 0.132 m, map 0.023 m (localization.measurement_inflation 20; 0.039 / 0.103 m
-  // with 4; docs/results.md, scripts/teach-results).
+  // better than odometry, map error <= 0.05 m) lab seed 1 meets the map error: the EKF
+  // against the map being built measures 0.039 / 0.103 m (the max 3 mm over its bar since the
+  // stereo stage's distinctness margin), map 0.020 m (docs/results.md, scripts/teach-results).
   // The map bar is asserted; the others as the best honest bound with a margin.
   const TrajectorySample& last = t.trajectory.back();
   EXPECT_GT(t.odom_error_final_m, 0.05);

@@ -163,10 +163,10 @@ TEST(RangeProfileLocalizer, MeasurementCovarianceFollowsTheShapeOfTheSimilarityS
   EXPECT_GT(update.pose.covariance(0, 0), 0.5 * predicted.covariance(0, 0));
 }
 
-// Consecutive fixes share the map's and the stereo's errors, so the default inflation counts
-// a fix for less than one independent measurement: the surface's share of the covariance
-// scales with measurement_inflation (the floor min_fix_sigma and the cell do not), and the
-// pose does not move.
+// Consecutive fixes share the map's and the stereo's errors, so an inflation of 20 (measured
+// best for teach, docs/results.md) counts a fix for less than one independent measurement: the
+// surface's share of the covariance scales with measurement_inflation (the floor min_fix_sigma and
+// the cell do not), and the pose does not move.
 TEST(RangeProfileLocalizer, MeasurementInflationScalesTheSurfaceCovariance) {
   Room room;
   testing::CameraModel camera;
@@ -176,9 +176,9 @@ TEST(RangeProfileLocalizer, MeasurementInflationScalesTheSurfaceCovariance) {
   const auto predicted = offset_prediction(truth, {0.04, -0.03, 0.0}, 0.06, 1.0 * kDeg);
   LocalizerParams one, twenty;
   one.measurement_inflation = 1.0;
+  twenty.measurement_inflation = 20.0;
   one.min_fix_sigma_m = twenty.min_fix_sigma_m = 0.0;
   one.min_fix_sigma_rad = twenty.min_fix_sigma_rad = 0.0;
-  EXPECT_EQ(twenty.measurement_inflation, 20.0);  // the default
   RangeProfileLocalizer a(one), b(twenty);
   const auto fa = a.localize(room.map, obs.profile, predicted);
   const auto fb = b.localize(room.map, obs.profile, predicted);
