@@ -550,6 +550,10 @@ void Daemon::localize(const rt::Deadline& deadline) {
   if (!observation_fresh_ || map.size() == 0 || !is_localizing(modes_.mode())) return;
   const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
   const estimation::PoseEstimate predicted = robot_.pose();
+  // In TEACH the map is built at the estimate itself: its fixes are more correlated.
+  localizer_->set_measurement_inflation(modes_.mode() == Mode::kTeach
+                                            ? options_.teach_measurement_inflation
+                                            : options_.localizer.measurement_inflation);
   fix_ = localizer_->localize(map, observation_.profile, predicted, search);
   if (!fix_.valid) return;
   fix_fresh_ = true;

@@ -166,6 +166,7 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.localizer.focal_baseline_px_m = st.camera.focal_px * st.camera.baseline_m;
   o.localizer.sigma_disparity_px = st.sigma_disparity_px;
   o.localization_gate_chi2 = c.get_double("localization.gate_chi2");
+  o.teach_measurement_inflation = c.get_double("localization.teach_measurement_inflation");
   RepeatOptions& rp = o.repeat;
   rp.grid.resolution_m = c.get_double("planning.grid_resolution_m");
   rp.grid.margin_m = c.get_double("planning.grid_margin_m");

@@ -84,6 +84,8 @@ struct DaemonOptions {
   estimation::LocalizerParams localizer;
   LocalizationMethod localization = LocalizationMethod::kEkf;
   double localization_gate_chi2 = 16.27;
+  // localizer.measurement_inflation is REPEAT's (and EXPLORE's); TEACH uses this one.
+  double teach_measurement_inflation = 20.0;
   RepeatOptions repeat;
   LandmarkOptions landmarks;
   double cross_track_limit_m = 1.0;  // safety.cross_track_limit_m

@@ -403,6 +403,13 @@ void RangeProfileLocalizer::set_spread_measurement(const Eigen::Matrix2d& positi
       eigen.eigenvectors() * variance.asDiagonal() * eigen.eigenvectors().transpose();
 }
 
+void RangeProfileLocalizer::set_measurement_inflation(double factor) {
+  if (!std::isfinite(factor) || factor <= 0.0) {
+    throw std::invalid_argument("measurement_inflation must be > 0, got " + std::to_string(factor));
+  }
+  params_.measurement_inflation = factor;
+}
+
 LocalizationFix RangeProfileLocalizer::localize(const ObjectMap& map, const RangeProfile& observed,
                                                 const PoseEstimate& predicted,
                                                 const SearchDeadline& deadline) {

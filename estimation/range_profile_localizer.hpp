@@ -128,6 +128,9 @@ class RangeProfileLocalizer {
                                         double theta, const std::vector<double>& bearing_rad);
 
   const LocalizerParams& params() const { return params_; }
+  // The factor on the fix covariance (LocalizerParams::measurement_inflation) for the next
+  // fixes; the daemon sets it per mode. Throws std::invalid_argument unless finite and > 0.
+  void set_measurement_inflation(double factor);
 
  private:
   struct Frame;  // per-call geometry of the search
