@@ -37,12 +37,22 @@ Eigen::Matrix2d stereo_covariance(double xl_px, double xr_px, double focal_px, d
   return sigma_px * sigma_px * j * j.transpose();
 }
 
+int bin_threshold(const StereoParams& params, int disparity_bin) {
+  const double scaled = std::ceil(params.histogram_votes_per_px * disparity_bin - 1e-9);
+  return std::max(params.histogram_threshold, static_cast<int>(std::min(scaled, 65535.0)));
+}
+
 ObjectPointExtractor::ObjectPointExtractor(const StereoParams& params) : params_(params) {
   params_.validate();
   const auto width = static_cast<size_t>(params_.camera.width);
   bins_ = params_.max_disparity_px + 2;  // lround(d) of d in [min - 0.5, max + 0.5]
   histogram_.assign(width * static_cast<size_t>(bins_), 0);
   own_.assign(width * static_cast<size_t>(bins_), 0);
+  bin_threshold_.resize(static_cast<size_t>(bins_));
+  for (int b = 0; b < bins_; ++b) {
+    bin_threshold_[static_cast<size_t>(b)] =
+        static_cast<uint16_t>(std::min(bin_threshold(params_, b), 65535));
+  }
   selected_.assign(width, -1);
   sum_.assign(width, 0.0);
   count_.assign(width, 0);
@@ -112,7 +122,7 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
     for (int b = bins_ - 1; b >= 0; --b) {
       const int below = b > 0 ? h[b - 1] : 0;
       const int above = b + 1 < bins_ ? h[b + 1] : 0;
-      if (below + h[b] + above < params_.histogram_threshold) continue;
+      if (below + h[b] + above < bin_threshold_[static_cast<size_t>(b)]) continue;
       if (!own[b] && !(b > 0 && own[b - 1]) && !(b + 1 < bins_ && own[b + 1])) continue;
       int mode = b + 1 < bins_ ? b + 1 : b;
       for (int k = mode - 1; k >= std::max(0, b - 1); --k) {
@@ -145,6 +155,12 @@ void ObjectPointExtractor::extract(const std::vector<StereoMatch>& matches, doub
     const auto i = static_cast<size_t>(x);
     if (selected_[i] < 0 || count_[i] == 0) continue;
     const double d = sum_[i] / count_[i];
+    // The range limit on the column's estimate, not on its voters one by one (see
+    // StereoParams::range_vote_margin_px).
+    if (cam.focal_px * cam.baseline_m / d > params_.max_range_m) {
+      ++stats_.beyond_range_columns;
+      continue;
+    }
     const double xr = x - cam.cx_px;
     const double xl = xr + d;
     const Eigen::Vector2d head = stereo_position(xl, xr, cam.focal_px, cam.baseline_m);

@@ -27,12 +27,17 @@ Eigen::Matrix2d stereo_position_jacobian(double xl_px, double xr_px, double foca
 Eigen::Matrix2d stereo_covariance(double xl_px, double xr_px, double focal_px, double baseline_m,
                                   double sigma_px);
 
+// Votes a column's histogram bin at this disparity needs (Kidono et al. sec. 2.2's
+// threshold, raised with disparity by histogram_votes_per_px).
+int bin_threshold(const StereoParams& params, int disparity_bin);
+
 struct ObjectPointStats {
-  int used = 0;          // matches that voted
-  int floor = 0;         // removed below floor_limit_m
-  int ceiling = 0;       // removed above ceiling_limit_m
-  int beyond_range = 0;  // farther than max_range_m
-  int columns = 0;       // columns that produced an object point
+  int used = 0;                  // matches that voted
+  int floor = 0;                 // removed below floor_limit_m
+  int ceiling = 0;               // removed above ceiling_limit_m
+  int beyond_range = 0;          // matches farther than max_range_m (+ range_vote_margin_px)
+  int beyond_range_columns = 0;  // columns whose disparity puts them beyond max_range_m
+  int columns = 0;               // columns that produced an object point
 };
 
 class ObjectPointExtractor {
@@ -50,11 +55,12 @@ class ObjectPointExtractor {
 
  private:
   StereoParams params_;
-  int bins_ = 0;                     // disparity bins per column: 0 .. max_disparity_px + 1
-  std::vector<uint16_t> histogram_;  // width x bins_, votes of the column and its neighbours
-  std::vector<uint8_t> own_;         // width x bins_, 1 where the column itself has a match
-  std::vector<int16_t> selected_;    // chosen bin per column, -1 = none
-  std::vector<double> sum_;          // sum of the chosen bin's sub-pixel disparities
+  int bins_ = 0;                         // disparity bins per column: 0 .. max_disparity_px + 1
+  std::vector<uint16_t> histogram_;      // width x bins_, votes of the column and its neighbours
+  std::vector<uint16_t> bin_threshold_;  // votes a bin needs, by bin (bin_threshold())
+  std::vector<uint8_t> own_;             // width x bins_, 1 where the column itself has a match
+  std::vector<int16_t> selected_;        // chosen bin per column, -1 = none
+  std::vector<double> sum_;              // sum of the chosen bin's sub-pixel disparities
   std::vector<int> count_;
   std::vector<uint8_t> kept_;  // per match of the current call: 1 = votes (width x height)
   ObjectPointStats stats_;

@@ -65,6 +65,12 @@ void StereoParams::validate() const {
           "a finite height above floor_limit_m (" + std::to_string(floor_limit_m) + " m)");
   require(histogram_threshold >= 1, "histogram_threshold", histogram_threshold, ">= 1");
   require(finite_positive(max_range_m), "max_range_m", max_range_m, "a finite value > 0 m");
+  require(std::isfinite(histogram_votes_per_px) && histogram_votes_per_px >= 0.0 &&
+              histogram_votes_per_px <= 100.0,
+          "histogram_votes_per_px", histogram_votes_per_px, "0..100 votes per px of disparity");
+  require(std::isfinite(range_vote_margin_px) && range_vote_margin_px >= 0.0 &&
+              range_vote_margin_px <= 16.0,
+          "range_vote_margin_px", range_vote_margin_px, "0..16 px");
   require(finite_positive(sigma_disparity_px), "sigma_disparity_px", sigma_disparity_px,
           "a finite value > 0 px");
   require(range_bins >= 0 && range_bins <= 100000, "range_bins", range_bins,

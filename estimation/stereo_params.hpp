@@ -58,7 +58,19 @@ struct StereoParams {
   double floor_limit_m = 0.10;
   double ceiling_limit_m = 1.90;
   int histogram_threshold = 4;
+  // A range-dependent threshold: a bin at disparity d needs at least
+  // max(histogram_threshold, ceil(histogram_votes_per_px * d)) votes. A surface near the
+  // camera covers many image rows and gives a true column dozens of votes; a wrong match
+  // (period shift, phantom) that reaches the flat threshold there has a handful
+  // (docs/results.md). 0 = the flat threshold of Kidono et al. sec. 2.2.
+  double histogram_votes_per_px = 0.2;
   double max_range_m = 6.0;
+  // Matches vote down to this many px of disparity below the one of max_range_m; the range
+  // limit then applies to the column's disparity (the mean of its voters). Cutting each
+  // match at the limit instead keeps only the nearer half of a surface's matches just
+  // beyond it, and their mean puts the surface inside the range (docs/results.md).
+  // 0 = the limit applies to each match.
+  double range_vote_margin_px = 1.0;
 
   // Uncertainty (Eq. 3): standard deviation of each of X_l and X_r, px (Moon et al.
   // sec. 2.2, sigma_pixel). The disparity's sigma is sqrt(2) times this.
@@ -73,7 +85,8 @@ struct StereoParams {
 };
 
 // What the object-point stage (Kidono et al. sec. 2.2) makes of a match at right-image
-// pixel (x_right, y) with this disparity: a vote, or dropped and why. One definition for
+// pixel (x_right, y) with this disparity: a vote, or dropped and why (beyond range: farther
+// than max_range_m by more than range_vote_margin_px of disparity). One definition for
 // the extractor and for the matcher, which skips the left-right check of matches that
 // cannot vote.
 enum class MatchUse : uint8_t { kVote, kInvalid, kBeyondRange, kFloor, kCeiling };
@@ -83,7 +96,8 @@ inline MatchUse match_use(const StereoParams& p, int x_right, int y, float dispa
   if (!(d > 0.0) || x_right < 0 || x_right >= p.camera.width) return MatchUse::kInvalid;
   // Depth z = f b / d; the height above the optical axis is (cy - y) z / f = (cy - y) b / d.
   const double b_over_d = p.camera.baseline_m / d;
-  if (p.camera.focal_px * b_over_d > p.max_range_m) return MatchUse::kBeyondRange;
+  if (d < p.camera.focal_px * p.camera.baseline_m / p.max_range_m - p.range_vote_margin_px)
+    return MatchUse::kBeyondRange;
   const double height = p.camera_height_m - (y - p.camera.cy_px) * b_over_d;
   if (height < p.floor_limit_m) return MatchUse::kFloor;
   if (height > p.ceiling_limit_m) return MatchUse::kCeiling;

@@ -3,8 +3,8 @@
 // StereoPipeline with the configured camera, every object point compared with the true
 // surfaces (sim::GroundTruth). Pose and pan are exact here, so what it measures is the
 // stereo stage alone. Not a test: prints the table of docs/results.md.
-//   build/dev/tests/bench/stereo/sim_stereo_accuracy [--config FILE] [--verbose]
-//       [--pose X Y DEG]... [--pan DEG]... [WORLD...]
+//   build/dev/tests/bench/stereo/sim_stereo_accuracy [--config FILE] [--set KEY=VALUE]...
+//       [--verbose] [--diagnose] [--pose X Y DEG]... [--pan DEG]... [WORLD...]
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -54,6 +54,53 @@ struct Tally {
   }
 };
 
+// --diagnose: what the columns more than 20 cm off (1-6 m) are. The column's truth is the
+// nearest surface its right-camera ray meets (sim::ColumnTruth), d_true its disparity.
+//   beyond range: that surface is farther than max_range_m; the point exists only because
+//                 some of the surface's matches passed the range test one by one
+//   wrong bin:    the column's disparity is more than 1 px from d_true (a wrong match won
+//                 the histogram: period shift, a nearer object's edge, a phantom)
+//   sub-pixel:    within 1 px of d_true, still more than 20 cm off (bias of the fit)
+struct Diagnosis {
+  long beyond = 0, wrong = 0, wrong_true_voters = 0, subpixel = 0;
+  long by_range[7][3] = {};
+  long by_texture[6][3] = {};
+  double subpixel_bias_sum = 0.0, subpixel_abs_sum = 0.0;
+  long frac_locked = 0;
+  // Points (1-6 m) by how many other points within 3 columns agree within 1 px, good / bad.
+  long support[8][2] = {};
+  // Points (1-6 m) by disparity band (8 px wide) and the voters of their disparity (count
+  // of matches within 1 column and 1 px; bands 4-7, 8-15, 16-31, 32+), good / bad.
+  long votes[8][4][2] = {};  // sub-pixel misses whose disparity is within 0.1 px of a whole pixel
+  void print(const char* name) const {
+    std::printf(
+        "  %s diagnosis: beyond range %ld, wrong bin %ld (%ld with voters at the true "
+        "disparity), sub-pixel %ld (mean error %+.3f px, mean |error| %.3f px, %ld of "
+        "them within 0.1 px of a whole pixel)\n",
+        name, beyond, wrong, wrong_true_voters, subpixel,
+        subpixel > 0 ? subpixel_bias_sum / static_cast<double>(subpixel) : 0.0,
+        subpixel > 0 ? subpixel_abs_sum / static_cast<double>(subpixel) : 0.0, frac_locked);
+    std::printf("    neighbours within 3 columns agreeing within 1 px (good/bad):");
+    for (int k = 0; k < 8; ++k) std::printf(" %d: %ld/%ld", k, support[k][0], support[k][1]);
+    std::printf("\n");
+    for (int b = 0; b < 8; ++b) {
+      std::printf("    disparity %d-%d px, voters 4-7 / 8-15 / 16-31 / 32+ (good/bad):", 8 * b,
+                  8 * b + 7);
+      for (int v = 0; v < 4; ++v) std::printf(" %ld/%ld", votes[b][v][0], votes[b][v][1]);
+      std::printf("\n");
+    }
+    for (int r = 1; r < 6; ++r)
+      std::printf("    %d-%d m: beyond %ld, wrong %ld, sub-pixel %ld\n", r, r + 1, by_range[r][0],
+                  by_range[r][1], by_range[r][2]);
+    for (int t = 0; t < 6; ++t) {
+      if (by_texture[t][0] + by_texture[t][1] + by_texture[t][2] == 0) continue;
+      std::printf("    %s: beyond %ld, wrong %ld, sub-pixel %ld\n",
+                  std::string(sim::texture_name(static_cast<sim::Texture>(t))).c_str(),
+                  by_texture[t][0], by_texture[t][1], by_texture[t][2]);
+    }
+  }
+};
+
 // Poses every `step` metres along the route, heading along the leg.
 std::vector<sim::Pose2> route_poses(const sim::World& world, double step) {
   std::vector<sim::Pose2> poses;
@@ -84,6 +131,8 @@ void print_row(const char* name, const Tally& t) {
 int main(int argc, char** argv) {
   std::string config_file;
   bool verbose = false;
+  bool diagnose = false;
+  std::vector<std::string> overrides;  // --set KEY=VALUE, as scooterd takes them
   std::vector<std::string> worlds;
   std::vector<sim::Pose2> poses;  // --pose X Y DEG: only these (diagnosis)
   std::vector<double> pans;       // --pan DEG: only these (diagnosis)
@@ -98,9 +147,14 @@ int main(int argc, char** argv) {
       pans.push_back(std::atof(argv[++i]));
     } else if (std::strcmp(argv[i], "--verbose") == 0) {
       verbose = true;
+    } else if (std::strcmp(argv[i], "--set") == 0 && i + 1 < argc) {
+      overrides.emplace_back(argv[++i]);
+    } else if (std::strcmp(argv[i], "--diagnose") == 0) {
+      diagnose = true;
     } else if (argv[i][0] == '-') {
       std::fprintf(stderr,
-                   "usage: %s [--config FILE] [--verbose] [--pose X Y DEG]... [--pan DEG]... "
+                   "usage: %s [--config FILE] [--set KEY=VALUE]... [--verbose] [--diagnose] "
+                   "[--pose X Y DEG]... [--pan DEG]... "
                    "[WORLD.toml...]\n",
                    argv[0]);
       return 2;
@@ -116,6 +170,7 @@ int main(int argc, char** argv) {
   }
   config::ConfigSources sources;
   if (!config_file.empty()) sources.file = config_file;
+  sources.overrides = overrides;
   const config::Config config = config::load_config(sources);
   const app::DaemonOptions options = app::daemon_options(config);
   estimation::StereoPipeline pipeline(options.stereo);
@@ -132,7 +187,9 @@ int main(int argc, char** argv) {
     const sim::World world = sim::load_world(file);
     const sim::GroundTruth truth(world, sim::Phase::kTeach);
     sim::StereoRenderer renderer(world, sim::Phase::kTeach, sim::camera_model(options.stereo));
+    const std::vector<sim::Surface> surfaces = world.surfaces(sim::Phase::kTeach);
     Tally t;
+    Diagnosis diag;
     for (const sim::Pose2& pose : poses.empty() ? route_poses(world, 0.5) : poses) {
       for (double pan_deg : pans) {
         const double pan = pan_deg * kDeg;
@@ -162,6 +219,68 @@ int main(int argc, char** argv) {
           t.within_3_sigma += e <= 3.0 * sigma_along;
           t.beyond_10cm += e > 0.10;
           t.beyond_20cm += e > 0.20;
+          if (diagnose) {
+            int agree = 0;
+            for (const estimation::ObjectPoint& q : obs.points) {
+              if (&q != &p && std::abs(q.column - p.column) <= 3 &&
+                  std::abs(q.disparity_px - p.disparity_px) <= 1.0f)
+                ++agree;
+            }
+            ++diag.support[std::min(agree, 7)][e > 0.20 ? 1 : 0];
+            int voters = 0;
+            for (const auto& m : pipeline.matcher().matches()) {
+              if (std::abs(m.x_right - p.column) <= 1 &&
+                  std::abs(m.disparity_px - p.disparity_px) <= 1.0f &&
+                  estimation::match_use(options.stereo, m.x_right, m.y, m.disparity_px) ==
+                      estimation::MatchUse::kVote)
+                ++voters;
+            }
+            const int vband = voters < 8 ? 0 : voters < 16 ? 1 : voters < 32 ? 2 : 3;
+            ++diag.votes[std::clamp(static_cast<int>(p.disparity_px / 8.0f), 0, 7)][vband]
+                        [e > 0.20 ? 1 : 0];
+          }
+          if (diagnose && e > 0.20) {
+            const estimation::CameraModel& cam = options.stereo.camera;
+            const sim::ColumnTruth& ct = column_truth.right[static_cast<size_t>(p.column)];
+            const double fb = cam.focal_px * cam.baseline_m;
+            const double d_true = std::isfinite(ct.depth_m) ? fb / ct.depth_m : 0.0;
+            const double slant = std::hypot(1.0, (p.column - cam.cx_px) / cam.focal_px);
+            const double true_range = std::isfinite(ct.depth_m) ? ct.depth_m * slant : 1e9;
+            const double d_est = double{p.disparity_px};
+            int kind = 2;
+            if (true_range >= options.stereo.max_range_m) {
+              kind = 0;
+              ++diag.beyond;
+            } else if (std::abs(d_est - d_true) > 1.0) {
+              kind = 1;
+              ++diag.wrong;
+              bool true_voters = false;
+              for (const auto& m : pipeline.matcher().matches()) {
+                if (std::abs(m.x_right - p.column) > 1 ||
+                    estimation::match_use(options.stereo, m.x_right, m.y, m.disparity_px) !=
+                        estimation::MatchUse::kVote)
+                  continue;
+                true_voters |= std::abs(double{m.disparity_px} - d_true) < 0.5;
+              }
+              diag.wrong_true_voters += true_voters;
+            } else {
+              ++diag.subpixel;
+              diag.subpixel_bias_sum += d_est - d_true;
+              diag.subpixel_abs_sum += std::abs(d_est - d_true);
+              diag.frac_locked += std::abs(d_est - std::round(d_est)) < 0.1;
+            }
+            ++diag.by_range[bin][kind];
+            if (ct.surface >= 0)
+              ++diag.by_texture[static_cast<int>(
+                  surfaces[static_cast<size_t>(ct.surface)].style.texture)][kind];
+            if (verbose) {
+              std::printf(
+                  "  miss kind %d pose (%.2f %.2f %.0f) pan %.0f col %d d_est %.2f d_true "
+                  "%.2f range %.2f true %.2f err %.2f\n",
+                  kind, pose.x, pose.y, pose.theta / kDeg, pan_deg, p.column, d_est, d_true, range,
+                  true_range, e);
+            }
+          }
           if (verbose && e > 0.20 && std::getenv("SIM_STEREO_DUMP") != nullptr) {
             std::string dump = std::getenv("SIM_STEREO_DUMP");
             cv::Mat vis;
@@ -197,6 +316,7 @@ int main(int argc, char** argv) {
       }
     }
     print_row(world.name.c_str(), t);
+    if (diagnose) diag.print(world.name.c_str());
     if (verbose) {
       for (int i = 0; i < 7; ++i)
         std::printf("    range %d-%d m: %ld points, %ld beyond 20 cm\n", i, i + 1, t.by_range[i],

@@ -1,6 +1,7 @@
 # Unit tests of the estimation layer. Stereo: exact ray-cast synthetic pairs (stereo_scene.hpp).
 scooter_add_gtest(stereo_matcher_test SOURCES stereo_matcher_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_geometry_test SOURCES stereo_geometry_test.cpp LIBS scooter::estimation)
+scooter_add_gtest(object_points_test SOURCES object_points_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_pipeline_test SOURCES stereo_pipeline_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(stereo_calibration_test SOURCES stereo_calibration_test.cpp LIBS scooter::estimation)
 scooter_add_gtest(vertical_segments_test SOURCES vertical_segments_test.cpp
