@@ -113,7 +113,7 @@ DaemonOptions daemon_options(const config::Config& c) {
   st.feature_row_step = static_cast<int>(c.get_int("stereo.feature_row_step"));
   st.distinct_margin = static_cast<int>(c.get_int("stereo.match_distinct_margin"));
   st.range_vote_margin_px = c.get_double("stereo.range_vote_margin_px");
-  st.histogram_votes_per_px = c.get_double("stereo.histogram_votes_per_px");
+  st.histogram_votes_per_px = c.get_double("stereo.histogram_threshold_slope");
   o.map.max_range_m = st.max_range_m;
   o.map.capacity = static_cast<std::size_t>(c.get_int("map.capacity"));
   o.map.gate_chi2 = c.get_double("map.gate_chi2");
