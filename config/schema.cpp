@@ -92,7 +92,7 @@ constexpr KeySpec kSchema[] = {
 
   // Object points near the range limit and the column histogram's bin rule (issue 5,
   // columns more than 20 cm off; estimation/object_points.hpp, docs/results.md).
-  real("stereo.histogram_threshold_slope", 0.15, 0.0, 100.0, "votes/px", kRestart, "Range-dependent histogram threshold: a column's disparity bin at d px needs at least max(4, ceil(this x d)) votes; a near surface covers many image rows, a wrong match reaching the flat threshold there has few; 0 = the flat threshold (Kidono et al. 2.2)"),
+  real("stereo.histogram_threshold_slope", 0.0, 0.0, 100.0, "votes/px", kRestart, "Range-dependent histogram threshold: a column's disparity bin at d px needs at least max(4, ceil(this x d)) votes; a near surface covers many image rows, a wrong match reaching the flat threshold there has few; 0 (default) = the flat threshold of Kidono et al. 2.2 (0.15 took lab to 0.9 % of columns over 20 cm from 1.0 % but cut the lab repeat clearance on seed 1 to 0.201 m from 0.349 m, docs/results.md)"),
   real("stereo.range_vote_margin_px", 1.0, 0.0, 16.0, "px", kRestart, "Matches up to this much disparity beyond stereo.max_range_m still vote in their column's histogram, and the range limit applies to the column's disparity (the mean of its voters); cutting every match at the limit keeps only the nearer part of a surface just beyond it, and pulls it inside the range; 0 = each match is cut at the limit"),
 
   text("gpio.backend", "gpiod", "gpiod|mock|mock:NAME", kRestart, "GPIO backend: libgpiod character device, the in-process mock, or a mock shared with a test process (/dev/shm/scooter-gpio-NAME)"),

@@ -63,7 +63,7 @@ struct StereoParams {
   // camera covers many image rows and gives a true column dozens of votes; a wrong match
   // (period shift, phantom) that reaches the flat threshold there has a handful
   // (docs/results.md). 0 = the flat threshold of Kidono et al. sec. 2.2.
-  double histogram_votes_per_px = 0.15;
+  double histogram_votes_per_px = 0.0;
   double max_range_m = 6.0;
   // Matches vote down to this many px of disparity below the one of max_range_m; the range
   // limit then applies to the column's disparity (the mean of its voters). Cutting each
