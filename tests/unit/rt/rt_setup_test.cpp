@@ -206,6 +206,9 @@ int lock_child(bool on_fault) {
 }
 
 TEST(RtSetupOnThisMachine, LockOnFaultLocksTouchedPagesOnly) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "the sanitizer's shadow memory makes the resident size meaningless here";
+#endif
   const int on_fault = lock_child(true);
   if (on_fault == 77) GTEST_SKIP() << "mlockall is not permitted here (no CAP_IPC_LOCK)";
   EXPECT_EQ(on_fault, 0) << "1: mmap failed, 2: the mapping was locked before it was touched, "
