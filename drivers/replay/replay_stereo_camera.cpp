@@ -178,15 +178,20 @@ bool ReplayStereoCamera::latest(StereoFrame& out) {
   if (slot.entry.load(std::memory_order_acquire) != k) return false;  // not decoded yet
   const size_t passed = static_cast<size_t>(k) - next_;
   next_ = static_cast<size_t>(k) + 1;
-  wanted_.store(next_, std::memory_order_release);
   stats_.dropped += passed;
-  if (slot.failed.load(std::memory_order_relaxed)) {
+  const bool failed = slot.failed.load(std::memory_order_relaxed);
+  if (!failed) {
+    slot.left.copyTo(out.left);  // same size: no allocation once out is allocated
+    slot.right.copyTo(out.right);
+  }
+  // Only now may the reader reuse the slot: releasing it before the copy let the reader
+  // decode entry k + slots into it while it was being copied (a torn pair under load).
+  wanted_.store(next_, std::memory_order_release);
+  if (failed) {
     ++stats_.buffer_errors;
     return false;
   }
   const Entry& e = entries_[static_cast<size_t>(k)];
-  slot.left.copyTo(out.left);  // same size: no allocation once out is allocated
-  slot.right.copyTo(out.right);
   out.timestamp_ns = e.timestamp_ns + offset_ns_;
   out.sequence = e.sequence;
   ++stats_.frames;

@@ -173,6 +173,56 @@ TEST(ReplayStereoCamera, DeliversTheNewestDuePairDecodedAheadWithItsRecordedStam
   EXPECT_NE(open_stereo_camera("replay:" + dir, CameraOptions{}), nullptr);
 }
 
+// With one slot the reader decodes the next pair into the very slot the loop has just
+// taken: it may do so only once the loop's copy is done. Every pair delivered must be the one
+// recorded, whole (a pair copied while the reader overwrote it was torn: CI saw a replay
+// drift by 5e-5 m under load). TSan (concurrency label) reports the overlap itself.
+TEST(ReplayStereoCamera, AOneSlotRingNeverHandsOverAPairTheReaderIsOverwriting) {
+  const std::string dir = fresh_dir("one-slot");
+  constexpr int kPairs = 40;
+  {
+    FakeCamera cam(320, 240);
+    RecorderOptions o;
+    o.directory = dir;
+    o.config_toml = "[can]\nuri = \"sim\"\n";
+    o.frame_slots = kPairs;
+    Recorder recorder(o);
+    StereoCamera& rcam = recorder.record(cam);
+    recorder.start();
+    StereoFrame taken;
+    for (int i = 0; i < kPairs; ++i) {
+      rcam.service(kT0 + i * kPeriod);
+      cam.capture(kT0 + i * kPeriod - 20'000'000, static_cast<uint64_t>(i));
+      ASSERT_TRUE(rcam.latest(taken));
+    }
+    recorder.finish();
+  }
+  ReplayStereoCamera camera(dir, 1);
+  std::string error;
+  ASSERT_TRUE(camera.start(&error));
+  FakeCamera expected(320, 240);
+  StereoFrame out;
+  out.left.create(240, 320, CV_8UC1);
+  out.right.create(240, 320, CV_8UC1);
+  const int64_t base = 3'000'000'000;
+  for (int i = 0; i < kPairs; ++i) {
+    const int64_t now = base + i * kPeriod;
+    for (int k = 0; k < 200000 && !camera.ready(now); ++k) {
+      std::this_thread::sleep_for(std::chrono::microseconds(50));
+    }
+    camera.service(now);
+    ASSERT_TRUE(camera.latest(out)) << "pair " << i;
+    // Give the reader time to start on the next pair before the frame is checked.
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    expected.capture(0, static_cast<uint64_t>(i));
+    ASSERT_EQ(out.sequence, static_cast<uint64_t>(i + 1));
+    ASSERT_EQ(cv::norm(out.left, expected.left_, cv::NORM_INF), 0.0) << "pair " << i;
+    ASSERT_EQ(cv::norm(out.right, expected.right_, cv::NORM_INF), 0.0) << "pair " << i;
+  }
+  EXPECT_EQ(camera.stats().dropped, 0u);
+  camera.stop();
+}
+
 TEST(ReplayRefusal, AMissingManifestOrAnUnknownVersion) {
   std::string dir = make_recording("no-manifest");
   std::filesystem::remove(dir + "/manifest.json");
