@@ -307,6 +307,37 @@ LandmarkOptions landmark_options(const config::Config& c) {
   return o;
 }
 
+estimation::VisualMapFilterParams visual_map_filter_params(const config::Config& c,
+                                                           const estimation::StereoParams& stereo) {
+  estimation::VisualMapFilterParams p;
+  p.attention.window_px = static_cast<int>(c.get_int("visual_map.window_px"));
+  p.attention.suppression_px = static_cast<int>(c.get_int("visual_map.suppression_px"));
+  p.attention.max_candidates = static_cast<int>(c.get_int("visual_map.max_candidates"));
+  p.attention.min_density_fraction = c.get_double("visual_map.min_density_fraction");
+  p.patch_px = static_cast<int>(c.get_int("visual_map.patch_px"));
+  p.attention.border_px = p.patch_px / 2 + 1;
+  p.subtract_mean = c.get_bool("visual_map.subtract_mean");
+  p.pca_dims = static_cast<int>(c.get_int("visual_map.pca_dims"));
+  p.match_threshold = c.get_double("visual_map.match_threshold");
+  p.search_radius_px = c.get_double("visual_map.filter_search_radius_px");
+  p.min_observations = static_cast<int>(c.get_int("visual_map.filter_min_observations"));
+  p.max_extrapolation_m = c.get_double("visual_map.filter_max_extrapolation_m");
+  p.min_sigma_px = c.get_double("visual_map.filter_min_sigma_px");
+  p.gate_base = c.get_double("visual_map.filter_gate_base");
+  p.observation_correlation = c.get_double("visual_map.filter_observation_correlation");
+  p.new_image_distance_m = c.get_double("visual_map.filter_new_image_distance_m");
+  p.merge_distance_m = c.get_double("visual_map.filter_merge_distance_m");
+  p.max_landmarks = static_cast<int>(c.get_int("visual_map.filter_max_landmarks"));
+  p.prune_after_images = static_cast<int>(c.get_int("visual_map.filter_prune_after_images"));
+  p.map_heading_rad = c.get_double("visual_map.filter_map_heading_deg") * std::numbers::pi / 180.0;
+  p.focal_px = stereo.camera.focal_px;
+  p.cx_px = stereo.camera.cx_px;
+  p.cy_px = stereo.camera.cy_px;
+  p.head_offset_m = stereo.head_offset_m;
+  p.validate();
+  return p;
+}
+
 bool camera_disabled(std::string_view camera_uri) {
   return camera_uri.empty() || camera_uri == "none";
 }

@@ -21,6 +21,7 @@
 #include "estimation/stereo_params.hpp"
 #include "estimation/vertical_segments.hpp"
 #include "estimation/viewpoint_history.hpp"
+#include "estimation/visual_map_filter.hpp"
 #include "rt/executive.hpp"
 #include "rt/rt_setup.hpp"
 
@@ -107,6 +108,11 @@ estimation::LandmarkParams landmark_params(const config::Config& config);
 estimation::ReferencePlaneParams reference_plane_params(const config::Config& config);
 estimation::DenseDisparityParams landmark_dense_params(const config::Config& config);
 LandmarkOptions landmark_options(const config::Config& config);
+
+// The visual-map filter's parameters from the visual_map.* keys (the attention and appearance
+// keys are shared with the relocalization map) and the rectified camera of the stereo stage.
+estimation::VisualMapFilterParams visual_map_filter_params(const config::Config& config,
+                                                           const estimation::StereoParams& stereo);
 
 // camera.uri says to run without a camera ("none", or empty): no stereo, map or localization.
 bool camera_disabled(std::string_view camera_uri);

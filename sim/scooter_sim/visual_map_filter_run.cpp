@@ -78,37 +78,6 @@ std::vector<Action> lawn_mower(const FilterPathOptions& o) {
 
 }  // namespace
 
-estimation::VisualMapFilterParams visual_map_filter_params(const config::Config& config,
-                                                           const CameraModel& camera) {
-  estimation::VisualMapFilterParams p;
-  p.attention.window_px = static_cast<int>(config.get_int("visual_map.window_px"));
-  p.attention.suppression_px = static_cast<int>(config.get_int("visual_map.suppression_px"));
-  p.attention.max_candidates = static_cast<int>(config.get_int("visual_map.max_candidates"));
-  p.attention.min_density_fraction = config.get_double("visual_map.min_density_fraction");
-  p.patch_px = static_cast<int>(config.get_int("visual_map.patch_px"));
-  p.attention.border_px = p.patch_px / 2 + 1;
-  p.subtract_mean = config.get_bool("visual_map.subtract_mean");
-  p.pca_dims = static_cast<int>(config.get_int("visual_map.pca_dims"));
-  p.match_threshold = config.get_double("visual_map.match_threshold");
-  p.search_radius_px = config.get_double("visual_map.filter_search_radius_px");
-  p.min_observations = static_cast<int>(config.get_int("visual_map.filter_min_observations"));
-  p.max_extrapolation_m = config.get_double("visual_map.filter_max_extrapolation_m");
-  p.min_sigma_px = config.get_double("visual_map.filter_min_sigma_px");
-  p.gate_base = config.get_double("visual_map.filter_gate_base");
-  p.observation_correlation = config.get_double("visual_map.filter_observation_correlation");
-  p.new_image_distance_m = config.get_double("visual_map.filter_new_image_distance_m");
-  p.merge_distance_m = config.get_double("visual_map.filter_merge_distance_m");
-  p.max_landmarks = static_cast<int>(config.get_int("visual_map.filter_max_landmarks"));
-  p.prune_after_images = static_cast<int>(config.get_int("visual_map.filter_prune_after_images"));
-  p.map_heading_rad = config.get_double("visual_map.filter_map_heading_deg") * kRadPerDeg;
-  p.focal_px = camera.focal_px;
-  p.cx_px = camera.cx_px;
-  p.cy_px = camera.cy_px;
-  p.head_offset_m = Eigen::Vector2d(camera.head_offset_x_m, camera.head_offset_y_m);
-  p.validate();
-  return p;
-}
-
 FilterPathResult run_filter_path(const World& world, const config::Config& config,
                                  const FilterPathOptions& o) {
   if (!(o.spacing_m > 0.0) || !(o.extent_m >= o.spacing_m) || !(o.step_m > 0.0) ||
@@ -119,7 +88,8 @@ FilterPathResult run_filter_path(const World& world, const config::Config& confi
   }
   const app::DaemonOptions daemon_opts = app::daemon_options(config);
   const CameraModel camera = camera_model(daemon_opts.stereo);
-  estimation::VisualMapFilterParams params = visual_map_filter_params(config, camera);
+  estimation::VisualMapFilterParams params =
+      app::visual_map_filter_params(config, daemon_opts.stereo);
   params.map_heading_rad = o.heading_rad;
   const double pan_min = config.get_double("head.pan_min_deg") * kRadPerDeg;
   const double pan_max = config.get_double("head.pan_max_deg") * kRadPerDeg;

@@ -58,11 +58,6 @@ struct FilterPathResult {
   double within_3_sigma = 0.0;
 };
 
-// The filter's parameters from the visual_map.* keys (the attention and appearance keys are
-// shared with the relocalization map) and the camera.
-estimation::VisualMapFilterParams visual_map_filter_params(const config::Config& config,
-                                                           const CameraModel& camera);
-
 // Throws std::invalid_argument when the path or the grid leaves the free space of the world.
 FilterPathResult run_filter_path(const World& world, const config::Config& config,
                                  const FilterPathOptions& options);

@@ -127,15 +127,16 @@ int main(int argc, char** argv) {
   if (last >= first) accuracy_table(world, config, first, last, noise_scale, spacing_m);
 
   // The relocalize grid of lab (centre (1.8, 2.4), heading 0), both maps trained on it.
-  const sim::CameraModel camera = sim::camera_model(scooter::app::daemon_options(config).stereo);
+  const est::StereoParams stereo = scooter::app::daemon_options(config).stereo;
+  const sim::CameraModel camera = sim::camera_model(stereo);
   sim::RenderOptions ro;
   ro.noise_sigma = 2.0;
   sim::StereoRenderer renderer(world, sim::Phase::kTeach, camera, ro);
   est::PoseEstimate start;
   start.mean = Eigen::Vector3d(1.8, 2.4, 0.0);
   start.covariance = Eigen::Vector3d(0.01, 0.01, 0.001).asDiagonal();
-  est::VisualMapFilter filter(sim::visual_map_filter_params(config, camera), est::MotionParams{},
-                              camera.width, camera.height, start);
+  est::VisualMapFilter filter(scooter::app::visual_map_filter_params(config, stereo),
+                              est::MotionParams{}, camera.width, camera.height, start);
   std::vector<est::TrainingImage> training;
   std::vector<Eigen::Vector2d> grid;
   for (int iy = 0; iy <= 10; ++iy)
