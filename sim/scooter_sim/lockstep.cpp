@@ -316,10 +316,13 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     if (!person.finished()) teach.faults.push_back("teach route not completed in time");
 
     // The person lets go of the handlebar: the ODOMETRY manual bit clears, the daemon leaves
-    // TEACH and keeps the verified part of its map.
+    // TEACH and keeps the verified part of its map. These cycles are the teach phase's too
+    // (traced, and the replay of a recording has them).
     ecu.set_manual(false);
     for (int cycles = 0; cycles < 3;) {
-      if (advance(false, odometry, teach, last_pose)) ++cycles;
+      if (!advance(false, odometry, teach, last_pose)) continue;
+      teach.trajectory.push_back(sample(truth, odometry));
+      ++cycles;
     }
     if (recorder) result.recording = recorder->finish();
     teach.duration_s = static_cast<double>(t) / kNsPerS;
@@ -407,11 +410,12 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
         repeat.faults.push_back("repeat refused: " + std::string(answer.reason));
         refused = true;
       }
+      const TrajectorySample s = sample(repeat_truth, odometry);
       if (refused) {
+        repeat.trajectory.push_back(s);
         left_repeat = true;
         break;
       }
-      const TrajectorySample s = sample(repeat_truth, odometry);
       if (daemon.mode() == app::Mode::kRepeat) {
         const double e = distance(s.estimate, s.truth);
         error_sum += e;

@@ -341,21 +341,25 @@ std::string trace_csv(const LockstepResult& result) {
       "est_sigma_xy_m,loc_error_m,clearance_m,pan_rad,fix,fix_accepted,fix_applied,fix_x,fix_y,"
       "fix_theta,fix_error_m,fix_alpha,fix_similarity,fix_nis,fix_sigma_xy_m\n";
   char line[512];
-  for (const TrajectorySample& s : result.teach.trajectory) {
-    const double error = std::hypot(s.estimate.x - s.truth.x, s.estimate.y - s.truth.y);
-    const double fix_error =
-        s.fix ? std::hypot(s.fix_pose.x - s.truth.x, s.fix_pose.y - s.truth.y) : 0.0;
-    std::snprintf(line, sizeof line,
-                  "teach,%.3f,%d,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%.4f,%.4f,%.3f,%.4f,"
-                  "%d,%d,%d,%.4f,%.4f,%.5f,%.4f,%.3f,%.3f,%.3f,%.4f\n",
-                  s.t_s, s.mode, s.truth.x, s.truth.y, s.truth.theta, s.odometry.x, s.odometry.y,
-                  s.odometry.theta, s.estimate.x, s.estimate.y, s.estimate.theta,
-                  s.estimate_sigma_xy_m, error, s.clearance_m, s.pan_rad, s.fix ? 1 : 0,
-                  s.fix_accepted ? 1 : 0, s.fix_applied ? 1 : 0, s.fix_pose.x, s.fix_pose.y,
-                  s.fix_pose.theta, fix_error, s.fix_alpha, s.fix_similarity, s.fix_nis,
-                  s.fix_sigma_xy_m);
-    out += line;
-  }
+  auto phase_lines = [&](const char* phase, const PhaseResult& r) {
+    for (const TrajectorySample& s : r.trajectory) {
+      const double error = std::hypot(s.estimate.x - s.truth.x, s.estimate.y - s.truth.y);
+      const double fix_error =
+          s.fix ? std::hypot(s.fix_pose.x - s.truth.x, s.fix_pose.y - s.truth.y) : 0.0;
+      std::snprintf(line, sizeof line,
+                    "%s,%.3f,%d,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%.4f,%.4f,%.3f,%.4f,"
+                    "%d,%d,%d,%.4f,%.4f,%.5f,%.4f,%.3f,%.3f,%.3f,%.4f\n",
+                    phase, s.t_s, s.mode, s.truth.x, s.truth.y, s.truth.theta, s.odometry.x,
+                    s.odometry.y, s.odometry.theta, s.estimate.x, s.estimate.y, s.estimate.theta,
+                    s.estimate_sigma_xy_m, error, s.clearance_m, s.pan_rad, s.fix ? 1 : 0,
+                    s.fix_accepted ? 1 : 0, s.fix_applied ? 1 : 0, s.fix_pose.x, s.fix_pose.y,
+                    s.fix_pose.theta, fix_error, s.fix_alpha, s.fix_similarity, s.fix_nis,
+                    s.fix_sigma_xy_m);
+      out += line;
+    }
+  };
+  phase_lines("teach", result.teach);
+  phase_lines("repeat", result.repeat);
   return out;
 }
 

@@ -98,8 +98,8 @@ int main(int argc, char** argv) {
                "Lockstep at the speed of the real scooter (the virtual clock follows the wall "
                "clock)");
   app.add_option("--trace", trace_file,
-                 "Write one CSV line per daemon cycle here: truth, odometry, estimate, "
-                 "localization fix");
+                 "Write one CSV line per daemon cycle of every phase here: phase, truth, "
+                 "odometry, estimate, localization fix");
   app.add_option("--timing", timing,
                  "Stage times: 'virtual' (deterministic report, no durations) or 'real'")
       ->check(CLI::IsMember({"virtual", "real"}))

@@ -62,9 +62,9 @@ TEST(RecordReplay, ATeachRunReplaysToTheSameTrajectoryAndMapBitForBit) {
   replay.map_file = (tmp.path / "replay.map").string();
   const ReplayResult replayed = run_replay(world, replay_cfg, replay, nullptr);
 
-  // Lockstep samples every cycle of the run but the three after the person lets go (the
-  // recording has them: the map's end-of-teach pruning happens there, compared below).
-  ASSERT_EQ(replayed.trajectory.size(), teach.trajectory.size() + 3);
+  // Both sample every cycle of the run, the three after the person lets go included (the map's
+  // end-of-teach pruning happens there, compared below).
+  ASSERT_EQ(replayed.trajectory.size(), teach.trajectory.size());
   size_t fixes = 0;
   for (size_t i = 0; i < teach.trajectory.size(); ++i) {
     const TrajectorySample& a = teach.trajectory[i];

@@ -34,6 +34,32 @@ LockstepResult run(const std::string& world_name, Scenario scenario, const std::
   return run_lockstep(world, config, options, nullptr);
 }
 
+// The lines of a --trace CSV by its first column (the phase); the header apart.
+struct TraceLines {
+  std::string header;
+  std::size_t teach = 0, repeat = 0, other = 0;
+};
+TraceLines trace_lines(const std::string& csv) {
+  TraceLines lines;
+  std::size_t begin = 0;
+  while (begin < csv.size()) {
+    std::size_t end = csv.find('\n', begin);
+    if (end == std::string::npos) end = csv.size();
+    const std::string line = csv.substr(begin, end - begin);
+    if (begin == 0) {
+      lines.header = line;
+    } else if (line.starts_with("teach,")) {
+      ++lines.teach;
+    } else if (line.starts_with("repeat,")) {
+      ++lines.repeat;
+    } else {
+      ++lines.other;
+    }
+    begin = end + 1;
+  }
+  return lines;
+}
+
 TEST(RepeatScenario, ThePartitionWorldIsRepeatedAlongThePlannedPathWithinTheBars) {
   const LockstepResult r = run("partition", Scenario::kTeachRepeat, "planned");
   const PhaseResult& rp = r.repeat;
@@ -59,6 +85,14 @@ TEST(RepeatScenario, ThePartitionWorldIsRepeatedAlongThePlannedPathWithinTheBars
     lower += g.log_det_u < g.log_det_u_forward - 1e-9 ? 1 : 0;
   }
   EXPECT_GE(10 * lower, 9 * r.gaze.size());
+  // --trace: one line per daemon cycle of both phases, each named in its first column.
+  const TraceLines trace = trace_lines(trace_csv(r));
+  EXPECT_TRUE(trace.header.starts_with("phase,t_s,mode,")) << trace.header;
+  EXPECT_EQ(trace.teach, r.teach.trajectory.size());
+  EXPECT_EQ(trace.repeat, rp.trajectory.size());
+  EXPECT_GT(trace.repeat, 100u);
+  EXPECT_EQ(trace.other, 0u);
+  EXPECT_EQ(trace.teach + trace.repeat, r.cycles);
 }
 
 // A second world (issue 7): the lab, where stereo left points on the taught route and the goal
@@ -105,6 +139,13 @@ TEST(RepeatScenario, ATeachMapSavedToAFileIsRepeatedFromIt) {
   EXPECT_FALSE(repeat.teach.ran);
   EXPECT_TRUE(repeat.repeat.reached_goal);
   EXPECT_LE(repeat.repeat.final_error_m, 0.10);
+  // A repeat run traces its every cycle, and a teach run its own.
+  const TraceLines repeat_trace = trace_lines(trace_csv(repeat));
+  EXPECT_EQ(repeat_trace.teach, 0u);
+  EXPECT_EQ(repeat_trace.repeat, repeat.cycles);
+  const TraceLines teach_trace = trace_lines(trace_csv(teach));
+  EXPECT_EQ(teach_trace.teach, teach.cycles);
+  EXPECT_EQ(teach_trace.repeat, 0u);
   std::filesystem::remove(file);
 }
 
