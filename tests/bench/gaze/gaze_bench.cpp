@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "planning/gaze/gaze_selector.hpp"
+#include "tests/bench/bench_timing.hpp"
 
 namespace est = scooter::estimation;
 namespace pl = scooter::planning;
@@ -24,20 +25,10 @@ namespace {
 constexpr double kDeg = pl::GazeParams::kDeg;
 constexpr double kBudgetMs = 3.0;
 
-double cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
 int64_t monotonic_ns(const void*) {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-double percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1))];
 }
 
 est::StereoParams stereo() {
@@ -131,13 +122,13 @@ Row run(std::size_t tiles, std::size_t per_tile, int viewpoints) {
                                              2.0 * std::numbers::pi * uni(rng));
     request.viewpoint.covariance.diagonal() << 0.0025, 0.0025, 1e-4;
     request.time_to_viewpoint_s = 2.0;  // the whole range is reachable
-    double t0 = cpu_ms();
+    double t0 = scooter::bench::thread_cpu_ms();
     const pl::GazeChoice a = fast.select(request);
-    double t1 = cpu_ms();
+    double t1 = scooter::bench::thread_cpu_ms();
     const pl::GazeChoice b = slow.select(request);
-    double t2 = cpu_ms();
+    double t2 = scooter::bench::thread_cpu_ms();
     (void)fast.evaluate(request.viewpoint, 0.0);  // gathering + one pan
-    const double t3 = cpu_ms();
+    const double t3 = scooter::bench::thread_cpu_ms();
     t_gather.push_back(t3 - t2);
     t_fast.push_back(t1 - t0);
     t_slow.push_back(t2 - t1);
@@ -161,16 +152,16 @@ Row run(std::size_t tiles, std::size_t per_tile, int viewpoints) {
   row.considered /= n;
   row.in_view /= n;
   row.candidates /= n;
-  row.p50 = percentile(t_fast, 0.5);
-  row.p99 = percentile(t_fast, 0.99);
-  row.exhaustive_p50 = percentile(t_slow, 0.5);
-  row.exhaustive_p99 = percentile(t_slow, 0.99);
+  row.p50 = scooter::bench::percentile(t_fast, 0.5);
+  row.p99 = scooter::bench::percentile(t_fast, 0.99);
+  row.exhaustive_p50 = scooter::bench::percentile(t_slow, 0.5);
+  row.exhaustive_p99 = scooter::bench::percentile(t_slow, 0.99);
   for (double l : loss) row.loss_mean += l / n;
   row.loss_max = *std::max_element(loss.begin(), loss.end());
   row.cut_fraction = cut / n;
   for (double l : cut_loss) row.cut_loss += l / static_cast<double>(cut_loss.size());
   row.no_answer_fraction = none / n;
-  row.gather_p50 = percentile(t_gather, 0.5);
+  row.gather_p50 = scooter::bench::percentile(t_gather, 0.5);
   return row;
 }
 

@@ -18,17 +18,12 @@
 
 #include "planning/planner.hpp"
 #include "sim/world.hpp"
+#include "tests/bench/bench_timing.hpp"
 
 namespace pl = scooter::planning;
 namespace est = scooter::estimation;
 
 namespace {
-
-double cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
 
 // 8-connected A* over cells that are not blocked (the front wheel as a point), octile
 // heuristic; arrays allocated once.
@@ -122,9 +117,9 @@ std::vector<Case> load_cases() {
         c.map->insert(p);
       }
     }
-    const double t0 = cpu_ms();
+    const double t0 = scooter::bench::thread_cpu_ms();
     pl::GridMap::Build b = pl::GridMap::from_map(*c.map, pl::GridParams{});
-    c.build_ms = cpu_ms() - t0;
+    c.build_ms = scooter::bench::thread_cpu_ms() - t0;
     if (!b.grid) {
       std::fprintf(stderr, "%s: %s\n", c.name.c_str(), b.message.c_str());
       continue;
@@ -178,12 +173,12 @@ int main(int argc, char** argv) {
     pl::PlanResult r;
     double peer_len = 0.0;
     for (int i = 0; i < 15; ++i) {
-      double t0 = cpu_ms();
+      double t0 = scooter::bench::thread_cpu_ms();
       r = c.planner->plan(c.start, c.goal);
-      hy.push_back(cpu_ms() - t0);
-      t0 = cpu_ms();
+      hy.push_back(scooter::bench::thread_cpu_ms() - t0);
+      t0 = scooter::bench::thread_cpu_ms();
       peer_len = c.peer->plan(c.start.position(), {c.goal.x, c.goal.y});
-      pe.push_back(cpu_ms() - t0);
+      pe.push_back(scooter::bench::thread_cpu_ms() - t0);
     }
     std::sort(hy.begin(), hy.end());
     std::sort(pe.begin(), pe.end());

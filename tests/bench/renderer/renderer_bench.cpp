@@ -16,6 +16,7 @@
 
 #include "sim/renderer.hpp"
 #include "sim/world.hpp"
+#include "tests/bench/bench_timing.hpp"
 
 namespace {
 
@@ -29,13 +30,6 @@ struct Stats {
   double p95_ms = 0.0;
 };
 
-// CPU time of this thread: what one core spends, whatever else the machine is running.
-double thread_cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
-
 bool g_cpu_time = true;
 
 template <typename F>
@@ -43,9 +37,9 @@ Stats time_it(int runs, F&& f) {
   std::vector<double> ms;
   for (int i = 0; i < runs; ++i) {
     if (g_cpu_time) {
-      const double t0 = thread_cpu_ms();
+      const double t0 = scooter::bench::thread_cpu_ms();
       f(i);
-      ms.push_back(thread_cpu_ms() - t0);
+      ms.push_back(scooter::bench::thread_cpu_ms() - t0);
     } else {
       const auto t0 = Clock::now();
       f(i);

@@ -19,29 +19,12 @@
 #include "estimation/visual_map.hpp"
 #include "sim/renderer.hpp"
 #include "sim/world.hpp"
+#include "tests/bench/bench_timing.hpp"
 
 namespace {
 
 namespace est = scooter::estimation;
 namespace sim = scooter::sim;
-
-double cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
-
-template <typename F>
-double median_ms(int runs, F&& f) {
-  std::vector<double> ms;
-  for (int i = 0; i < runs; ++i) {
-    const double t0 = cpu_ms();
-    f(i);
-    ms.push_back(cpu_ms() - t0);
-  }
-  std::sort(ms.begin(), ms.end());
-  return ms[ms.size() / 2];
-}
 
 struct Images {
   std::vector<cv::Mat> views;  // lab, along the relocalize square
@@ -116,14 +99,14 @@ int main(int argc, char** argv) {
 
   std::vector<cv::Point2f> out;
   const int runs = 64;
-  const double att = median_ms(runs, [&](int i) {
+  const double att = scooter::bench::median_cpu_ms(runs, [&](int i) {
     attention.detect(images.views[static_cast<size_t>(i) % images.views.size()]);
   });
-  const double gftt = median_ms(runs, [&](int i) {
+  const double gftt = scooter::bench::median_cpu_ms(runs, [&](int i) {
     corners(images.views[static_cast<size_t>(i) % images.views.size()], out);
   });
   size_t matches = 0;
-  const double loc = median_ms(32, [&](int i) {
+  const double loc = scooter::bench::median_cpu_ms(32, [&](int i) {
     matches =
         map.localize(images.views[static_cast<size_t>(i) % images.views.size()]).matches.size();
   });
@@ -140,7 +123,7 @@ int main(int argc, char** argv) {
   }
   const int side = 2 * params.search_px + params.patch_px;
   cv::Mat region_f, response;
-  const double peer = median_ms(32, [&](int i) {
+  const double peer = scooter::bench::median_cpu_ms(32, [&](int i) {
     const cv::Mat& im = images.views[static_cast<size_t>(i) % images.views.size()];
     for (const est::Candidate& c : attention.detect(im)) {
       const cv::Rect r(c.x - side / 2, c.y - side / 2, side, side);

@@ -29,29 +29,12 @@
 #include "sim/scooter_sim/relocalize.hpp"
 #include "sim/scooter_sim/visual_map_filter_run.hpp"
 #include "sim/world.hpp"
+#include "tests/bench/bench_timing.hpp"
 
 namespace {
 
 namespace est = scooter::estimation;
 namespace sim = scooter::sim;
-
-double cpu_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
-
-template <typename F>
-double median_ms(int runs, F&& f) {
-  std::vector<double> ms;
-  for (int i = 0; i < runs; ++i) {
-    const double t0 = cpu_ms();
-    f(i);
-    ms.push_back(cpu_ms() - t0);
-  }
-  std::sort(ms.begin(), ms.end());
-  return ms[ms.size() / 2];
-}
 
 void accuracy_table(const sim::World& world, const scooter::config::Config& config, int first,
                     int last, double noise_scale, double spacing_m) {
@@ -191,15 +174,15 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks();
 
   double matched = 0.0, predicted = 0.0;
-  const double upd = median_ms(64, [&](int i) {
+  const double upd = scooter::bench::median_cpu_ms(64, [&](int i) {
     const est::FilterUpdateStats s = one_update(static_cast<size_t>(i) % views.size());
     matched += s.matched;
     predicted += s.predicted;
   });
   est::AttentionOperator attention(filter.params().attention, camera.width, camera.height);
-  const double att = median_ms(
+  const double att = scooter::bench::median_cpu_ms(
       64, [&](int i) { attention.detect(views[static_cast<size_t>(i) % views.size()].image); });
-  const double loc = median_ms(
+  const double loc = scooter::bench::median_cpu_ms(
       16, [&](int i) { map.localize(views[static_cast<size_t>(i) % views.size()].image); });
   std::printf(
       "\nthread CPU time, median: visual-map EKF update %.2f ms (localize budget 5 ms) with %.1f "

@@ -7,35 +7,19 @@
 
 #include "estimation/landmark_localizer.hpp"
 #include "tests/support/alloc_guard.hpp"
-#include "tests/unit/estimation/stereo_scene.hpp"
+#include "tests/unit/estimation/partition_scene.hpp"
 
 namespace scooter::estimation {
 namespace {
 
 TEST(LandmarkTracker, ReObservedLandmarksCorrectThePoseWithoutAllocating) {
-  StereoParams stereo;
-  stereo.camera.width = 320;
-  stereo.camera.height = 240;
-  stereo.camera.focal_px = 250.0;
-  stereo.camera.cx_px = 159.5;
-  stereo.camera.cy_px = 119.5;
-  stereo.camera.baseline_m = 0.24;
-  stereo.max_disparity_px = 47;
-  testing::Scene scene;
-  scene.planes.push_back(testing::vertical_wall(-0.7, 3.0, 0.5, 3.0, 1.0, 1.8, 21));
-  scene.planes.push_back(testing::vertical_wall(-4.0, 6.0, 4.0, 6.0, 1.0, 2.4, 22));
-  scene.planes.push_back(testing::floor_plane(1.0, 23));
-  for (auto& p : scene.planes) p.scale_m = 0.06, p.contrast = 0.6;
-  const testing::RenderedPair pair = testing::render(scene, stereo.camera);
-  std::vector<ReferencePlane> planes(1);
-  planes[0].m1.position = {3.0, 0.7};
-  planes[0].m2.position = {3.0, -0.5};
-  planes[0].m1.covariance = planes[0].m2.covariance = 1e-4 * Eigen::Matrix2d::Identity();
-  planes[0].normal = {1.0, 0.0};
+  const testing::RenderedPartition scene = testing::render_partition();
+  const StereoParams& stereo = scene.stereo;
+  const testing::RenderedPair& pair = scene.pair;
+  const std::vector<ReferencePlane> planes{scene.plane};
   LandmarkTrackerParams params;
-  params.landmarks.min_plane_pixels = 100;
-  params.landmarks.edge_min_rows = 15;
-  params.dense = DenseDisparityParams{48, 15, 10, 10};
+  params.landmarks = testing::partition_landmark_params();
+  params.dense = testing::partition_dense_params();
   LandmarkTracker tracker(stereo, VerticalSegmentParams{}, params);
 
   // Pair 1 at the true pose (the origin): landmarks stored, nothing to re-observe yet.

@@ -6,41 +6,25 @@
 #include "estimation/dense_disparity.hpp"
 #include "estimation/landmarks.hpp"
 #include "tests/support/alloc_guard.hpp"
-#include "tests/unit/estimation/stereo_scene.hpp"
+#include "tests/unit/estimation/partition_scene.hpp"
 
 namespace scooter::estimation {
 namespace {
 
 TEST(LandmarksRealTime, DetectionExtractionAndStoreDoNotAllocateAfterConstruction) {
-  StereoParams stereo;
-  stereo.camera.width = 320;
-  stereo.camera.height = 240;
-  stereo.camera.focal_px = 250.0;
-  stereo.camera.cx_px = 159.5;
-  stereo.camera.cy_px = 119.5;
-  stereo.camera.baseline_m = 0.24;
-  stereo.max_disparity_px = 47;
-  testing::Scene scene;
-  scene.planes.push_back(testing::vertical_wall(-0.7, 3.0, 0.5, 3.0, 1.0, 1.8, 21));
-  scene.planes.push_back(testing::vertical_wall(-4.0, 6.0, 4.0, 6.0, 1.0, 2.4, 22));
-  scene.planes.push_back(testing::floor_plane(1.0, 23));
-  for (auto& p : scene.planes) p.scale_m = 0.06, p.contrast = 0.6;
-  const testing::RenderedPair pair = testing::render(scene, stereo.camera);
-  std::vector<ReferencePlane> planes(2);
-  planes[0].m1.position = {3.0, 0.7};
-  planes[0].m2.position = {3.0, -0.5};
-  planes[0].m1.covariance = planes[0].m2.covariance = 1e-4 * Eigen::Matrix2d::Identity();
-  planes[0].normal = {1.0, 0.0};
-  planes[1] = planes[0];
+  const testing::RenderedPartition scene = testing::render_partition();
+  const StereoParams& stereo = scene.stereo;
+  const testing::RenderedPair& pair = scene.pair;
+  // The partition, and a plane at 6 m (the wall behind it) as a second candidate.
+  std::vector<ReferencePlane> planes(2, scene.plane);
   planes[1].m1.position.x() = planes[1].m2.position.x() = 6.0;
   RobotState state;
   state.covariance = Eigen::Vector4d(1e-4, 1e-4, 1e-5, 1e-6).asDiagonal();
-  LandmarkParams params;
-  params.min_plane_pixels = 100;
-  params.edge_min_rows = 15;
+  const LandmarkParams params = testing::partition_landmark_params();
 
-  DenseDisparity dense(DenseDisparityParams{48, 15, 10, 10}, 320, 240);
-  const cv::Mat& disparity = dense.compute(pair.left, pair.right);  // also allocation-free, own test
+  DenseDisparity dense(testing::partition_dense_params(), 320, 240);
+  const cv::Mat& disparity =
+      dense.compute(pair.left, pair.right);  // also allocation-free, own test
   VerticalSegmentStereo segments(stereo, VerticalSegmentParams{});
   ASSERT_EQ(segments.process(pair.left, pair.right, 0.0), StereoStatus::kOk);
   LandmarkExtractor extractor(stereo, params);

@@ -16,6 +16,7 @@
 #include "estimation/dense_disparity.hpp"
 #include "estimation/object_points.hpp"
 #include "estimation/reference_planes.hpp"
+#include "tests/unit/estimation/partition_scene.hpp"
 #include "tests/unit/estimation/stereo_scene.hpp"
 
 namespace scooter::estimation {
@@ -489,54 +490,20 @@ TEST(ReferencePlaneRanking, PrefersTheFaceOnPlaneInView) {
 
 // --- The whole extraction on a rendered pair --------------------------------------------------
 
-struct RenderedPartition {
-  StereoParams stereo;
-  testing::RenderedPair pair;
-  ReferencePlane plane;
-};
+using testing::RenderedPartition;
 
-// A textured partition 3 m ahead (left +0.7 .. -0.5) before a wall at 6 m, 320 x 240.
 const RenderedPartition& rendered_partition() {
-  static const RenderedPartition scene = [] {
-    RenderedPartition r;
-    r.stereo.camera.width = 320;
-    r.stereo.camera.height = 240;
-    r.stereo.camera.focal_px = 250.0;
-    r.stereo.camera.cx_px = 159.5;
-    r.stereo.camera.cy_px = 119.5;
-    r.stereo.camera.baseline_m = 0.24;
-    r.stereo.max_disparity_px = 47;
-    r.stereo.camera_height_m = 1.0;
-    testing::Scene s;
-    // Scene frame: x right, z forward; our left = -x.
-    s.planes.push_back(testing::vertical_wall(-0.7, 3.0, 0.5, 3.0, 1.0, 1.8, 21));
-    s.planes.push_back(testing::vertical_wall(-4.0, 6.0, 4.0, 6.0, 1.0, 2.4, 22));
-    s.planes.push_back(testing::floor_plane(1.0, 23));
-    for (auto& p : s.planes) p.scale_m = 0.06, p.contrast = 0.6;
-    r.pair = testing::render(s, r.stereo.camera);
-    r.plane.m1.position = {3.0, 0.7};
-    r.plane.m2.position = {3.0, -0.5};
-    r.plane.m1.covariance = r.plane.m2.covariance = 1e-4 * Eigen::Matrix2d::Identity();
-    r.plane.normal = {1.0, 0.0};
-    return r;
-  }();
+  static const RenderedPartition scene = testing::render_partition();
   return scene;
-}
-
-LandmarkParams partition_params() {
-  LandmarkParams p;
-  p.min_plane_pixels = 100;
-  p.edge_min_rows = 15;
-  return p;
 }
 
 TEST(LandmarkExtraction, LandmarksOnARenderedPartitionLieOnItWithinThreeSigma) {
   const RenderedPartition& r = rendered_partition();
-  DenseDisparity dense(DenseDisparityParams{48, 15, 10, 10}, 320, 240);
+  DenseDisparity dense(testing::partition_dense_params(), 320, 240);
   const cv::Mat& disparity = dense.compute(r.pair.left, r.pair.right);
   VerticalSegmentStereo segments(r.stereo, VerticalSegmentParams{});
   ASSERT_EQ(segments.process(r.pair.left, r.pair.right, 0.0), StereoStatus::kOk);
-  LandmarkExtractor extractor(r.stereo, partition_params());
+  LandmarkExtractor extractor(r.stereo, testing::partition_landmark_params());
   const PlaneDetection& det = extractor.detect_plane(disparity, origin_state(), r.plane, 0);
   ASSERT_EQ(det.status, PlaneStatus::kOk) << to_string(det.status);
   const int n = extractor.extract(disparity, segments, r.plane);
@@ -565,11 +532,12 @@ TEST(LandmarkExtraction, LandmarksOnARenderedPartitionLieOnItWithinThreeSigma) {
 TEST(LandmarkExtraction, LengthSimilarityFilterDropsDissimilarPairs) {
   // Eq. (11) at its strictest: only pairs of equal length pass.
   const RenderedPartition& r = rendered_partition();
-  DenseDisparity dense(DenseDisparityParams{48, 15, 10, 10}, 320, 240);
+  DenseDisparity dense(testing::partition_dense_params(), 320, 240);
   const cv::Mat& disparity = dense.compute(r.pair.left, r.pair.right);
   VerticalSegmentStereo segments(r.stereo, VerticalSegmentParams{});
   ASSERT_EQ(segments.process(r.pair.left, r.pair.right, 0.0), StereoStatus::kOk);
-  LandmarkParams loose = partition_params(), strict = partition_params();
+  LandmarkParams loose = testing::partition_landmark_params(),
+                 strict = testing::partition_landmark_params();
   loose.min_length_similarity = 0.0;
   strict.min_length_similarity = 1.0;
   LandmarkExtractor a(r.stereo, loose), b(r.stereo, strict);
