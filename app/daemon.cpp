@@ -382,6 +382,8 @@ void Daemon::start_repeat(const DaemonCommand& c) {
   first_path_length_m_ = 0.0;
   path_ready_ = false;
   arrived_ = false;
+  missed_goal_ = false;
+  goal_miss_m_ = 0.0;
   follower_->clear();
   follow_ = planning::FollowerOutput{};
   gaze_count_ = 0;
@@ -448,6 +450,16 @@ void Daemon::follow_path(int64_t now_ns) {
   if (follow_.arrived) {
     modes_.arrived();
     arrived_ = true;
+    path_ready_ = false;
+    return;
+  }
+  if (follow_.status == planning::FollowStatus::kMissedGoal) {
+    // Past the path's end outside the tolerance: the follower brakes for good (the scooter
+    // does not reverse), so the run is over; staying in REPEAT held the brake forever while
+    // the estimate wandered, and the run never ended (issue 7, lab seed 3).
+    modes_.missed_goal();
+    missed_goal_ = true;
+    goal_miss_m_ = follow_.goal_distance_m;
     path_ready_ = false;
     return;
   }

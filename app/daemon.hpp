@@ -169,6 +169,10 @@ class Daemon {
   const planning::FollowerOutput& follower_output() const { return follow_; }
   std::span<const GazeRecord> gaze_records() const { return {gaze_records_.data(), gaze_count_}; }
   bool arrived() const { return arrived_; }
+  // REPEAT ended at the path's end outside planning.goal_tolerance_m (the scooter does not
+  // reverse): the loop is back in IDLE, and this far from the goal by its estimate.
+  bool missed_goal() const { return missed_goal_; }
+  double goal_miss_m() const { return goal_miss_m_; }
   // REPEAT: plans posted again because the robot deviated from the path (issue 7 item 2),
   // and how many of those found no path (the old one is then kept).
   uint64_t replans() const { return replans_; }
@@ -291,6 +295,8 @@ class Daemon {
   uint64_t path_generation_ = 0;
   double first_path_length_m_ = 0.0;
   bool arrived_ = false;
+  bool missed_goal_ = false;
+  double goal_miss_m_ = 0.0;
   planning::FollowerOutput follow_;
   int64_t next_gaze_ns_ = 0;
   double gaze_pan_rad_ = 0.0;

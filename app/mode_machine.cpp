@@ -54,6 +54,10 @@ Transition ModeMachine::arrived() {
   return kOk;
 }
 
+Transition ModeMachine::missed_goal() {
+  return arrived();  // the same way back to IDLE; the daemon tells the two apart
+}
+
 Transition ModeMachine::stop() {
   if (mode_ == Mode::kTeach || is_autonomous(mode_)) {
     mode_ = Mode::kIdle;

@@ -36,6 +36,8 @@ class ModeMachine {
   Transition explore_start(const ArmingState& arming);
   // REPEAT/EXPLORE reached their goal.
   Transition arrived();
+  // REPEAT/EXPLORE came to the end of their path outside the goal tolerance: back to IDLE.
+  Transition missed_goal();
   // An operator's stop: autonomous modes and TEACH return to IDLE.
   Transition stop();
   // Leaves FAULT or ESTOP. Refused while the e-stop is still asserted or a fault that latches

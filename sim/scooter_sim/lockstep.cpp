@@ -1,6 +1,8 @@
 // The lockstep simulation (see lockstep.hpp).
 #include "sim/scooter_sim/lockstep.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -448,6 +450,12 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
       if (daemon.mode() == app::Mode::kFault) break;
     }
     if (!left_repeat) repeat.faults.push_back("repeat did not finish in time");
+    if (daemon.missed_goal()) {
+      repeat.faults.push_back(fmt::format(
+          "repeat missed the goal: the path ended {:.3f} m from it (planning.goal_tolerance_m "
+          "{:.3f})",
+          daemon.goal_miss_m(), daemon_opts.repeat.follower.goal_tolerance_m));
+    }
     const planning::PlanResult& plan = daemon.last_plan();
     repeat.plan_status = planning::plan_status_name(plan.status);
     if (!plan.ok()) repeat.faults.push_back(std::string("no path: ") + repeat.plan_status);

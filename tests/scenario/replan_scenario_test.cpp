@@ -23,6 +23,7 @@ std::string source_dir() {
 struct Push {
   double after_progress_m = 0.0;  // of the path being followed
   double left_m = 0.0;            // sideways, + to the left of the heading
+  double before_end_m = -1.0;     // >= 0: instead, once this little of the path remains
 };
 
 LockstepResult run_pushed(const Push& push) {
@@ -33,8 +34,10 @@ LockstepResult run_pushed(const Push& push) {
   options.seed = 1;
   bool pushed = false;
   options.repeat_disturbance = [&](double, Plant& plant, app::Daemon& daemon) {
-    if (pushed || daemon.repeat_path() == nullptr ||
-        daemon.follower_output().progress_m < push.after_progress_m) {
+    if (pushed || daemon.repeat_path() == nullptr) return;
+    const planning::FollowerOutput& f = daemon.follower_output();
+    if (push.before_end_m >= 0.0 ? f.remaining_m > push.before_end_m
+                                 : f.progress_m < push.after_progress_m) {
       return;
     }
     pushed = true;
@@ -49,7 +52,7 @@ LockstepResult run_pushed(const Push& push) {
     daemon.set_pose(estimate);
   };
   LockstepResult r = run_lockstep(world, config, options, nullptr);
-  EXPECT_TRUE(pushed) << "the repeat run never got " << push.after_progress_m << " m along";
+  EXPECT_TRUE(pushed) << "the repeat run never got to the push";
   return r;
 }
 
@@ -68,6 +71,30 @@ TEST(ReplanScenario, ASmallDeviationIsSteeredOutWithoutReplanning) {
   const LockstepResult r = run_pushed({1.5, 0.2});  // below planning.replan_deviation_m
   EXPECT_EQ(r.repeat.replans, 0u);
   EXPECT_TRUE(r.repeat.reached_goal);
+}
+
+// Pushed sideways just short of the goal, the scooter cannot steer back before the path ends
+// and passes the goal outside the tolerance. The run ends there, back in IDLE with the miss
+// said, instead of braking in REPEAT until the operator gives up.
+TEST(ReplanScenario, APathEndedOutsideTheGoalToleranceEndsTheRepeatRun) {
+  Push push;
+  push.before_end_m = 0.1;
+  push.left_m = 0.2;  // below planning.replan_deviation_m: no replan
+  const LockstepResult r = run_pushed(push);
+  const PhaseResult& rp = r.repeat;
+  ASSERT_TRUE(rp.ran);
+  EXPECT_FALSE(rp.reached_goal);
+  EXPECT_EQ(rp.replans, 0u);
+  ASSERT_EQ(rp.faults.size(), 1u) << rp.faults.back();
+  EXPECT_NE(rp.faults.front().find("repeat missed the goal"), std::string::npos)
+      << rp.faults.front();
+  EXPECT_GT(rp.final_error_m, 0.1);
+  EXPECT_LT(rp.final_error_m, 0.4);
+  ASSERT_FALSE(rp.trajectory.empty());
+  EXPECT_EQ(rp.trajectory.back().mode, static_cast<int>(app::Mode::kIdle));
+  // It ended at the path's end, not at the time cap of the run.
+  EXPECT_LT(rp.duration_s, 40.0);
+  EXPECT_EQ(rp.collisions, 0u);
 }
 
 }  // namespace

@@ -52,6 +52,11 @@ TEST(ModeMachine, RepeatNeedsEveryArmingCondition) {
   EXPECT_EQ(m.mode(), Mode::kRepeat);
   EXPECT_TRUE(m.arrived().accepted);
   EXPECT_EQ(m.mode(), Mode::kIdle);
+  // A path ended outside the goal tolerance ends the run too; outside a run it means nothing.
+  EXPECT_FALSE(m.missed_goal().accepted);
+  EXPECT_TRUE(m.repeat_start(ready()).accepted);
+  EXPECT_TRUE(m.missed_goal().accepted);
+  EXPECT_EQ(m.mode(), Mode::kIdle);
 }
 
 TEST(ModeMachine, ExploreDoesNotNeedAMap) {
