@@ -12,6 +12,7 @@
 
 #include "estimation/object_map.hpp"
 #include "estimation/range_profile_localizer.hpp"
+#include "tests/bench/bench_timing.hpp"
 #include "tests/unit/estimation/synthetic_scene.hpp"
 
 namespace est = scooter::estimation;
@@ -26,18 +27,6 @@ struct Figures {
   double mean_error_m = 0;             // after the EKF update
   double mean_prediction_error_m = 0;  // of the (deliberately perturbed) prediction
 };
-
-// Thread CPU time: on a shared 2-core machine wall time measures the neighbours too.
-double cpu_us() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
-}
-
-double percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1))];
-}
 
 Figures run(std::size_t target_points, int observations) {
   constexpr double kSpacing = 0.06;  // ~500 points per room
@@ -67,27 +56,27 @@ Figures run(std::size_t target_points, int observations) {
     predicted.mean = truth + Eigen::Vector3d(err(rng), err(rng), 0.2 * err(rng));
     predicted.covariance.diagonal() << 0.0025, 0.0025, 1e-4;
 
-    const double t0 = cpu_us();
+    const double t0 = scooter::bench::thread_cpu_us();
     const auto fix = localizer.localize(map, obs.profile, predicted);
-    const double t1 = cpu_us();
+    const double t1 = scooter::bench::thread_cpu_us();
     const auto updated = est::apply_fix_ekf(predicted, fix).pose;  // part of the cost
     // Integrated at the true pose with a typical post-fix covariance, so every size sees
     // the same clean map (independent 5 cm errors per step would smear it unrealistically).
     est::PoseEstimate at_truth{truth, Eigen::Vector3d(4e-4, 4e-4, 1e-5).asDiagonal()};
     map.integrate(obs, at_truth);
-    const double t2 = cpu_us();
+    const double t2 = scooter::bench::thread_cpu_us();
     localize_us.push_back(t1 - t0);
     integrate_us.push_back(t2 - t1);
     total_us.push_back(t2 - t0);
     error_sum += (updated.mean - truth).head<2>().norm();
     prediction_error_sum += (predicted.mean - truth).head<2>().norm();
   }
-  f.integrate_p50_us = percentile(integrate_us, 0.5);
-  f.integrate_p99_us = percentile(integrate_us, 0.99);
-  f.localize_p50_us = percentile(localize_us, 0.5);
-  f.localize_p99_us = percentile(localize_us, 0.99);
-  f.total_p50_us = percentile(total_us, 0.5);
-  f.total_p99_us = percentile(total_us, 0.99);
+  f.integrate_p50_us = scooter::bench::percentile(integrate_us, 0.5);
+  f.integrate_p99_us = scooter::bench::percentile(integrate_us, 0.99);
+  f.localize_p50_us = scooter::bench::percentile(localize_us, 0.5);
+  f.localize_p99_us = scooter::bench::percentile(localize_us, 0.99);
+  f.total_p50_us = scooter::bench::percentile(total_us, 0.5);
+  f.total_p99_us = scooter::bench::percentile(total_us, 0.99);
   f.mean_error_m = error_sum / observations;
   f.mean_prediction_error_m = prediction_error_sum / observations;
   return f;

@@ -12,22 +12,12 @@
 #include <vector>
 
 #include "drivers/recorder.hpp"
+#include "tests/bench/bench_timing.hpp"
 #include "tests/drivers/record_fakes.hpp"
 
 namespace drv = scooter::drivers;
 
 namespace {
-
-double cpu_us() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
-}
-
-double percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  return v[static_cast<size_t>(q * static_cast<double>(v.size() - 1))];
-}
 
 struct Loop {
   drv::CanBus& bus;
@@ -41,12 +31,12 @@ struct Loop {
     const int64_t now = static_cast<int64_t>(i) * 50'000'000;
     for (int k = 0; k < 20; ++k) fake_bus.arrive(drv::test::frame(0x110 + (k & 1), now, 1));
     fake_camera.capture(now, static_cast<uint64_t>(i % 7));  // outside the camera's latest()
-    const double t0 = cpu_us();
+    const double t0 = scooter::bench::thread_cpu_us();
     bus.service(now);
     (void)bus.read(rx);
     for (int k = 0; k < 3; ++k) (void)bus.write(drv::test::frame(0x210 + k, now, 2));
     (void)camera.latest(frame);
-    return cpu_us() - t0;
+    return scooter::bench::thread_cpu_us() - t0;
   }
 };
 
@@ -81,16 +71,17 @@ int main() {
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &proc);
   const double process_us =
       static_cast<double>(proc.tv_sec) * 1e6 + static_cast<double>(proc.tv_nsec) * 1e-3;
-  const double writer_us = process_us - cpu_us();
+  const double writer_us = process_us - scooter::bench::thread_cpu_us();
   const drv::RecordingCounts c = recorder.finish();
   std::printf("loop cycle (20 CAN frames in, 3 out, one 640x480 pair), %d cycles, thread CPU:\n",
               kCycles);
-  std::printf("  direct      p50 %8.1f us  p99 %8.1f us\n", percentile(a, 0.5),
-              percentile(a, 0.99));
-  std::printf("  recorded    p50 %8.1f us  p99 %8.1f us\n", percentile(b, 0.5),
-              percentile(b, 0.99));
+  std::printf("  direct      p50 %8.1f us  p99 %8.1f us\n", scooter::bench::percentile(a, 0.5),
+              scooter::bench::percentile(a, 0.99));
+  std::printf("  recorded    p50 %8.1f us  p99 %8.1f us\n", scooter::bench::percentile(b, 0.5),
+              scooter::bench::percentile(b, 0.99));
   std::printf("  ratio recorded/direct: p50 %.2f, p99 %.2f\n",
-              percentile(b, 0.5) / percentile(a, 0.5), percentile(b, 0.99) / percentile(a, 0.99));
+              scooter::bench::percentile(b, 0.5) / scooter::bench::percentile(a, 0.5),
+              scooter::bench::percentile(b, 0.99) / scooter::bench::percentile(a, 0.99));
   std::printf("writer: %llu pairs, %llu CAN frames, dropped %llu + %llu, %.2f ms CPU per pair\n",
               static_cast<unsigned long long>(c.frames_written),
               static_cast<unsigned long long>(c.can_rx + c.can_tx),

@@ -22,12 +22,7 @@ struct RenderedPartition {
 
 inline RenderedPartition render_partition() {
   RenderedPartition r;
-  r.stereo.camera.width = 320;
-  r.stereo.camera.height = 240;
-  r.stereo.camera.focal_px = 250.0;
-  r.stereo.camera.cx_px = 159.5;
-  r.stereo.camera.cy_px = 119.5;
-  r.stereo.camera.baseline_m = 0.24;
+  r.stereo.camera = small_camera();
   r.stereo.max_disparity_px = 47;
   r.stereo.camera_height_m = 1.0;
   Scene s;

@@ -55,12 +55,7 @@ long allocations_during(const std::function<void()>& f) {
 
 StereoParams small_params() {
   StereoParams p;
-  p.camera.width = 320;
-  p.camera.height = 240;
-  p.camera.focal_px = 250.0;
-  p.camera.cx_px = 159.5;
-  p.camera.cy_px = 119.5;
-  p.camera.baseline_m = 0.24;
+  p.camera = testing::small_camera();
   return p;
 }
 

@@ -20,12 +20,7 @@ using testing::Scene;
 
 StereoParams default_params() {
   StereoParams p;
-  p.camera.width = 320;
-  p.camera.height = 240;
-  p.camera.focal_px = 250.0;
-  p.camera.cx_px = 159.5;
-  p.camera.cy_px = 119.5;
-  p.camera.baseline_m = 0.24;  // disparity 60 px at 1 m, 10 px at 6 m
+  p.camera = testing::small_camera();
   p.max_disparity_px = 64;
   // These tests judge every match the matcher gives, floor and far walls included.
   p.check_unused_matches = true;

@@ -21,12 +21,7 @@ using testing::Scene;
 
 StereoParams small_params() {
   StereoParams p;
-  p.camera.width = 320;
-  p.camera.height = 240;
-  p.camera.focal_px = 250.0;
-  p.camera.cx_px = 159.5;
-  p.camera.cy_px = 119.5;
-  p.camera.baseline_m = 0.24;
+  p.camera = testing::small_camera();
   p.camera_height_m = 1.0;
   p.head_offset_m = Eigen::Vector2d(0.25, -0.05);
   return p;

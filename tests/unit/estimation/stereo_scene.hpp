@@ -18,6 +18,19 @@
 
 namespace scooter::estimation::testing {
 
+// The small rectified pair most stereo tests use: 320 x 240, f = 250 px, 0.24 m baseline
+// (disparity 60 px at 1 m, 10 px at 6 m).
+inline CameraModel small_camera() {
+  CameraModel c;
+  c.width = 320;
+  c.height = 240;
+  c.focal_px = 250.0;
+  c.cx_px = 159.5;
+  c.cy_px = 119.5;
+  c.baseline_m = 0.24;
+  return c;
+}
+
 // Head frame of the renderer: origin at the stereo centre, X right, Y down, Z forward.
 struct TexturedPlane {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();

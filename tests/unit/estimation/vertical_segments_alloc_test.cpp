@@ -12,12 +12,7 @@ namespace {
 
 TEST(VerticalSegmentsRealTime, ProcessDoesNotAllocateAfterConstruction) {
   StereoParams p;
-  p.camera.width = 320;
-  p.camera.height = 240;
-  p.camera.focal_px = 250.0;
-  p.camera.cx_px = 159.5;
-  p.camera.cy_px = 119.5;
-  p.camera.baseline_m = 0.24;
+  p.camera = testing::small_camera();
   p.max_disparity_px = 48;
   const testing::RenderedPair boxes = testing::render(testing::box_room(2, 1.0), p.camera);
   const testing::RenderedPair texture = testing::render(testing::random_room(3, 1.0), p.camera);

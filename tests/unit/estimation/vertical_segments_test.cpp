@@ -22,12 +22,7 @@ namespace {
 
 StereoParams small_stereo() {
   StereoParams p;
-  p.camera.width = 320;
-  p.camera.height = 240;
-  p.camera.focal_px = 250.0;
-  p.camera.cx_px = 159.5;
-  p.camera.cy_px = 119.5;
-  p.camera.baseline_m = 0.24;
+  p.camera = testing::small_camera();
   p.max_disparity_px = 48;
   return p;
 }
