@@ -8,5 +8,7 @@ scooter_add_library(gaze
     gaze_params.cpp
     gaze_selector.cpp
     viewpoint_planner.cpp
+    edge_gaze.cpp
+    landmark_rules.cpp
   DEPS
     scooter::estimation)
