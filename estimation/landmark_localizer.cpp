@@ -136,7 +136,8 @@ void LandmarkTrackerParams::validate() const {
   if (max_fused_per_pair < 1 || max_fused_per_pair > 10000)
     fail("max_fused_per_pair", max_fused_per_pair, "1..10000");
   if (dense.block_size != landmarks.block_size)
-    fail("dense.block_size", dense.block_size, "the landmarks' block_size (the same block matcher)");
+    fail("dense.block_size", dense.block_size,
+         "the landmarks' block_size (the same block matcher)");
 }
 
 LandmarkTracker::LandmarkTracker(const StereoParams& stereo, const VerticalSegmentParams& segments,
@@ -146,29 +147,42 @@ LandmarkTracker::LandmarkTracker(const StereoParams& stereo, const VerticalSegme
       dense_(params.dense, stereo.camera.width, stereo.camera.height),
       segments_(stereo, segments),
       extractor_(stereo, params.landmarks),
-      store_(params.landmarks) {}
+      store_(params.landmarks) {
+  reobserved_.reserve(static_cast<size_t>(params.landmarks.max_candidates));
+}
 
 void LandmarkTracker::reset() {
   store_.clear();
   stats_ = LandmarkTrackerStats{};
   last_plane_ = -1;
+  last_extracted_ = 0;
 }
 
 int LandmarkTracker::update(const cv::Mat& left, const cv::Mat& right, double pan_rad,
                             int64_t timestamp_ns, std::span<const ReferencePlane> planes,
-                            RobotState& state) {
+                            RobotState& state, bool extract_new, int preferred_plane) {
   last_plane_ = -1;
+  last_extracted_ = 0;
   if (planes.empty()) return 0;
+  int ranked_order[8];
+  const int ranked = rank_reference_planes(planes, state, stereo_, params_.landmarks, ranked_order);
+  // The plane of the landmarks in use first, when it is in view at all, then the best ranked.
   int order[8];
-  const int ranked =
-      std::min(rank_reference_planes(planes, state, stereo_, params_.landmarks, order),
-               params_.max_planes_tried);
-  if (ranked == 0) return 0;
+  int tried = 0;
+  if (preferred_plane >= 0 && static_cast<size_t>(preferred_plane) < planes.size() &&
+      reference_plane_score(planes[static_cast<size_t>(preferred_plane)], state, stereo_,
+                            params_.landmarks) > 0.0) {
+    order[tried++] = preferred_plane;
+  }
+  for (int r = 0; r < ranked && tried < params_.max_planes_tried; ++r) {
+    if (ranked_order[r] != preferred_plane) order[tried++] = ranked_order[r];
+  }
+  if (tried == 0) return 0;
   ++stats_.pairs;
   if (segments_.process(left, right, pan_rad) != StereoStatus::kOk) return 0;
   const cv::Mat& disparity = dense_.compute(left, right);
   int k = -1;
-  for (int r = 0; r < ranked && k < 0; ++r) {
+  for (int r = 0; r < tried && k < 0; ++r) {
     const ReferencePlane& plane = planes[static_cast<size_t>(order[r])];
     if (extractor_.detect_plane(disparity, state, plane, order[r]).status == PlaneStatus::kOk)
       k = order[r];
@@ -178,8 +192,11 @@ int LandmarkTracker::update(const cv::Mat& left, const cv::Mat& right, double pa
   last_plane_ = k;
   const int n = extractor_.extract(disparity, segments_, planes[static_cast<size_t>(k)]);
   stats_.extracted += static_cast<uint64_t>(n);
+  last_extracted_ = n;
+  reobserved_.assign(extractor_.landmarks().size(), 0);  // within the reserved capacity
   int used = 0;
-  for (const ExtractedLandmark& lm : extractor_.landmarks()) {
+  for (size_t i = 0; i < extractor_.landmarks().size(); ++i) {
+    const ExtractedLandmark& lm = extractor_.landmarks()[i];
     if (used >= params_.max_fused_per_pair) break;
     // Association in the world, where Eq. (14) puts a landmark through the observed boundary
     // edge without the robot pose: the nearest landmark of the same plane stored from an
@@ -196,6 +213,7 @@ int LandmarkTracker::update(const cv::Mat& left, const cv::Mat& right, double pa
     }
     if (best == nullptr) continue;
     ++stats_.reobserved;
+    reobserved_[i] = 1;
     // The stored estimate fuses observations through the same map edges, whose error does not
     // average out: their share (Eq. 15's full covariance less its rank-1 part) is added back.
     const Eigen::Matrix2d edge_cov = lm.world_covariance - lm.world_covariance_rank1;
@@ -209,7 +227,10 @@ int LandmarkTracker::update(const cv::Mat& left, const cv::Mat& right, double pa
     stats_.nis_sum += u.nis;
   }
   if (used > 0) ++stats_.fixes;
-  for (const ExtractedLandmark& lm : extractor_.landmarks()) store_.observe(lm, timestamp_ns);
+  if (extract_new && n > 0) ++stats_.extractions;
+  for (size_t i = 0; i < extractor_.landmarks().size(); ++i) {
+    if (extract_new || reobserved_[i] != 0) store_.observe(extractor_.landmarks()[i], timestamp_ns);
+  }
   return used;
 }
 

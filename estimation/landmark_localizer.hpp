@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <opencv2/core/mat.hpp>
 #include <span>
+#include <vector>
 
 #include "estimation/dense_disparity.hpp"
 #include "estimation/landmarks.hpp"
@@ -71,14 +72,15 @@ struct LandmarkTrackerParams {
 };
 
 struct LandmarkTrackerStats {
-  uint64_t pairs = 0;       // pairs processed
-  uint64_t planes = 0;      // of those, with a reference plane detected
-  uint64_t extracted = 0;   // stable landmarks extracted (all pairs)
-  uint64_t reobserved = 0;  // of those, matched to a landmark stored from an earlier pair
-  uint64_t used = 0;        // measurements that corrected the state
-  uint64_t gated = 0;       // measurements beyond the NIS gate
-  uint64_t fixes = 0;       // pairs in which at least one landmark corrected the state
-  double nis_sum = 0.0;     // over the used measurements
+  uint64_t pairs = 0;        // pairs processed
+  uint64_t planes = 0;       // of those, with a reference plane detected
+  uint64_t extracted = 0;    // stable landmarks extracted (all pairs)
+  uint64_t reobserved = 0;   // of those, matched to a landmark stored from an earlier pair
+  uint64_t used = 0;         // measurements that corrected the state
+  uint64_t gated = 0;        // measurements beyond the NIS gate
+  uint64_t fixes = 0;        // pairs in which at least one landmark corrected the state
+  uint64_t extractions = 0;  // pairs whose new landmarks were added to the store (sec. 5)
+  double nis_sum = 0.0;      // over the used measurements
 };
 
 class LandmarkTracker {
@@ -91,16 +93,24 @@ class LandmarkTracker {
   void reset();
 
   // One rectified grey pair seen at pan_rad: the stable landmarks of the best reference plane
-  // in view; each one stored from an earlier pair corrects `state` (EKF), then all go into
-  // the store. Returns how many corrected the state. Never throws; no allocation.
+  // in view (preferred_plane first when it is in view); each one stored from an earlier pair
+  // corrects `state` (EKF). With extract_new all then go into the store (new ones added: an
+  // extraction of Moon et al. sec. 5), else only the re-observed ones are fused into theirs
+  // (the landmarks in use are re-observed, none added). Returns how many corrected the state.
+  // Never throws; no allocation.
   int update(const cv::Mat& left, const cv::Mat& right, double pan_rad, int64_t timestamp_ns,
-             std::span<const ReferencePlane> planes, RobotState& state);
+             std::span<const ReferencePlane> planes, RobotState& state, bool extract_new = true,
+             int preferred_plane = -1);
 
   const LandmarkTrackerStats& stats() const { return stats_; }
   const LandmarkMap& store() const { return store_; }
   const LandmarkExtractor& extractor() const { return extractor_; }
-  // The reference plane of the last pair's landmarks (-1: none).
+  // The reference plane of the last pair's landmarks (-1: none), and the boundary edge they
+  // were placed through (Eq. 14; 0 = m1, 1 = m2, -1: none).
   int last_plane() const { return last_plane_; }
+  int last_attentive_edge() const { return last_plane_ >= 0 ? extractor_.plane().attentive : -1; }
+  // The landmarks the last pair extracted on last_plane() (before association).
+  int last_extracted() const { return last_extracted_; }
 
  private:
   StereoParams stereo_;
@@ -111,6 +121,8 @@ class LandmarkTracker {
   LandmarkMap store_;
   LandmarkTrackerStats stats_;
   int last_plane_ = -1;
+  int last_extracted_ = 0;
+  std::vector<uint8_t> reobserved_;  // per extracted landmark of the pair, capacity preallocated
 };
 
 }  // namespace scooter::estimation

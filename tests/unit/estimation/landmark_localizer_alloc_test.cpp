@@ -77,5 +77,65 @@ TEST(LandmarkTracker, ReObservedLandmarksCorrectThePoseWithoutAllocating) {
   EXPECT_EQ(tracker.stats().extracted, 0u);
 }
 
+// Moon et al. sec. 5: between extractions the landmarks in use are only re-observed: the pose
+// is corrected by them, but no new landmark enters the store, and that allocates nothing too.
+TEST(LandmarkTracker, ReObservingOnlyAddsNoLandmarksAndAllocatesNothing) {
+  StereoParams stereo;
+  stereo.camera.width = 320;
+  stereo.camera.height = 240;
+  stereo.camera.focal_px = 250.0;
+  stereo.camera.cx_px = 159.5;
+  stereo.camera.cy_px = 119.5;
+  stereo.camera.baseline_m = 0.24;
+  stereo.max_disparity_px = 47;
+  testing::Scene scene;
+  scene.planes.push_back(testing::vertical_wall(-0.7, 3.0, 0.5, 3.0, 1.0, 1.8, 21));
+  scene.planes.push_back(testing::vertical_wall(-4.0, 6.0, 4.0, 6.0, 1.0, 2.4, 22));
+  scene.planes.push_back(testing::floor_plane(1.0, 23));
+  for (auto& p : scene.planes) p.scale_m = 0.06, p.contrast = 0.6;
+  const testing::RenderedPair pair = testing::render(scene, stereo.camera);
+  std::vector<ReferencePlane> planes(1);
+  planes[0].m1.position = {3.0, 0.7};
+  planes[0].m2.position = {3.0, -0.5};
+  planes[0].m1.covariance = planes[0].m2.covariance = 1e-4 * Eigen::Matrix2d::Identity();
+  planes[0].normal = {1.0, 0.0};
+  LandmarkTrackerParams params;
+  params.landmarks.min_plane_pixels = 100;
+  params.landmarks.edge_min_rows = 15;
+  params.dense = DenseDisparityParams{48, 15, 10, 10};
+  LandmarkTracker tracker(stereo, VerticalSegmentParams{}, params);
+  RobotState state;
+  state.covariance = Eigen::Vector4d(1e-4, 1e-4, 1e-5, 1e-6).asDiagonal();
+  // Re-observing with an empty store: the pair is processed, nothing is stored.
+  EXPECT_EQ(tracker.update(pair.left, pair.right, 0.0, 1, planes, state, false), 0);
+  EXPECT_GT(tracker.last_extracted(), 0);
+  EXPECT_EQ(tracker.store().size(), 0);
+  EXPECT_EQ(tracker.stats().extractions, 0u);
+  // An extraction on the preferred plane fills it, through the plane's attentive edge.
+  EXPECT_EQ(tracker.update(pair.left, pair.right, 0.0, 2, planes, state, true, 0), 0);
+  const int stored = tracker.store().size();
+  ASSERT_GT(stored, 0);
+  EXPECT_EQ(tracker.stats().extractions, 1u);
+  EXPECT_EQ(tracker.last_plane(), 0);
+  EXPECT_GE(tracker.last_attentive_edge(), 0);
+  // Re-observed from a pose 6 cm off: corrected, the store keeps its landmarks (fused), no new.
+  int used = 0;
+  {
+    const scooter::test::AllocationScope scope;
+    for (int i = 0; i < 2; ++i) {
+      state.mean = MotionState(0.0, 0.06, 0.0, 0.0);
+      state.covariance = Eigen::Vector4d(4e-3, 4e-3, 1e-5, 1e-6).asDiagonal();
+      used = tracker.update(pair.left, pair.right, 0.0, 3 + i, planes, state, false, 0);
+    }
+    EXPECT_EQ(scope.count(), 0u) << "allocations in two re-observing updates";
+  }
+  EXPECT_GT(used, 0);
+  EXPECT_LT(std::abs(state.mean(1)), 0.03) << state.mean.transpose();
+  EXPECT_EQ(tracker.store().size(), stored);
+  EXPECT_EQ(tracker.stats().extractions, 1u);
+  // A preferred plane out of range is ignored, not an error.
+  EXPECT_GE(tracker.update(pair.left, pair.right, 0.0, 9, planes, state, false, 7), 0);
+}
+
 }  // namespace
 }  // namespace scooter::estimation
