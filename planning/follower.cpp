@@ -124,12 +124,13 @@ FollowerOutput PathFollower::step(const FollowerInput& in) {
   target = std::min(target,
                     params_.min_speed_m_s + std::max(0.0, target - params_.min_speed_m_s) * factor);
   target = std::clamp(target, params_.min_speed_m_s, params_.max_speed_m_s);
+  if (in.hold) target = 0.0;
   const double dv = params_.accel_m_s2 * dt;
   const double speed = std::clamp(target, last_speed_ - dv, last_speed_ + dv);
   last_speed_ = speed;
   out.speed_m_s = speed;
   out.steer_rad = steer;
-  out.brake = false;
+  out.brake = in.hold && speed <= 0.0;
   out.status = FollowStatus::kTracking;
   latched_ = FollowStatus::kTracking;
   return out;

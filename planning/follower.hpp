@@ -40,6 +40,9 @@ struct FollowerInput {
   double speed_m_s = 0.0;
   double steer_rad = 0.0;
   double dt_s = 0.05;
+  // Stand still on the path (the landmarks' stop-and-go, Moon et al. sec. 5): the speed ramps
+  // down to zero at accel_m_s2 and brakes there; steering and progress go on as usual.
+  bool hold = false;
 };
 
 struct FollowerOutput {

@@ -167,6 +167,40 @@ TEST(PathFollower, SteeringIsClampedAndRateLimited) {
   EXPECT_NEAR(prev, fp.max_steer_rad, 1e-9);
 }
 
+// Stop-and-go (Moon et al. sec. 5): held, the speed ramps down at accel_m_s2 to zero and the
+// brake comes on there, still tracking the path; released, it ramps up again from zero.
+TEST(PathFollower, AHoldRampsDownToABrakedStandstillAndReleasesFromZero) {
+  FollowerParams fp = params();
+  fp.max_speed_m_s = 0.5;
+  PathFollower follower(fp);
+  Path p;
+  p.append(Segment::line({0, 0}, 0.0, 20.0));
+  ASSERT_TRUE(follower.set_path(p));
+  FollowerInput in{{1.0, 0.0, 0.0}, 0.0, 0.0, 0.05};
+  double v = 0.0;
+  for (int i = 0; i < 40; ++i) v = follower.step(in).speed_m_s;
+  EXPECT_NEAR(v, 0.5, 1e-9);
+  in.hold = true;
+  FollowerOutput o;
+  int cycles = 0;
+  for (; cycles < 100; ++cycles) {
+    o = follower.step(in);
+    EXPECT_LE(v - o.speed_m_s, fp.accel_m_s2 * 0.05 + 1e-12);
+    v = o.speed_m_s;
+    EXPECT_EQ(o.status, FollowStatus::kTracking);
+    if (o.brake) break;
+    EXPECT_GT(o.speed_m_s, 0.0);
+  }
+  EXPECT_EQ(cycles, 19);  // 0.5 m/s at 0.5 m/s^2 in 50 ms steps: zero on the 20th
+  EXPECT_TRUE(o.brake);
+  EXPECT_EQ(o.speed_m_s, 0.0);
+  EXPECT_TRUE(follower.step(in).brake);  // and stays there
+  in.hold = false;
+  o = follower.step(in);
+  EXPECT_FALSE(o.brake);
+  EXPECT_NEAR(o.speed_m_s, fp.accel_m_s2 * 0.05, 1e-12);
+}
+
 TEST(PathFollower, RefusesAPathBeyondItsCapacity) {
   PathFollower follower(params(), 2);
   Path p = line_arc_line(2.0);
