@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace scooter::app {
@@ -74,6 +75,7 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
                                        : throw std::invalid_argument("daemon needs a CAN bus"),
                options.vehicle),
       motion_(options.motion),
+      stop_and_go_(options.landmarks.rules),
       map_(options.map),
       viewpoints_(options.viewpoints),
       events_(kEventQueueCapacity),
@@ -84,6 +86,10 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
       stage_timer_(options.executive.stage_timer != nullptr ? options.executive.stage_timer
                                                             : &clock),
       black_box_(options.black_box_records) {
+  if (options.repeat.gaze.policy == planning::GazePolicy::kLandmarks && !options.landmarks.enabled)
+    throw std::invalid_argument(
+        "gaze policy 'landmarks' keeps the landmarks' boundary edge in view: it needs "
+        "landmarks.enabled = true");
   follower_ = std::make_unique<planning::PathFollower>(options.repeat.follower,
                                                        options.repeat.planner.max_segments);
   plan_result_.path.reserve(options.repeat.planner.max_segments);
@@ -103,6 +109,7 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
       if (options.landmarks.enabled) {
         landmarks_ = std::make_unique<estimation::LandmarkTracker>(
             pipeline_->params(), options.segments, options.landmarks.tracker);
+        options.landmarks.edge_gaze.validate();
       }
       add_timed_stage("localize", options.budgets.localize_ns, false, &Daemon::localize_stage);
     }
@@ -389,6 +396,11 @@ void Daemon::start_repeat(const DaemonCommand& c) {
   if (landmarks_) landmarks_->reset();
   next_landmarks_ns_ = 0;
   landmark_deferrals_ = 0;
+  stop_and_go_.reset();
+  in_use_edge_ = gaze_edge_ = planning::AttentiveEdge{};
+  trigger_ = planning::ExtractionTrigger::kNone;
+  trigger_counts_.fill(0);
+  edge_target_pan_rad_ = std::numeric_limits<double>::quiet_NaN();
   have_gaze_ = false;
   raise(Health::kNoPath, false, clock_.now_ns());
   raise(Health::kCrossTrack, false, clock_.now_ns());
@@ -432,6 +444,7 @@ void Daemon::follow_path(int64_t now_ns) {
   in.speed_m_s = vehicle_.state().travel_since_last_sense_m / period_s;
   in.steer_rad = vehicle_.state().odometry.steering_rad;
   in.dt_s = period_s;
+  in.hold = stop_and_go_.holding();  // Moon et al. sec. 5: stopped to extract landmarks
   follow_ = follower_->step(in);
   raise(Health::kCrossTrack, std::abs(follow_.cross_track_m) > options_.cross_track_limit_m,
         now_ns);
@@ -464,6 +477,14 @@ void Daemon::gaze(const rt::Deadline& deadline) {
   // interval ahead so the head can get there.
   if (modes_.mode() != Mode::kRepeat || !path_ready_ || plan_ == nullptr) return;
   const int64_t now = clock_.now_ns();
+  // Policy landmarks (Moon et al. sec. 5): every cycle, the pan that keeps the attentive
+  // boundary edge in view from the current estimate; the planned gaze where there is none.
+  const bool edge_rule = options_.repeat.gaze.policy == planning::GazePolicy::kLandmarks &&
+                         std::isfinite(edge_target_pan_rad_);
+  if (edge_rule) {
+    gaze_pan_rad_ = edge_target_pan_rad_;
+    have_gaze_ = true;
+  }
   if (now < next_gaze_ns_) return;
   const double interval_s = options_.repeat.viewpoints.observation_interval_s;
   next_gaze_ns_ = now + static_cast<int64_t>(interval_s * 1e9);
@@ -478,7 +499,16 @@ void Daemon::gaze(const rt::Deadline& deadline) {
   request.time_to_viewpoint_s = interval_s;
   request.time_s = static_cast<double>(now) * 1e-9;
   const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
-  const planning::GazeChoice choice = plan_->gaze().select(request, search);
+  planning::GazeChoice choice;
+  if (edge_rule) {
+    const planning::GazeEvaluation e = plan_->gaze().evaluate(request.viewpoint, gaze_pan_rad_);
+    choice.pan_rad = gaze_pan_rad_;
+    choice.log_det_u = e.log_det_u;
+    choice.points_in_view = e.points_in_view;
+    choice.rule = planning::GazeRule::kBoundaryEdge;
+  } else {
+    choice = plan_->gaze().select(request, search);
+  }
   gaze_pan_rad_ = choice.pan_rad;
   have_gaze_ = true;
   if (gaze_count_ < gaze_records_.size()) {
@@ -583,14 +613,15 @@ void Daemon::localize_stage(const rt::Deadline& deadline) {
 
 void Daemon::fuse_landmarks(const rt::Deadline& deadline) {
   // Moon, Miura, Shirai sec. 4-5: stable landmarks on the taught map's reference planes,
-  // extracted on-line; each one re-observed in a later pair corrects the pose after the
-  // range-profile fix (estimation/landmark_localizer.hpp).
+  // extracted on-line when the rules of sec. 5 ask for a new set and otherwise re-observed;
+  // each one re-observed in a later pair corrects the pose after the range-profile fix
+  // (estimation/landmark_localizer.hpp, planning/gaze/landmark_rules.hpp).
   landmarks_used_ = 0;
-  if (!landmarks_ || !observation_fresh_ || modes_.mode() != Mode::kRepeat || plan_ == nullptr)
-    return;
+  if (!landmarks_ || modes_.mode() != Mode::kRepeat || plan_ == nullptr) return;
   const std::span<const estimation::ReferencePlane> planes = plan_->reference_planes();
   const int64_t now = clock_.now_ns();
-  if (planes.empty() || now < next_landmarks_ns_) return;
+  update_landmark_rules(now);
+  if (!observation_fresh_ || planes.empty() || now < next_landmarks_ns_) return;
   // The dense disparity cannot stop half-way: the work starts only when what is left of the
   // deadline covers its recent cost, else it waits for a later pair (the stages after this
   // one, and the critical actuate stage, keep their time).
@@ -598,14 +629,101 @@ void Daemon::fuse_landmarks(const rt::Deadline& deadline) {
     ++landmark_deferrals_;
     return;
   }
+  // A new set when a rule fired and the head is on the edge to attend to; stopped for one, on
+  // the first pair taken at standstill (whatever the rules say by then); else the landmarks in
+  // use are only re-observed.
+  const bool stop_pair = stop_and_go_.extraction_due(observation_.timestamp_ns);
+  const bool extract = stop_and_go_.holding() ? stop_pair
+                                              : trigger_ != planning::ExtractionTrigger::kNone &&
+                                                    head_on_edge(observation_.pan_rad);
+  const int preferred = extract ? gaze_edge_.plane : in_use_edge_.plane;
   landmarks_used_ =
       landmarks_->update(pipeline_->left_grey(), pipeline_->right_grey(), observation_.pan_rad,
-                         observation_.timestamp_ns, planes, robot_);
+                         observation_.timestamp_ns, planes, robot_, extract, preferred);
+  if (extract && landmarks_->last_extracted() > 0) {
+    // The new set's attentive boundary edge: the one its landmarks were placed through.
+    const planning::AttentiveEdge edge = planning::attentive_edge(
+        planes, landmarks_->last_plane(), landmarks_->last_attentive_edge());
+    if (edge.valid) in_use_edge_ = edge;
+  }
+  if (stop_pair) stop_and_go_.extraction_ran(travel_m_);
   const int64_t took = clock_.now_ns() - now;
   // A slow run counts at once, fast ones bring the estimate down gradually.
   landmark_cost_ns_ = took >= landmark_cost_ns_ ? took : (7 * landmark_cost_ns_ + took) / 8;
   next_landmarks_ns_ =
       now + static_cast<int64_t>(std::llround(options_.landmarks.update_interval_s * 1e9));
+}
+
+planning::EdgeGaze Daemon::view_of(const planning::AttentiveEdge& edge) const {
+  // Aim at the plane's middle: the pan nearest it that keeps the edge in view shows most of
+  // the plane, where its landmarks are.
+  planning::EdgeGazeRequest request;
+  request.pose = robot_.pose();
+  request.edge = edge.position;
+  request.edge_covariance = edge.covariance;
+  request.aim = 0.5 * (edge.position + edge.other);
+  request.current_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
+  request.time_s = static_cast<double>(options_.executive.period_ns) * 1e-9;
+  return planning::edge_gaze(request, pipeline_->params(), options_.landmarks.edge_gaze);
+}
+
+bool Daemon::head_on_edge(double pan_rad) const {
+  // Only the landmarks policy turns the head to the edge; the others extract where it looks.
+  if (options_.repeat.gaze.policy != planning::GazePolicy::kLandmarks ||
+      !std::isfinite(edge_target_pan_rad_))
+    return true;
+  return std::abs(pan_rad - edge_target_pan_rad_) <= options_.landmarks.rules.settle_rad;
+}
+
+bool Daemon::head_on_edge() const {
+  return head_on_edge(vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0);
+}
+
+void Daemon::update_landmark_rules(int64_t now_ns) {
+  // Moon, Miura, Shirai sec. 5: new landmarks when (1) none of those in use is in view, (2) the
+  // attentive boundary edge is nearer than d_th or (3) the gaze angle exceeds phi_th.
+  const std::span<const estimation::ReferencePlane> planes = plan_->reference_planes();
+  const planning::LandmarkRuleParams& rules = options_.landmarks.rules;
+  const estimation::StereoParams& stereo = pipeline_->params();
+  planning::ExtractionTrigger trigger = planning::ExtractionTrigger::kNoLandmarks;
+  if (in_use_edge_.valid) {
+    const int in_view =
+        planning::landmarks_in_view(landmarks_->store(), in_use_edge_.plane, robot_, stereo);
+    trigger = planning::extraction_trigger(in_view, view_of(in_use_edge_), rules);
+  }
+  if (trigger != planning::ExtractionTrigger::kNone && trigger != trigger_)
+    ++trigger_counts_[static_cast<size_t>(trigger)];
+  trigger_ = trigger;
+  if (trigger == planning::ExtractionTrigger::kNone) {
+    gaze_edge_ = in_use_edge_;
+  } else {
+    // The edge for the next set; while none qualifies, the head stays on the one in use as
+    // long as it can keep it in view (the planned gaze takes over otherwise).
+    const planning::EdgeChoice choice = planning::choose_attentive_edge(
+        planes, robot_, stereo, options_.landmarks.tracker.landmarks, options_.landmarks.edge_gaze,
+        rules);
+    if (choice.edge.valid) {
+      gaze_edge_ = choice.edge;
+    } else if (in_use_edge_.valid && view_of(in_use_edge_).in_view) {
+      gaze_edge_ = in_use_edge_;
+    } else {
+      gaze_edge_ = planning::AttentiveEdge{};
+    }
+    // Stop-and-go: stop to extract when there is an edge for a new set (or the set in use has
+    // left the view while its edge has not: extracting on the same plane again helps).
+    if (choice.edge.valid ||
+        (gaze_edge_.valid && trigger == planning::ExtractionTrigger::kNoLandmarks))
+      stop_and_go_.request(travel_m_, now_ns);
+  }
+  // Where the edge rule points the head (NaN: nowhere, the planned gaze).
+  edge_target_pan_rad_ = std::numeric_limits<double>::quiet_NaN();
+  if (gaze_edge_.valid) {
+    const planning::EdgeGaze view = view_of(gaze_edge_);
+    if (view.in_view) edge_target_pan_rad_ = view.view_pan_rad;
+  }
+  const double period_s = static_cast<double>(options_.executive.period_ns) * 1e-9;
+  const double speed = vehicle_.state().travel_since_last_sense_m / period_s;
+  stop_and_go_.update(speed, head_on_edge(), travel_m_, now_ns);
 }
 
 void Daemon::track_teach_run() {

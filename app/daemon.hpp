@@ -3,8 +3,10 @@
 // scooter-sim (virtual clock, in-process backends), so simulation runs the vehicle's code.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstdint>
+#include <limits>
 #include <memory>
 
 #include "app/black_box.hpp"
@@ -25,6 +27,8 @@
 #include "estimation/range_profile_localizer.hpp"
 #include "estimation/stereo_pipeline.hpp"
 #include "estimation/viewpoint_history.hpp"
+#include "planning/gaze/edge_gaze.hpp"
+#include "planning/gaze/landmark_rules.hpp"
 #include "rt/clock.hpp"
 #include "rt/executive.hpp"
 #include "rt/sd_notify.hpp"
@@ -147,6 +151,15 @@ class Daemon {
   const estimation::LandmarkTracker* landmarks() const { return landmarks_.get(); }
   int landmarks_used() const { return landmarks_used_; }
   uint64_t landmark_deferrals() const { return landmark_deferrals_; }
+  // Sec. 5 (issue 9 item 7): the boundary edge the landmarks in use were placed through, the
+  // edge the head attends to (that one, or the next set's), the rule that asks for new
+  // landmarks now (kNone: re-observe), how often each rule fired (indexed by the trigger), and
+  // stop-and-go's stops (with landmarks.stop_and_go).
+  const planning::AttentiveEdge& landmark_edge_in_use() const { return in_use_edge_; }
+  const planning::AttentiveEdge& landmark_gaze_edge() const { return gaze_edge_; }
+  planning::ExtractionTrigger landmark_trigger() const { return trigger_; }
+  const std::array<uint64_t, 4>& landmark_trigger_counts() const { return trigger_counts_; }
+  const planning::StopAndGo& stop_and_go() const { return stop_and_go_; }
   // Tentative points the end of the last teach run dropped from the map.
   uint64_t pruned_at_teach_end() const { return pruned_at_teach_end_; }
 
@@ -213,6 +226,10 @@ class Daemon {
   void localize(const rt::Deadline& deadline);
   void localize_stage(const rt::Deadline& deadline);  // localize, then fuse_landmarks
   void fuse_landmarks(const rt::Deadline& deadline);
+  void update_landmark_rules(int64_t now_ns);  // sec. 5: the trigger, the edges, the stop
+  planning::EdgeGaze view_of(const planning::AttentiveEdge& edge) const;
+  bool head_on_edge(double pan_rad) const;  // within settle of the edge rule's pan (or no rule)
+  bool head_on_edge() const;                // the head's reported pan
   void build_map(const rt::Deadline& deadline);
   void gaze(const rt::Deadline& deadline);
   void track_teach_run();  // a new teach run clears the map, its end prunes it
@@ -268,6 +285,12 @@ class Daemon {
   int64_t landmark_cost_ns_ = 0;  // what the last runs took (the deferral test)
   uint64_t landmark_deferrals_ = 0;
   int landmarks_used_ = 0;
+  planning::StopAndGo stop_and_go_;
+  planning::AttentiveEdge in_use_edge_;
+  planning::AttentiveEdge gaze_edge_;
+  planning::ExtractionTrigger trigger_ = planning::ExtractionTrigger::kNone;
+  std::array<uint64_t, 4> trigger_counts_{};
+  double edge_target_pan_rad_ = std::numeric_limits<double>::quiet_NaN();  // edge rule's pan
   estimation::ObjectMap map_;
   const estimation::ObjectMap& active_map() const {
     return plan_ != nullptr && is_autonomous(modes_.mode()) ? plan_->map() : map_;

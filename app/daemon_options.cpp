@@ -246,6 +246,12 @@ DaemonOptions daemon_options(const config::Config& c) {
       c.get_double("blackbox.seconds") * 1e9 / static_cast<double>(o.executive.period_ns)));
   o.black_box_keep = static_cast<std::size_t>(c.get_int("blackbox.keep"));
   o.landmarks = landmark_options(c);
+  if (o.repeat.gaze.policy == planning::GazePolicy::kLandmarks && !o.landmarks.enabled) {
+    const config::Origin& origin = c.origin("gaze.policy");
+    throw config::ConfigError(origin.file, origin.line, "gaze.policy",
+                              "'landmarks' keeps the landmarks' boundary edge in view: expected "
+                              "landmarks.enabled = true with it (or another policy)");
+  }
   o.repeat.reference_planes = o.landmarks.enabled;
   o.repeat.planes = reference_plane_params(c);
   return o;
@@ -270,8 +276,6 @@ estimation::LandmarkParams landmark_params(const config::Config& c) {
   p.capacity = static_cast<int>(c.get_int("landmarks.capacity"));
   p.history = static_cast<int>(c.get_int("landmarks.history"));
   p.gate_chi2 = c.get_double("landmarks.gate_chi2");
-  p.stop_distance_m = c.get_double("landmarks.stop_distance_m");
-  p.stop_gaze_deg = c.get_double("landmarks.stop_gaze_deg");
   return p;
 }
 
@@ -304,6 +308,20 @@ LandmarkOptions landmark_options(const config::Config& c) {
   o.tracker.max_fused_per_pair = static_cast<int>(c.get_int("landmarks.max_fused_per_pair"));
   o.update_interval_s = c.get_double("landmarks.update_interval_s");
   o.min_remaining_ns = ms_to_ns(c.get_double("landmarks.min_remaining_ms"));
+  constexpr double kRad = std::numbers::pi / 180.0;
+  planning::LandmarkRuleParams& r = o.rules;
+  r.extract_edge_distance_m = c.get_double("landmarks.extract_edge_distance_m");
+  r.extract_gaze_angle_rad = c.get_double("landmarks.extract_gaze_angle_deg") * kRad;
+  r.stop_and_go = c.get_bool("landmarks.stop_and_go");
+  r.stop_min_travel_m = c.get_double("landmarks.stop_min_travel_m");
+  r.stop_timeout_s = c.get_double("landmarks.stop_timeout_s");
+  r.settle_rad = c.get_double("landmarks.gaze_settle_deg") * kRad;
+  planning::EdgeGazeParams& g = o.edge_gaze;
+  g.pan_min_rad = c.get_double("head.pan_min_deg") * kRad;
+  g.pan_max_rad = c.get_double("head.pan_max_deg") * kRad;
+  g.max_rate_rad_s = c.get_double("head.max_rate_deg_s") * kRad;
+  g.margin_px = c.get_double("landmarks.gaze_margin_px");
+  g.margin_sigma = c.get_double("gaze.fov_margin_sigma");
   return o;
 }
 

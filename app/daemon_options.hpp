@@ -21,6 +21,8 @@
 #include "estimation/stereo_params.hpp"
 #include "estimation/vertical_segments.hpp"
 #include "estimation/viewpoint_history.hpp"
+#include "planning/gaze/edge_gaze.hpp"
+#include "planning/gaze/landmark_rules.hpp"
 #include "rt/executive.hpp"
 #include "rt/rt_setup.hpp"
 
@@ -63,6 +65,11 @@ struct LandmarkOptions {
   estimation::LandmarkTrackerParams tracker;
   double update_interval_s = 0.2;  // landmarks.update_interval_s
   int64_t min_remaining_ns = 0;    // landmarks.min_remaining_ms: defer when less is left
+  // Sec. 5: the extraction and stop rules (landmarks.extract_*, stop_*, gaze_settle_deg) and
+  // the gaze on the attentive boundary edge (head.*, landmarks.gaze_margin_px,
+  // gaze.fov_margin_sigma).
+  planning::LandmarkRuleParams rules;
+  planning::EdgeGazeParams edge_gaze;
 };
 
 struct DaemonOptions {

@@ -102,10 +102,6 @@ void LandmarkParams::validate() const {
   require(history >= 1 && history <= 10000, "history", history, "1..10000");
   require(std::isfinite(gate_chi2) && gate_chi2 > 0.0 && gate_chi2 <= 1000.0, "gate_chi2",
           gate_chi2, "(0, 1000]");
-  require(std::isfinite(stop_distance_m) && stop_distance_m >= 0.0 && stop_distance_m <= 100.0,
-          "stop_distance_m", stop_distance_m, "0..100 m");
-  require(std::isfinite(stop_gaze_deg) && stop_gaze_deg >= 0.0 && stop_gaze_deg <= 180.0,
-          "stop_gaze_deg", stop_gaze_deg, "0..180 deg");
 }
 
 // --- Equations ------------------------------------------------------------------------------

@@ -54,9 +54,6 @@ struct LandmarkParams {
   int capacity = 256;       // landmarks kept
   int history = 16;         // observations kept per landmark (a ring)
   double gate_chi2 = 9.21;  // re-observation of a stored landmark (2 dof, 99 %)
-  // Gaze and stop rules of sec. 5, for the loop integration (items 6-7).
-  double stop_distance_m = 1.5;  // d_th
-  double stop_gaze_deg = 25.0;   // phi_th
 
   // Throws std::invalid_argument naming the field, its value and the expected range.
   void validate() const;

@@ -32,6 +32,8 @@ const char* to_string(GazePolicy policy) {
       return "forward";
     case GazePolicy::kSweep:
       return "sweep";
+    case GazePolicy::kLandmarks:
+      return "landmarks";
   }
   return "?";
 }
@@ -40,13 +42,14 @@ std::optional<GazePolicy> parse_gaze_policy(std::string_view name) {
   if (name == "planned") return GazePolicy::kPlanned;
   if (name == "forward") return GazePolicy::kForward;
   if (name == "sweep") return GazePolicy::kSweep;
+  if (name == "landmarks") return GazePolicy::kLandmarks;
   return std::nullopt;
 }
 
 GazePolicy gaze_policy_from_string(std::string_view name) {
   if (const auto policy = parse_gaze_policy(name)) return *policy;
   throw std::invalid_argument("gaze policy '" + std::string(name) +
-                              "': expected planned, forward or sweep");
+                              "': expected planned, forward, sweep or landmarks");
 }
 
 void GazeParams::validate() const {

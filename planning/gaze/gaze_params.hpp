@@ -9,12 +9,15 @@
 
 namespace scooter::planning {
 
-// planned: Kidono et al. 2002 sec. 3.2.2; forward: psi = 0; sweep: the teach-style swing.
-enum class GazePolicy { kPlanned, kForward, kSweep };
+// planned: Kidono et al. 2002 sec. 3.2.2; forward: psi = 0; sweep: the teach-style swing;
+// landmarks: keep the attentive boundary edge in view (Moon et al. sec. 5, edge_gaze.hpp),
+// planned where no reference plane qualifies (the selector then runs as planned).
+enum class GazePolicy { kPlanned, kForward, kSweep, kLandmarks };
 
 const char* to_string(GazePolicy policy);
 std::optional<GazePolicy> parse_gaze_policy(std::string_view name);
-// Throws std::invalid_argument: "gaze policy 'x': expected planned, forward or sweep".
+// Throws std::invalid_argument: "gaze policy 'x': expected planned, forward, sweep or
+// landmarks".
 GazePolicy gaze_policy_from_string(std::string_view name);
 
 struct GazeParams {

@@ -48,6 +48,8 @@ const char* to_string(GazeRule rule) {
       return "sweep";
     case GazeRule::kRejected:
       return "rejected";
+    case GazeRule::kBoundaryEdge:
+      return "boundary_edge";
   }
   return "?";
 }
@@ -295,6 +297,7 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
       break;
     }
     case GazePolicy::kPlanned:
+    case GazePolicy::kLandmarks:  // the selector is its fallback: planned
       break;
   }
   if (!prepare(request.viewpoint, &deadline)) {
@@ -314,7 +317,8 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
     choice.candidates_evaluated = 1;
     return choice;
   };
-  if (params_.policy != GazePolicy::kPlanned) return finish_at(choice.pan_rad, choice.rule);
+  if (params_.policy != GazePolicy::kPlanned && params_.policy != GazePolicy::kLandmarks)
+    return finish_at(choice.pan_rad, choice.rule);
 
   if (request.entering_arc != nullptr) {
     if (!finite_arc(*request.entering_arc)) {

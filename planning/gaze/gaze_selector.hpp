@@ -46,6 +46,7 @@ enum class GazeRule : uint8_t {
   kForward,         // baseline psi = 0
   kSweep,           // baseline sweep
   kRejected,        // the request was not finite: the head stays (within its limits)
+  kBoundaryEdge,    // policy landmarks: the attentive boundary edge kept in view (edge_gaze.hpp)
 };
 const char* to_string(GazeRule rule);
 

@@ -477,6 +477,16 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
       lm.deferred = daemon.landmark_deferrals();
       lm.stored = static_cast<uint64_t>(lt->store().size());
       lm.nis_mean = st.used > 0 ? st.nis_sum / static_cast<double>(st.used) : 0.0;
+      lm.extractions = st.extractions;
+      const auto& triggers = daemon.landmark_trigger_counts();
+      lm.trigger_no_landmarks =
+          triggers[static_cast<size_t>(planning::ExtractionTrigger::kNoLandmarks)];
+      lm.trigger_edge_near = triggers[static_cast<size_t>(planning::ExtractionTrigger::kEdgeNear)];
+      lm.trigger_gaze_angle =
+          triggers[static_cast<size_t>(planning::ExtractionTrigger::kGazeAngle)];
+      lm.stop_and_go = daemon_opts.landmarks.rules.stop_and_go;
+      lm.stops = daemon.stop_and_go().stops();
+      lm.stop_timeouts = daemon.stop_and_go().timeouts();
       result.landmarks = lm;
     }
     for (const app::GazeRecord& g : daemon.gaze_records()) {

@@ -133,6 +133,13 @@ struct LandmarkRunResult {
   uint64_t deferred = 0;    // landmark runs deferred for lack of time
   uint64_t stored = 0;      // landmarks in the store at the end
   double nis_mean = 0.0;    // of the used measurements
+  // Sec. 5 (issue 9 item 7): pairs whose new landmarks were stored (the others only
+  // re-observed), how often each rule asked for a new set, and stop-and-go's stops.
+  uint64_t extractions = 0;
+  uint64_t trigger_no_landmarks = 0, trigger_edge_near = 0, trigger_gaze_angle = 0;
+  bool stop_and_go = false;  // landmarks.stop_and_go
+  uint64_t stops = 0;
+  uint64_t stop_timeouts = 0;  // stops that ended without an extraction pair
 };
 
 struct LockstepResult {

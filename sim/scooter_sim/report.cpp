@@ -146,7 +146,7 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
       measured ? Json(static_cast<double>(usage.ru_maxrss) / 1024.0) : Json(nullptr);
   report["process"] = process;
   // Landmarks (issue 9): null where the run used none (landmarks.enabled false, no repeat).
-  // stops: the stop-and-go rules of sec. 5 are not built yet, so never applicable.
+  // stops: the stop-and-go stops of sec. 5 (0 with landmarks.stop_and_go false).
   Json landmarks;
   const LandmarkRunResult* lm = r.landmarks ? &*r.landmarks : nullptr;
   const auto count = [&](uint64_t v) { return lm != nullptr ? Json(v) : Json(nullptr); };
@@ -156,7 +156,15 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
       lm != nullptr && lm->fixes > 0
           ? Json(static_cast<double>(lm->used) / static_cast<double>(lm->fixes))
           : Json(nullptr);
-  landmarks["stops"] = Json(nullptr);
+  landmarks["stops"] = count(lm != nullptr ? lm->stops : 0);
+  landmarks["stop_and_go"] = lm != nullptr ? Json(lm->stop_and_go) : Json(nullptr);
+  landmarks["stop_timeouts"] = count(lm != nullptr ? lm->stop_timeouts : 0);
+  landmarks["extractions"] = count(lm != nullptr ? lm->extractions : 0);
+  Json triggers;
+  triggers["no_landmarks"] = count(lm != nullptr ? lm->trigger_no_landmarks : 0);
+  triggers["edge_near"] = count(lm != nullptr ? lm->trigger_edge_near : 0);
+  triggers["gaze_angle"] = count(lm != nullptr ? lm->trigger_gaze_angle : 0);
+  landmarks["triggers"] = triggers;
   landmarks["pairs"] = count(lm != nullptr ? lm->pairs : 0);
   landmarks["planes_detected"] = count(lm != nullptr ? lm->planes : 0);
   landmarks["reobserved"] = count(lm != nullptr ? lm->reobserved : 0);

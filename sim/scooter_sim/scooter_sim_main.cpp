@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
           ->capture_default_str();
   app.add_option("--seed", seed, "Random seed of noise and the person")->capture_default_str();
   app.add_option("--gaze", gaze, "Gaze policy in repeat")
-      ->check(CLI::IsMember({"planned", "forward", "sweep"}))
+      ->check(CLI::IsMember({"planned", "forward", "sweep", "landmarks"}))
       ->capture_default_str();
   app.add_option("--map", map_file, "Map file: teach saves it, repeat loads it");
   app.add_option("--report", report_file, "Write the JSON report here");

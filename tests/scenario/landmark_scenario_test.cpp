@@ -1,6 +1,7 @@
 // Landmarks in the loop (issue 9 items 6-7): teach on the paper's changed scene
 // (sim/worlds/partition_changed.toml: repeat light 0.5, the white board moved), then repeat with
-// landmarks.enabled; and the report's landmarks section, null where a run used none.
+// landmarks.enabled; stop-and-go with the gaze on the attentive boundary edge on the partition
+// (sec. 5); and the report's landmarks section, null where a run used none.
 #include <gtest/gtest.h>
 
 #include <string>
@@ -50,7 +51,48 @@ TEST(LandmarkScenario, TheChangedSceneIsRepeatedWithLandmarksWithinTheBar) {
   EXPECT_EQ(section.at("extracted").get<uint64_t>(), lm.extracted);
   EXPECT_NEAR(section.at("used_per_fix_mean").get<double>(),
               static_cast<double>(lm.used) / static_cast<double>(lm.fixes), 1e-12);
-  EXPECT_TRUE(section.at("stops").is_null());  // the stop rules of sec. 5 are not built
+  EXPECT_EQ(section.at("stops").get<uint64_t>(), 0u);  // landmarks.stop_and_go is false
+  EXPECT_EQ(section.at("stop_and_go"), false);
+}
+
+// Sec. 5 as the paper's robot does it: the head keeps the attentive boundary edge in view
+// (gaze policy landmarks), and when a rule asks for new landmarks the scooter stops until a
+// pair taken at standstill has been through the extraction, then drives on.
+TEST(LandmarkScenario, StopAndGoOnThePartitionStopsToExtractAndReachesTheGoal) {
+  config::ConfigSources sources;
+  sources.file = source_dir() + "/config/sim.toml";
+  sources.overrides = {"landmarks.enabled=true", "landmarks.stop_and_go=true"};
+  const config::Config config = config::load_config(sources);
+  const World world = load_world(source_dir() + "/sim/worlds/partition.toml");
+  LockstepOptions options;
+  options.scenario = Scenario::kTeachRepeat;
+  options.seed = 1;
+  options.gaze = "landmarks";
+  const LockstepResult r = run_lockstep(world, config, options, nullptr);
+  const PhaseResult& rp = r.repeat;
+  ASSERT_TRUE(rp.ran);
+  EXPECT_TRUE(rp.faults.empty()) << rp.faults.front();
+  EXPECT_TRUE(rp.reached_goal);
+  ASSERT_TRUE(r.landmarks.has_value());
+  const LandmarkRunResult& lm = *r.landmarks;
+  EXPECT_TRUE(lm.stop_and_go);
+  EXPECT_GT(lm.stops, 0u);
+  EXPECT_EQ(lm.stop_timeouts, 0u);  // every stop ended with its extraction pair
+  // A stop ends with an extraction; the rules fired for each new set.
+  EXPECT_GE(lm.extractions, 1u);
+  EXPECT_GE(lm.trigger_no_landmarks + lm.trigger_edge_near + lm.trigger_gaze_angle, lm.stops);
+  // Between extractions the landmarks in use were re-observed and corrected the pose.
+  EXPECT_GT(lm.used, 5u);
+  EXPECT_GT(lm.pairs, lm.extractions);
+  // Issue 9's changed-scene bar, met on the paper's scene with its stop-and-go behaviour.
+  EXPECT_LE(rp.loc_error_mean_m, 0.05);
+
+  const nlohmann::ordered_json report = make_report(world, options, r);
+  const auto& section = report.at("landmarks");
+  EXPECT_EQ(section.at("stops").get<uint64_t>(), lm.stops);
+  EXPECT_EQ(section.at("stop_and_go"), true);
+  EXPECT_EQ(section.at("extractions").get<uint64_t>(), lm.extractions);
+  EXPECT_EQ(report.at("gaze_policy"), "landmarks");
 }
 
 // The dense disparity cannot stop half-way, so landmark work starts only when the localize
@@ -80,7 +122,8 @@ TEST(LandmarkScenario, ARunWithoutLandmarksReportsTheirKeysAsNull) {
   const nlohmann::ordered_json report = make_report(world, LockstepOptions{}, LockstepResult{});
   const auto& section = report.at("landmarks");
   EXPECT_EQ(section.at("enabled"), false);
-  for (const char* key : {"extracted", "used_per_fix_mean", "stops", "used", "fixes"}) {
+  for (const char* key : {"extracted", "used_per_fix_mean", "stops", "used", "fixes", "stop_and_go",
+                          "stop_timeouts", "extractions"}) {
     ASSERT_TRUE(section.contains(key)) << key;
     EXPECT_TRUE(section.at(key).is_null()) << key;
   }

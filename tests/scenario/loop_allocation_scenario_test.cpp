@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "app/daemon.hpp"
 #include "config/loader.hpp"
@@ -77,10 +78,22 @@ TEST(LoopAllocation, TeachCyclesWithStereoAndMapAllocateNothingAfterWarmUp) {
 
 // The same for the repeat loop: localize on the taught map, follow the planned path, gaze
 // selection each viewpoint. Only the daemon's cycles are guarded (the simulator renders).
-TEST(LoopAllocation, RepeatCyclesWithLocalizationFollowerAndGazeAllocateNothing) {
+struct RepeatWindow {
+  uint64_t guarded_cycles = 0;
+  double progress_m = 0.0;  // along the path during the guarded cycles
+  size_t gaze_decisions = 0;
+  uint64_t fixes = 0;
+  uint64_t landmark_pairs = 0;  // landmark runs during the guarded cycles
+};
+
+// Teach the partition, then guard 40 repeat cycles after a warm-up of 20.
+void guarded_repeat(const std::vector<std::string>& overrides, RepeatWindow& out) {
   const std::string src =
       std::getenv("SCOOTER_SOURCE_DIR") ? std::getenv("SCOOTER_SOURCE_DIR") : ".";
-  const config::Config config = config::load_config(src + "/config/sim.toml");
+  config::ConfigSources sources;
+  sources.file = src + "/config/sim.toml";
+  sources.overrides = overrides;
+  const config::Config config = config::load_config(sources);
   const World world = load_world(src + "/sim/worlds/partition.toml");
   const GroundTruth truth(world, Phase::kTeach);
   const PlantOptions plant_opts = plant_options(config, 1);
@@ -161,12 +174,36 @@ TEST(LoopAllocation, RepeatCyclesWithLocalizationFollowerAndGazeAllocateNothing)
   ASSERT_NE(daemon.repeat_path(), nullptr);
   const double progress = daemon.follower_output().progress_m;
   const size_t decisions = daemon.gaze_records().size();
+  const uint64_t pairs = daemon.landmarks() != nullptr ? daemon.landmarks()->stats().pairs : 0;
   guarded = true;
   cycles(40, false);
-  EXPECT_EQ(guarded_cycles, 40u);
-  EXPECT_GT(daemon.follower_output().progress_m, progress + 0.5);
-  EXPECT_GT(daemon.gaze_records().size(), decisions + 2);
-  EXPECT_GT(daemon.fixes(), 10u);
+  out.guarded_cycles = guarded_cycles;
+  out.progress_m = daemon.follower_output().progress_m - progress;
+  out.gaze_decisions = daemon.gaze_records().size() - decisions;
+  out.fixes = daemon.fixes();
+  out.landmark_pairs =
+      daemon.landmarks() != nullptr ? daemon.landmarks()->stats().pairs - pairs : 0;
+}
+
+TEST(LoopAllocation, RepeatCyclesWithLocalizationFollowerAndGazeAllocateNothing) {
+  RepeatWindow w;
+  guarded_repeat({}, w);
+  EXPECT_EQ(w.guarded_cycles, 40u);
+  EXPECT_GT(w.progress_m, 0.5);
+  EXPECT_GT(w.gaze_decisions, 2u);
+  EXPECT_GT(w.fixes, 10u);
+}
+
+// The same with landmarks (issue 9 items 6-7): the landmark chain, the sec. 5 rules, the gaze
+// on the attentive boundary edge and stop-and-go, all in the loop without allocating.
+TEST(LoopAllocation, RepeatCyclesWithLandmarksEdgeGazeAndStopAndGoAllocateNothing) {
+  RepeatWindow w;
+  guarded_repeat({"landmarks.enabled=true", "landmarks.stop_and_go=true", "gaze.policy=landmarks"},
+                 w);
+  EXPECT_EQ(w.guarded_cycles, 40u);
+  EXPECT_GT(w.landmark_pairs, 3u);
+  EXPECT_GT(w.gaze_decisions, 2u);
+  EXPECT_GT(w.fixes, 10u);
 }
 
 }  // namespace

@@ -495,14 +495,16 @@ TEST(GazeParamsCheck, PolicyNames) {
   EXPECT_EQ(gaze_policy_from_string("planned"), GazePolicy::kPlanned);
   EXPECT_EQ(gaze_policy_from_string("forward"), GazePolicy::kForward);
   EXPECT_EQ(gaze_policy_from_string("sweep"), GazePolicy::kSweep);
-  for (const auto policy : {GazePolicy::kPlanned, GazePolicy::kForward, GazePolicy::kSweep}) {
+  EXPECT_EQ(gaze_policy_from_string("landmarks"), GazePolicy::kLandmarks);
+  for (const auto policy : {GazePolicy::kPlanned, GazePolicy::kForward, GazePolicy::kSweep,
+                            GazePolicy::kLandmarks}) {
     EXPECT_EQ(parse_gaze_policy(to_string(policy)), policy);
   }
   try {
     gaze_policy_from_string("sideways");
     ADD_FAILURE() << "accepted 'sideways'";
   } catch (const std::invalid_argument& e) {
-    EXPECT_STREQ(e.what(), "gaze policy 'sideways': expected planned, forward or sweep");
+    EXPECT_STREQ(e.what(), "gaze policy 'sideways': expected planned, forward, sweep or landmarks");
   }
 }
 
