@@ -59,7 +59,7 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
   odometry_error /= static_cast<double>(t.trajectory.size());
   EXPECT_LT(t.loc_error_mean_m, 1.15 * odometry_error);
   EXPECT_LT(t.loc_error_mean_m, 0.06);
-  EXPECT_LE(t.loc_error_max_m, 0.12);                       // issue 6's bar is 0.10
+  EXPECT_LE(t.loc_error_max_m, 0.12);  // issue 6's bar is 0.10
   EXPECT_LT(t.final_error_m, 1.15 * t.odom_error_final_m);  // issue 6's bar: 1/3
   EXPECT_EQ(t.localization, "ekf");
   EXPECT_GT(t.fixes, 200u);
@@ -72,7 +72,7 @@ TEST(TeachScenario, ThePersonDrivesTheLabRouteAndTheDaemonFollowsInTeachMode) {
   EXPECT_GT(t.stereo_pairs, 400u);
   EXPECT_GT(t.map_points, 300u);
   EXPECT_LE(t.map_error_mean_m, 0.05);  // issue 6's bar
-  EXPECT_GT(t.map_points_pruned, 0u);   // the tentative points were dropped at the end
+  EXPECT_GT(t.map_points_pruned, 0u);  // the tentative points were dropped at the end
 }
 
 TEST(TeachScenario, SameWorldSeedAndConfigGiveAByteIdenticalReport) {
