@@ -137,5 +137,37 @@ TEST(DaemonOptions, TheHistoryIdStoreIsSizedFromTheMapCapacity) {
   }
 }
 
+// Sec. 5 (issue 9 item 7): the landmarks.* rule keys onto the rule and edge-gaze parameters,
+// and gaze.policy = landmarks without landmarks is refused with the key named.
+TEST(DaemonOptions, TheLandmarkRulesAndTheEdgeGazePolicyComeFromTheirKeys) {
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  const DaemonOptions o = daemon_options(
+      with({"landmarks.enabled=true", "gaze.policy=landmarks", "landmarks.stop_and_go=true",
+            "landmarks.extract_edge_distance_m=2", "landmarks.extract_gaze_angle_deg=30",
+            "landmarks.stop_min_travel_m=0.5", "landmarks.stop_timeout_s=3",
+            "landmarks.gaze_margin_px=12", "landmarks.gaze_settle_deg=4", "head.pan_max_deg=80"}));
+  EXPECT_EQ(o.repeat.gaze.policy, planning::GazePolicy::kLandmarks);
+  EXPECT_TRUE(o.landmarks.rules.stop_and_go);
+  EXPECT_DOUBLE_EQ(o.landmarks.rules.extract_edge_distance_m, 2.0);
+  EXPECT_NEAR(o.landmarks.rules.extract_gaze_angle_rad, 30.0 * kDeg, 1e-12);
+  EXPECT_DOUBLE_EQ(o.landmarks.rules.stop_min_travel_m, 0.5);
+  EXPECT_DOUBLE_EQ(o.landmarks.rules.stop_timeout_s, 3.0);
+  EXPECT_NEAR(o.landmarks.rules.settle_rad, 4.0 * kDeg, 1e-12);
+  EXPECT_DOUBLE_EQ(o.landmarks.edge_gaze.margin_px, 12.0);
+  EXPECT_NEAR(o.landmarks.edge_gaze.pan_max_rad, 80.0 * kDeg, 1e-12);
+  const DaemonOptions d = daemon_options(with({}));
+  EXPECT_FALSE(d.landmarks.rules.stop_and_go);
+  EXPECT_DOUBLE_EQ(d.landmarks.rules.extract_edge_distance_m, 1.5);
+  EXPECT_NEAR(d.landmarks.rules.extract_gaze_angle_rad, 25.0 * kDeg, 1e-12);
+  try {
+    daemon_options(with({"gaze.policy=landmarks"}));
+    FAIL() << "the landmarks gaze accepted without landmarks";
+  } catch (const config::ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("gaze.policy"), std::string::npos) << what;
+    EXPECT_NE(what.find("expected landmarks.enabled = true"), std::string::npos) << what;
+  }
+}
+
 }  // namespace
 }  // namespace scooter::app
