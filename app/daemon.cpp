@@ -479,8 +479,11 @@ void Daemon::gaze(const rt::Deadline& deadline) {
   const int64_t now = clock_.now_ns();
   // Policy landmarks (Moon et al. sec. 5): every cycle, the pan that keeps the attentive
   // boundary edge in view from the current estimate; the planned gaze where there is none.
-  const bool edge_rule = options_.repeat.gaze.policy == planning::GazePolicy::kLandmarks &&
-                         std::isfinite(edge_target_pan_rad_);
+  // Policy landmarks (Moon et al. sec. 5): turning to a plane for a new set (a rule fired, or
+  // stopped for one), the edge rule's pan every cycle; else see below.
+  const bool landmarks_policy = options_.repeat.gaze.policy == planning::GazePolicy::kLandmarks;
+  const bool edge_rule = landmarks_policy && std::isfinite(edge_target_pan_rad_) &&
+                         (trigger_ != planning::ExtractionTrigger::kNone || stop_and_go_.holding());
   if (edge_rule) {
     gaze_pan_rad_ = edge_target_pan_rad_;
     have_gaze_ = true;
@@ -498,6 +501,21 @@ void Daemon::gaze(const rt::Deadline& deadline) {
   request.current_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   request.time_to_viewpoint_s = interval_s;
   request.time_s = static_cast<double>(now) * 1e-9;
+  if (landmarks_policy && !edge_rule && in_use_edge_.valid) {
+    // Re-observing the landmarks in use: the planned |U| (Kidono et al.) over the pans that
+    // keep their attentive boundary edge and their centroid in view at the viewpoint.
+    const planning::EdgeGaze edge = view_of(in_use_edge_, request.viewpoint);
+    planning::AttentiveEdge centroid = in_use_edge_;
+    if (edge.in_view && landmark_centroid(in_use_edge_.plane, centroid.position)) {
+      const planning::EdgeGaze lm = view_of(centroid, request.viewpoint);
+      const double lo = std::max(edge.window_lo_rad, lm.window_lo_rad);
+      const double hi = std::min(edge.window_hi_rad, lm.window_hi_rad);
+      if (lm.in_view && lo <= hi) {
+        request.pan_min_rad = lo;
+        request.pan_max_rad = hi;
+      }
+    }
+  }
   const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
   planning::GazeChoice choice;
   if (edge_rule) {
@@ -654,11 +672,29 @@ void Daemon::fuse_landmarks(const rt::Deadline& deadline) {
       now + static_cast<int64_t>(std::llround(options_.landmarks.update_interval_s * 1e9));
 }
 
+bool Daemon::landmark_centroid(int plane, Eigen::Vector2d& out) const {
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  int n = 0;
+  for (const estimation::Landmark& lm : landmarks_->store().slots()) {
+    if (lm.id == 0 || lm.plane_index != plane || !lm.world.allFinite()) continue;
+    sum += lm.world;
+    ++n;
+  }
+  if (n == 0) return false;
+  out = sum / n;
+  return true;
+}
+
 planning::EdgeGaze Daemon::view_of(const planning::AttentiveEdge& edge) const {
+  return view_of(edge, robot_.pose());
+}
+
+planning::EdgeGaze Daemon::view_of(const planning::AttentiveEdge& edge,
+                                   const estimation::PoseEstimate& pose) const {
   // Aim at the plane's middle: the pan nearest it that keeps the edge in view shows most of
   // the plane, where its landmarks are.
   planning::EdgeGazeRequest request;
-  request.pose = robot_.pose();
+  request.pose = pose;
   request.edge = edge.position;
   request.edge_covariance = edge.covariance;
   request.aim = 0.5 * (edge.position + edge.other);

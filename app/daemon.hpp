@@ -227,7 +227,10 @@ class Daemon {
   void localize_stage(const rt::Deadline& deadline);  // localize, then fuse_landmarks
   void fuse_landmarks(const rt::Deadline& deadline);
   void update_landmark_rules(int64_t now_ns);  // sec. 5: the trigger, the edges, the stop
-  planning::EdgeGaze view_of(const planning::AttentiveEdge& edge) const;
+  planning::EdgeGaze view_of(const planning::AttentiveEdge& edge) const;  // from the estimate
+  planning::EdgeGaze view_of(const planning::AttentiveEdge& edge,
+                             const estimation::PoseEstimate& pose) const;
+  bool landmark_centroid(int plane, Eigen::Vector2d& out) const;  // of the stored ones
   bool head_on_edge(double pan_rad) const;  // within settle of the edge rule's pan (or no rule)
   bool head_on_edge() const;                // the head's reported pan
   void build_map(const rt::Deadline& deadline);

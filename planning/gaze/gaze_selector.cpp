@@ -271,7 +271,14 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
                               std::isfinite(request.time_to_viewpoint_s) &&
                               std::isfinite(request.time_s);
   const double current = std::isfinite(request.current_pan_rad) ? request.current_pan_rad : 0.0;
-  const auto [lo, hi] = reachable(current, finite_request ? request.time_to_viewpoint_s : 0.0);
+  auto [lo, hi] = reachable(current, finite_request ? request.time_to_viewpoint_s : 0.0);
+  // A caller's window (the pans that keep the attentive boundary edge in view): searched within
+  // it where the head can get there, else left aside.
+  if (request.pan_min_rad <= request.pan_max_rad && request.pan_min_rad <= hi &&
+      request.pan_max_rad >= lo) {
+    lo = std::max(lo, request.pan_min_rad);
+    hi = std::min(hi, request.pan_max_rad);
+  }
   choice.reachable_min_rad = lo;
   choice.reachable_max_rad = hi;
   choice.pan_rad = std::clamp(current, lo, hi);

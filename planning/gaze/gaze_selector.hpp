@@ -38,6 +38,10 @@ struct GazeRequest {
   double time_to_viewpoint_s = 0.0;       // the head may move at most max_rate times this
   double time_s = 0.0;                    // time of the viewpoint (the sweep's phase)
   const ArcInfo* entering_arc = nullptr;  // set when the viewpoint enters this arc
+  // Only pans in [pan_min_rad, pan_max_rad] (e.g. those that keep the attentive boundary edge
+  // in view, edge_gaze.hpp), where that meets the reachable pans; ignored where it does not.
+  double pan_min_rad = -std::numeric_limits<double>::infinity();
+  double pan_max_rad = std::numeric_limits<double>::infinity();
 };
 
 enum class GazeRule : uint8_t {

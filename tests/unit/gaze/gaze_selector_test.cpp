@@ -166,6 +166,35 @@ TEST(GazeUncertainty, PointsOutsideTheImageOrRangeAreNotInView) {
   EXPECT_EQ(selector.evaluate(pose(0.0, 0.0, 0.0), 45.0 * kDeg).points_in_view, 1);
 }
 
+// The landmarks policy re-observing (Moon et al. sec. 5): the planned |U| searched only over
+// the pans that keep the attentive boundary edge in view; a window out of reach is left aside.
+TEST(GazeSelection, APanWindowBoundsThePlannedSearch) {
+  WallScene scene;
+  const ObservableAreas areas(scene.map, scene.history, ViewModel(testing::stereo_params()), {});
+  GazeSelector selector(scene.map, areas, testing::stereo_params(), {});
+  GazeRequest request;
+  request.viewpoint = pose(1.0, 0.0, 0.0);
+  request.time_to_viewpoint_s = 2.0;
+  const double free_pan = selector.select(request).pan_rad;
+  ASSERT_GT(free_pan, 20.0 * kDeg);  // the wall on the left
+  request.pan_min_rad = -30.0 * kDeg;
+  request.pan_max_rad = 5.0 * kDeg;
+  const GazeChoice bounded = selector.select(request);
+  EXPECT_EQ(bounded.rule, GazeRule::kMinUncertainty);
+  EXPECT_GE(bounded.pan_rad, -30.0 * kDeg - 1e-12);
+  EXPECT_LE(bounded.pan_rad, 5.0 * kDeg + 1e-12);
+  EXPECT_GT(bounded.pan_rad, 0.0);  // as far towards the wall as the window lets it
+  EXPECT_GE(bounded.log_det_u, selector.select(GazeRequest{request.viewpoint, 0.0, 2.0}).log_det_u);
+  // Out of the head's reach in the time: ignored, the search is the free one.
+  request.current_pan_rad = 0.0;
+  request.time_to_viewpoint_s = 0.1;  // 9 deg at 90 deg/s
+  request.pan_min_rad = 50.0 * kDeg;
+  request.pan_max_rad = 60.0 * kDeg;
+  const GazeChoice out_of_reach = selector.select(request);
+  EXPECT_LE(out_of_reach.pan_rad, 9.0 * kDeg + 1e-9);
+  EXPECT_DOUBLE_EQ(out_of_reach.reachable_max_rad, 9.0 * kDeg);
+}
+
 TEST(GazeSelection, WallOnTheLeftTurnsTheHeadLeftAndBeatsForward) {
   WallScene scene;
   const ObservableAreas areas(scene.map, scene.history, ViewModel(testing::stereo_params()), {});
