@@ -525,8 +525,8 @@ TEST(GazeParamsCheck, PolicyNames) {
   EXPECT_EQ(gaze_policy_from_string("forward"), GazePolicy::kForward);
   EXPECT_EQ(gaze_policy_from_string("sweep"), GazePolicy::kSweep);
   EXPECT_EQ(gaze_policy_from_string("landmarks"), GazePolicy::kLandmarks);
-  for (const auto policy : {GazePolicy::kPlanned, GazePolicy::kForward, GazePolicy::kSweep,
-                            GazePolicy::kLandmarks}) {
+  for (const auto policy :
+       {GazePolicy::kPlanned, GazePolicy::kForward, GazePolicy::kSweep, GazePolicy::kLandmarks}) {
     EXPECT_EQ(parse_gaze_policy(to_string(policy)), policy);
   }
   try {
