@@ -48,6 +48,8 @@ const char* to_string(GazeRule rule) {
       return "sweep";
     case GazeRule::kRejected:
       return "rejected";
+    case GazeRule::kBoundaryEdge:
+      return "boundary_edge";
   }
   return "?";
 }
@@ -269,7 +271,14 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
                               std::isfinite(request.time_to_viewpoint_s) &&
                               std::isfinite(request.time_s);
   const double current = std::isfinite(request.current_pan_rad) ? request.current_pan_rad : 0.0;
-  const auto [lo, hi] = reachable(current, finite_request ? request.time_to_viewpoint_s : 0.0);
+  auto [lo, hi] = reachable(current, finite_request ? request.time_to_viewpoint_s : 0.0);
+  // A caller's window (the pans that keep the attentive boundary edge in view): searched within
+  // it where the head can get there, else left aside.
+  if (request.pan_min_rad <= request.pan_max_rad && request.pan_min_rad <= hi &&
+      request.pan_max_rad >= lo) {
+    lo = std::max(lo, request.pan_min_rad);
+    hi = std::min(hi, request.pan_max_rad);
+  }
   choice.reachable_min_rad = lo;
   choice.reachable_max_rad = hi;
   choice.pan_rad = std::clamp(current, lo, hi);
@@ -295,6 +304,7 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
       break;
     }
     case GazePolicy::kPlanned:
+    case GazePolicy::kLandmarks:  // the selector is its fallback: planned
       break;
   }
   if (!prepare(request.viewpoint, &deadline)) {
@@ -314,7 +324,8 @@ GazeChoice GazeSelector::select(const GazeRequest& request, const SearchDeadline
     choice.candidates_evaluated = 1;
     return choice;
   };
-  if (params_.policy != GazePolicy::kPlanned) return finish_at(choice.pan_rad, choice.rule);
+  if (params_.policy != GazePolicy::kPlanned && params_.policy != GazePolicy::kLandmarks)
+    return finish_at(choice.pan_rad, choice.rule);
 
   if (request.entering_arc != nullptr) {
     if (!finite_arc(*request.entering_arc)) {
