@@ -44,16 +44,18 @@ struct Job {
   size_t out_step;
 };
 
-// Column sums: add image row `add` and take away row `sub` (nullptr: nothing). Disparity index
-// k = D - 1 - d, so that the right pixels x - d of one column are contiguous in k.
+// Column sums of columns x0..x1: add image row `add` and take away row `sub` (< 0: nothing).
+// Disparity index k = D - 1 - d, so that the right pixels x - d of one column are contiguous
+// in k.
 template <typename Cost>
-[[gnu::always_inline]] inline void update_columns(const Job<Cost>& j, int add, int sub) {
+[[gnu::always_inline]] inline void update_columns(const Job<Cost>& j, int x0, int x1, int add,
+                                                  int sub) {
   const int d_count = j.num_disparities;
   const uint8_t* la = j.left + static_cast<size_t>(add) * j.width;
   const uint8_t* ra = j.right + static_cast<size_t>(add) * j.width;
   const uint8_t* ls = sub >= 0 ? j.left + static_cast<size_t>(sub) * j.width : nullptr;
   const uint8_t* rs = sub >= 0 ? j.right + static_cast<size_t>(sub) * j.width : nullptr;
-  for (int x = d_count - 1; x < j.width; ++x) {
+  for (int x = x0; x <= x1; ++x) {
     uint16_t* __restrict c = j.column_sad + static_cast<size_t>(x) * d_count;
     const uint8_t* __restrict rpa = ra + x - d_count + 1;
     const uint8_t lva = la[x];
@@ -72,23 +74,25 @@ template <typename Cost>
   }
 }
 
-// One output row from the column sums of the rows centred on y.
+// One output row from the column sums of the rows centred on y: window costs at columns
+// wx0..wx1 (the outputs' columns, widened by D - 1 on both sides for the left-right check),
+// outputs at columns ox0..ox1. Every sum is exact integer arithmetic, so a region gives the very
+// values the whole image gives at its pixels.
 template <typename Cost>
-[[gnu::always_inline]] inline void match_row(const Job<Cost>& j, int y) {
+[[gnu::always_inline]] inline void match_row(const Job<Cost>& j, int y, int wx0, int wx1, int ox0,
+                                             int ox1) {
   const int d_count = j.num_disparities, r = j.block_size / 2;
-  const int x_first = d_count - 1;  // first column with all disparities inside the image
-  const int x_lo = x_first + r, x_hi = j.width - 1 - r;
   const size_t dn = static_cast<size_t>(d_count);
 
   // Window sums along the row: Cost at column x = Cost at x - 1 + column x + r - column x - r - 1.
   Cost* w = j.window;
   for (int k = 0; k < d_count; ++k) w[k] = 0;
-  for (int xx = x_first; xx <= x_first + 2 * r; ++xx) {
+  for (int xx = wx0 - r; xx <= wx0 + r; ++xx) {
     const uint16_t* c = j.column_sad + xx * dn;
     for (int k = 0; k < d_count; ++k) w[k] = static_cast<Cost>(w[k] + c[k]);
   }
-  for (int x = x_lo + 1; x <= x_hi; ++x) {
-    Cost* __restrict cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+  for (int x = wx0 + 1; x <= wx1; ++x) {
+    Cost* __restrict cur = j.window + static_cast<size_t>(x - wx0) * dn;
     const Cost* __restrict prev = cur - dn;
     const uint16_t* __restrict a = j.column_sad + static_cast<size_t>(x + r) * dn;
     const uint16_t* __restrict s = j.column_sad + static_cast<size_t>(x - r - 1) * dn;
@@ -100,8 +104,8 @@ template <typename Cost>
   if (lr) {
     std::fill(j.right_best, j.right_best + j.width, std::numeric_limits<Cost>::max());
     std::fill(j.right_best_d, j.right_best_d + j.width, static_cast<int16_t>(-1));
-    for (int x = x_lo; x <= x_hi; ++x) {
-      const Cost* __restrict cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+    for (int x = wx0; x <= wx1; ++x) {
+      const Cost* __restrict cur = j.window + static_cast<size_t>(x - wx0) * dn;
       Cost* __restrict rb = j.right_best + (x - d_count + 1);
       int16_t* __restrict rd = j.right_best_d + (x - d_count + 1);
       for (int k = 0; k < d_count; ++k) {
@@ -113,12 +117,12 @@ template <typename Cost>
   }
 
   int texture = 0;
-  for (int xx = x_first; xx <= x_first + 2 * r; ++xx) texture += j.column_texture[xx];
+  for (int xx = ox0 - r; xx <= ox0 + r; ++xx) texture += j.column_texture[xx];
   int16_t* out = j.out + static_cast<size_t>(y) * j.out_step;
-  for (int x = x_lo; x <= x_hi; ++x) {
-    if (x > x_lo) texture += j.column_texture[x + r] - j.column_texture[x - r - 1];
+  for (int x = ox0; x <= ox1; ++x) {
+    if (x > ox0) texture += j.column_texture[x + r] - j.column_texture[x - r - 1];
     if (texture < j.texture_threshold) continue;  // StereoBM's textureThreshold
-    const Cost* __restrict cur = j.window + static_cast<size_t>(x - x_lo) * dn;
+    const Cost* __restrict cur = j.window + static_cast<size_t>(x - wx0) * dn;
     // Winner-take-all as one vectorizable minimum of cost x 256 + k: the first k on ties.
     uint32_t key = std::numeric_limits<uint32_t>::max();
     for (int k = 0; k < d_count; ++k) {
@@ -154,56 +158,66 @@ template <typename Cost>
   }
 }
 
+// The outputs of columns ox0..ox1, rows oy0..oy1 (inside the computable area: every window
+// and every disparity inside the image). The whole image is the region x_lo..x_hi, r..H-1-r.
 template <typename Cost>
-[[gnu::always_inline]] inline void match_body(const Job<Cost>& j) {
-  const int r = j.block_size / 2;
-  std::memset(j.column_sad, 0, sizeof(uint16_t) * static_cast<size_t>(j.width) * j.num_disparities);
-  std::memset(j.column_texture, 0, sizeof(uint16_t) * static_cast<size_t>(j.width));
-  for (int y = 0; y < j.block_size; ++y) update_columns(j, y, -1);
-  for (int y = r; y < j.height - r; ++y) {
-    if (y > r) update_columns(j, y + r, y - r - 1);
-    match_row(j, y);
+[[gnu::always_inline]] inline void match_body(const Job<Cost>& j, int ox0, int ox1, int oy0,
+                                              int oy1) {
+  const int d_count = j.num_disparities, r = j.block_size / 2;
+  const int x_lo = d_count - 1 + r, x_hi = j.width - 1 - r;
+  const int widen = j.left_right_max_diff >= 0 ? d_count - 1 : 0;
+  const int wx0 = std::max(x_lo, ox0 - widen), wx1 = std::min(x_hi, ox1 + widen);
+  const int cx0 = wx0 - r, cx1 = wx1 + r;  // columns whose sums the windows need
+  std::memset(j.column_sad + static_cast<size_t>(cx0) * d_count, 0,
+              sizeof(uint16_t) * static_cast<size_t>(cx1 - cx0 + 1) * d_count);
+  std::memset(j.column_texture + cx0, 0, sizeof(uint16_t) * static_cast<size_t>(cx1 - cx0 + 1));
+  for (int y = oy0 - r; y <= oy0 + r; ++y) update_columns(j, cx0, cx1, y, -1);
+  for (int y = oy0; y <= oy1; ++y) {
+    if (y > oy0) update_columns(j, cx0, cx1, y + r, y - r - 1);
+    match_row(j, y, wx0, wx1, ox0, ox1);
   }
 }
 
 template <typename Cost>
-void match_portable(const Job<Cost>& j) {
-  match_body(j);
+void match_portable(const Job<Cost>& j, int ox0, int ox1, int oy0, int oy1) {
+  match_body(j, ox0, ox1, oy0, oy1);
 }
 
 #ifdef SCOOTER_HAVE_X86
 template <typename Cost>
-__attribute__((target("avx2"))) void match_avx2(const Job<Cost>& j) {
-  match_body(j);
+__attribute__((target("avx2"))) void match_avx2(const Job<Cost>& j, int ox0, int ox1, int oy0,
+                                                int oy1) {
+  match_body(j, ox0, ox1, oy0, oy1);
 }
 bool cpu_has_avx2() {
   return __builtin_cpu_supports("avx2") != 0;
 }
 #else
 template <typename Cost>
-void match_avx2(const Job<Cost>& j) {
-  match_body(j);
+void match_avx2(const Job<Cost>& j, int ox0, int ox1, int oy0, int oy1) {
+  match_body(j, ox0, ox1, oy0, oy1);
 }
 bool cpu_has_avx2() {
   return false;
 }
 #endif
 
-// StereoBM's PREFILTER_XSOBEL: the 3x3 Sobel x derivative clipped to +-cap, offset by cap.
-void prefilter_xsobel(const cv::Mat& src, uint8_t* dst) {
+// StereoBM's PREFILTER_XSOBEL of row y: the 3x3 Sobel x derivative clipped to +-cap, offset
+// by cap (cap on the image's border rows and columns).
+void prefilter_xsobel_row(const cv::Mat& src, int y, uint8_t* dst) {
   const int w = src.cols, h = src.rows;
-  std::memset(dst, kCap, static_cast<size_t>(w));
-  std::memset(dst + static_cast<size_t>(h - 1) * w, kCap, static_cast<size_t>(w));
-  for (int y = 1; y + 1 < h; ++y) {
-    const uint8_t* a = src.ptr<uint8_t>(y - 1);
-    const uint8_t* m = src.ptr<uint8_t>(y);
-    const uint8_t* b = src.ptr<uint8_t>(y + 1);
-    uint8_t* o = dst + static_cast<size_t>(y) * w;
-    o[0] = o[w - 1] = kCap;
-    for (int x = 1; x + 1 < w; ++x) {
-      const int g = (a[x + 1] - a[x - 1]) + 2 * (m[x + 1] - m[x - 1]) + (b[x + 1] - b[x - 1]);
-      o[x] = static_cast<uint8_t>(std::clamp(g, -kCap, kCap) + kCap);
-    }
+  uint8_t* o = dst + static_cast<size_t>(y) * w;
+  if (y == 0 || y == h - 1) {
+    std::memset(o, kCap, static_cast<size_t>(w));
+    return;
+  }
+  const uint8_t* a = src.ptr<uint8_t>(y - 1);
+  const uint8_t* m = src.ptr<uint8_t>(y);
+  const uint8_t* b = src.ptr<uint8_t>(y + 1);
+  o[0] = o[w - 1] = kCap;
+  for (int x = 1; x + 1 < w; ++x) {
+    const int g = (a[x + 1] - a[x - 1]) + 2 * (m[x + 1] - m[x - 1]) + (b[x + 1] - b[x - 1]);
+    o[x] = static_cast<uint8_t>(std::clamp(g, -kCap, kCap) + kCap);
   }
 }
 
@@ -237,6 +251,7 @@ DenseDisparity::DenseDisparity(const DenseDisparityParams& p, int width, int hei
         ", texture_threshold = " + std::to_string(p.texture_threshold) + ": must be >= 0");
   }
   avx2_ = cpu_has_avx2();
+  prefiltered_.assign(static_cast<size_t>(height), uint8_t{0});
   const size_t w = static_cast<size_t>(width), dn = static_cast<size_t>(p.num_disparities);
   const size_t columns = w - (dn - 1) - static_cast<size_t>(p.block_size / 2) * 2;
   disparity_.create(height, width, CV_16SC1);
@@ -255,18 +270,52 @@ DenseDisparity::DenseDisparity(const DenseDisparityParams& p, int width, int hei
   }
 }
 
-const cv::Mat& DenseDisparity::compute(const cv::Mat& left, const cv::Mat& right) {
+void DenseDisparity::check_images(const cv::Mat& left, const cv::Mat& right) const {
   if (left.type() != CV_8UC1 || right.type() != CV_8UC1 || left.cols != width_ ||
       left.rows != height_ || right.size() != left.size()) {
     throw std::invalid_argument("dense disparity: expected two CV_8UC1 images of " +
                                 std::to_string(width_) + "x" + std::to_string(height_));
   }
-  prefilter_xsobel(left, left_pf_.data());
-  prefilter_xsobel(right, right_pf_.data());
+}
+
+void DenseDisparity::check_regions(std::span<const DisparityRoi> rois) const {
+  for (size_t i = 0; i < rois.size(); ++i) {
+    const DisparityRoi& q = rois[i];
+    if (q.x1 < q.x0 || q.y1 < q.y0) continue;  // empty: nothing to compute
+    if (q.x0 < 0 || q.y0 < 0 || q.x1 >= width_ || q.y1 >= height_) {
+      throw std::invalid_argument(
+          "dense disparity: region " + std::to_string(i) + " = columns " + std::to_string(q.x0) +
+          ".." + std::to_string(q.x1) + ", rows " + std::to_string(q.y0) + ".." +
+          std::to_string(q.y1) + ": expected inside the image, columns 0.." +
+          std::to_string(width_ - 1) + ", rows 0.." + std::to_string(height_ - 1));
+    }
+  }
+}
+
+void DenseDisparity::clear_output() {
   for (int y = 0; y < height_; ++y) {
     int16_t* row = disparity_.ptr<int16_t>(y);
     std::fill(row, row + width_, kInvalid);
   }
+  std::fill(prefiltered_.begin(), prefiltered_.end(), uint8_t{0});
+  pixels_ = 0;
+}
+
+void DenseDisparity::match(const cv::Mat& left, const cv::Mat& right, const DisparityRoi& q) {
+  // The computable area: every window and every disparity inside the image; outside it the
+  // output stays invalid, as for the whole image.
+  const int r = params_.block_size / 2;
+  const int ox0 = std::max(q.x0, params_.num_disparities - 1 + r);
+  const int ox1 = std::min(q.x1, width_ - 1 - r);
+  const int oy0 = std::max(q.y0, r), oy1 = std::min(q.y1, height_ - 1 - r);
+  if (ox1 < ox0 || oy1 < oy0) return;
+  for (int y = oy0 - r; y <= oy1 + r; ++y) {
+    if (prefiltered_[static_cast<size_t>(y)] != 0) continue;
+    prefilter_xsobel_row(left, y, left_pf_.data());
+    prefilter_xsobel_row(right, y, right_pf_.data());
+    prefiltered_[static_cast<size_t>(y)] = 1;
+  }
+  pixels_ += static_cast<long>(ox1 - ox0 + 1) * (oy1 - oy0 + 1);
   const auto run = [&](auto& buffers) {
     using Cost = typename std::remove_reference_t<decltype(buffers.window)>::value_type;
     const Job<Cost> job{left_pf_.data(),
@@ -286,9 +335,9 @@ const cv::Mat& DenseDisparity::compute(const cv::Mat& left, const cv::Mat& right
                         disparity_.ptr<int16_t>(0),
                         disparity_.step1()};
     if (avx2_) {
-      match_avx2(job);
+      match_avx2(job, ox0, ox1, oy0, oy1);
     } else {
-      match_portable(job);
+      match_portable(job, ox0, ox1, oy0, oy1);
     }
   };
   if (!cost16_.window.empty()) {
@@ -296,7 +345,34 @@ const cv::Mat& DenseDisparity::compute(const cv::Mat& left, const cv::Mat& right
   } else {
     run(cost32_);
   }
+}
+
+const cv::Mat& DenseDisparity::compute(const cv::Mat& left, const cv::Mat& right) {
+  check_images(left, right);
+  clear_output();
+  match(left, right, DisparityRoi{0, 0, width_ - 1, height_ - 1});
   return disparity_;
+}
+
+const cv::Mat& DenseDisparity::compute(const cv::Mat& left, const cv::Mat& right,
+                                       std::span<const DisparityRoi> rois) {
+  check_images(left, right);
+  check_regions(rois);
+  clear_output();
+  for (const DisparityRoi& q : rois) match(left, right, q);
+  return disparity_;
+}
+
+const cv::Mat& DenseDisparity::extend(const cv::Mat& left, const cv::Mat& right,
+                                      std::span<const DisparityRoi> rois) {
+  check_images(left, right);
+  check_regions(rois);
+  for (const DisparityRoi& q : rois) match(left, right, q);
+  return disparity_;
+}
+
+void DenseDisparity::set_avx2(bool on) {
+  avx2_ = on && cpu_has_avx2();
 }
 
 }  // namespace scooter::estimation

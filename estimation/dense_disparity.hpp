@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <opencv2/core/mat.hpp>
+#include <span>
 #include <vector>
 
 namespace scooter::estimation {
@@ -24,6 +25,12 @@ struct DenseDisparityParams {
   int left_right_max_diff = -1;
 };
 
+// A region of interest: the output pixels of columns x0..x1 and rows y0..y1 (inclusive). An empty
+// one (x1 < x0 or y1 < y0) is nothing to compute.
+struct DisparityRoi {
+  int x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+};
+
 class DenseDisparity {
  public:
   // Throws std::invalid_argument naming a bad parameter.
@@ -33,7 +40,24 @@ class DenseDisparity {
   // disparity x 16, invalid pixels <= 0 (StereoBM's convention: (min disparity - 1) x 16 = -16).
   // Allocates nothing.
   const cv::Mat& compute(const cv::Mat& left, const cv::Mat& right);
+  // Only inside the regions: there the very disparities the whole image gives (every sum is
+  // exact integer arithmetic; overlapping regions are computed twice, to the same values), every
+  // other pixel invalid. Costs about the regions' area (plus block_size rows and columns each,
+  // and D - 1 columns on both sides with the left-right check on). Throws
+  // std::invalid_argument for bad images or a region not inside the image. Allocates nothing.
+  const cv::Mat& compute(const cv::Mat& left, const cv::Mat& right,
+                         std::span<const DisparityRoi> rois);
+  // More regions of the same pair as the last compute (the same images, unchanged): the
+  // pixels already computed stay. Same refusals; allocates nothing.
+  const cv::Mat& extend(const cv::Mat& left, const cv::Mat& right,
+                        std::span<const DisparityRoi> rois);
   const cv::Mat& disparity() const { return disparity_; }
+  // Output pixels matched since the last compute (regions counted as often as computed).
+  long pixels_matched() const { return pixels_; }
+  // The AVX2 kernels when the CPU has them (the default), else the portable ones; false forces
+  // the portable code (tests compare the two).
+  void set_avx2(bool on);
+  bool avx2() const { return avx2_; }
 
   static constexpr int kPrefilterCap = 31;  // StereoBM's default preFilterCap
   static constexpr int16_t kInvalid = -16;
@@ -45,8 +69,14 @@ class DenseDisparity {
     std::vector<Cost> right_best;  // [x]: left-right check, the right image's best cost
   };
 
+  void check_images(const cv::Mat& left, const cv::Mat& right) const;
+  void check_regions(std::span<const DisparityRoi> rois) const;
+  void clear_output();
+  void match(const cv::Mat& left, const cv::Mat& right, const DisparityRoi& roi);
+
   DenseDisparityParams params_;
   int width_, height_;
+  long pixels_ = 0;
   bool avx2_ = false;
   cv::Mat disparity_;
   std::vector<uint8_t> left_pf_, right_pf_;  // x-Sobel prefiltered, 0 .. 2 * kPrefilterCap
@@ -55,6 +85,7 @@ class DenseDisparity {
   CostBuffers<uint16_t> cost16_;             // blocks whose window sums fit 16 bits (<= 32)
   CostBuffers<uint32_t> cost32_;             // larger blocks
   std::vector<int16_t> right_best_d_;        // [x]: the right image's best disparity
+  std::vector<uint8_t> prefiltered_;         // [y]: 1 once row y of both images is prefiltered
 };
 
 }  // namespace scooter::estimation

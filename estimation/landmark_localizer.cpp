@@ -136,7 +136,8 @@ void LandmarkTrackerParams::validate() const {
   if (max_fused_per_pair < 1 || max_fused_per_pair > 10000)
     fail("max_fused_per_pair", max_fused_per_pair, "1..10000");
   if (dense.block_size != landmarks.block_size)
-    fail("dense.block_size", dense.block_size, "the landmarks' block_size (the same block matcher)");
+    fail("dense.block_size", dense.block_size,
+         "the landmarks' block_size (the same block matcher)");
 }
 
 LandmarkTracker::LandmarkTracker(const StereoParams& stereo, const VerticalSegmentParams& segments,
@@ -146,7 +147,48 @@ LandmarkTracker::LandmarkTracker(const StereoParams& stereo, const VerticalSegme
       dense_(params.dense, stereo.camera.width, stereo.camera.height),
       segments_(stereo, segments),
       extractor_(stereo, params.landmarks),
-      store_(params.landmarks) {}
+      store_(params.landmarks),
+      computed_lo_(static_cast<size_t>(stereo.camera.width), 0),
+      computed_hi_(static_cast<size_t>(stereo.camera.width), -1) {}
+
+void LandmarkTracker::need(std::span<const DisparityRoi> regions) {
+  if (left_ == nullptr || right_ == nullptr) return;
+  // Per column one computed interval of rows: a region's columns in runs of equal intervals,
+  // each run computed above and below what it has (disjoint pieces, exact values).
+  DisparityRoi pieces[16];
+  size_t n = 0;
+  const auto add = [&](const DisparityRoi& q) {
+    if (n == std::size(pieces)) {
+      dense_.extend(*left_, *right_, std::span(pieces, n));
+      n = 0;
+    }
+    pieces[n++] = q;
+  };
+  for (const DisparityRoi& q : regions) {
+    if (q.x1 < q.x0 || q.y1 < q.y0) continue;
+    for (int a = q.x0; a <= q.x1;) {
+      const int lo = computed_lo_[static_cast<size_t>(a)],
+                hi = computed_hi_[static_cast<size_t>(a)];
+      int b = a;
+      while (b < q.x1 && computed_lo_[static_cast<size_t>(b + 1)] == lo &&
+             computed_hi_[static_cast<size_t>(b + 1)] == hi)
+        ++b;
+      int new_lo = q.y0, new_hi = q.y1;
+      if (lo > hi) {
+        add(DisparityRoi{a, q.y0, b, q.y1});
+      } else {
+        if (q.y0 < lo) add(DisparityRoi{a, q.y0, b, lo - 1});
+        if (q.y1 > hi) add(DisparityRoi{a, hi + 1, b, q.y1});
+        new_lo = std::min(lo, q.y0);
+        new_hi = std::max(hi, q.y1);
+      }
+      std::fill(computed_lo_.begin() + a, computed_lo_.begin() + b + 1, new_lo);
+      std::fill(computed_hi_.begin() + a, computed_hi_.begin() + b + 1, new_hi);
+      a = b + 1;
+    }
+  }
+  if (n > 0) dense_.extend(*left_, *right_, std::span(pieces, n));
+}
 
 void LandmarkTracker::reset() {
   store_.clear();
@@ -166,41 +208,53 @@ int LandmarkTracker::update(const cv::Mat& left, const cv::Mat& right, double pa
   if (ranked == 0) return 0;
   ++stats_.pairs;
   if (segments_.process(left, right, pan_rad) != StereoStatus::kOk) return 0;
-  const cv::Mat& disparity = dense_.compute(left, right);
+  if (params_.dense_roi) {
+    dense_.compute(left, right, std::span<const DisparityRoi>{});  // all invalid until asked
+    std::fill(computed_lo_.begin(), computed_lo_.end(), 0);
+    std::fill(computed_hi_.begin(), computed_hi_.end(), -1);
+    left_ = &left;
+    right_ = &right;
+  } else {
+    dense_.compute(left, right);
+  }
+  const cv::Mat& disparity = dense_.disparity();
   int k = -1;
   for (int r = 0; r < ranked && k < 0; ++r) {
     const ReferencePlane& plane = planes[static_cast<size_t>(order[r])];
-    if (extractor_.detect_plane(disparity, state, plane, order[r]).status == PlaneStatus::kOk)
-      k = order[r];
+    const PlaneDetection& d =
+        params_.dense_roi ? extractor_.detect_plane(disparity, state, plane, order[r], *this)
+                          : extractor_.detect_plane(disparity, state, plane, order[r]);
+    if (d.status == PlaneStatus::kOk) k = order[r];
   }
+  int n = 0;
+  if (k >= 0) {
+    const ReferencePlane& plane = planes[static_cast<size_t>(k)];
+    n = params_.dense_roi ? extractor_.extract(disparity, segments_, plane, *this)
+                          : extractor_.extract(disparity, segments_, plane);
+  }
+  left_ = right_ = nullptr;
+  stats_.dense_pixels += static_cast<uint64_t>(dense_.pixels_matched());
   if (k < 0) return 0;
   ++stats_.planes;
   last_plane_ = k;
-  const int n = extractor_.extract(disparity, segments_, planes[static_cast<size_t>(k)]);
   stats_.extracted += static_cast<uint64_t>(n);
+  // Association in the world, where Eq. (14) puts a landmark through the observed boundary
+  // edge without the robot pose: one to one with the landmarks of the same plane stored from
+  // earlier pairs, nearest first, within the store's gate (LandmarkMap::associate).
+  const std::span<const ExtractedLandmark> found(extractor_.landmarks());
+  store_.associate(found, timestamp_ns);
+  const std::span<const int> slot_of = store_.associated();
   int used = 0;
-  for (const ExtractedLandmark& lm : extractor_.landmarks()) {
-    if (used >= params_.max_fused_per_pair) break;
-    // Association in the world, where Eq. (14) puts a landmark through the observed boundary
-    // edge without the robot pose: the nearest landmark of the same plane stored from an
-    // earlier pair within the store's gate.
-    const Landmark* best = nullptr;
-    double best_chi2 = params_.landmarks.gate_chi2;
-    for (const Landmark& s : store_.slots()) {
-      if (s.id == 0 || s.plane_index != lm.plane_index || s.last_seen_ns >= timestamp_ns) continue;
-      const Eigen::Matrix2d cov = s.world_covariance + lm.world_covariance;
-      if (!(cov.determinant() > 0.0)) continue;
-      const Eigen::Vector2d e = lm.world - s.world;
-      const double chi2 = e.dot(cov.inverse() * e);
-      if (chi2 <= best_chi2) best_chi2 = chi2, best = &s;
-    }
-    if (best == nullptr) continue;
+  for (size_t i = 0; i < slot_of.size() && used < params_.max_fused_per_pair; ++i) {
+    if (slot_of[i] < 0) continue;
+    const ExtractedLandmark& lm = found[i];
+    const Landmark& best = store_.slots()[static_cast<size_t>(slot_of[i])];
     ++stats_.reobserved;
     // The stored estimate fuses observations through the same map edges, whose error does not
     // average out: their share (Eq. 15's full covariance less its rank-1 part) is added back.
     const Eigen::Matrix2d edge_cov = lm.world_covariance - lm.world_covariance_rank1;
     const LandmarkEkfUpdate u =
-        apply_landmark_ekf(state, best->world, best->world_covariance + edge_cov, lm.head,
+        apply_landmark_ekf(state, best.world, best.world_covariance + edge_cov, lm.head,
                            lm.head_covariance, stereo_.head_offset_m, params_.fuse_gate_chi2);
     if (u.gated) ++stats_.gated;
     if (!u.applied) continue;
@@ -209,7 +263,7 @@ int LandmarkTracker::update(const cv::Mat& left, const cv::Mat& right, double pa
     stats_.nis_sum += u.nis;
   }
   if (used > 0) ++stats_.fixes;
-  for (const ExtractedLandmark& lm : extractor_.landmarks()) store_.observe(lm, timestamp_ns);
+  store_.commit(found, timestamp_ns);
   return used;
 }
 

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <opencv2/core/mat.hpp>
 #include <span>
+#include <vector>
 
 #include "estimation/dense_disparity.hpp"
 #include "estimation/landmarks.hpp"
@@ -65,23 +66,29 @@ struct LandmarkTrackerParams {
   // Measurements fused per pair: the landmarks of one pair share its boundary edge p_b and the
   // map's edges (Eq. 14), errors the EKF's independent updates would count once per landmark.
   int max_fused_per_pair = 5;
+  // The dense disparity only where the extractor reads it (DisparityRegions: a tried plane's
+  // columns in the rows its pixels can take, the edges' windows, the candidate segments),
+  // computed as it asks; the same disparities there as the whole image's, so the same
+  // landmarks. false: the whole image, once per pair.
+  bool dense_roi = true;
 
   // Throws std::invalid_argument naming the field, its value and the expected range.
   void validate() const;
 };
 
 struct LandmarkTrackerStats {
-  uint64_t pairs = 0;       // pairs processed
-  uint64_t planes = 0;      // of those, with a reference plane detected
-  uint64_t extracted = 0;   // stable landmarks extracted (all pairs)
-  uint64_t reobserved = 0;  // of those, matched to a landmark stored from an earlier pair
-  uint64_t used = 0;        // measurements that corrected the state
-  uint64_t gated = 0;       // measurements beyond the NIS gate
-  uint64_t fixes = 0;       // pairs in which at least one landmark corrected the state
-  double nis_sum = 0.0;     // over the used measurements
+  uint64_t pairs = 0;         // pairs processed
+  uint64_t planes = 0;        // of those, with a reference plane detected
+  uint64_t extracted = 0;     // stable landmarks extracted (all pairs)
+  uint64_t reobserved = 0;    // of those, matched to a landmark stored from an earlier pair
+  uint64_t used = 0;          // measurements that corrected the state
+  uint64_t gated = 0;         // measurements beyond the NIS gate
+  uint64_t fixes = 0;         // pairs in which at least one landmark corrected the state
+  double nis_sum = 0.0;       // over the used measurements
+  uint64_t dense_pixels = 0;  // dense disparity pixels matched (all pairs)
 };
 
-class LandmarkTracker {
+class LandmarkTracker final : private DisparityRegions {
  public:
   // Preallocates everything. Throws std::invalid_argument on bad params.
   LandmarkTracker(const StereoParams& stereo, const VerticalSegmentParams& segments,
@@ -103,14 +110,21 @@ class LandmarkTracker {
   int last_plane() const { return last_plane_; }
 
  private:
+  // DisparityRegions: computes what is not yet computed of the regions on this pair.
+  void need(std::span<const DisparityRoi> regions) override;
+
   StereoParams stereo_;
   LandmarkTrackerParams params_;
+  const cv::Mat* left_ = nullptr;  // the pair of the running update()
+  const cv::Mat* right_ = nullptr;
   DenseDisparity dense_;
   VerticalSegmentStereo segments_;
   LandmarkExtractor extractor_;
   LandmarkMap store_;
   LandmarkTrackerStats stats_;
   int last_plane_ = -1;
+  // [u]: the rows computed of column u on this pair (one interval; empty: lo > hi).
+  std::vector<int> computed_lo_, computed_hi_;
 };
 
 }  // namespace scooter::estimation

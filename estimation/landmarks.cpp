@@ -318,6 +318,7 @@ LandmarkExtractor::LandmarkExtractor(const StereoParams& stereo, const LandmarkP
   mask_ = cv::Mat::zeros(stereo_.camera.height, stereo_.camera.width, CV_8UC1);
   candidates_.reserve(static_cast<size_t>(params_.max_candidates));
   landmarks_.reserve(static_cast<size_t>(params_.max_candidates));
+  segment_rois_.reserve(static_cast<size_t>(params_.max_candidates));
 }
 
 bool LandmarkExtractor::predict_columns(const RobotState& state, const ReferencePlane& plane) {
@@ -592,10 +593,48 @@ void LandmarkExtractor::detect_edge(int k, const cv::Mat& disparity, const Refer
   }
 }
 
+bool LandmarkExtractor::mask_rows(int lo, int hi, int& top, int& bottom) const {
+  // build_mask keeps d in [expected - tol, expected + tol], d > 0, with the height
+  // h = camera_height - (v - cy) B / d between the limits: v - cy in
+  // [(camera_height - ceiling) d / B, (camera_height - floor) d / B], linear in d, so its ends
+  // are at the ends of the disparity interval. A row of margin for the rounding.
+  const CameraModel& cam = stereo_.camera;
+  double v_lo = INFINITY, v_hi = -INFINITY;
+  const double above = stereo_.camera_height_m - stereo_.ceiling_limit_m;
+  const double below = stereo_.camera_height_m - stereo_.floor_limit_m;
+  for (int u = std::max(0, lo); u <= std::min(cam.width - 1, hi); ++u) {
+    const auto iu = static_cast<size_t>(u);
+    if (expected_d_[iu] <= 0.0) continue;
+    const double d_max = expected_d_[iu] + tolerance_d_[iu];
+    const double d_min = std::max(0.0, expected_d_[iu] - tolerance_d_[iu]);
+    for (const double d : {d_min, d_max}) {
+      v_lo = std::min({v_lo, above * d / cam.baseline_m, below * d / cam.baseline_m});
+      v_hi = std::max({v_hi, above * d / cam.baseline_m, below * d / cam.baseline_m});
+    }
+  }
+  if (!(v_lo <= v_hi)) return false;
+  top = static_cast<int>(std::max(0.0, std::floor(cam.cy_px + v_lo) - 1.0));
+  bottom = static_cast<int>(std::min(cam.height - 1.0, std::ceil(cam.cy_px + v_hi) + 1.0));
+  return top <= bottom;
+}
+
 const PlaneDetection& LandmarkExtractor::detect_plane(const cv::Mat& disparity,
                                                       const RobotState& state,
                                                       const ReferencePlane& plane,
                                                       int plane_index) {
+  return detect(disparity, state, plane, plane_index, nullptr);
+}
+
+const PlaneDetection& LandmarkExtractor::detect_plane(const cv::Mat& disparity,
+                                                      const RobotState& state,
+                                                      const ReferencePlane& plane, int plane_index,
+                                                      DisparityRegions& regions) {
+  return detect(disparity, state, plane, plane_index, &regions);
+}
+
+const PlaneDetection& LandmarkExtractor::detect(const cv::Mat& disparity, const RobotState& state,
+                                                const ReferencePlane& plane, int plane_index,
+                                                DisparityRegions* regions) {
   detection_ = PlaneDetection{};
   detection_.plane_index = plane_index;
   stats_.edge_rows_ambiguous = 0;
@@ -613,6 +652,12 @@ const PlaneDetection& LandmarkExtractor::detect_plane(const cv::Mat& disparity,
   if (!predict_columns(state, plane)) {
     detection_.status = PlaneStatus::kNotInView;
     return detection_;
+  }
+  int top = 0, bottom = -1;
+  if (regions != nullptr && mask_rows(detection_.column_lo, detection_.column_hi, top, bottom)) {
+    const DisparityRoi roi{std::max(0, detection_.column_lo), top,
+                           std::min(cam.width - 1, detection_.column_hi), bottom};
+    regions->need(std::span(&roi, 1));
   }
   build_mask(disparity);
   if (!fit_line(disparity, 0)) {
@@ -650,6 +695,17 @@ const PlaneDetection& LandmarkExtractor::detect_plane(const cv::Mat& disparity,
         kSearchSigmas *
         std::sqrt(sigma_nu2 + (dd_dl * detection_.line_covariance * dd_dl.transpose())(0, 0));
   }
+  if (regions != nullptr && mask_rows(detection_.column_lo, detection_.column_hi, top, bottom)) {
+    // detect_edge reads the disparity edge_run_px beyond a window, in rows with plane pixels.
+    int lo = detection_.column_lo, hi = detection_.column_hi;
+    for (const EdgeDetection& e : detection_.edge) {
+      if (!e.in_view) continue;
+      lo = std::min(lo, static_cast<int>(std::ceil(e.window_lo_px)) - params_.edge_run_px);
+      hi = std::max(hi, static_cast<int>(std::floor(e.window_hi_px)) + params_.edge_run_px);
+    }
+    const DisparityRoi roi{std::max(0, lo), top, std::min(cam.width - 1, hi), bottom};
+    regions->need(std::span(&roi, 1));
+  }
   build_mask(disparity);
   detect_edge(0, disparity, plane, state);
   detect_edge(1, disparity, plane, state);
@@ -666,6 +722,17 @@ const PlaneDetection& LandmarkExtractor::detect_plane(const cv::Mat& disparity,
 
 int LandmarkExtractor::extract(const cv::Mat& disparity, const VerticalSegmentStereo& segments,
                                const ReferencePlane& plane) {
+  return extract_candidates(disparity, segments, plane, nullptr);
+}
+
+int LandmarkExtractor::extract(const cv::Mat& disparity, const VerticalSegmentStereo& segments,
+                               const ReferencePlane& plane, DisparityRegions& regions) {
+  return extract_candidates(disparity, segments, plane, &regions);
+}
+
+int LandmarkExtractor::extract_candidates(const cv::Mat& disparity,
+                                          const VerticalSegmentStereo& segments,
+                                          const ReferencePlane& plane, DisparityRegions* regions) {
   candidates_.clear();
   landmarks_.clear();
   const int ambiguous = stats_.edge_rows_ambiguous, off_map = stats_.edges_off_map;
@@ -681,6 +748,39 @@ int LandmarkExtractor::extract(const cv::Mat& disparity, const VerticalSegmentSt
   const auto& left = segments.left_segments();
   const auto& right = segments.right_segments();
   const double sigma = stereo_.sigma_disparity_px;
+  if (regions != nullptr) {
+    // The disparity along every segment the loop below examines (the same tests, the same
+    // capacity), one column each; segments within a block of each other share one region.
+    segment_rois_.clear();
+    for (size_t i = 0; i < matches.size(); ++i) {
+      const SegmentMatch& match = matches[i];
+      if (match.left < 0 || match.right < 0 || static_cast<size_t>(match.left) >= left.size() ||
+          static_cast<size_t>(match.right) >= right.size())
+        continue;
+      const VerticalSegment& ls = left[static_cast<size_t>(match.left)];
+      const int u = static_cast<int>(std::lround(ls.column_px));
+      if (u < detection_.column_lo || u > detection_.column_hi) continue;
+      if (segment_rois_.size() >= static_cast<size_t>(params_.max_candidates)) break;
+      const int top = std::max(0, static_cast<int>(ls.top_row));
+      const int bottom = std::min(cam.height - 1, static_cast<int>(ls.bottom_row));
+      if (bottom < top) continue;
+      segment_rois_.push_back(DisparityRoi{u, top, u, bottom});
+    }
+    std::sort(segment_rois_.begin(), segment_rois_.end(),
+              [](const DisparityRoi& a, const DisparityRoi& b) { return a.x0 < b.x0; });
+    size_t joined = 0;
+    for (const DisparityRoi& q : segment_rois_) {
+      DisparityRoi& last = segment_rois_[joined > 0 ? joined - 1 : 0];
+      if (joined > 0 && q.x0 - last.x1 <= params_.block_size) {
+        last.x1 = std::max(last.x1, q.x1);
+        last.y0 = std::min(last.y0, q.y0);
+        last.y1 = std::max(last.y1, q.y1);
+      } else {
+        segment_rois_[joined++] = q;
+      }
+    }
+    regions->need(std::span(segment_rois_).first(joined));
+  }
   for (size_t i = 0; i < matches.size(); ++i) {
     const SegmentMatch& match = matches[i];
     if (match.left < 0 || match.right < 0 || static_cast<size_t>(match.left) >= left.size() ||
@@ -868,64 +968,222 @@ int choose_reference_plane(std::span<const ReferencePlane> planes, const RobotSt
 
 LandmarkMap::LandmarkMap(const LandmarkParams& params) : params_(params) {
   params_.validate();
-  slots_.assign(static_cast<size_t>(params_.capacity), Landmark{});
-  ring_.assign(static_cast<size_t>(params_.capacity) * static_cast<size_t>(params_.history),
-               LandmarkObservation{});
+  const auto capacity = static_cast<size_t>(params_.capacity);
+  const auto history = static_cast<size_t>(params_.history);
+  slots_.assign(capacity, Landmark{});
+  ring_.assign(capacity * history, LandmarkObservation{});
+  scratch_.assign(2 * history, LandmarkObservation{});
+  // A pair brings at most max_candidates landmarks (LandmarkExtractor).
+  association_.assign(static_cast<size_t>(params_.max_candidates), -1);
+  chi2_.assign(static_cast<size_t>(params_.max_candidates), 0.0);
+  claimed_.assign(capacity, uint8_t{0});
+}
+
+double LandmarkMap::gate(const Landmark& s, const Eigen::Vector2d& world,
+                         const Eigen::Matrix2d& cov) const {
+  const Eigen::Matrix2d c = s.world_covariance + cov;
+  if (!(c.determinant() > 0.0)) return std::numeric_limits<double>::infinity();
+  const Eigen::Vector2d e = world - s.world;
+  return e.dot(c.inverse() * e);
+}
+
+int LandmarkMap::associate(std::span<const ExtractedLandmark> pair, int64_t timestamp_ns) {
+  const size_t n = std::min(pair.size(), association_.size());
+  associated_count_ = static_cast<int>(n);
+  std::fill(claimed_.begin(), claimed_.end(), uint8_t{0});
+  // The best unclaimed stored landmark of landmark i: its slot and chi^2 (infinite: none).
+  const auto best_for = [&](size_t i) {
+    const ExtractedLandmark& lm = pair[i];
+    association_[i] = -1;
+    chi2_[i] = std::numeric_limits<double>::infinity();
+    if (!lm.world.allFinite() || !finite_psd(lm.world_covariance)) return;
+    double best = params_.gate_chi2;
+    for (size_t k = 0; k < slots_.size(); ++k) {
+      const Landmark& s = slots_[k];
+      if (s.id == 0 || claimed_[k] != 0 || s.plane_index != lm.plane_index ||
+          s.last_seen_ns >= timestamp_ns)
+        continue;
+      const double chi2 = gate(s, lm.world, lm.world_covariance);
+      if (chi2 <= best) {
+        best = chi2;
+        association_[i] = static_cast<int>(k);
+        chi2_[i] = chi2;
+      }
+    }
+  };
+  for (size_t i = 0; i < n; ++i) best_for(i);
+  // Nearest pairs first; a landmark whose best was taken by a nearer one looks again among the
+  // rest. chi2_ < 0 marks the landmarks decided.
+  int paired = 0;
+  for (;;) {
+    size_t next = n;
+    for (size_t i = 0; i < n; ++i) {
+      if (chi2_[i] >= 0.0 && std::isfinite(chi2_[i]) && (next == n || chi2_[i] < chi2_[next]))
+        next = i;
+    }
+    if (next == n) break;
+    const auto k = static_cast<size_t>(association_[next]);
+    if (claimed_[k] != 0) {
+      best_for(next);
+      continue;
+    }
+    claimed_[k] = 1;
+    chi2_[next] = -1.0;
+    ++paired;
+  }
+  return paired;
+}
+
+void LandmarkMap::record(size_t slot, const LandmarkObservation& o) {
+  Landmark& s = slots_[slot];
+  ring_[slot * static_cast<size_t>(params_.history) +
+        static_cast<size_t>(s.observations % params_.history)] = o;
+  ++s.observations;
+}
+
+bool LandmarkMap::seen_together(size_t a, size_t b) const {
+  // Two landmarks seen in one pair are two lines (their kept histories share a timestamp).
+  const auto h = static_cast<size_t>(params_.history);
+  const int na = std::min(slots_[a].observations, params_.history);
+  const int nb = std::min(slots_[b].observations, params_.history);
+  for (int i = 0; i < na; ++i) {
+    const int64_t t = ring_[a * h + static_cast<size_t>(i)].timestamp_ns;
+    for (int j = 0; j < nb; ++j) {
+      if (ring_[b * h + static_cast<size_t>(j)].timestamp_ns == t) return true;
+    }
+  }
+  return false;
+}
+
+void LandmarkMap::merge_into(size_t keep, size_t gone) {
+  Landmark& k = slots_[keep];
+  Landmark& g = slots_[gone];
+  // The two estimates fused (Kalman, as an observation of each other).
+  const Eigen::Matrix2d cov = k.world_covariance + g.world_covariance;
+  const Eigen::Matrix2d gain = k.world_covariance * cov.inverse();
+  k.world += gain * (g.world - k.world);
+  const Eigen::Matrix2d p = (Eigen::Matrix2d::Identity() - gain) * k.world_covariance;
+  k.world_covariance = 0.5 * (p + p.transpose());
+  // Their kept observations joined in time order, the newest `history` of them kept.
+  const auto h = static_cast<size_t>(params_.history);
+  const int nk = std::min(k.observations, params_.history);
+  const int ng = std::min(g.observations, params_.history);
+  const int sk = k.observations - nk, sg = g.observations - ng;
+  int a = 0, b = 0, m = 0;
+  while (a < nk || b < ng) {
+    const LandmarkObservation* ok =
+        a < nk ? &ring_[keep * h + static_cast<size_t>((sk + a) % params_.history)] : nullptr;
+    const LandmarkObservation* og =
+        b < ng ? &ring_[gone * h + static_cast<size_t>((sg + b) % params_.history)] : nullptr;
+    if (og == nullptr || (ok != nullptr && ok->timestamp_ns <= og->timestamp_ns)) {
+      scratch_[static_cast<size_t>(m++)] = *ok;
+      ++a;
+    } else {
+      scratch_[static_cast<size_t>(m++)] = *og;
+      ++b;
+    }
+  }
+  const int total = k.observations + g.observations;
+  const int kept = std::min(m, params_.history);
+  for (int i = 0; i < kept; ++i) {
+    ring_[keep * h + static_cast<size_t>((total - kept + i) % params_.history)] =
+        scratch_[static_cast<size_t>(m - kept + i)];
+  }
+  k.observations = total;
+  k.first_seen_ns = std::min(k.first_seen_ns, g.first_seen_ns);
+  k.last_seen_ns = std::max(k.last_seen_ns, g.last_seen_ns);
+  g = Landmark{};
+  --size_;
+  ++merged_;
+}
+
+int LandmarkMap::commit(std::span<const ExtractedLandmark> pair, int64_t timestamp_ns,
+                        std::span<uint32_t> ids) {
+  const size_t n = std::min(pair.size(), static_cast<size_t>(associated_count_));
+  int stored = 0;
+  for (size_t i = 0; i < pair.size(); ++i) {
+    if (i < ids.size()) ids[i] = 0;
+    const ExtractedLandmark& lm = pair[i];
+    if (i >= n || !lm.world.allFinite() || !finite_psd(lm.world_covariance)) continue;
+    size_t slot = 0;
+    if (association_[i] >= 0) {
+      // Kalman fusion of the stored estimate with this observation.
+      slot = static_cast<size_t>(association_[i]);
+      Landmark& s = slots_[slot];
+      const Eigen::Matrix2d cov = s.world_covariance + lm.world_covariance;
+      const Eigen::Matrix2d k = s.world_covariance * cov.inverse();
+      s.world += k * (lm.world - s.world);
+      const Eigen::Matrix2d p = (Eigen::Matrix2d::Identity() - k) * s.world_covariance;
+      s.world_covariance = 0.5 * (p + p.transpose());
+      ++fused_;
+    } else {
+      bool found = false;
+      for (size_t k = 0; k < slots_.size() && !found; ++k) {
+        if (slots_[k].id == 0) slot = k, found = true;
+      }
+      if (!found) {
+        ++dropped_full_;
+        continue;
+      }
+      Landmark& s = slots_[slot];
+      s = Landmark{};
+      s.id = next_id_++;
+      if (next_id_ == 0) next_id_ = 1;
+      s.plane_index = lm.plane_index;
+      s.world = lm.world;
+      s.world_covariance = lm.world_covariance;
+      s.first_seen_ns = timestamp_ns;
+      ++size_;
+    }
+    LandmarkObservation o;
+    o.timestamp_ns = timestamp_ns;
+    o.world = lm.world;
+    o.world_covariance = lm.world_covariance;
+    o.head = lm.head;
+    o.column_px = lm.column_px;
+    o.disparity_px = lm.disparity_px;
+    o.length_px = lm.length_px;
+    record(slot, o);
+    slots_[slot].last_seen_ns = timestamp_ns;
+    if (i < ids.size()) ids[i] = slots_[slot].id;
+    ++stored;
+  }
+  // A fused landmark may now gate with another stored copy of the same line (one added when
+  // the two estimates were still apart): merged, unless the two were ever seen in one pair.
+  for (size_t i = 0; i < n; ++i) {
+    if (association_[i] < 0) continue;
+    auto slot = static_cast<size_t>(association_[i]);
+    for (size_t k = 0; k < slots_.size(); ++k) {
+      const Landmark& s = slots_[slot];
+      const Landmark& other = slots_[k];
+      if (k == slot || other.id == 0 || other.plane_index != s.plane_index ||
+          gate(other, s.world, s.world_covariance) > params_.gate_chi2 || seen_together(slot, k))
+        continue;
+      const bool keep_other = other.observations > s.observations ||
+                              (other.observations == s.observations && other.id < s.id);
+      const size_t keep = keep_other ? k : slot, gone = keep_other ? slot : k;
+      const uint32_t gone_id = slots_[gone].id, keep_id = slots_[keep].id;
+      merge_into(keep, gone);
+      for (size_t j = 0; j < n && j < ids.size(); ++j) {
+        if (ids[j] == gone_id) ids[j] = keep_id;
+      }
+      // The association of this pair follows the survivor.
+      for (size_t j = 0; j < n; ++j) {
+        if (association_[j] == static_cast<int>(gone)) association_[j] = static_cast<int>(keep);
+      }
+      slot = keep;
+    }
+  }
+  associated_count_ = 0;
+  return stored;
 }
 
 uint32_t LandmarkMap::observe(const ExtractedLandmark& lm, int64_t timestamp_ns) {
-  if (!lm.world.allFinite() || !finite_psd(lm.world_covariance)) return 0;
-  // The stored landmark of this plane with the smallest chi^2 within the gate.
-  int best = -1;
-  double best_chi2 = params_.gate_chi2;
-  for (size_t k = 0; k < slots_.size(); ++k) {
-    const Landmark& s = slots_[k];
-    if (s.id == 0 || s.plane_index != lm.plane_index) continue;
-    const Eigen::Matrix2d cov = s.world_covariance + lm.world_covariance;
-    if (!(cov.determinant() > 0.0)) continue;
-    const Eigen::Vector2d e = lm.world - s.world;
-    const double chi2 = e.dot(cov.inverse() * e);
-    if (chi2 <= best_chi2) best_chi2 = chi2, best = static_cast<int>(k);
-  }
-  if (best < 0) {
-    for (size_t k = 0; k < slots_.size() && best < 0; ++k) {
-      if (slots_[k].id == 0) best = static_cast<int>(k);
-    }
-    if (best < 0) {
-      ++dropped_full_;
-      return 0;
-    }
-    Landmark& s = slots_[static_cast<size_t>(best)];
-    s = Landmark{};
-    s.id = next_id_++;
-    if (next_id_ == 0) next_id_ = 1;
-    s.plane_index = lm.plane_index;
-    s.world = lm.world;
-    s.world_covariance = lm.world_covariance;
-    s.first_seen_ns = timestamp_ns;
-    ++size_;
-  } else {
-    // Kalman fusion of the stored estimate with this observation.
-    Landmark& s = slots_[static_cast<size_t>(best)];
-    const Eigen::Matrix2d cov = s.world_covariance + lm.world_covariance;
-    const Eigen::Matrix2d k = s.world_covariance * cov.inverse();
-    s.world += k * (lm.world - s.world);
-    const Eigen::Matrix2d p = (Eigen::Matrix2d::Identity() - k) * s.world_covariance;
-    s.world_covariance = 0.5 * (p + p.transpose());
-  }
-  Landmark& s = slots_[static_cast<size_t>(best)];
-  LandmarkObservation& o = ring_[static_cast<size_t>(best) * static_cast<size_t>(params_.history) +
-                                 static_cast<size_t>(s.observations % params_.history)];
-  o.timestamp_ns = timestamp_ns;
-  o.world = lm.world;
-  o.world_covariance = lm.world_covariance;
-  o.head = lm.head;
-  o.column_px = lm.column_px;
-  o.disparity_px = lm.disparity_px;
-  o.length_px = lm.length_px;
-  ++s.observations;
-  s.last_seen_ns = timestamp_ns;
-  return s.id;
+  const std::span<const ExtractedLandmark> one(&lm, 1);
+  uint32_t id = 0;
+  associate(one, timestamp_ns);
+  commit(one, timestamp_ns, std::span<uint32_t>(&id, 1));
+  return id;
 }
 
 const Landmark* LandmarkMap::find(uint32_t id) const {
@@ -952,6 +1210,8 @@ int LandmarkMap::history(uint32_t id, std::span<LandmarkObservation> out) const 
 void LandmarkMap::clear() {
   std::fill(slots_.begin(), slots_.end(), Landmark{});
   size_ = 0;
+  associated_count_ = 0;
+  fused_ = merged_ = dropped_full_ = 0;
 }
 
 }  // namespace scooter::estimation

@@ -20,6 +20,7 @@
 #include <span>
 #include <vector>
 
+#include "estimation/dense_disparity.hpp"
 #include "estimation/motion_model.hpp"
 #include "estimation/reference_planes.hpp"
 #include "estimation/stereo_params.hpp"
@@ -223,6 +224,17 @@ struct LandmarkStats {
   int edges_off_map = 0;        // edges found but not where the map has them (sec. 4.2)
 };
 
+// Where the dense disparity is computed on demand (LandmarkTracker: DenseDisparity regions of
+// interest): the extractor asks for every region before it reads the disparity there.
+class DisparityRegions {
+ public:
+  // Left-image pixels the extractor is about to read (inside the image, non-empty).
+  virtual void need(std::span<const DisparityRoi> regions) = 0;
+
+ protected:
+  ~DisparityRegions() = default;
+};
+
 class LandmarkExtractor {
  public:
   // stereo: camera, head offset, camera height, floor/ceiling limits, sigma_disparity_px.
@@ -233,11 +245,23 @@ class LandmarkExtractor {
   // DenseDisparity gives), robot state with covariance. Never throws; does not allocate.
   const PlaneDetection& detect_plane(const cv::Mat& dense_disparity, const RobotState& state,
                                      const ReferencePlane& plane, int plane_index);
+  // The same, with the disparity computed only where it is read: `regions` is asked first for
+  // the plane's predicted columns in the rows where a pixel of the plane can lie between the
+  // floor and ceiling limits (Eq. 8-9), then for the columns and rows of the fitted plane and
+  // both edges' search windows (Eq. 6) with edge_run_px beside them. Same results as with the
+  // whole image's disparity.
+  const PlaneDetection& detect_plane(const cv::Mat& dense_disparity, const RobotState& state,
+                                     const ReferencePlane& plane, int plane_index,
+                                     DisparityRegions& regions);
 
   // Sec. 3.3-4.2 on the last detected plane: the stable landmarks among the segment matches.
   // Returns how many. Nothing when the last detection was not kOk. Does not allocate.
   int extract(const cv::Mat& dense_disparity, const VerticalSegmentStereo& segments,
               const ReferencePlane& plane);
+  // The same, asking `regions` first for the column and rows of every candidate segment
+  // (neighbouring ones joined).
+  int extract(const cv::Mat& dense_disparity, const VerticalSegmentStereo& segments,
+              const ReferencePlane& plane, DisparityRegions& regions);
 
   const PlaneDetection& plane() const { return detection_; }
   const std::vector<LandmarkCandidate>& candidates() const { return candidates_; }
@@ -249,6 +273,14 @@ class LandmarkExtractor {
 
  private:
   bool predict_columns(const RobotState& state, const ReferencePlane& plane);
+  // Rows where a pixel of columns lo..hi can pass build_mask (disparity within tolerance of
+  // the expected one, height between the limits); false when none.
+  bool mask_rows(int lo, int hi, int& top, int& bottom) const;
+  const PlaneDetection& detect(const cv::Mat& disparity, const RobotState& state,
+                               const ReferencePlane& plane, int plane_index,
+                               DisparityRegions* regions);
+  int extract_candidates(const cv::Mat& disparity, const VerticalSegmentStereo& segments,
+                         const ReferencePlane& plane, DisparityRegions* regions);
   bool fit_line(const cv::Mat& disparity, int pass);
   void build_mask(const cv::Mat& disparity);
   void detect_edge(int k, const cv::Mat& disparity, const ReferencePlane& plane,
@@ -263,6 +295,7 @@ class LandmarkExtractor {
   cv::Mat mask_;                     // CV_8U
   std::vector<LandmarkCandidate> candidates_;
   std::vector<ExtractedLandmark> landmarks_;
+  std::vector<DisparityRoi> segment_rois_;  // extract(): the candidate segments' pixels
   LandmarkStats stats_;
   double fit_scale_ = 1.0;  // sqrt(chi^2 / (n - 2)) of the last line fit
 };
@@ -307,9 +340,27 @@ class LandmarkMap {
   // Preallocates capacity landmarks x history observations. Throws on bad params.
   explicit LandmarkMap(const LandmarkParams& params);
 
-  // A landmark of this pair: fused into the stored landmark of its plane that it gates with
-  // (chi^2 <= gate_chi2 on the full covariances), else added. Returns the landmark's id, or
-  // 0 when the store is full or the landmark is not finite. Does not allocate.
+  // One pair's landmarks against the store (sec. 4.2: a landmark is kept with its history, so
+  // a re-extraction of the same vertical line must find it): each pairs with the stored
+  // landmark of its plane of the smallest chi^2 <= gate_chi2 (position, both covariances),
+  // one to one, nearest pairs first, among those last seen before timestamp_ns (the landmarks
+  // of one pair are distinct lines: never one stored landmark for two of them). Returns how
+  // many paired; the pairing is associated(). Does not allocate.
+  int associate(std::span<const ExtractedLandmark> pair, int64_t timestamp_ns);
+  // Per landmark of the last associate(): the slot index it paired with, -1 for none.
+  std::span<const int> associated() const {
+    return std::span<const int>(association_).first(static_cast<size_t>(associated_count_));
+  }
+  // Stores the pair of the last associate() (the same landmarks): each paired one fused into
+  // its stored landmark (Kalman), the others added; a fused landmark that then gates with
+  // another stored landmark of its plane that was never seen in the same pair is the same line
+  // stored twice, and the two are merged into the one with more observations (history and
+  // counts joined). Fills ids (when not empty) with each landmark's id, 0 when the store is
+  // full or the landmark not finite. Returns how many were stored. Does not allocate.
+  int commit(std::span<const ExtractedLandmark> pair, int64_t timestamp_ns,
+             std::span<uint32_t> ids = {});
+  // associate() + commit() of one landmark. Returns its id, 0 when the store is full or the
+  // landmark is not finite.
   uint32_t observe(const ExtractedLandmark& landmark, int64_t timestamp_ns);
 
   std::span<const Landmark> slots() const { return slots_; }  // id 0 = free
@@ -318,15 +369,29 @@ class LandmarkMap {
   int history(uint32_t id, std::span<LandmarkObservation> out) const;
   int size() const { return size_; }
   int dropped_full() const { return dropped_full_; }
+  int fused() const { return fused_; }    // observations fused into a stored landmark
+  int merged() const { return merged_; }  // stored duplicates merged into another
   void clear();
 
  private:
+  double gate(const Landmark& s, const Eigen::Vector2d& world, const Eigen::Matrix2d& cov) const;
+  bool seen_together(size_t a, size_t b) const;
+  void merge_into(size_t keep, size_t gone);
+  void record(size_t slot, const LandmarkObservation& o);
+
   LandmarkParams params_;
   std::vector<Landmark> slots_;
-  std::vector<LandmarkObservation> ring_;  // capacity x history
+  std::vector<LandmarkObservation> ring_;     // capacity x history
+  std::vector<LandmarkObservation> scratch_;  // 2 x history: joining two histories
+  std::vector<int> association_;              // per landmark of a pair: slot, -1
+  std::vector<double> chi2_;                  // per landmark of a pair: its best chi^2
+  std::vector<uint8_t> claimed_;              // per slot: paired in this pair
+  int associated_count_ = 0;
   uint32_t next_id_ = 1;
   int size_ = 0;
   int dropped_full_ = 0;
+  int fused_ = 0;
+  int merged_ = 0;
 };
 
 }  // namespace scooter::estimation

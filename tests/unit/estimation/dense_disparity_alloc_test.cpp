@@ -33,6 +33,15 @@ TEST(DenseDisparityAlloc, ComputeAllocatesNothing) {
     dense.compute(left, right);
   }
   EXPECT_EQ(cv::countNonZero(first != dense.disparity()), 0);
+  // Regions of interest allocate nothing either, and give the whole image's values there.
+  const DisparityRoi rois[] = {{100, 50, 300, 400}, {400, 0, 639, 479}};
+  {
+    scooter::test::ExpectNoAllocations guard("DenseDisparity::compute(rois)");
+    dense.compute(left, right, rois);
+    dense.extend(left, right, std::span(rois).first(1));
+  }
+  const cv::Rect inside(100, 50, 201, 351);
+  EXPECT_EQ(cv::countNonZero(first(inside) != dense.disparity()(inside)), 0);
   int right_shift = 0;  // it did real work: within half a pixel of the shift nearly everywhere
   for (int y = 0; y < 480; ++y) {
     for (int x = 0; x < 640; ++x)

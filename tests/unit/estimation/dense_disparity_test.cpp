@@ -9,8 +9,10 @@
 #include <cmath>
 #include <cstdint>
 #include <opencv2/calib3d.hpp>
+#include <span>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "tests/unit/estimation/stereo_scene.hpp"
 
@@ -205,6 +207,116 @@ TEST(DenseDisparity, LargeBlocksUseWideSumsAndStillMatch) {
   }
   EXPECT_GT(valid, 10000);
   EXPECT_GE(close, valid * 95 / 100) << close << " of " << valid;
+}
+
+// Regions of interest give the whole image's disparities inside them and invalid pixels
+// everywhere else: on the rendered room and the shifted texture, with and without the
+// left-right check, 16- and 32-bit window sums, AVX2 and portable kernels, regions at the
+// image's borders, overlapping, one pixel wide, and added with extend().
+struct RoiCase {
+  const char* name;
+  DenseDisparityParams params;
+  bool room;
+};
+
+int differences_in_and_out(const cv::Mat& full, const cv::Mat& roi,
+                           const std::vector<DisparityRoi>& rois, int& inside, int& valid_inside,
+                           int& valid_outside) {
+  int differ = 0;
+  inside = valid_inside = valid_outside = 0;
+  for (int y = 0; y < full.rows; ++y) {
+    for (int x = 0; x < full.cols; ++x) {
+      bool in = false;
+      for (const DisparityRoi& q : rois)
+        in = in || (x >= q.x0 && x <= q.x1 && y >= q.y0 && y <= q.y1);
+      const int16_t a = full.at<int16_t>(y, x), b = roi.at<int16_t>(y, x);
+      if (in) {
+        ++inside;
+        valid_inside += a > 0 ? 1 : 0;
+        differ += a != b ? 1 : 0;
+      } else {
+        valid_outside += b > 0 ? 1 : 0;
+        differ += b != DenseDisparity::kInvalid ? 1 : 0;
+      }
+    }
+  }
+  return differ;
+}
+
+TEST(DenseDisparity, RegionsOfInterestEqualTheWholeImageInsideAndAreInvalidOutside) {
+  CameraModel cam;
+  double camera_height = 0.0;
+  const testing::RenderedPair room_pair = room(cam, camera_height);
+  const ShiftedPair shifted = shifted_pair();
+  DenseDisparityParams checked;
+  checked.left_right_max_diff = 1;
+  const RoiCase cases[] = {
+      {"room, defaults", {}, true},
+      {"room, left-right check", checked, true},
+      {"shifted, 48 x 11", DenseDisparityParams{48, 11, 10, 10}, false},
+      {"shifted, 32 x 35 (32-bit sums)", DenseDisparityParams{32, 35, 10, 10}, false},
+  };
+  const std::vector<DisparityRoi> rois = {
+      {100, 30, 180, 120},   // inside
+      {0, 0, 70, 40},        // the top-left corner: partly outside the computable area
+      {250, 200, 319, 239},  // the bottom-right corner
+      {150, 100, 220, 160},  // overlaps the first
+      {200, 10, 200, 230},   // one column
+      {90, 170, 300, 170},   // one row
+  };
+  for (const RoiCase& c : cases) {
+    const cv::Mat& left = c.room ? room_pair.left : shifted.left;
+    const cv::Mat& right = c.room ? room_pair.right : shifted.right;
+    for (const bool avx2 : {true, false}) {
+      SCOPED_TRACE(std::string(c.name) + (avx2 ? ", AVX2" : ", portable"));
+      DenseDisparity dense(c.params, 320, 240);
+      dense.set_avx2(avx2);
+      if (!avx2) {
+        EXPECT_FALSE(dense.avx2());
+      }
+      const cv::Mat full = dense.compute(left, right).clone();
+      const cv::Mat roi = dense.compute(left, right, rois).clone();
+      int inside = 0, valid_inside = 0, valid_outside = 0;
+      EXPECT_EQ(differences_in_and_out(full, roi, rois, inside, valid_inside, valid_outside), 0);
+      EXPECT_GT(valid_inside, inside / 3) << "the regions hold real disparities";
+      EXPECT_EQ(valid_outside, 0);
+      EXPECT_LT(dense.pixels_matched(), 320L * 240 / 2) << "only the regions were matched";
+      // The same regions one at a time: compute the first, extend by the others.
+      dense.compute(left, right, std::span(rois).first(1));
+      dense.extend(left, right, std::span(rois).subspan(1));
+      EXPECT_EQ(cv::countNonZero(dense.disparity() != roi), 0);
+    }
+  }
+  // The whole image as one region is compute() of the whole image, and the kernels agree.
+  DenseDisparity a({}, 320, 240), b({}, 320, 240);
+  b.set_avx2(false);
+  const cv::Mat whole = a.compute(room_pair.left, room_pair.right).clone();
+  const DisparityRoi all{0, 0, 319, 239};
+  EXPECT_EQ(
+      cv::countNonZero(a.compute(room_pair.left, room_pair.right, std::span(&all, 1)) != whole), 0);
+  EXPECT_EQ(cv::countNonZero(b.compute(room_pair.left, room_pair.right) != whole), 0);
+  // No regions: everything invalid.
+  const cv::Mat& none = a.compute(room_pair.left, room_pair.right, {});
+  EXPECT_EQ(cv::countNonZero(none != DenseDisparity::kInvalid), 0);
+}
+
+TEST(DenseDisparity, RegionsOutsideTheImageAreRefusedByName) {
+  const ShiftedPair pair = shifted_pair();
+  DenseDisparity dense({}, 320, 240);
+  const std::vector<DisparityRoi> bad = {{10, 10, 20, 20}, {300, 5, 320, 30}};
+  try {
+    dense.compute(pair.left, pair.right, bad);
+    FAIL() << "accepted a region past the right border";
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("region 1 = columns 300..320, rows 5..30"), std::string::npos) << m;
+    EXPECT_NE(m.find("columns 0..319, rows 0..239"), std::string::npos) << m;
+  }
+  const std::vector<DisparityRoi> negative = {{-1, 0, 5, 5}};
+  EXPECT_THROW(dense.extend(pair.left, pair.right, negative), std::invalid_argument);
+  const std::vector<DisparityRoi> empty = {{50, 50, 40, 60}};  // x1 < x0: nothing, accepted
+  EXPECT_NO_THROW(dense.compute(pair.left, pair.right, empty));
+  EXPECT_EQ(dense.pixels_matched(), 0);
 }
 
 std::string refusal(const DenseDisparityParams& p, int width, int height) {

@@ -5,10 +5,14 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <vector>
+
+#include "tests/unit/estimation/stereo_scene.hpp"
 
 namespace scooter::estimation {
 namespace {
@@ -139,6 +143,126 @@ TEST(LandmarkTrackerParamsValidation, NamesTheBadFieldAndTheExpectedRange) {
   p = LandmarkTrackerParams{};
   p.landmarks.capacity = 0;
   EXPECT_NE(error_of(p).find("capacity"), std::string::npos);
+}
+
+// --- The tracker on a rendered partition ------------------------------------------------------
+
+struct TrackerScene {
+  StereoParams stereo;
+  testing::RenderedPair pair;
+  std::vector<ReferencePlane> planes;
+};
+
+// A textured partition 3 m ahead (left +0.7 .. -0.5) before a wall at 6 m, 320 x 240; the
+// reference planes: the partition, and the wall behind it as a second, farther plane.
+const TrackerScene& tracker_scene() {
+  static const TrackerScene scene = [] {
+    TrackerScene t;
+    t.stereo.camera.width = 320;
+    t.stereo.camera.height = 240;
+    t.stereo.camera.focal_px = 250.0;
+    t.stereo.camera.cx_px = 159.5;
+    t.stereo.camera.cy_px = 119.5;
+    t.stereo.camera.baseline_m = 0.24;
+    t.stereo.max_disparity_px = 47;
+    testing::Scene s;
+    s.planes.push_back(testing::vertical_wall(-0.7, 3.0, 0.5, 3.0, 1.0, 1.8, 21));
+    s.planes.push_back(testing::vertical_wall(-4.0, 6.0, 4.0, 6.0, 1.0, 2.4, 22));
+    s.planes.push_back(testing::floor_plane(1.0, 23));
+    for (auto& p : s.planes) p.scale_m = 0.06, p.contrast = 0.6;
+    t.pair = testing::render(s, t.stereo.camera);
+    t.planes.resize(2);
+    t.planes[0].m1.position = {3.0, 0.7};
+    t.planes[0].m2.position = {3.0, -0.5};
+    t.planes[1].m1.position = {6.0, 4.0};
+    t.planes[1].m2.position = {6.0, -4.0};
+    for (ReferencePlane& p : t.planes) {
+      p.m1.covariance = p.m2.covariance = 1e-4 * Eigen::Matrix2d::Identity();
+      p.normal = {1.0, 0.0};
+    }
+    return t;
+  }();
+  return scene;
+}
+
+LandmarkTrackerParams tracker_params(bool roi) {
+  LandmarkTrackerParams params;
+  params.landmarks.min_plane_pixels = 100;
+  params.landmarks.edge_min_rows = 15;
+  params.dense = DenseDisparityParams{48, 15, 10, 10};
+  params.dense_roi = roi;
+  return params;
+}
+
+TEST(LandmarkTracker, TheDisparityOfTheTriedPlanesOnlyGivesTheWholeImagesLandmarks) {
+  const TrackerScene& t = tracker_scene();
+  LandmarkTracker full(t.stereo, VerticalSegmentParams{}, tracker_params(false));
+  LandmarkTracker roi(t.stereo, VerticalSegmentParams{}, tracker_params(true));
+  // The pair from the true pose and from estimates off to the side and turned (the predicted
+  // columns move with them), each state given to both trackers.
+  const MotionState poses[] = {MotionState(0.0, 0.0, 0.0, 0.0), MotionState(0.0, 0.05, 0.0, 0.0),
+                               MotionState(0.02, -0.04, 0.01, 0.0),
+                               MotionState(0.0, 0.0, 0.0, 0.02)};
+  int64_t t_ns = 0;
+  for (const MotionState& x : poses) {
+    RobotState a;
+    a.mean = x;
+    a.covariance = Eigen::Vector4d(4e-3, 4e-3, 1e-5, 1e-6).asDiagonal();
+    RobotState b = a;
+    t_ns += 50'000'000;
+    EXPECT_EQ(full.update(t.pair.left, t.pair.right, 0.0, t_ns, t.planes, a),
+              roi.update(t.pair.left, t.pair.right, 0.0, t_ns, t.planes, b));
+    EXPECT_EQ(full.last_plane(), roi.last_plane());
+    EXPECT_EQ(a.mean, b.mean);
+    EXPECT_EQ(a.covariance, b.covariance);
+    ASSERT_EQ(full.extractor().landmarks().size(), roi.extractor().landmarks().size());
+    for (size_t i = 0; i < full.extractor().landmarks().size(); ++i) {
+      EXPECT_EQ(full.extractor().landmarks()[i].world, roi.extractor().landmarks()[i].world);
+      EXPECT_EQ(full.extractor().landmarks()[i].world_covariance,
+                roi.extractor().landmarks()[i].world_covariance);
+    }
+  }
+  EXPECT_EQ(full.last_plane(), 0);
+  EXPECT_GT(full.stats().extracted, 0u);
+  EXPECT_EQ(full.stats().extracted, roi.stats().extracted);
+  EXPECT_EQ(full.stats().used, roi.stats().used);
+  EXPECT_GT(full.stats().used, 0u);
+  EXPECT_EQ(full.store().size(), roi.store().size());
+  // The partition covers about 100 of 320 columns: the ROI is well under the whole image.
+  // The whole image: every pixel with its window and all 48 disparities inside, 4 pairs.
+  EXPECT_EQ(full.stats().dense_pixels, 4u * (320 - 47 - 14) * (240 - 14));
+  EXPECT_LT(roi.stats().dense_pixels, full.stats().dense_pixels / 2);
+}
+
+TEST(LandmarkTracker, ReExtractedLandmarksFuseIntoTheirStoredOnesOneToOne) {
+  // The same view four times (the scooter standing): every landmark of a later pair is the same
+  // line as one stored from the first, so the store keeps the first pair's landmarks, each with
+  // four observations, and adds none.
+  const TrackerScene& t = tracker_scene();
+  LandmarkTracker tracker(t.stereo, VerticalSegmentParams{}, tracker_params(true));
+  RobotState state;
+  state.covariance = Eigen::Vector4d(1e-4, 1e-4, 1e-5, 1e-6).asDiagonal();
+  tracker.update(t.pair.left, t.pair.right, 0.0, 1, t.planes, state);
+  const int first = tracker.store().size();
+  ASSERT_GE(first, 2);
+  ASSERT_EQ(static_cast<size_t>(first), tracker.extractor().landmarks().size());
+  for (int i = 2; i <= 4; ++i) {
+    state.mean.setZero();
+    state.covariance = Eigen::Vector4d(1e-4, 1e-4, 1e-5, 1e-6).asDiagonal();
+    tracker.update(t.pair.left, t.pair.right, 0.0, i, t.planes, state);
+  }
+  EXPECT_EQ(tracker.store().size(), first);
+  EXPECT_EQ(tracker.store().fused(), 3 * first);
+  EXPECT_EQ(tracker.store().merged(), 0);
+  // As EKF measurements at most max_fused_per_pair a pair (the tracker stops looking there).
+  const int per_pair = std::min(first, tracker_params(true).max_fused_per_pair);
+  EXPECT_EQ(tracker.stats().reobserved, static_cast<uint64_t>(3 * per_pair));
+  for (const Landmark& l : tracker.store().slots()) {
+    if (l.id == 0) continue;
+    EXPECT_EQ(l.observations, 4) << "landmark " << l.id;
+    EXPECT_EQ(l.first_seen_ns, 1);
+    EXPECT_EQ(l.last_seen_ns, 4);
+  }
 }
 
 }  // namespace

@@ -633,5 +633,98 @@ TEST(LandmarkStore, FusesReObservationsKeepsHistoryAndStaysBounded) {
   EXPECT_EQ(map.find(a), nullptr);
 }
 
+TEST(LandmarkStore, TheLandmarksOfOnePairAreDistinctLinesEvenWithinTheGate) {
+  // Two lines 3 cm apart on one plane, each known to 5 cm along it: within the gate of each
+  // other, but seen in one pair they are two segments, so two landmarks.
+  LandmarkMap map(LandmarkParams{});
+  const ExtractedLandmark first[] = {landmark_at({1.0, 2.0}, 0, 0.05),
+                                     landmark_at({1.0, 2.03}, 0, 0.05)};
+  EXPECT_EQ(map.associate(first, 10), 0);
+  uint32_t ids[2] = {0, 0};
+  EXPECT_EQ(map.commit(first, 10, ids), 2);
+  EXPECT_EQ(map.size(), 2);
+  EXPECT_NE(ids[0], ids[1]);
+  EXPECT_EQ(map.fused(), 0);
+  // The same two lines in a later pair, a little moved and listed the other way round: each
+  // fuses into its own stored landmark (nearest pairs first, one to one).
+  const ExtractedLandmark second[] = {landmark_at({1.0, 2.031}, 0, 0.05),
+                                      landmark_at({1.0, 1.999}, 0, 0.05)};
+  EXPECT_EQ(map.associate(second, 20), 2);
+  ASSERT_EQ(map.associated().size(), 2u);
+  EXPECT_EQ(map.slots()[static_cast<size_t>(map.associated()[0])].id, ids[1]);
+  EXPECT_EQ(map.slots()[static_cast<size_t>(map.associated()[1])].id, ids[0]);
+  uint32_t again[2] = {0, 0};
+  EXPECT_EQ(map.commit(second, 20, again), 2);
+  EXPECT_EQ(again[0], ids[1]);
+  EXPECT_EQ(again[1], ids[0]);
+  EXPECT_EQ(map.size(), 2);
+  EXPECT_EQ(map.fused(), 2);
+  EXPECT_EQ(map.merged(), 0);  // seen together: never merged
+  EXPECT_EQ(map.find(ids[0])->observations, 2);
+  EXPECT_NEAR(map.find(ids[0])->world.y(), 1.9995, 1e-9);
+  // Three in the next pair where two are stored: the nearer two pair, the third is new.
+  const ExtractedLandmark third[] = {landmark_at({1.0, 2.06}, 0, 0.05),
+                                     landmark_at({1.0, 2.0}, 0, 0.05),
+                                     landmark_at({1.0, 2.03}, 0, 0.05)};
+  EXPECT_EQ(map.associate(third, 30), 2);
+  EXPECT_EQ(map.associated()[0], -1);
+  EXPECT_EQ(map.commit(third, 30), 3);
+  EXPECT_EQ(map.size(), 3);
+  EXPECT_EQ(map.find(ids[0])->observations, 3);
+  EXPECT_EQ(map.find(ids[1])->observations, 3);
+  // A landmark of another plane at the same place is another landmark.
+  EXPECT_NE(map.observe(landmark_at({1.0, 2.0}, 1, 0.05), 40), ids[0]);
+  EXPECT_EQ(map.size(), 4);
+}
+
+TEST(LandmarkStore, ACopyOfAStoredLineMergesIntoItWithItsHistory) {
+  // A (uncertain) and B were added from two pairs as two landmarks (chi^2 10 > 9.21); an
+  // observation near B pulls B towards A, into A's gate: the same line stored twice, merged
+  // into the one with more observations, the histories joined in time order.
+  LandmarkParams p;
+  p.history = 4;
+  LandmarkMap map(p);
+  const uint32_t a = map.observe(landmark_at({1.0, 1.0}, 0, 0.06), 10);
+  const uint32_t b = map.observe(landmark_at({1.0, 1.2}, 0, 0.02), 20);
+  ASSERT_NE(a, b);
+  EXPECT_EQ(map.size(), 2);
+  EXPECT_EQ(map.observe(landmark_at({1.0, 1.15}, 0, 0.02), 30), b);
+  EXPECT_EQ(map.merged(), 1);
+  EXPECT_EQ(map.size(), 1);
+  EXPECT_EQ(map.find(a), nullptr);
+  const Landmark* l = map.find(b);
+  ASSERT_NE(l, nullptr);
+  EXPECT_EQ(l->observations, 3);
+  EXPECT_EQ(l->first_seen_ns, 10);
+  EXPECT_EQ(l->last_seen_ns, 30);
+  // Information-weighted: between A and B's fused 1.175, nearer B.
+  EXPECT_GT(l->world.y(), 1.0);
+  EXPECT_LT(l->world.y(), 1.175);
+  EXPECT_GT(l->world.y(), 1.1);
+  EXPECT_LT(l->world_covariance(1, 1), 0.5 * 0.02 * 0.02);
+  LandmarkObservation h[8];
+  ASSERT_EQ(map.history(b, h), 3);
+  EXPECT_EQ(h[0].timestamp_ns, 10);
+  EXPECT_EQ(h[1].timestamp_ns, 20);
+  EXPECT_EQ(h[2].timestamp_ns, 30);
+  // More than the ring holds: the newest four of five, oldest first.
+  map.observe(landmark_at({1.0, 1.16}, 0, 0.02), 40);
+  map.observe(landmark_at({1.0, 1.17}, 0, 0.02), 50);
+  ASSERT_EQ(map.history(b, h), 4);
+  EXPECT_EQ(h[0].timestamp_ns, 20);
+  EXPECT_EQ(h[3].timestamp_ns, 50);
+  EXPECT_EQ(map.find(b)->observations, 5);
+
+  // The same, but A and B were seen in one pair: two lines, never merged.
+  LandmarkMap apart(p);
+  const ExtractedLandmark both[] = {landmark_at({1.0, 1.0}, 0, 0.06),
+                                    landmark_at({1.0, 1.2}, 0, 0.02)};
+  apart.associate(both, 10);
+  apart.commit(both, 10);
+  apart.observe(landmark_at({1.0, 1.15}, 0, 0.02), 30);
+  EXPECT_EQ(apart.size(), 2);
+  EXPECT_EQ(apart.merged(), 0);
+}
+
 }  // namespace
 }  // namespace scooter::estimation
