@@ -80,7 +80,7 @@ template <typename Cost>
 // values the whole image gives at its pixels.
 template <typename Cost>
 [[gnu::always_inline]] inline void match_row(const Job<Cost>& j, int y, int wx0, int wx1, int ox0,
-                                             int ox1) {
+                                             int ox1, int step) {
   const int d_count = j.num_disparities, r = j.block_size / 2;
   const size_t dn = static_cast<size_t>(d_count);
 
@@ -121,7 +121,8 @@ template <typename Cost>
   int16_t* out = j.out + static_cast<size_t>(y) * j.out_step;
   for (int x = ox0; x <= ox1; ++x) {
     if (x > ox0) texture += j.column_texture[x + r] - j.column_texture[x - r - 1];
-    if (texture < j.texture_threshold) continue;  // StereoBM's textureThreshold
+    if (step > 1 && (x - ox0) % step != 0) continue;  // a strided region: its lattice only
+    if (texture < j.texture_threshold) continue;      // StereoBM's textureThreshold
     const Cost* __restrict cur = j.window + static_cast<size_t>(x - wx0) * dn;
     // Winner-take-all as one vectorizable minimum of cost x 256 + k: the first k on ties.
     uint32_t key = std::numeric_limits<uint32_t>::max();
@@ -159,10 +160,11 @@ template <typename Cost>
 }
 
 // The outputs of columns ox0..ox1, rows oy0..oy1 (inside the computable area: every window
-// and every disparity inside the image). The whole image is the region x_lo..x_hi, r..H-1-r.
+// and every disparity inside the image), every step-th row and column from ox0, oy0. The whole
+// image is the region x_lo..x_hi, r..H-1-r, step 1.
 template <typename Cost>
 [[gnu::always_inline]] inline void match_body(const Job<Cost>& j, int ox0, int ox1, int oy0,
-                                              int oy1) {
+                                              int oy1, int step) {
   const int d_count = j.num_disparities, r = j.block_size / 2;
   const int x_lo = d_count - 1 + r, x_hi = j.width - 1 - r;
   const int widen = j.left_right_max_diff >= 0 ? d_count - 1 : 0;
@@ -174,28 +176,28 @@ template <typename Cost>
   for (int y = oy0 - r; y <= oy0 + r; ++y) update_columns(j, cx0, cx1, y, -1);
   for (int y = oy0; y <= oy1; ++y) {
     if (y > oy0) update_columns(j, cx0, cx1, y + r, y - r - 1);
-    match_row(j, y, wx0, wx1, ox0, ox1);
+    if (step == 1 || (y - oy0) % step == 0) match_row(j, y, wx0, wx1, ox0, ox1, step);
   }
 }
 
 template <typename Cost>
-void match_portable(const Job<Cost>& j, int ox0, int ox1, int oy0, int oy1) {
-  match_body(j, ox0, ox1, oy0, oy1);
+void match_portable(const Job<Cost>& j, int ox0, int ox1, int oy0, int oy1, int step) {
+  match_body(j, ox0, ox1, oy0, oy1, step);
 }
 
 #ifdef SCOOTER_HAVE_X86
 template <typename Cost>
 __attribute__((target("avx2"))) void match_avx2(const Job<Cost>& j, int ox0, int ox1, int oy0,
-                                                int oy1) {
-  match_body(j, ox0, ox1, oy0, oy1);
+                                                int oy1, int step) {
+  match_body(j, ox0, ox1, oy0, oy1, step);
 }
 bool cpu_has_avx2() {
   return __builtin_cpu_supports("avx2") != 0;
 }
 #else
 template <typename Cost>
-void match_avx2(const Job<Cost>& j, int ox0, int ox1, int oy0, int oy1) {
-  match_body(j, ox0, ox1, oy0, oy1);
+void match_avx2(const Job<Cost>& j, int ox0, int ox1, int oy0, int oy1, int step) {
+  match_body(j, ox0, ox1, oy0, oy1, step);
 }
 bool cpu_has_avx2() {
   return false;
@@ -282,6 +284,11 @@ void DenseDisparity::check_regions(std::span<const DisparityRoi> rois) const {
   for (size_t i = 0; i < rois.size(); ++i) {
     const DisparityRoi& q = rois[i];
     if (q.x1 < q.x0 || q.y1 < q.y0) continue;  // empty: nothing to compute
+    if (q.step < 1 || q.step > 64) {
+      throw std::invalid_argument("dense disparity: region " + std::to_string(i) +
+                                  " has step = " + std::to_string(q.step) +
+                                  ": expected 1..64 (every step-th row and column)");
+    }
     if (q.x0 < 0 || q.y0 < 0 || q.x1 >= width_ || q.y1 >= height_) {
       throw std::invalid_argument(
           "dense disparity: region " + std::to_string(i) + " = columns " + std::to_string(q.x0) +
@@ -305,9 +312,14 @@ void DenseDisparity::match(const cv::Mat& left, const cv::Mat& right, const Disp
   // The computable area: every window and every disparity inside the image; outside it the
   // output stays invalid, as for the whole image.
   const int r = params_.block_size / 2;
-  const int ox0 = std::max(q.x0, params_.num_disparities - 1 + r);
+  // A strided region keeps its lattice x0 + i step, y0 + j step.
+  const int step = std::max(1, q.step);
+  const auto first_on_lattice = [step](int from, int lo) {
+    return lo <= from ? from : from + (lo - from + step - 1) / step * step;
+  };
+  const int ox0 = first_on_lattice(q.x0, params_.num_disparities - 1 + r);
   const int ox1 = std::min(q.x1, width_ - 1 - r);
-  const int oy0 = std::max(q.y0, r), oy1 = std::min(q.y1, height_ - 1 - r);
+  const int oy0 = first_on_lattice(q.y0, r), oy1 = std::min(q.y1, height_ - 1 - r);
   if (ox1 < ox0 || oy1 < oy0) return;
   for (int y = oy0 - r; y <= oy1 + r; ++y) {
     if (prefiltered_[static_cast<size_t>(y)] != 0) continue;
@@ -315,7 +327,7 @@ void DenseDisparity::match(const cv::Mat& left, const cv::Mat& right, const Disp
     prefilter_xsobel_row(right, y, right_pf_.data());
     prefiltered_[static_cast<size_t>(y)] = 1;
   }
-  pixels_ += static_cast<long>(ox1 - ox0 + 1) * (oy1 - oy0 + 1);
+  pixels_ += static_cast<long>((ox1 - ox0) / step + 1) * ((oy1 - oy0) / step + 1);
   const auto run = [&](auto& buffers) {
     using Cost = typename std::remove_reference_t<decltype(buffers.window)>::value_type;
     const Job<Cost> job{left_pf_.data(),
@@ -335,9 +347,9 @@ void DenseDisparity::match(const cv::Mat& left, const cv::Mat& right, const Disp
                         disparity_.ptr<int16_t>(0),
                         disparity_.step1()};
     if (avx2_) {
-      match_avx2(job, ox0, ox1, oy0, oy1);
+      match_avx2(job, ox0, ox1, oy0, oy1, step);
     } else {
-      match_portable(job, ox0, ox1, oy0, oy1);
+      match_portable(job, ox0, ox1, oy0, oy1, step);
     }
   };
   if (!cost16_.window.empty()) {

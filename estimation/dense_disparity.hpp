@@ -25,10 +25,13 @@ struct DenseDisparityParams {
   int left_right_max_diff = -1;
 };
 
-// A region of interest: the output pixels of columns x0..x1 and rows y0..y1 (inclusive). An empty
-// one (x1 < x0 or y1 < y0) is nothing to compute.
+// A region of interest: the output pixels of columns x0..x1 and rows y0..y1 (inclusive), or with
+// step > 1 only those of the lattice x0 + i step, y0 + j step in it (the window sums are still
+// carried over every row and column; a lattice saves the matching of the pixels between). An
+// empty one (x1 < x0 or y1 < y0) is nothing to compute.
 struct DisparityRoi {
   int x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+  int step = 1;  // 1..64
 };
 
 class DenseDisparity {

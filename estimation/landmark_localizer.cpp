@@ -153,8 +153,9 @@ LandmarkTracker::LandmarkTracker(const StereoParams& stereo, const VerticalSegme
 
 void LandmarkTracker::need(std::span<const DisparityRoi> regions) {
   if (left_ == nullptr || right_ == nullptr) return;
-  // Per column one computed interval of rows: a region's columns in runs of equal intervals,
-  // each run computed above and below what it has (disjoint pieces, exact values).
+  // Per column one computed interval of rows (full resolution): a region's columns in runs of
+  // equal intervals, each run computed above and below what it has (disjoint pieces; exact
+  // values, so a pixel computed twice, as in a lattice and again in full, is the same).
   DisparityRoi pieces[16];
   size_t n = 0;
   const auto add = [&](const DisparityRoi& q) {
@@ -166,6 +167,10 @@ void LandmarkTracker::need(std::span<const DisparityRoi> regions) {
   };
   for (const DisparityRoi& q : regions) {
     if (q.x1 < q.x0 || q.y1 < q.y0) continue;
+    if (q.step > 1) {
+      add(q);  // a lattice (the line fit's samples): computed as asked, not counted as covered
+      continue;
+    }
     for (int a = q.x0; a <= q.x1;) {
       const int lo = computed_lo_[static_cast<size_t>(a)],
                 hi = computed_hi_[static_cast<size_t>(a)];

@@ -386,16 +386,21 @@ bool LandmarkExtractor::predict_columns(const RobotState& state, const Reference
 }
 
 void LandmarkExtractor::build_mask(const cv::Mat& disparity) {
-  const CameraModel& cam = stereo_.camera;
   // Not cv::Mat::setTo, which allocates a scalar buffer per call.
   std::fill(mask_.data, mask_.data + mask_.total(), uint8_t{0});
-  const int lo = std::max(0, detection_.column_lo),
-            hi = std::min(cam.width - 1, detection_.column_hi);
+  build_mask_columns(disparity, detection_.column_lo, detection_.column_hi);
+}
+
+void LandmarkExtractor::build_mask_columns(const cv::Mat& disparity, int first, int last) {
+  const CameraModel& cam = stereo_.camera;
+  const int lo = std::max({0, first, detection_.column_lo}),
+            hi = std::min({cam.width - 1, last, detection_.column_hi});
   for (int v = 0; v < cam.height; ++v) {
     const int16_t* d16 = disparity.ptr<int16_t>(v);
     uint8_t* m = mask_.ptr<uint8_t>(v);
     for (int u = lo; u <= hi; ++u) {
       const auto iu = static_cast<size_t>(u);
+      m[u] = 0;
       if (d16[u] <= 0 || expected_d_[iu] <= 0.0) continue;
       const double d = d16[u] / 16.0;
       if (std::abs(d - expected_d_[iu]) > tolerance_d_[iu]) continue;
@@ -655,8 +660,11 @@ const PlaneDetection& LandmarkExtractor::detect(const cv::Mat& disparity, const 
   }
   int top = 0, bottom = -1;
   if (regions != nullptr && mask_rows(detection_.column_lo, detection_.column_hi, top, bottom)) {
-    const DisparityRoi roi{std::max(0, detection_.column_lo), top,
-                           std::min(cam.width - 1, detection_.column_hi), bottom};
+    // The line fit reads the mask on its sample lattice only (rows 0, n, 2n, ..., columns
+    // from column_lo): that lattice of the band; the mask is built again after the fit.
+    const int step = params_.sample_step;
+    const DisparityRoi roi{std::max(0, detection_.column_lo), (top + step - 1) / step * step,
+                           std::min(cam.width - 1, detection_.column_hi), bottom, step};
     regions->need(std::span(&roi, 1));
   }
   build_mask(disparity);
@@ -696,15 +704,17 @@ const PlaneDetection& LandmarkExtractor::detect(const cv::Mat& disparity, const 
         std::sqrt(sigma_nu2 + (dd_dl * detection_.line_covariance * dd_dl.transpose())(0, 0));
   }
   if (regions != nullptr && mask_rows(detection_.column_lo, detection_.column_hi, top, bottom)) {
-    // detect_edge reads the disparity edge_run_px beyond a window, in rows with plane pixels.
-    int lo = detection_.column_lo, hi = detection_.column_hi;
+    // detect_edge reads the mask and the disparity in the edges' windows and edge_run_px
+    // beside them, in rows with plane pixels; extract computes its segments' columns itself.
+    DisparityRoi rois[2];
+    size_t n = 0;
     for (const EdgeDetection& e : detection_.edge) {
       if (!e.in_view) continue;
-      lo = std::min(lo, static_cast<int>(std::ceil(e.window_lo_px)) - params_.edge_run_px);
-      hi = std::max(hi, static_cast<int>(std::floor(e.window_hi_px)) + params_.edge_run_px);
+      const int lo = static_cast<int>(std::ceil(e.window_lo_px)) - params_.edge_run_px;
+      const int hi = static_cast<int>(std::floor(e.window_hi_px)) + params_.edge_run_px;
+      rois[n++] = DisparityRoi{std::max(0, lo), top, std::min(cam.width - 1, hi), bottom};
     }
-    const DisparityRoi roi{std::max(0, lo), top, std::min(cam.width - 1, hi), bottom};
-    regions->need(std::span(&roi, 1));
+    regions->need(std::span(rois, n));
   }
   build_mask(disparity);
   detect_edge(0, disparity, plane, state);
@@ -780,6 +790,9 @@ int LandmarkExtractor::extract_candidates(const cv::Mat& disparity,
       }
     }
     regions->need(std::span(segment_rois_).first(joined));
+    // The mask of detect_plane along them, now from their disparities.
+    for (size_t q = 0; q < joined; ++q)
+      build_mask_columns(disparity, segment_rois_[q].x0, segment_rois_[q].x1);
   }
   for (size_t i = 0; i < matches.size(); ++i) {
     const SegmentMatch& match = matches[i];

@@ -248,8 +248,9 @@ class LandmarkExtractor {
   // The same, with the disparity computed only where it is read: `regions` is asked first for
   // the plane's predicted columns in the rows where a pixel of the plane can lie between the
   // floor and ceiling limits (Eq. 8-9), then for the columns and rows of the fitted plane and
-  // both edges' search windows (Eq. 6) with edge_run_px beside them. Same results as with the
-  // whole image's disparity.
+  // both edges' search windows (Eq. 6) with edge_run_px beside them. Same detection as with
+  // the whole image's disparity; plane_mask() is then exact in the windows (and, after
+  // extract, along the candidate segments) and elsewhere holds the line fit's sample lattice.
   const PlaneDetection& detect_plane(const cv::Mat& dense_disparity, const RobotState& state,
                                      const ReferencePlane& plane, int plane_index,
                                      DisparityRegions& regions);
@@ -283,6 +284,7 @@ class LandmarkExtractor {
                          const ReferencePlane& plane, DisparityRegions* regions);
   bool fit_line(const cv::Mat& disparity, int pass);
   void build_mask(const cv::Mat& disparity);
+  void build_mask_columns(const cv::Mat& disparity, int first, int last);
   void detect_edge(int k, const cv::Mat& disparity, const ReferencePlane& plane,
                    const RobotState& state);
 

@@ -8,7 +8,8 @@
 // reference planes of a map taught along the route (landmark_setup.hpp); the state for each
 // pair is the true pose with the covariance of a repeat run. Each of the three is timed on
 // every pair in turn (thread CPU time); p50/p99 over the pairs and repetitions. Both trackers
-// see the same pairs and states, and must give the same landmarks (checked, printed).
+// see the same pairs and states, and must give the same landmarks (checked, printed; exit 1 if
+// not). "ROI px": pixels matched per pair, a lattice pixel of the line fit counted once.
 //   build/dev/tests/bench/landmarks/landmark_step_bench [repetitions] [world ...]
 #include <algorithm>
 #include <cstdio>
@@ -56,9 +57,9 @@ int main(int argc, char** argv) {
   const double pixels_per_pair = double(stereo.camera.width) * stereo.camera.height;
   std::printf("landmark step per pair, %dx%d, thread CPU time, localize budget %.1f ms\n",
               stereo.camera.width, stereo.camera.height, kLocalizeBudgetMs);
-  std::printf("%-10s %5s %6s %9s | %-15s | %-15s | %-15s | %7s %7s | %9s | %s\n", "world", "pairs",
-              "planes", "landmarks", "StereoBM p50/p99", "full p50/p99", "ROI p50/p99", "ROI/BM",
-              "p99/5ms", "ROI px %", "same");
+  std::printf("%-10s %5s %6s %9s | %-15s | %-15s | %-15s | %7s %7s | %-15s | %-13s | %s\n", "world",
+              "pairs", "planes", "landmarks", "StereoBM p50/p99", "full p50/p99", "ROI p50/p99",
+              "ROI/BM", "p99/5ms", "segments p50/99", "ROI px % 50/99", "same");
   bool all_same = true;
   for (const std::string& name : worlds) {
     const sim::World world =
@@ -78,7 +79,8 @@ int main(int argc, char** argv) {
     estimation::LandmarkTracker roi(stereo, options.segments, roi_params);
     const cv::Ptr<cv::StereoBM> bm = cv::StereoBM::create(64, 15);
     cv::Mat left, right, peer;
-    std::vector<double> bm_ms, full_ms, roi_ms;
+    std::vector<double> bm_ms, full_ms, roi_ms, seg_ms, roi_px;
+    estimation::VerticalSegmentStereo segments(stereo, options.segments);
     bool same = true;
     uint64_t pairs = 0;
     for (int rep = 0; rep < reps; ++rep) {
@@ -100,9 +102,14 @@ int main(int argc, char** argv) {
           t0 = thread_ms();
           const int used_full = full.update(left, right, pan, t_ns, planes, a);
           full_ms.push_back(thread_ms() - t0);
+          const uint64_t px_before = roi.stats().dense_pixels;
           t0 = thread_ms();
           const int used_roi = roi.update(left, right, pan, t_ns, planes, b);
           roi_ms.push_back(thread_ms() - t0);
+          roi_px.push_back(100.0 * double(roi.stats().dense_pixels - px_before) / pixels_per_pair);
+          t0 = thread_ms();
+          segments.process(left, right, pan);  // what the tracker's segments cost alone
+          seg_ms.push_back(thread_ms() - t0);
           same = same && used_full == used_roi && a.mean == b.mean &&
                  a.covariance == b.covariance && full.last_plane() == roi.last_plane();
           ++pairs;
@@ -114,18 +121,18 @@ int main(int argc, char** argv) {
              fs.used == rs.used && full.store().size() == roi.store().size();
     }
     all_same = all_same && same;
-    const double roi_px = 100.0 * double(roi.stats().dense_pixels) /
-                          (double(roi.stats().pairs > 0 ? roi.stats().pairs : 1) * pixels_per_pair);
     std::printf(
         "%-10s %5llu %6llu %9llu | %6.2f / %6.2f | %6.2f / %6.2f | %6.2f / %6.2f | %7.3f %7.2f | "
-        "%9.1f | %s\n",
+        "%6.2f / %6.2f | %5.1f / %5.1f | %s\n",
         name.c_str(), static_cast<unsigned long long>(pairs / static_cast<uint64_t>(reps)),
         static_cast<unsigned long long>(roi.stats().planes),
         static_cast<unsigned long long>(roi.stats().extracted), percentile(bm_ms, 0.5),
         percentile(bm_ms, 0.99), percentile(full_ms, 0.5), percentile(full_ms, 0.99),
         percentile(roi_ms, 0.5), percentile(roi_ms, 0.99),
         percentile(roi_ms, 0.5) / percentile(bm_ms, 0.5),
-        percentile(roi_ms, 0.99) / kLocalizeBudgetMs, roi_px, same ? "yes" : "NO");
+        percentile(roi_ms, 0.99) / kLocalizeBudgetMs, percentile(seg_ms, 0.5),
+        percentile(seg_ms, 0.99), percentile(roi_px, 0.5), percentile(roi_px, 0.99),
+        same ? "yes" : "NO");
   }
   std::printf(
       "(planes, landmarks: of the last repetition; ROI px: dense pixels matched per pair "

@@ -264,6 +264,8 @@ TEST(DenseDisparity, RegionsOfInterestEqualTheWholeImageInsideAndAreInvalidOutsi
       {200, 10, 200, 230},   // one column
       {90, 170, 300, 170},   // one row
   };
+  // A lattice: every third row and column of a region from (61, 3); partly uncomputable.
+  const DisparityRoi grid{61, 3, 250, 200, 3};
   for (const RoiCase& c : cases) {
     const cv::Mat& left = c.room ? room_pair.left : shifted.left;
     const cv::Mat& right = c.room ? room_pair.right : shifted.right;
@@ -285,6 +287,27 @@ TEST(DenseDisparity, RegionsOfInterestEqualTheWholeImageInsideAndAreInvalidOutsi
       dense.compute(left, right, std::span(rois).first(1));
       dense.extend(left, right, std::span(rois).subspan(1));
       EXPECT_EQ(cv::countNonZero(dense.disparity() != roi), 0);
+      // The lattice: the whole image's values on it, invalid between.
+      const cv::Mat& sparse = dense.compute(left, right, std::span(&grid, 1));
+      int on = 0, on_valid = 0, off = 0, differ = 0;
+      for (int y = 0; y < 240; ++y) {
+        for (int x = 0; x < 320; ++x) {
+          const bool in = x >= grid.x0 && x <= grid.x1 && y >= grid.y0 && y <= grid.y1 &&
+                          (x - grid.x0) % 3 == 0 && (y - grid.y0) % 3 == 0;
+          const int16_t a = full.at<int16_t>(y, x), b = sparse.at<int16_t>(y, x);
+          if (in) {
+            ++on;
+            on_valid += a > 0 ? 1 : 0;
+            differ += a != b ? 1 : 0;
+          } else {
+            off += b != DenseDisparity::kInvalid ? 1 : 0;
+          }
+        }
+      }
+      EXPECT_EQ(differ, 0);
+      EXPECT_EQ(off, 0);
+      EXPECT_GT(on_valid, on / 3);
+      EXPECT_LE(dense.pixels_matched(), on);
     }
   }
   // The whole image as one region is compute() of the whole image, and the kernels agree.
@@ -314,6 +337,15 @@ TEST(DenseDisparity, RegionsOutsideTheImageAreRefusedByName) {
   }
   const std::vector<DisparityRoi> negative = {{-1, 0, 5, 5}};
   EXPECT_THROW(dense.extend(pair.left, pair.right, negative), std::invalid_argument);
+  const std::vector<DisparityRoi> no_step = {{10, 10, 20, 20, 0}};
+  try {
+    dense.compute(pair.left, pair.right, no_step);
+    FAIL() << "accepted step 0";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("region 0 has step = 0: expected 1..64"),
+              std::string::npos)
+        << e.what();
+  }
   const std::vector<DisparityRoi> empty = {{50, 50, 40, 60}};  // x1 < x0: nothing, accepted
   EXPECT_NO_THROW(dense.compute(pair.left, pair.right, empty));
   EXPECT_EQ(dense.pixels_matched(), 0);
