@@ -1,6 +1,8 @@
 // The lockstep simulation (see lockstep.hpp).
 #include "sim/scooter_sim/lockstep.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -316,10 +318,13 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     if (!person.finished()) teach.faults.push_back("teach route not completed in time");
 
     // The person lets go of the handlebar: the ODOMETRY manual bit clears, the daemon leaves
-    // TEACH and keeps the verified part of its map.
+    // TEACH and keeps the verified part of its map. These cycles are the teach phase's too
+    // (traced, and the replay of a recording has them).
     ecu.set_manual(false);
     for (int cycles = 0; cycles < 3;) {
-      if (advance(false, odometry, teach, last_pose)) ++cycles;
+      if (!advance(false, odometry, teach, last_pose)) continue;
+      teach.trajectory.push_back(sample(truth, odometry));
+      ++cycles;
     }
     if (recorder) result.recording = recorder->finish();
     teach.duration_s = static_cast<double>(t) / kNsPerS;
@@ -407,11 +412,12 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
         repeat.faults.push_back("repeat refused: " + std::string(answer.reason));
         refused = true;
       }
+      const TrajectorySample s = sample(repeat_truth, odometry);
       if (refused) {
+        repeat.trajectory.push_back(s);
         left_repeat = true;
         break;
       }
-      const TrajectorySample s = sample(repeat_truth, odometry);
       if (daemon.mode() == app::Mode::kRepeat) {
         const double e = distance(s.estimate, s.truth);
         error_sum += e;
@@ -444,6 +450,12 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
       if (daemon.mode() == app::Mode::kFault) break;
     }
     if (!left_repeat) repeat.faults.push_back("repeat did not finish in time");
+    if (daemon.missed_goal()) {
+      repeat.faults.push_back(fmt::format(
+          "repeat missed the goal: the path ended {:.3f} m from it (planning.goal_tolerance_m "
+          "{:.3f})",
+          daemon.goal_miss_m(), daemon_opts.repeat.follower.goal_tolerance_m));
+    }
     const planning::PlanResult& plan = daemon.last_plan();
     repeat.plan_status = planning::plan_status_name(plan.status);
     if (!plan.ok()) repeat.faults.push_back(std::string("no path: ") + repeat.plan_status);
