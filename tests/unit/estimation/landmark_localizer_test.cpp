@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "tests/unit/estimation/stereo_scene.hpp"
+#include "tests/unit/estimation/partition_scene.hpp"
 
 namespace scooter::estimation {
 namespace {
@@ -153,33 +153,19 @@ struct TrackerScene {
   std::vector<ReferencePlane> planes;
 };
 
-// A textured partition 3 m ahead (left +0.7 .. -0.5) before a wall at 6 m, 320 x 240; the
-// reference planes: the partition, and the wall behind it as a second, farther plane.
+// The shared rendered partition (partition_scene.hpp) with two reference planes: the partition,
+// and the wall behind it as a second, farther one.
 const TrackerScene& tracker_scene() {
   static const TrackerScene scene = [] {
+    testing::RenderedPartition r = testing::render_partition();
     TrackerScene t;
-    t.stereo.camera.width = 320;
-    t.stereo.camera.height = 240;
-    t.stereo.camera.focal_px = 250.0;
-    t.stereo.camera.cx_px = 159.5;
-    t.stereo.camera.cy_px = 119.5;
-    t.stereo.camera.baseline_m = 0.24;
-    t.stereo.max_disparity_px = 47;
-    testing::Scene s;
-    s.planes.push_back(testing::vertical_wall(-0.7, 3.0, 0.5, 3.0, 1.0, 1.8, 21));
-    s.planes.push_back(testing::vertical_wall(-4.0, 6.0, 4.0, 6.0, 1.0, 2.4, 22));
-    s.planes.push_back(testing::floor_plane(1.0, 23));
-    for (auto& p : s.planes) p.scale_m = 0.06, p.contrast = 0.6;
-    t.pair = testing::render(s, t.stereo.camera);
+    t.stereo = r.stereo;
+    t.pair = r.pair;
     t.planes.resize(2);
-    t.planes[0].m1.position = {3.0, 0.7};
-    t.planes[0].m2.position = {3.0, -0.5};
+    t.planes[0] = r.plane;
+    t.planes[1] = r.plane;
     t.planes[1].m1.position = {6.0, 4.0};
     t.planes[1].m2.position = {6.0, -4.0};
-    for (ReferencePlane& p : t.planes) {
-      p.m1.covariance = p.m2.covariance = 1e-4 * Eigen::Matrix2d::Identity();
-      p.normal = {1.0, 0.0};
-    }
     return t;
   }();
   return scene;
@@ -187,9 +173,8 @@ const TrackerScene& tracker_scene() {
 
 LandmarkTrackerParams tracker_params(bool roi) {
   LandmarkTrackerParams params;
-  params.landmarks.min_plane_pixels = 100;
-  params.landmarks.edge_min_rows = 15;
-  params.dense = DenseDisparityParams{48, 15, 10, 10};
+  params.landmarks = testing::partition_landmark_params();
+  params.dense = testing::partition_dense_params();
   params.dense_roi = roi;
   return params;
 }
