@@ -14,7 +14,6 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
-#include <ctime>
 #include <numbers>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
@@ -24,22 +23,12 @@
 #include "config/loader.hpp"
 #include "estimation/landmark_localizer.hpp"
 #include "sim/scooter_sim/lockstep.hpp"
+#include "tests/bench/bench_timing.hpp"
 #include "tests/bench/landmarks/landmark_setup.hpp"
 
 using namespace scooter;
 
 namespace {
-
-double percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  return v[static_cast<size_t>(q * static_cast<double>(v.size() - 1))];
-}
-
-double thread_ms() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-}
 
 constexpr double kLocalizeBudgetMs = 5.0;  // DESIGN.md sec. 3, stages.localize_ms
 
@@ -96,20 +85,20 @@ int main(int argc, char** argv) {
           a.covariance = Eigen::Vector4d(9e-4, 9e-4, 3e-4, 1e-5).asDiagonal();
           estimation::RobotState b = a;
           t_ns += 50'000'000;
-          double t0 = thread_ms();
+          double t0 = bench::thread_cpu_ms();
           bm->compute(left, right, peer);
-          bm_ms.push_back(thread_ms() - t0);
-          t0 = thread_ms();
+          bm_ms.push_back(bench::thread_cpu_ms() - t0);
+          t0 = bench::thread_cpu_ms();
           const int used_full = full.update(left, right, pan, t_ns, planes, a);
-          full_ms.push_back(thread_ms() - t0);
+          full_ms.push_back(bench::thread_cpu_ms() - t0);
           const uint64_t px_before = roi.stats().dense_pixels;
-          t0 = thread_ms();
+          t0 = bench::thread_cpu_ms();
           const int used_roi = roi.update(left, right, pan, t_ns, planes, b);
-          roi_ms.push_back(thread_ms() - t0);
+          roi_ms.push_back(bench::thread_cpu_ms() - t0);
           roi_px.push_back(100.0 * double(roi.stats().dense_pixels - px_before) / pixels_per_pair);
-          t0 = thread_ms();
+          t0 = bench::thread_cpu_ms();
           segments.process(left, right, pan);  // what the tracker's segments cost alone
-          seg_ms.push_back(thread_ms() - t0);
+          seg_ms.push_back(bench::thread_cpu_ms() - t0);
           same = same && used_full == used_roi && a.mean == b.mean &&
                  a.covariance == b.covariance && full.last_plane() == roi.last_plane();
           ++pairs;
@@ -126,13 +115,14 @@ int main(int argc, char** argv) {
         "%6.2f / %6.2f | %5.1f / %5.1f | %s\n",
         name.c_str(), static_cast<unsigned long long>(pairs / static_cast<uint64_t>(reps)),
         static_cast<unsigned long long>(roi.stats().planes),
-        static_cast<unsigned long long>(roi.stats().extracted), percentile(bm_ms, 0.5),
-        percentile(bm_ms, 0.99), percentile(full_ms, 0.5), percentile(full_ms, 0.99),
-        percentile(roi_ms, 0.5), percentile(roi_ms, 0.99),
-        percentile(roi_ms, 0.5) / percentile(bm_ms, 0.5),
-        percentile(roi_ms, 0.99) / kLocalizeBudgetMs, percentile(seg_ms, 0.5),
-        percentile(seg_ms, 0.99), percentile(roi_px, 0.5), percentile(roi_px, 0.99),
-        same ? "yes" : "NO");
+        static_cast<unsigned long long>(roi.stats().extracted), bench::percentile(bm_ms, 0.5),
+        bench::percentile(bm_ms, 0.99), bench::percentile(full_ms, 0.5),
+        bench::percentile(full_ms, 0.99), bench::percentile(roi_ms, 0.5),
+        bench::percentile(roi_ms, 0.99),
+        bench::percentile(roi_ms, 0.5) / bench::percentile(bm_ms, 0.5),
+        bench::percentile(roi_ms, 0.99) / kLocalizeBudgetMs, bench::percentile(seg_ms, 0.5),
+        bench::percentile(seg_ms, 0.99), bench::percentile(roi_px, 0.5),
+        bench::percentile(roi_px, 0.99), same ? "yes" : "NO");
   }
   std::printf(
       "(planes, landmarks: of the last repetition; ROI px: dense pixels matched per pair "
