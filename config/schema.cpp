@@ -264,6 +264,24 @@ constexpr KeySpec kSchema[] = {
   integer("visual_map.filter_max_landmarks", 1500, 1, 1000000, "", kRestart, "Most landmarks of the interpolated map (the EKF's buffers are this size)"),
   integer("visual_map.filter_prune_after_images", 10, 1, 1000000, "images", kRestart, "A landmark with fewer than filter_min_observations observations that no map image matched for this long is dropped"),
   real("visual_map.filter_map_heading_deg", 0.0, -180.0, 180.0, "deg", kRestart, "World heading of the camera in every image of the interpolated map (the pan head turns to it)"),
+  // Exploration for the visual map (issue 10 item 6; Sim and Dudek 2003 V; planning/exploration.hpp).
+  real("explore.step_m", 0.2, 0.02, 5.0, "m", kRestart, "Translation between observations; also the growth per round of the rings, figure-eights, triangles (inradius) and star rays"),
+  real("explore.seed_width_m", 3.2, 0.1, 100.0, "m", kRestart, "SeedSpreader: length of a lane (lanes 2 explore.step_m apart, zig-zag of explore.step_m); the run starts it at the south-west corner of the square this wide about the world's start"),
+  integer("explore.min_ring_points", 6, 3, 1000, "", kRestart, "Fewest targets of a round (ring, loop) and fewest rays of a star round"),
+  real("explore.random_step_min_m", 0.1, 0.01, 5.0, "m", kRestart, "Random: shortest step"),
+  real("explore.random_step_max_m", 0.3, 0.01, 5.0, "m", kRestart, "Random: longest step"),
+  real("explore.heading_tolerance_deg", 5.0, 0.0, 45.0, "deg", kRestart, "A heading error below this is not rotated away before a translation"),
+  real("explore.safety_margin_m", 0.45, 0.05, 5.0, "m", kRestart, "Safety bumper: an action whose swept body line (front wheel to rear axle) comes this near a remembered stereo object point is unsafe (half of robot.width_m plus a clearance)"),
+  integer("explore.bumper_points", 20000, 1, 10000000, "", kRestart, "Safety bumper: the latest object points remembered (world frame, at the estimated pose)"),
+  real("explore.bumper_support_m", 0.1, 0.01, 5.0, "m", kRestart, "Safety bumper: an object point counts once a point seen from another viewpoint lies this near it (one stereo mismatch does not stop the robot)"),
+  real("explore.bumper_baseline_m", 0.4, 0.01, 10.0, "m", kRestart, "Safety bumper: viewpoints at least this far apart count as another viewpoint"),
+  real("explore.bumper_min_range_m", 1.0, 0.0, 10.0, "m", kRestart, "Safety bumper: object points nearer the pan axis than this are not remembered (near the top of the disparity search, periodic textures alias there; a real obstacle is remembered from farther on the way to it)"),
+  integer("explore.max_images", 200, 1, 100000, "images", kRestart, "The exploration stops when the visual map holds this many images (2003 VI-A: 200)"),
+  integer("explore.max_steps", 3000, 1, 10000000, "", kRestart, "The exploration stops after this many actions (ours: bounds a policy that revisits old ground, such as Star)"),
+  real("explore.kturn_arc_m", 0.3, 0.01, 5.0, "m", kRestart, "A rotation is a K-turn of full-lock arcs (forward, then reverse with the opposite lock) of at most this much front-wheel travel each"),
+  real("explore.translation_noise", 0.01, 0.0, 0.5, "", kRestart, "Simulated odometry error: standard deviation as a fraction of a translation (2003 VI-A: 1 %), one draw per action"),
+  real("explore.rotation_noise", 0.02, 0.0, 0.5, "", kRestart, "Simulated odometry error: standard deviation as a fraction of a rotation (2003 VI-A: 2 %), one draw per action"),
+  real("explore.pixel_noise", 2.0, 0.0, 50.0, "", kRestart, "Simulated camera: standard deviation of the grey-level noise of every image"),
 
   real("safety.odometry_stale_ms", 50.0, 1.0, 10000.0, "ms", kHup, "No valid ODOMETRY for this long is a fault"),
   real("safety.head_stale_ms", 100.0, 1.0, 10000.0, "ms", kHup, "No valid HEAD_STATE for this long is a fault"),
@@ -299,6 +317,7 @@ constexpr SectionSpec kSections[] = {
   {"head", "The pan head."},
   {"gaze", "Gaze selection in repeat (Kidono et al. 2002 sec. 3.2): observable areas of the map points, the pan candidates and their anytime search, the viewpoints along the path, the baselines."},
   {"visual_map", "The appearance-based visual map (Sim and Dudek 2001, issue 10): the edge-density attention operator, PCA appearance encoding, tracked landmarks and localization without a prior pose (scooter-sim --scenario relocalize)."},
+  {"explore", "Exploration that builds the visual map on its own (Sim and Dudek 2003 sec. V, issue 10 item 6): the six policies, the stereo safety bumper, the stop conditions and the simulated noise (scooter-sim --scenario explore)."},
   {"safety", "Thresholds of the health checks that raise faults (DESIGN.md section 10)."},
   {"control", "The control interface used by scooterctl."},
   {"paths", "Where the daemon keeps its files."},
@@ -309,6 +328,7 @@ constexpr SectionSpec kSections[] = {
 constexpr KeyOrder kKeyOrders[] = {
   {"head.pan_min_deg", "head.pan_max_deg"},
   {"gaze.fine_step_deg", "gaze.coarse_step_deg"},
+  {"explore.random_step_min_m", "explore.random_step_max_m"},
 };
 
 constexpr std::string_view kCanIds[] = {

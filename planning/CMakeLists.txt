@@ -1,6 +1,7 @@
 # planning: pure computation on numbers (no OS or driver headers): the planning grid with
 # its inflation and distance transform, paths of lines and arcs, Dubins paths, the
-# Hybrid-A* planner and its worker thread, the Stanley path follower (issue 7 items 1-3).
+# Hybrid-A* planner and its worker thread, the Stanley path follower (issue 7 items 1-3), the
+# exploration policies and the safety bumper (issue 10 item 6).
 # The worker uses the header-only hand-over buffers of rt/ (no link to scooter_rt).
 scooter_add_library(planning
   SOURCES
@@ -10,6 +11,7 @@ scooter_add_library(planning
     planner.cpp
     planner_worker.cpp
     follower.cpp
+    exploration.cpp
   DEPS
     scooter::estimation Eigen3::Eigen Threads::Threads)
 

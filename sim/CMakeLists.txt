@@ -21,7 +21,7 @@ scooter_add_library(sim
 # library of its own so that tests run exactly what the program runs.
 add_library(scooter_sim_runner STATIC scooter_sim/lockstep.cpp scooter_sim/replay.cpp scooter_sim/report.cpp
             scooter_sim/serve.cpp scooter_sim/relocalize.cpp
-            scooter_sim/visual_map_filter_run.cpp)
+            scooter_sim/visual_map_filter_run.cpp scooter_sim/explore_run.cpp)
 add_library(scooter::sim_runner ALIAS scooter_sim_runner)
 scooter_target_defaults(scooter_sim_runner)
 target_link_libraries(scooter_sim_runner PUBLIC scooter::sim scooter::app nlohmann_json::nlohmann_json

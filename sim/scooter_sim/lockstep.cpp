@@ -127,8 +127,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     throw std::runtime_error("scenario 'relocalize' runs through run_relocalize, not lockstep");
   }
   if (options.scenario == Scenario::kExplore) {
-    throw std::runtime_error(
-        "scenario 'explore' is not available yet: exploration (issue 10) is not built");
+    throw std::runtime_error("scenario 'explore' runs through run_explore, not lockstep");
   }
   const bool do_teach =
       options.scenario == Scenario::kTeach || options.scenario == Scenario::kTeachRepeat;

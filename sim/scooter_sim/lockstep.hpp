@@ -16,6 +16,7 @@
 #include "sim/fault_schedule.hpp"
 #include "sim/plant.hpp"
 #include "sim/renderer.hpp"
+#include "sim/scooter_sim/explore_run.hpp"
 #include "sim/scooter_sim/relocalize.hpp"
 #include "sim/world.hpp"
 
@@ -147,6 +148,7 @@ struct LockstepResult {
   double wall_time_s = 0.0;
   std::optional<drivers::RecordingCounts> recording;  // --record: what was written
   std::optional<RelocalizeResult> relocalize;         // --scenario relocalize
+  std::optional<ExploreResult> explore;               // --scenario explore
   std::optional<LandmarkRunResult> landmarks;         // repeat with landmarks.enabled
 };
 

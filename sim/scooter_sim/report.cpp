@@ -168,6 +168,7 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   landmarks["nis_mean"] = number_or_null(lm != nullptr && lm->used > 0, lm ? lm->nis_mean : 0.0);
   report["landmarks"] = landmarks;
   report["relocalize"] = relocalize_section(r.relocalize ? &*r.relocalize : nullptr);
+  report["explore"] = explore_section(r.explore ? &*r.explore : nullptr);
   return report;
 }
 

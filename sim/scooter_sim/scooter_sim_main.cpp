@@ -12,6 +12,7 @@
 
 #include "config/config_error.hpp"
 #include "config/loader.hpp"
+#include "planning/exploration.hpp"
 #include "rt/atomic_file.hpp"
 #include "rt/log.hpp"
 #include "scooter_version.hpp"
@@ -64,6 +65,7 @@ int main(int argc, char** argv) {
   std::string replay_dir;
   std::vector<double> area;
   std::vector<std::string> move_specs;
+  std::string policy = "seedspreader";
 
   CLI::App app{
       "scooter-sim: the daemon's stack against a simulated scooter, in lockstep; or, with "
@@ -145,6 +147,13 @@ int main(int argc, char** argv) {
                  "--scenario relocalize: move box INDEX by DX,DY m for the moved-object test "
                  "images, in addition to the world's [[repeat.move]] (repeatable)")
       ->type_name("INDEX:DX,DY");
+  app.add_option("--policy", policy,
+                 "--scenario explore: the exploration policy of Sim and Dudek 2003 sec. V, "
+                 "lower-case: " +
+                     scooter::planning::exploration_policy_choices() +
+                     " (the run stops at explore.max_images images in the map, an unsafe "
+                     "action, or explore.max_steps actions)")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   if (serve) {
@@ -156,7 +165,7 @@ int main(int argc, char** argv) {
                                       seed,       duration_s,
                                       quiet,      {}};
     for (const char* name : {"--gaze", "--map", "--report", "--plot", "--trace", "--timing",
-                             "--fault", "--realtime", "--record", "--replay"}) {
+                             "--fault", "--realtime", "--record", "--replay", "--policy"}) {
       if (app.count(name) > 0) cl.lockstep_only.emplace_back(name);
     }
     return scooter::sim::serve_main(cl);
@@ -252,6 +261,45 @@ int main(int argc, char** argv) {
     if (!area.empty() && options.scenario != scooter::sim::Scenario::kRelocalize) {
       std::fprintf(stderr, "scooter-sim: --area applies only to --scenario relocalize\n");
       return kExitUsage;
+    }
+    if (app.count("--policy") > 0 && options.scenario != scooter::sim::Scenario::kExplore) {
+      std::fprintf(stderr, "scooter-sim: --policy applies only to --scenario explore\n");
+      return kExitUsage;
+    }
+    if (options.scenario == scooter::sim::Scenario::kExplore) {
+      const auto parsed = scooter::planning::parse_exploration_policy(policy);
+      if (!parsed) {
+        std::fprintf(stderr, "scooter-sim: --policy '%s': expected one of %s\n", policy.c_str(),
+                     scooter::planning::exploration_policy_choices().c_str());
+        return kExitUsage;
+      }
+      for (const char* name : {"--map", "--plot", "--trace", "--fault", "--realtime", "--record",
+                               "--duration", "--gaze"}) {
+        if (app.count(name) > 0) {
+          std::fprintf(stderr, "scooter-sim: %s does not apply to --scenario explore\n", name);
+          return kExitUsage;
+        }
+      }
+      scooter::sim::ExploreOptions eo;
+      eo.seed = seed;
+      eo.policy = *parsed;
+      scooter::sim::LockstepResult result;
+      result.explore = scooter::sim::run_explore(world, config, eo);
+      const auto report = scooter::sim::make_report(world, options, result);
+      const std::string text = report.dump(2) + "\n";
+      if (!report_file.empty()) {
+        scooter::rt::write_file_atomically(
+            report_file, {reinterpret_cast<const uint8_t*>(text.data()), text.size()});
+      }
+      const auto& e = *result.explore;
+      std::printf(
+          "%s seed %llu explore %s: %d images in %d steps (%d rotations), stop %s; filter error "
+          "mean %.3f m, odometry %.3f m; efficiency %.3f images/step; max distance %.2f m; "
+          "least true clearance %.2f m\n",
+          world.name.c_str(), static_cast<unsigned long long>(seed), policy.c_str(), e.images,
+          e.steps, e.rotations, e.stop.c_str(), e.filter_error_mean_m, e.odom_error_mean_m,
+          e.efficiency, e.max_distance_m, e.min_true_clearance_m);
+      return 0;
     }
     if (options.scenario == scooter::sim::Scenario::kRelocalize) {
       for (const char* name :

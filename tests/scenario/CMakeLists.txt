@@ -20,3 +20,12 @@ scooter_add_gtest(scenario_landmark_test SOURCES landmark_scenario_test.cpp
 # The visual-map EKF along a path through a trained square (issue 10 item 5).
 scooter_add_gtest(scenario_visual_map_filter_test SOURCES visual_map_filter_scenario_test.cpp
                   LIBS scooter::sim_runner LABELS scenario TIMEOUT 600)
+# Exploration with the visual map (issue 10 item 6): the loop, its stop conditions, the report
+# section; the command line's --policy.
+scooter_add_gtest(scenario_explore_test SOURCES explore_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 600)
+add_test(NAME ExploreScenario.BadPolicyIsAUsageErrorNamingTheChoices
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/explore_usage_test.sh $<TARGET_FILE:scooter-sim>
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(ExploreScenario.BadPolicyIsAUsageErrorNamingTheChoices
+                     PROPERTIES LABELS scenario TIMEOUT 60)
