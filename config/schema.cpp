@@ -266,7 +266,7 @@ constexpr KeySpec kSchema[] = {
   real("visual_map.filter_map_heading_deg", 0.0, -180.0, 180.0, "deg", kRestart, "World heading of the camera in every image of the interpolated map (the pan head turns to it)"),
   // Exploration for the visual map (issue 10 item 6; Sim and Dudek 2003 V; planning/exploration.hpp).
   real("explore.step_m", 0.2, 0.02, 5.0, "m", kRestart, "Translation between observations; also the growth per round of the rings, figure-eights, triangles (inradius) and star rays"),
-  real("explore.seed_width_m", 3.2, 0.1, 100.0, "m", kRestart, "SeedSpreader: length of a lane (lanes 2 explore.step_m apart, zig-zag of explore.step_m); the run starts it at the south-west corner of the square this wide about the world's start"),
+  real("explore.seed_width_m", 2.8, 0.1, 100.0, "m", kRestart, "SeedSpreader: length of a lane (lanes 2 explore.step_m apart, zig-zag of explore.step_m); the run starts it at the south-west corner of the square this wide about the world's start"),
   integer("explore.min_ring_points", 6, 3, 1000, "", kRestart, "Fewest targets of a round (ring, loop) and fewest rays of a star round"),
   real("explore.random_step_min_m", 0.1, 0.01, 5.0, "m", kRestart, "Random: shortest step"),
   real("explore.random_step_max_m", 0.3, 0.01, 5.0, "m", kRestart, "Random: longest step"),

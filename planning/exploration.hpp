@@ -45,7 +45,7 @@ struct ExplorationParams {
   // The translation between observations; also how much the rings, figure-eights, triangles
   // (in inradius) and star rays grow per round, and the seed spreader's zig-zag amplitude.
   double step_m = 0.2;
-  double seed_width_m = 3.2;       // SeedSpreader: length of a lane (lanes are 2 step_m apart)
+  double seed_width_m = 2.8;       // SeedSpreader: length of a lane (lanes are 2 step_m apart)
   int min_ring_points = 6;         // fewest points (and star rays) of a round
   double random_step_min_m = 0.1;  // Random: a step's length is uniform in [min, max]
   double random_step_max_m = 0.3;

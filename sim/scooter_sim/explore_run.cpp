@@ -171,6 +171,12 @@ ExploreResult run_explore(const World& world, const config::Config& config,
     if (!check.safe) {
       result.stop = "unsafe";
       result.stop_clearance_m = check.clearance_m;
+      result.stop_point = check.nearest;
+      result.stop_point_true_clearance_m = std::numeric_limits<double>::infinity();
+      for (const Surface& sf : surfaces) {
+        result.stop_point_true_clearance_m = std::min(
+            result.stop_point_true_clearance_m, point_segment_distance(check.nearest, sf.a, sf.b));
+      }
       break;
     }
     // Act: one draw of the odometry error per action.
@@ -276,6 +282,13 @@ nlohmann::ordered_json explore_section(const ExploreResult* r) {
   j["stop"] = r != nullptr ? Json(r->stop) : Json(nullptr);
   j["stop_clearance_m"] =
       r != nullptr && r->stop == "unsafe" ? Json(r->stop_clearance_m) : Json(nullptr);
+  j["stop_point"] = r != nullptr && r->stop == "unsafe"
+                        ? Json({r->stop_point.x(), r->stop_point.y()})
+                        : Json(nullptr);
+  // Whether the point that stopped the run lies on a true surface (a real obstacle) or not (a
+  // stereo error the bumper took for one).
+  j["stop_point_surface_distance_m"] =
+      r != nullptr && r->stop == "unsafe" ? Json(r->stop_point_true_clearance_m) : Json(nullptr);
   j["min_true_clearance_m"] = r != nullptr ? Json(r->min_true_clearance_m) : Json(nullptr);
   j["rotations"] = r != nullptr ? Json(r->rotations) : Json(nullptr);
   j["translations"] = r != nullptr ? Json(r->translations) : Json(nullptr);

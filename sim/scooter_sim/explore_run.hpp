@@ -47,10 +47,12 @@ struct ExploreResult {
   int rotations = 0, translations = 0;
   double filter_error_mean_m = 0.0, odom_error_mean_m = 0.0;  // over the steps
   double filter_error_final_m = 0.0, odom_error_final_m = 0.0;
-  double efficiency = 0.0;            // images per step (2003 Table I)
-  double max_distance_m = 0.0;        // of the true pose from the start
-  std::string stop;                   // "images", "unsafe" or "steps"
-  double stop_clearance_m = 0.0;      // bumper clearance of the unsafe action (stop "unsafe")
+  double efficiency = 0.0;        // images per step (2003 Table I)
+  double max_distance_m = 0.0;    // of the true pose from the start
+  std::string stop;               // "images", "unsafe" or "steps"
+  double stop_clearance_m = 0.0;  // bumper clearance of the unsafe action (stop "unsafe")
+  Eigen::Vector2d stop_point = Eigen::Vector2d::Zero();  // the bumper point that stopped it
+  double stop_point_true_clearance_m = 0.0;              // its distance to the nearest true surface
   double min_true_clearance_m = 0.0;  // of the body line to the world's surfaces, ground truth
   int landmarks = 0, usable_landmarks = 0;
   double accepted_mean = 0.0;  // observations fused per translation

@@ -140,7 +140,7 @@ TEST(ExplorationPolicyGeometry, StarReturnsToTheCentreBetweenRaysThatGrow) {
 TEST(ExplorationPolicyGeometry, SeedSpreaderZigZagsAlongLanesThatAlternate) {
   const ExplorationPlanner planner(ExplorationPolicy::kSeedSpreader, params(), {0, 0}, 1);
   const int m = planner.points_in_round(1) - 1;
-  EXPECT_EQ(m, 16);  // 3.2 m lanes, a target every 0.2 m
+  EXPECT_EQ(m, 14);  // 2.8 m lanes, a target every 0.2 m
   for (int k = 1; k <= 4; ++k) {
     const auto pts = round_points(planner, k);
     const double dir = k % 2 == 1 ? 1.0 : -1.0;
