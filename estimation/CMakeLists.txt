@@ -26,6 +26,7 @@ scooter_add_library(estimation
     landmark_localizer.cpp
     attention.cpp
     visual_map.cpp
+    visual_map_file.cpp
     visual_map_filter.cpp
   DEPS
     scooter::rt Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)

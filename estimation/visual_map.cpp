@@ -158,6 +158,10 @@ void VisualMapParams::validate() const {
           consistency_sigma, "0 (off) or a positive number of sigmas");
   require(min_sigma_m > 0.0 && std::isfinite(min_sigma_m), "min_sigma_m", min_sigma_m,
           "a positive number of metres");
+  require(min_spread_m >= 0.0 && std::isfinite(min_spread_m), "min_spread_m", min_spread_m,
+          "0 (off) or a positive number of metres");
+  require(unresolved_sigma_m > 0.0 && std::isfinite(unresolved_sigma_m), "unresolved_sigma_m",
+          unresolved_sigma_m, "a positive number of metres");
   require(attention.border_px >= patch_px / 2 + search_px, "attention.border_px",
           attention.border_px, "at least patch_px / 2 + search_px (the patch stays inside)");
 }
@@ -489,25 +493,111 @@ VisualMap::VisualMap(const std::vector<TrainingImage>& images, const VisualMapPa
   }
   stats_.prototypes_created = static_cast<int>(tracked.size());
 
-  // Keep the tracked landmarks seen often enough, with their subspaces and error models.
+  // Keep the tracked landmarks seen often enough, with their error models.
   double obs_sum = 0.0, sigma_sum = 0.0;
   for (TrackedLandmark& t : tracked) {
     if (static_cast<int>(t.observations.size()) < params_.min_observations) continue;
-    Eigen::MatrixXd f(pca_.cols() + 4, static_cast<Eigen::Index>(t.observations.size()));
     t.centroid.setZero();
-    for (size_t i = 0; i < t.observations.size(); ++i) {
-      const TrackedObservation& o = t.observations[i];
-      f.col(static_cast<Eigen::Index>(i)) = feature(o.encoding, o.image_px, o.position);
-      t.centroid += o.position;
-    }
+    for (const TrackedObservation& o : t.observations) t.centroid += o.position;
     t.centroid /= static_cast<double>(t.observations.size());
     build_error_model(t);
-    subspaces_.emplace_back(f, params_.landmark_rank);
     obs_sum += static_cast<double>(t.observations.size());
     sigma_sum += std::sqrt(t.covariance.trace());
     landmarks_.push_back(std::move(t));
   }
   stats_.landmarks = static_cast<int>(landmarks_.size());
+  if (!landmarks_.empty()) {
+    stats_.mean_observations = obs_sum / static_cast<double>(landmarks_.size());
+    stats_.mean_cv_sigma_m = sigma_sum / static_cast<double>(landmarks_.size());
+  }
+  for (const TrainingImage& im : images) {
+    training_spread_ += (im.position - origin_) * (im.position - origin_).transpose();
+  }
+  training_spread_ /= static_cast<double>(n);
+  finish();
+}
+
+VisualMap::VisualMap(VisualMapModel model)
+    : params_((model.params.validate(), model.params)),
+      width_(model.width),
+      height_(model.height),
+      origin_(model.origin),
+      attention_(model.params.attention, model.width, model.height),
+      pca_(std::move(model.pca)),
+      landmarks_(std::move(model.landmarks)),
+      stats_(model.stats),
+      training_spread_(model.training_spread) {
+  const auto fail = [](const std::string& what) {
+    throw std::invalid_argument("visual_map: " + what);
+  };
+  const Eigen::Index dim = static_cast<Eigen::Index>(params_.patch_px) * params_.patch_px;
+  if (pca_.rows() != dim || pca_.cols() < 1 || pca_.cols() > params_.pca_dims) {
+    fail("subspace of " + std::to_string(pca_.rows()) + "x" + std::to_string(pca_.cols()) +
+         ", expected " + std::to_string(dim) + " rows (patch_px^2) and 1.." +
+         std::to_string(params_.pca_dims) + " columns (pca_dims)");
+  }
+  if (!pca_.allFinite() || !origin_.allFinite() || !training_spread_.allFinite()) {
+    fail("non-finite subspace, origin or training spread");
+  }
+  for (size_t j = 0; j < landmarks_.size(); ++j) {
+    const TrackedLandmark& t = landmarks_[j];
+    const std::string which = "landmark " + std::to_string(j);
+    if (t.prototype.size() != pca_.cols() || !t.prototype.allFinite()) {
+      fail(which + ": prototype of " + std::to_string(t.prototype.size()) + " values, expected " +
+           std::to_string(pca_.cols()) + " finite ones");
+    }
+    if (t.observations.size() < 2) fail(which + ": fewer than 2 observations");
+    for (const TrackedObservation& o : t.observations) {
+      if (o.encoding.size() != pca_.cols() || !o.encoding.allFinite() || !o.image_px.allFinite() ||
+          !o.position.allFinite()) {
+        fail(which + ": an observation of the wrong size or not finite");
+      }
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(t.covariance);
+    if (!t.covariance.allFinite() || !t.bias.allFinite() || !t.centroid.allFinite() ||
+        eig.eigenvalues().minCoeff() <= 0.0) {
+      fail(which + ": error model not finite or its covariance not positive definite");
+    }
+  }
+  finish();
+}
+
+VisualMapModel VisualMap::model() const {
+  VisualMapModel m;
+  m.params = params_;
+  m.width = width_;
+  m.height = height_;
+  m.origin = origin_;
+  m.pca = pca_;
+  m.landmarks = landmarks_;
+  m.stats = stats_;
+  m.training_spread = training_spread_;
+  return m;
+}
+
+Eigen::Matrix2d unresolved_covariance(const Eigen::Matrix2d& spread, double min_spread_m,
+                                      double unresolved_sigma_m) {
+  Eigen::Matrix2d extra = Eigen::Matrix2d::Zero();
+  if (!(min_spread_m > 0.0)) return extra;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(spread);
+  for (int i = 0; i < 2; ++i) {
+    if (std::sqrt(std::max(0.0, eig.eigenvalues()[i])) >= min_spread_m) continue;
+    const Eigen::Vector2d u = eig.eigenvectors().col(i);
+    extra += unresolved_sigma_m * unresolved_sigma_m * u * u.transpose();
+  }
+  return extra;
+}
+
+void VisualMap::finish() {
+  subspaces_.clear();
+  for (const TrackedLandmark& t : landmarks_) {
+    Eigen::MatrixXd f(pca_.cols() + 4, static_cast<Eigen::Index>(t.observations.size()));
+    for (size_t i = 0; i < t.observations.size(); ++i) {
+      const TrackedObservation& o = t.observations[i];
+      f.col(static_cast<Eigen::Index>(i)) = feature(o.encoding, o.image_px, o.position);
+    }
+    subspaces_.emplace_back(f, params_.landmark_rank);
+  }
   // Localization's scratch, sized once.
   const Eigen::Index search = (2 * params_.search_px + 1) * (2 * params_.search_px + 1);
   const Eigen::Index l_count = static_cast<Eigen::Index>(landmarks_.size());
@@ -535,10 +625,6 @@ VisualMap::VisualMap(const std::vector<TrainingImage>& images, const VisualMapPa
   code_norm2_f_.resize(search);
   dots_f_.resize(search, l_count);
   search_positions_.reserve(static_cast<size_t>(search));
-  if (!landmarks_.empty()) {
-    stats_.mean_observations = obs_sum / static_cast<double>(landmarks_.size());
-    stats_.mean_cv_sigma_m = sigma_sum / static_cast<double>(landmarks_.size());
-  }
 }
 
 Eigen::VectorXd VisualMap::feature(const Eigen::VectorXd& k, const Eigen::Vector2d& p,
@@ -701,6 +787,13 @@ void VisualMap::build_error_model(TrackedLandmark& t) const {
   cov /= static_cast<double>(errors.size());
   t.bias = mean;
   t.covariance = cov + params_.min_sigma_m * params_.min_sigma_m * Eigen::Matrix2d::Identity();
+  // Observed from positions along a line only: across it the model has learnt nothing.
+  Eigen::Matrix2d spread = Eigen::Matrix2d::Zero();
+  for (const TrackedObservation& o : t.observations) {
+    spread += (o.position - t.centroid) * (o.position - t.centroid).transpose();
+  }
+  spread /= static_cast<double>(m);
+  t.covariance += unresolved_covariance(spread, params_.min_spread_m, params_.unresolved_sigma_m);
 }
 
 Localization VisualMap::localize(const cv::Mat& grey) {
@@ -781,6 +874,12 @@ Localization VisualMap::localize(const cv::Mat& grey) {
     out.inliers += keep[i] ? 1 : 0;
   }
   out.estimate = merge_estimates(estimates, keep);
+  // The landmarks' errors share the map's training positions: where those do not spread, the
+  // merge of many landmarks knows no more than one of them.
+  if (out.estimate) {
+    out.estimate->covariance +=
+        unresolved_covariance(training_spread_, params_.min_spread_m, params_.unresolved_sigma_m);
+  }
 
   // Eq. (7-8): M = C / (G P R), C the spread of the independent estimates.
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();

@@ -35,6 +35,13 @@ struct VisualMapParams {
   // of the others (their covariances summed); 0: the paper's median ellipse alone.
   double consistency_sigma = 3.0;
   double min_sigma_m = 0.02;  // floor of an error model's standard deviation
+  // Training positions along a path (a teach run) leave the direction across it unresolved:
+  // the pose-from-landmark model is linear in the pose and learns nothing where its training
+  // positions do not vary. A landmark's (and the map's) error model gets unresolved_sigma_m
+  // more standard deviation along each principal direction of its training positions whose
+  // spread (standard deviation) is below min_spread_m (0: off).
+  double min_spread_m = 0.05;
+  double unresolved_sigma_m = 1.0;
 
   // Throws std::invalid_argument naming the field, its value and what was expected.
   void validate() const;
@@ -152,17 +159,41 @@ struct VisualMapStats {
 // equals); -1 when none has a finite M.
 int most_consistent(const std::vector<double>& consistency);
 
+// Everything a trained visual map is (to save and load it; estimation/visual_map_file.hpp).
+struct VisualMapModel {
+  VisualMapParams params;
+  int width = 0, height = 0;
+  Eigen::Vector2d origin = Eigen::Vector2d::Zero();
+  Eigen::MatrixXd pca;
+  std::vector<TrackedLandmark> landmarks;
+  VisualMapStats stats;
+  Eigen::Matrix2d training_spread = Eigen::Matrix2d::Zero();  // covariance of the positions
+};
+
+// The extra covariance of a set of training positions' unresolved directions (see
+// VisualMapParams::min_spread_m): zero when they spread in both.
+Eigen::Matrix2d unresolved_covariance(const Eigen::Matrix2d& spread, double min_spread_m,
+                                      double unresolved_sigma_m);
+
 class VisualMap {
  public:
   // Learns the map from training images (all of one size, at least 3, distinct positions).
   // Throws std::invalid_argument naming the image and what is wrong.
   VisualMap(const std::vector<TrainingImage>& images, const VisualMapParams& params);
+  // A map trained before (a loaded file). Throws std::invalid_argument naming what does not
+  // fit (sizes of the subspace, encodings, observations; non-finite values).
+  explicit VisualMap(VisualMapModel model);
+  VisualMapModel model() const;
 
   // Position of the camera that took the image (the map's training heading assumed).
   Localization localize(const cv::Mat& grey);
 
   const std::vector<TrackedLandmark>& landmarks() const { return landmarks_; }
   const VisualMapStats& stats() const { return stats_; }
+  const VisualMapParams& params() const { return params_; }
+  int width() const { return width_; }
+  int height() const { return height_; }
+  const Eigen::Matrix2d& training_spread() const { return training_spread_; }
   const Eigen::MatrixXd& subspace() const { return pca_; }
 
  private:
@@ -178,6 +209,8 @@ class VisualMap {
   Eigen::VectorXd feature(const Eigen::VectorXd& k, const Eigen::Vector2d& p,
                           const Eigen::Vector2d& c) const;
   void build_error_model(TrackedLandmark& landmark) const;
+  // Subspaces and error-model-independent scratch from landmarks_ (both constructors).
+  void finish();
 
   VisualMapParams params_;
   int width_ = 0, height_ = 0;
@@ -187,6 +220,7 @@ class VisualMap {
   std::vector<TrackedLandmark> landmarks_;
   std::vector<LandmarkSubspace> subspaces_;
   VisualMapStats stats_;
+  Eigen::Matrix2d training_spread_ = Eigen::Matrix2d::Zero();
   // Localization scratch, sized at construction. Single precision: the encoding of 8-bit
   // patches needs no more, and it halves the work of the two products.
   std::vector<float> kernels_f_;     // U, one direction after another (patch rows)

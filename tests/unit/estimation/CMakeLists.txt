@@ -64,6 +64,9 @@ endif()
 # The appearance-based visual map (issue 10): attention operator, encoding, tracking, pose.
 scooter_add_gtest(estimation_visual_map_test SOURCES visual_map_test.cpp
                   LIBS scooter::estimation)
+# Its file (issue 10 item 7): round trip and refusals.
+scooter_add_gtest(estimation_visual_map_file_test SOURCES visual_map_file_test.cpp
+                  LIBS scooter::estimation)
 # Its interpolated form and the pose EKF (issue 10 item 5; Sim and Dudek 003 III-IV).
 scooter_add_gtest(estimation_visual_map_filter_test SOURCES visual_map_filter_test.cpp
                   LIBS scooter::estimation)
