@@ -21,6 +21,7 @@ scooter_add_library(app
     recording.cpp
     repeat_plan.cpp
     vehicle_link.cpp
+    visual_relocalizer.cpp
   DEPS
     scooter::config scooter::drivers scooter::estimation scooter::planning scooter::gaze
     scooter::rt scooter::ctl fmt::fmt

@@ -16,7 +16,8 @@ struct DaemonCommand {
     kStop,
     kReset,
     kTeleop,
-    kMapHold,  // map save: the loop stops writing its map until Daemon::release_map()
+    kMapHold,     // map save: the loop stops writing its map until Daemon::release_map()
+    kRelocalize,  // issue 10 item 7: the pose from the loaded visual map (pan sweep)
   };
   Kind kind = Kind::kStop;
   uint64_t id = 0;  // echoed in the result

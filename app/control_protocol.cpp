@@ -19,9 +19,9 @@ namespace {
 using nlohmann::json;
 using nlohmann::ordered_json;
 
-constexpr std::array<std::string_view, 11> kAllCommands = {"status", "stats",  "watch", "teach",
-                                                           "map",    "record", "goto",  "repeat",
-                                                           "stop",   "reset",  "teleop"};
+constexpr std::array<std::string_view, 12> kAllCommands = {
+    "status", "stats",  "watch", "teach", "map",    "record",
+    "goto",   "repeat", "stop",  "reset", "teleop", "relocalize"};
 
 constexpr std::array<std::string_view, 1> kTeachArgs = {"action"};
 constexpr std::array<std::string_view, 2> kMapArgs = {"action", "path"};
@@ -218,6 +218,8 @@ void parse_command(const json& request, std::string_view cmd, const ProtocolLimi
     out.command.kind = Kind::kStop;
   } else if (cmd == "reset") {
     out.command.kind = Kind::kReset;
+  } else if (cmd == "relocalize") {
+    out.command.kind = Kind::kRelocalize;
   } else if (cmd == "teach") {
     constexpr std::array<std::string_view, 2> kActions = {"start", "stop"};
     const auto action = check.choice(request, cmd, "action", kActions);
@@ -464,6 +466,28 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns,
                         {"dropped", recording->dropped}};
   } else {
     out["recording"] = nullptr;
+  }
+  {
+    const Relocalization& r = s.relocalization;
+    using State = Relocalization::State;
+    const bool pose = r.state == State::kTrusted || r.state == State::kUncertain;
+    ordered_json j;
+    j["state"] = to_string(r.state);
+    j["message"] = relocalization_message(r.state);
+    j["trusted"] = r.state == State::kTrusted;
+    j["count"] = r.count;
+    j["x_m"] = pose ? ordered_json(r.pose.mean(0)) : ordered_json(nullptr);
+    j["y_m"] = pose ? ordered_json(r.pose.mean(1)) : ordered_json(nullptr);
+    j["heading_deg"] =
+        pose ? ordered_json(r.pose.mean(2) * 180.0 / std::numbers::pi) : ordered_json(nullptr);
+    j["sigma_m"] = pose ? ordered_json(r.sigma_m) : ordered_json(nullptr);
+    j["heading_sigma_deg"] =
+        pose ? ordered_json(r.heading_sigma_rad * 180.0 / std::numbers::pi) : ordered_json(nullptr);
+    j["images"] = r.images;
+    j["landmarks"] = r.inliers;
+    out["relocalization"] = std::move(j);
+    out["visual_map_loaded"] = s.visual_map_loaded;
+    out["teach_images"] = s.teach_images;
   }
   out["line"] = status_line(s);
   return out;

@@ -375,6 +375,9 @@ class ControlServer::Worker {
       fields["points"] = r.points;
       fields["viewpoints"] = r.viewpoints;
       fields["bytes"] = r.bytes;
+      fields["visual_map"] = r.visual_map;
+      fields["visual_landmarks"] = r.visual_landmarks;
+      fields["visual_map_note"] = r.visual_map_note;
       c->out += reply_ok(pending.id, fields);
     } catch (const std::exception& e) {
       spdlog::error("{}", e.what());
@@ -414,6 +417,8 @@ class ControlServer::Worker {
       fields["points"] = r.points;
       fields["viewpoints"] = r.viewpoints;
       fields["path_poses"] = r.path_poses;
+      fields["visual_map"] = r.visual_map;
+      fields["visual_landmarks"] = r.visual_landmarks;
       c.out += reply_ok(request.id, fields);
     } catch (const MapStoreError& e) {
       spdlog::warn("{}", e.what());

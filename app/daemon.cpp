@@ -106,6 +106,10 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
       }
       add_timed_stage("localize", options.budgets.localize_ns, false, &Daemon::localize_stage);
     }
+    VisualMapOptions visual = options.visual_map;
+    visual.width_px = options.stereo.camera.width;
+    visual.height_px = options.stereo.camera.height;
+    relocalizer_ = std::make_unique<VisualRelocalizer>(visual);
     add_timed_stage("map", options.budgets.map_ns, false, &Daemon::build_map);
     add_timed_stage("gaze", options.budgets.gaze_ns, false, &Daemon::gaze);
   }
@@ -345,6 +349,28 @@ Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
       if (map_.size() == 0) return {false, "no map to save: teach one first"};
       map_held_.store(true, std::memory_order_release);
       return {true, {}};
+    case Kind::kRelocalize: {
+      using State = Relocalization::State;
+      if (modes_.mode() != Mode::kIdle) return {false, "relocalize only in IDLE"};
+      if (!relocalizer_) return {false, "no camera: relocalization needs the stereo camera"};
+      if (plan_ == nullptr) {
+        return {false, "no map loaded: load a map saved with its visual map first (map load PATH)"};
+      }
+      if (!relocalizer_->has_map()) {
+        return {false,
+                "the loaded map has no visual map (PATH.visual): teach again with the camera "
+                "along one heading, save the map, load it"};
+      }
+      if (relocalization_.state == State::kSweeping || relocalization_.state == State::kEstimating)
+        return {false, "a relocalization is under way"};
+      if (!relocalizer_->start_sweep()) {
+        return {false, "the relocalization worker is still busy (training?): try again"};
+      }
+      relocalization_.state = State::kSweeping;
+      sweep_index_ = 0;
+      sweep_settled_ns_ = -1;
+      return {true, {}};
+    }
     case Kind::kTeleop:
       if (modes_.mode() != Mode::kIdle) return {false, "teleop only in IDLE"};
       if (!modes_.estop_released_since_stop()) return {false, "e-stop not released"};
@@ -617,12 +643,14 @@ void Daemon::track_teach_run() {
     // A new teach run builds a new map.
     map_.clear();
     viewpoints_.clear();
+    if (relocalizer_) relocalizer_->teach_begin();
   }
   if (teaching_ && !teaching) {
     // The run is over: what was never seen from a second viewpoint is not kept. Both walk
     // preallocated storage in place (no allocation); once per teach run.
     pruned_at_teach_end_ = map_.prune_tentative();
     viewpoints_.prune(map_);
+    if (relocalizer_) relocalizer_->teach_end();  // the worker trains the visual map
   }
   teaching_ = teaching;
 }
@@ -636,6 +664,63 @@ void Daemon::build_map(const rt::Deadline&) {
   const estimation::PoseEstimate pose = robot_.pose();
   map_.integrate(observation_, pose);
   viewpoints_.add(observation_.timestamp_ns, pose, observation_.pan_rad, map_.last_seen());
+  if (relocalizer_) relocalizer_->teach_capture(frame_.left, pose, observation_.pan_rad, travel_m_);
+}
+
+void Daemon::relocalize_sweep(int64_t now_ns) {
+  // Sim and Dudek 001 VI-A turn the robot on the spot; the scooter turns its pan head: one
+  // image at each pan of the sweep, taken once the head stands there, to the worker.
+  using State = Relocalization::State;
+  if (!relocalizer_) return;
+  const bool active =
+      relocalization_.state == State::kSweeping || relocalization_.state == State::kEstimating;
+  if (!active) return;
+  if (modes_.mode() != Mode::kIdle) {
+    relocalizer_->cancel_sweep();
+    relocalization_.state = State::kCancelled;
+    DaemonEvent event;
+    event.kind = DaemonEvent::Kind::kRelocalized;
+    event.time_ns = now_ns;
+    event.mode = modes_.mode();
+    event.relocalization = relocalization_;
+    emit(event);
+    return;
+  }
+  if (relocalization_.state == State::kEstimating) {
+    Relocalization r;
+    if (!relocalizer_->try_take_result(r)) return;
+    relocalization_ = r;
+    // Trusted: the range-profile localization and the EKF carry on from it.
+    if (r.state == State::kTrusted) robot_.set_pose(r.pose);
+    DaemonEvent event;
+    event.kind = DaemonEvent::Kind::kRelocalized;
+    event.time_ns = now_ns;
+    event.mode = modes_.mode();
+    event.relocalization = r;
+    emit(event);
+    return;
+  }
+  const double target = relocalizer_->sweep_pan(sweep_index_);
+  head_.target_pan_rad = target;
+  const VehicleState& v = vehicle_.state();
+  const bool settled =
+      v.have_head && !v.head.moving &&
+      std::abs(v.head.pan_rad - target) <= relocalizer_->options().sweep_settle_rad;
+  if (!settled) {
+    sweep_settled_ns_ = -1;
+    return;
+  }
+  if (sweep_settled_ns_ < 0) sweep_settled_ns_ = now_ns;
+  // A pair exposed after the head stood still, at the pan it reports.
+  if (!observation_fresh_ || frame_.timestamp_ns <= sweep_settled_ns_) return;
+  if (!relocalizer_->offer_sweep_image(frame_.left, v.head.pan_rad)) return;
+  sweep_settled_ns_ = -1;
+  if (++sweep_index_ >= relocalizer_->sweep_size()) {
+    relocalizer_->finish_sweep();
+    relocalization_.state = State::kEstimating;
+  } else {
+    head_.target_pan_rad = relocalizer_->sweep_pan(sweep_index_);
+  }
 }
 
 void Daemon::control(const rt::Deadline&) {
@@ -663,6 +748,7 @@ void Daemon::control(const rt::Deadline&) {
   }
   head_.target_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   if (modes_.mode() == Mode::kRepeat && have_gaze_) head_.target_pan_rad = gaze_pan_rad_;
+  relocalize_sweep(now);
   head_.max_rate_rad_s = options_.reloadable.head_max_rate_rad_s;
 }
 
@@ -719,6 +805,9 @@ void Daemon::publish_status(int64_t now_ns) {
     s.camera = backends_.camera->stats();
     s.stereo_failures = stereo_failures_;
   }
+  s.relocalization = relocalization_;
+  s.teach_images = relocalizer_ ? relocalizer_->teach_kept() : 0;
+  s.visual_map_loaded = relocalizer_ && relocalizer_->has_map();
   status_.publish();
 }
 
@@ -753,6 +842,8 @@ std::string_view to_string(DaemonCommand::Kind kind) {
       return "teleop";
     case Kind::kMapHold:
       return "map save";
+    case Kind::kRelocalize:
+      return "relocalize";
   }
   return "unknown";
 }

@@ -14,6 +14,7 @@
 #include "app/mode_machine.hpp"
 #include "app/repeat_plan.hpp"
 #include "app/vehicle_link.hpp"
+#include "app/visual_relocalizer.hpp"
 #include "drivers/can_bus.hpp"
 #include "drivers/gpio_lines.hpp"
 #include "drivers/stereo_camera.hpp"
@@ -36,13 +37,20 @@ namespace scooter::app {
 // Something the loop wants said in the log; handed to an ordinary thread, which writes it
 // (the loop does no I/O).
 struct DaemonEvent {
-  enum class Kind : uint8_t { kHealthLost, kHealthRegained, kModeChanged, kEventsDropped };
+  enum class Kind : uint8_t {
+    kHealthLost,
+    kHealthRegained,
+    kModeChanged,
+    kEventsDropped,
+    kRelocalized,  // a relocalization finished (relocalization says how)
+  };
   Kind kind = Kind::kModeChanged;
   int64_t time_ns = 0;
   Health health = Health::kOdometryStale;
   Mode mode = Mode::kBoot;        // the new mode (kModeChanged) or the mode at the time
   Action action = Action::kNone;  // what the policy demands for the flag
   uint64_t count = 0;             // kEventsDropped: how many
+  Relocalization relocalization;  // kRelocalized
 };
 
 // One gaze decision of a repeat run (the report's Table 1-2 comparison).
@@ -94,6 +102,11 @@ struct DaemonStatus {
   drivers::CameraState camera_state = drivers::CameraState::kStopped;
   drivers::CameraStats camera;
   uint64_t stereo_failures = 0;  // pairs the stereo pipeline refused
+  // Relocalization (issue 10 item 7): the last one, the images the teach run kept for its
+  // visual map, and whether the loaded map has a visual map.
+  Relocalization relocalization;
+  int teach_images = 0;
+  bool visual_map_loaded = false;
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
@@ -203,6 +216,15 @@ class Daemon {
   BlackBox& black_box() { return black_box_; }
   const std::vector<std::string>& stage_names() const { return stage_names_; }
 
+  // The visual map's teach images, trainer and relocalize worker (nullptr without a camera or
+  // with visual_map.teach_images = 0 and no sweep; app/visual_relocalizer.hpp). Its map side
+  // is for ordinary threads (map save/load); its loop side is the loop's.
+  VisualRelocalizer* relocalizer() { return relocalizer_.get(); }
+  // The loop's thread: the last relocalization.
+  const Relocalization& relocalization() const { return relocalization_; }
+  // Work posted to the relocalizer not yet done (lockstep waits for it, as for the planner).
+  bool relocalizer_busy() const { return relocalizer_ && relocalizer_->busy(); }
+
   // Any one other thread: the next event for the log.
   bool next_event(DaemonEvent& out) { return events_.try_pop(out); }
 
@@ -219,9 +241,10 @@ class Daemon {
   void take_offered_plan();
   void start_repeat(const DaemonCommand& command);
   void follow_path(int64_t now_ns);
-  void post_plan();                // from the current estimate to goal_
-  void take_plan(int64_t now_ns);  // the worker's answer, when there is one
-  void note_fix_for_gaze();        // S*, S-bar, alpha of the viewpoint now due
+  void post_plan();                       // from the current estimate to goal_
+  void take_plan(int64_t now_ns);         // the worker's answer, when there is one
+  void note_fix_for_gaze();               // S*, S-bar, alpha of the viewpoint now due
+  void relocalize_sweep(int64_t now_ns);  // the pan sweep of a relocalization, its result
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -298,6 +321,10 @@ class Daemon {
   std::vector<GazeRecord> gaze_records_;  // preallocated
   std::size_t gaze_count_ = 0;
   estimation::ViewpointHistory viewpoints_;
+  std::unique_ptr<VisualRelocalizer> relocalizer_;
+  Relocalization relocalization_;
+  int sweep_index_ = 0;
+  int64_t sweep_settled_ns_ = -1;  // the head has stood at the sweep's pan since
   drivers::DriveCommand drive_{};
   drivers::HeadCommand head_{};
   double travel_m_ = 0.0;

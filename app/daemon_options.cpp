@@ -248,6 +248,7 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.landmarks = landmark_options(c);
   o.repeat.reference_planes = o.landmarks.enabled;
   o.repeat.planes = reference_plane_params(c);
+  o.visual_map = visual_map_options(c);
   return o;
 }
 
@@ -327,6 +328,54 @@ drivers::CameraOptions camera_options(const config::Config& c) {
   o.stall_timeout_ms = c.get_double("camera.stall_timeout_ms");
   o.reopen_backoff_ms = c.get_double("camera.reopen_backoff_ms");
   return o;
+}
+
+// --- The visual map and relocalization (issue 10 item 7) ---
+
+estimation::VisualMapParams visual_map_params(const config::Config& c) {
+  estimation::VisualMapParams p;
+  p.attention.window_px = static_cast<int>(c.get_int("visual_map.window_px"));
+  p.attention.suppression_px = static_cast<int>(c.get_int("visual_map.suppression_px"));
+  p.attention.max_candidates = static_cast<int>(c.get_int("visual_map.max_candidates"));
+  p.attention.min_density_fraction = c.get_double("visual_map.min_density_fraction");
+  p.patch_px = static_cast<int>(c.get_int("visual_map.patch_px"));
+  p.subtract_mean = c.get_bool("visual_map.subtract_mean");
+  p.pca_dims = static_cast<int>(c.get_int("visual_map.pca_dims"));
+  p.search_px = static_cast<int>(c.get_int("visual_map.search_px"));
+  p.attention.border_px = p.patch_px / 2 + p.search_px;
+  p.match_threshold = c.get_double("visual_map.match_threshold");
+  p.min_observations = static_cast<int>(c.get_int("visual_map.min_observations"));
+  p.landmark_rank = static_cast<int>(c.get_int("visual_map.landmark_rank"));
+  p.image_weight_per_px = c.get_double("visual_map.image_weight");
+  p.pose_weight_per_m = c.get_double("visual_map.pose_weight");
+  p.max_iterations = static_cast<int>(c.get_int("visual_map.max_iterations"));
+  p.convergence_m = c.get_double("visual_map.convergence_m");
+  p.outlier_scale = c.get_double("visual_map.outlier_scale");
+  p.consistency_sigma = c.get_double("visual_map.consistency_sigma");
+  p.min_sigma_m = c.get_double("visual_map.min_sigma_m");
+  p.min_spread_m = c.get_double("visual_map.min_spread_m");
+  p.unresolved_sigma_m = c.get_double("visual_map.unresolved_sigma_m");
+  return p;
+}
+
+VisualMapOptions visual_map_options(const config::Config& c) {
+  constexpr double kRad = std::numbers::pi / 180.0;
+  VisualMapOptions v;
+  v.params = visual_map_params(c);
+  v.width_px = static_cast<int>(c.get_int("camera.width_px"));
+  v.height_px = static_cast<int>(c.get_int("camera.height_px"));
+  v.teach_spacing_m = c.get_double("visual_map.teach_spacing_m");
+  v.teach_images = static_cast<int>(c.get_int("visual_map.teach_images"));
+  v.teach_heading_tolerance_rad = c.get_double("visual_map.teach_heading_tolerance_deg") * kRad;
+  v.min_training_images = static_cast<int>(c.get_int("visual_map.min_training_images"));
+  v.sweep_step_rad = c.get_double("visual_map.relocalize_sweep_step_deg") * kRad;
+  v.sweep_settle_rad = c.get_double("visual_map.relocalize_settle_deg") * kRad;
+  v.pan_min_rad = c.get_double("head.pan_min_deg") * kRad;
+  v.pan_max_rad = c.get_double("head.pan_max_deg") * kRad;
+  v.head_offset_m = Eigen::Vector2d(c.get_double("stereo.head_offset_x_m"),
+                                    c.get_double("stereo.head_offset_y_m"));
+  v.trust_sigma_m = c.get_double("visual_map.relocalize_trust_sigma_m");
+  return v;
 }
 
 }  // namespace scooter::app

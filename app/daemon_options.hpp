@@ -8,6 +8,7 @@
 
 #include "app/repeat_plan.hpp"
 #include "app/vehicle_link.hpp"
+#include "app/visual_relocalizer.hpp"
 #include "config/config.hpp"
 #include "drivers/gpio_backend.hpp"
 #include "drivers/stereo_camera_factory.hpp"
@@ -98,9 +99,15 @@ struct DaemonOptions {
   // The black box: cycles kept (blackbox.seconds / rt.period_ms; 0: off) and files kept.
   std::size_t black_box_records = 200;
   std::size_t black_box_keep = 5;
+  VisualMapOptions visual_map;  // visual_map_options()
 };
 
 DaemonOptions daemon_options(const config::Config& config);
+
+// The visual_map.* keys: the visual map's parameters (also scooter-sim's relocalize scenario)
+// and the daemon's teach images and relocalize sweep (issue 10 item 7).
+estimation::VisualMapParams visual_map_params(const config::Config& config);
+VisualMapOptions visual_map_options(const config::Config& config);
 
 // The landmarks.* keys onto the estimation structs (also for the landmark bench programs).
 estimation::LandmarkParams landmark_params(const config::Config& config);

@@ -20,6 +20,19 @@ std::string describe(const DaemonEvent& e) {
       return fmt::format("mode -> {}", to_string(e.mode));
     case DaemonEvent::Kind::kEventsDropped:
       return fmt::format("{} log events dropped (queue full)", e.count);
+    case DaemonEvent::Kind::kRelocalized: {
+      const Relocalization& r = e.relocalization;
+      using State = Relocalization::State;
+      if (r.state != State::kTrusted && r.state != State::kUncertain) {
+        return std::string(relocalization_message(r.state));
+      }
+      return fmt::format(
+          "{}: x {:.3f} m, y {:.3f} m, heading {:.1f} deg, sigma {:.3f} m "
+          "(from {} images, pan {:.1f} deg, {} landmarks)",
+          relocalization_message(r.state), r.pose.mean(0), r.pose.mean(1),
+          r.pose.mean(2) * 180.0 / 3.141592653589793, r.sigma_m, r.images,
+          r.pan_rad * 180.0 / 3.141592653589793, r.inliers);
+    }
   }
   return "unknown event";
 }
@@ -27,6 +40,8 @@ std::string describe(const DaemonEvent& e) {
 void log_event(const DaemonEvent& e) {
   const std::string text = describe(e);
   const bool bad = e.kind == DaemonEvent::Kind::kHealthLost ||
+                   (e.kind == DaemonEvent::Kind::kRelocalized &&
+                    e.relocalization.state != Relocalization::State::kTrusted) ||
                    e.kind == DaemonEvent::Kind::kEventsDropped ||
                    (e.kind == DaemonEvent::Kind::kModeChanged &&
                     (e.mode == Mode::kFault || e.mode == Mode::kEstop));

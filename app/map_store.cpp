@@ -10,7 +10,9 @@
 #include <vector>
 
 #include "estimation/map_file.hpp"
+#include "estimation/visual_map_file.hpp"
 #include "rt/atomic_file.hpp"
+#include "rt/crc32.hpp"
 
 namespace scooter::app {
 namespace {
@@ -59,6 +61,10 @@ std::string resolve_map_path(std::string_view path, const std::string& state_dir
   return file.string();
 }
 
+std::string visual_map_path(const std::string& map_file) {
+  return map_file + ".visual";
+}
+
 MapStore::MapStore(MapStoreOptions options) : options_(std::move(options)) {}
 
 MapSaveResult MapStore::save_held(Daemon& daemon, const std::string& file) const {
@@ -80,6 +86,23 @@ MapSaveResult MapStore::save_held(Daemon& daemon, const std::string& file) const
   result.viewpoints = contents.viewpoints.size();
   try {
     const std::vector<uint8_t> bytes = estimation::encode_map(contents);
+    const std::string visual_file = visual_map_path(file);
+    VisualRelocalizer* relocalizer = daemon.relocalizer();
+    std::shared_ptr<const estimation::StoredVisualMap> visual =
+        relocalizer != nullptr ? relocalizer->trained_map() : nullptr;
+    if (visual) {
+      estimation::StoredVisualMap bound = *visual;
+      bound.map_crc = rt::crc32(bytes);
+      rt::write_file_atomically(visual_file, estimation::encode_visual_map(bound));
+      result.visual_map = true;
+      result.visual_landmarks = static_cast<int>(bound.model.landmarks.size());
+      result.visual_map_note = relocalizer->training_message();
+    } else {
+      std::error_code ignored;
+      fs::remove(visual_file, ignored);  // an earlier save's would not fit this map
+      result.visual_map_note =
+          relocalizer != nullptr ? relocalizer->training_message() : "no camera: no visual map";
+    }
     rt::write_file_atomically(file, bytes);
     result.bytes = bytes.size();
   } catch (const std::system_error& e) {
@@ -93,6 +116,7 @@ MapSaveResult MapStore::save_held(Daemon& daemon, const std::string& file) const
 
 MapLoadResult MapStore::load(Daemon& daemon, const std::string& file) const {
   estimation::MapContents contents;
+  std::shared_ptr<estimation::StoredVisualMap> visual;
   {
     // The file's bytes go as soon as they are decoded (issue 8's memory budget).
     std::vector<uint8_t> bytes;
@@ -105,6 +129,28 @@ MapLoadResult MapStore::load(Daemon& daemon, const std::string& file) const {
       contents = estimation::decode_map(bytes, file);  // its messages name the file
     } catch (const estimation::MapFileError& e) {
       throw Error(Error::Kind::kFailed, fmt::format("map load: {}", e.what()));
+    }
+    const std::string visual_file = visual_map_path(file);
+    std::error_code missing;
+    if (fs::exists(visual_file, missing)) {
+      try {
+        const std::vector<uint8_t> visual_bytes = rt::read_file(visual_file);
+        visual = std::make_shared<estimation::StoredVisualMap>(
+            estimation::decode_visual_map(visual_bytes, visual_file));
+      } catch (const std::system_error& e) {
+        throw Error(Error::Kind::kFailed, fmt::format("map load: {}", e.what()));
+      } catch (const estimation::VisualMapFileError& e) {
+        throw Error(
+            Error::Kind::kFailed,
+            fmt::format("map load: {} (remove it to load the map without a visual map)", e.what()));
+      }
+      if (visual->map_crc != rt::crc32(bytes)) {
+        throw Error(Error::Kind::kFailed,
+                    fmt::format("map load: {} was saved with another map file than {} (its "
+                                "checksum {:08x}, the map's {:08x}): save the map again, or "
+                                "remove it to load the map without a visual map",
+                                visual_file, file, visual->map_crc, rt::crc32(bytes)));
+      }
     }
   }
   MapLoadResult result;
@@ -127,6 +173,9 @@ MapLoadResult MapStore::load(Daemon& daemon, const std::string& file) const {
                             "yet; try again",
                             file));
   }
+  result.visual_map = visual != nullptr;
+  result.visual_landmarks = visual ? static_cast<int>(visual->model.landmarks.size()) : 0;
+  if (daemon.relocalizer() != nullptr) daemon.relocalizer()->install(std::move(visual));
   return result;
 }
 

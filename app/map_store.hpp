@@ -46,8 +46,15 @@ class MapStoreError : public std::runtime_error {
 // Throws MapStoreError (kPath) saying which and what is expected.
 std::string resolve_map_path(std::string_view path, const std::string& state_dir);
 
+// The visual map (issue 10 item 7) is saved beside the map as PATH.visual
+// (docs/map-format.md, "The visual map file"), bound to the map file by its checksum.
+std::string visual_map_path(const std::string& map_file);
+
 struct MapSaveResult {
   std::string file;
+  bool visual_map = false;  // PATH.visual written
+  int visual_landmarks = 0;
+  std::string visual_map_note;  // why there is none, or what it holds
   std::size_t points = 0;
   std::size_t viewpoints = 0;
   std::size_t bytes = 0;
@@ -55,6 +62,8 @@ struct MapSaveResult {
 
 struct MapLoadResult {
   std::string file;
+  bool visual_map = false;  // PATH.visual loaded: relocalize is possible
+  int visual_landmarks = 0;
   std::size_t points = 0;
   std::size_t viewpoints = 0;
   std::size_t path_poses = 0;
@@ -70,13 +79,16 @@ class MapStore {
   // snapshots both, releases the hold (always, also when the snapshot throws), then encodes
   // and writes `file` atomically (rt/atomic_file.hpp: a failed write leaves an old file as
   // it was). The taught path is the viewpoints' poses (one per stereo pair of the run).
+  // The visual map trained from the teach run (waited for while its training runs) goes to
+  // PATH.visual first; without one, a PATH.visual left from an earlier save is removed.
   // Throws MapStoreError (kFailed) naming the file.
   MapSaveResult save_held(Daemon& daemon, const std::string& file) const;
 
   // Reads and decodes `file`, builds the repeat plan and offers it to the loop, which takes
   // it at its next cycle outside REPEAT/EXPLORE. Throws MapStoreError naming the file and the
   // problem (missing, truncated, corrupt, does not fit, no object points): the daemon's map
-  // and plan are then unchanged.
+  // and plan are then unchanged. PATH.visual, when present, is loaded with it (refused the
+  // same way when truncated, corrupt or saved with another map file).
   MapLoadResult load(Daemon& daemon, const std::string& file) const;
 
  private:

@@ -162,6 +162,16 @@ std::string format_status(const json& s) {
   } else if (r != s.end()) {
     out += "recording  no\n";
   }
+  if (const auto r = s.find("relocalization"); r != s.end() && r->is_object()) {
+    std::string where;
+    if (r->contains("x_m") && (*r)["x_m"].is_number()) {
+      where =
+          fmt::format(" at ({}, {}) m, heading {} deg, sigma {} m", field(*r, "x_m", 3),
+                      field(*r, "y_m", 3), field(*r, "heading_deg", 1), field(*r, "sigma_m", 3));
+    }
+    out += fmt::format("relocalize {}{}{}\n", field(*r, "message"), where,
+                       s.value("visual_map_loaded", false) ? "" : " (no visual map loaded)");
+  }
   out += fmt::format("status     {} ms old\n", field(s, "status_age_ms", 0, "never received"));
   return out;
 }

@@ -244,6 +244,10 @@ int main(int argc, char** argv) {
   auto* repeat = app.add_subcommand("repeat", "Drive the taught route to its end");
   auto* stop = app.add_subcommand("stop", "Stop: back to IDLE from TEACH, REPEAT or EXPLORE");
   auto* reset = app.add_subcommand("reset", "Leave FAULT or ESTOP once the cause has cleared");
+  auto* relocalize = app.add_subcommand(
+      "relocalize",
+      "Find the pose from the loaded map's visual map (IDLE; sweeps the pan head); the result "
+      "shows in status");
 
   auto* stats_cmd = app.add_subcommand("stats",
                                        "Per stage budget, p50, p99, max, overruns; "
@@ -332,6 +336,7 @@ int main(int argc, char** argv) {
     if (repeat->parsed()) return command(client, o, {{"cmd", "repeat"}}, "repeat");
     if (stop->parsed()) return command(client, o, {{"cmd", "stop"}}, "stop");
     if (reset->parsed()) return command(client, o, {{"cmd", "reset"}}, "reset");
+    if (relocalize->parsed()) return command(client, o, {{"cmd", "relocalize"}}, "relocalize");
   } catch (const Unreachable& e) {
     std::fprintf(stderr, "scooterctl: %s\n", e.what());
     return kCtlUnreachable;

@@ -252,6 +252,16 @@ constexpr KeySpec kSchema[] = {
   real("visual_map.outlier_scale", 2.0, 0.1, 100.0, "sigma", kRestart, "Size of the median estimate's ellipse within which estimates are kept for merging (sec. VI)"),
   real("visual_map.consistency_sigma", 3.0, 0.0, 100.0, "sigma", kRestart, "After the median ellipse, the kept estimate least consistent with the merge of the others is dropped while it is further than this (Smith and Cheeseman; 0: off)"),
   real("visual_map.min_sigma_m", 0.02, 1e-6, 10.0, "m", kRestart, "Floor of the standard deviation of a tracked landmark's cross-validation error model"),
+  // Global relocalization in the daemon (issue 10 item 7): a visual map trained from a teach run, the relocalize request.
+  real("visual_map.min_spread_m", 0.05, 0.0, 10.0, "m", kRestart, "A direction in which a landmark's (or the map's) training positions spread less than this (standard deviation) is unresolved: a teach run's positions lie along a path (0: off)"),
+  real("visual_map.unresolved_sigma_m", 1.0, 0.001, 100.0, "m", kRestart, "Standard deviation added to an error model along each unresolved direction of its training positions"),
+  real("visual_map.teach_spacing_m", 0.15, 0.01, 10.0, "m", kRestart, "During TEACH the daemon keeps one left image per this much travel for the visual map"),
+  integer("visual_map.teach_images", 64, 0, 4096, "images", kRestart, "Preallocated slots for the teach run's images (0: no visual map from a teach run); each holds one camera image"),
+  real("visual_map.teach_heading_tolerance_deg", 3.0, 0.1, 45.0, "deg", kRestart, "A teach image is kept only while the camera's world heading (robot heading + pan) is within this of the run's first kept image: the map is trained at one heading"),
+  integer("visual_map.min_training_images", 10, 3, 4096, "images", kRestart, "Fewest teach images a visual map is trained from (fewer: the map is saved without one)"),
+  real("visual_map.relocalize_sweep_step_deg", 5.0, 0.5, 90.0, "deg", kRestart, "Pan step of the relocalize sweep over head.pan_min_deg..head.pan_max_deg (the heading of least M is recovered to this step; Sim and Dudek 2001 VI-A)"),
+  real("visual_map.relocalize_settle_deg", 0.5, 0.01, 10.0, "deg", kRestart, "The head has reached a pan of the sweep when it is this near and not moving"),
+  real("visual_map.relocalize_trust_sigma_m", 0.3, 0.001, 100.0, "m", kRestart, "A relocalization whose position standard deviation (largest axis) is within this sets the pose; otherwise the pose is left and the operator asked"),
   // The interpolated visual map and its pose EKF (issue 10 item 5; Sim and Dudek 2003 III-IV).
   real("visual_map.filter_search_radius_px", 60.0, 1.0, 2000.0, "px", kRestart, "The EKF matches a landmark only to candidates this near its predicted image position"),
   integer("visual_map.filter_min_observations", 6, 3, 100000, "images", kRestart, "A landmark of the interpolated map takes part in the EKF once it has this many observations (and a Delaunay face)"),

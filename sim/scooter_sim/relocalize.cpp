@@ -205,27 +205,7 @@ Json set_json(const RelocalizeSet* s, double success_radius_m) {
 }  // namespace
 
 estimation::VisualMapParams visual_map_params(const config::Config& config) {
-  estimation::VisualMapParams p;
-  p.attention.window_px = static_cast<int>(config.get_int("visual_map.window_px"));
-  p.attention.suppression_px = static_cast<int>(config.get_int("visual_map.suppression_px"));
-  p.attention.max_candidates = static_cast<int>(config.get_int("visual_map.max_candidates"));
-  p.attention.min_density_fraction = config.get_double("visual_map.min_density_fraction");
-  p.patch_px = static_cast<int>(config.get_int("visual_map.patch_px"));
-  p.subtract_mean = config.get_bool("visual_map.subtract_mean");
-  p.pca_dims = static_cast<int>(config.get_int("visual_map.pca_dims"));
-  p.search_px = static_cast<int>(config.get_int("visual_map.search_px"));
-  p.attention.border_px = p.patch_px / 2 + p.search_px;
-  p.match_threshold = config.get_double("visual_map.match_threshold");
-  p.min_observations = static_cast<int>(config.get_int("visual_map.min_observations"));
-  p.landmark_rank = static_cast<int>(config.get_int("visual_map.landmark_rank"));
-  p.image_weight_per_px = config.get_double("visual_map.image_weight");
-  p.pose_weight_per_m = config.get_double("visual_map.pose_weight");
-  p.max_iterations = static_cast<int>(config.get_int("visual_map.max_iterations"));
-  p.convergence_m = config.get_double("visual_map.convergence_m");
-  p.outlier_scale = config.get_double("visual_map.outlier_scale");
-  p.consistency_sigma = config.get_double("visual_map.consistency_sigma");
-  p.min_sigma_m = config.get_double("visual_map.min_sigma_m");
-  return p;
+  return app::visual_map_params(config);
 }
 
 RelocalizeResult run_relocalize(const World& world, const config::Config& config,

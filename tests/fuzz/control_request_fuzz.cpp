@@ -72,6 +72,9 @@ json request_of(const ParsedRequest& r) {
     case Kind::kReset:
       j["cmd"] = "reset";
       break;
+    case Kind::kRelocalize:
+      j["cmd"] = "relocalize";
+      break;
     case Kind::kGoto:
       j["cmd"] = "goto";
       j["x"] = c.x_m;

@@ -166,6 +166,8 @@ CONTROL_REQUESTS = {
     "repeat.json": '{"cmd":"repeat"}',
     "stop.json": '{"id":18446744073709551615,"cmd":"stop"}',
     "reset_with_argument.json": '{"cmd":"reset","force":true}',
+    "relocalize.json": '{"id":4,"cmd":"relocalize"}',
+    "relocalize_with_argument.json": '{"cmd":"relocalize","x":1.0}',
     "unknown_command.json": '{"id":7,"cmd":"stauts"}',
     "unknown_argument.json": '{"cmd":"goto","x":1,"y":2,"headng_deg":3}',
     "missing_cmd.json": '{"id":8}',
@@ -213,7 +215,8 @@ write_dict("world_loader")
 CONTROL_WORDS = ['{', '}', '[', ']', ':', ',', '"', '\\', '\\u0000', '\\ud800', 'true', 'false',
                  'null', '-0', '1e308', '-1e308', '18446744073709551616', '"id"', '"cmd"',
                  '"status"', '"stats"', '"watch"', '"teach"', '"map"', '"goto"', '"repeat"',
-                 '"stop"', '"reset"', '"teleop"', '"record"', '"dir"', '"action"', '"start"', '"save"', '"load"',
+                 '"stop"', '"reset"', '"teleop"', '"relocalize"', '"record"', '"dir"', '"action"',
+                 '"start"', '"save"', '"load"',
                  '"path"', '"x"', '"y"', '"heading_deg"', '"speed"', '"steering_deg"',
                  '"timeout_ms"', '..', '/', '/var/lib/scooterd/', '\n']
 with open(os.path.join(HERE, "dict", "control_request.dict"), "w") as f:

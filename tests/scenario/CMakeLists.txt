@@ -20,3 +20,7 @@ scooter_add_gtest(scenario_landmark_test SOURCES landmark_scenario_test.cpp
 # The visual-map EKF along a path through a trained square (issue 10 item 5).
 scooter_add_gtest(scenario_visual_map_filter_test SOURCES visual_map_filter_scenario_test.cpp
                   LIBS scooter::sim_runner LABELS scenario TIMEOUT 600)
+# Global relocalization in the daemon (issue 10 item 7): teach, map save with the visual map,
+# a fresh daemon relocalizes by a pan sweep.
+scooter_add_gtest(scenario_relocalize_daemon_test SOURCES relocalize_daemon_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 900)

@@ -53,6 +53,33 @@ TEST(ControlProtocol, CommandsBecomeDaemonCommands) {
   EXPECT_EQ(parse(R"({"cmd":"reset"})").kind, ParsedRequest::Kind::kCommand);
 }
 
+TEST(ControlProtocol, RelocalizeIsACommandForTheLoopWithNoArguments) {
+  const ParsedRequest r = parse(R"({"id":3,"cmd":"relocalize"})");
+  ASSERT_EQ(r.kind, ParsedRequest::Kind::kCommand) << r.error;
+  EXPECT_EQ(r.command.kind, Kind::kRelocalize);
+  EXPECT_EQ(r.name, "relocalize");
+  EXPECT_THAT(invalid(R"({"cmd":"relocalize","x":1.0})"),
+              HasSubstr("'relocalize' takes no arguments, got 'x'"));
+  EXPECT_THAT(invalid(R"({"cmd":"relocalise"})"), HasSubstr("relocalize"));
+}
+
+TEST(ControlProtocol, StatusShowsTheLastRelocalization) {
+  DaemonStatus s;
+  s.relocalization.state = Relocalization::State::kUncertain;
+  s.relocalization.pose.mean = Eigen::Vector3d(1.0, 2.0, 0.5);
+  s.relocalization.sigma_m = 0.7;
+  const nlohmann::ordered_json j = status_to_json(s, -1);
+  ASSERT_TRUE(j.contains("relocalization"));
+  const auto& r = j["relocalization"];
+  EXPECT_EQ(r["state"], "uncertain");
+  EXPECT_EQ(r["trusted"], false);
+  EXPECT_THAT(r["message"].get<std::string>(), HasSubstr("ask the operator"));
+  EXPECT_DOUBLE_EQ(r["x_m"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(r["sigma_m"].get<double>(), 0.7);
+  s.relocalization = Relocalization{};
+  EXPECT_TRUE(status_to_json(s, -1)["relocalization"]["x_m"].is_null());
+}
+
 TEST(ControlProtocol, GotoCarriesTheGoalInSiUnits) {
   const ParsedRequest g = parse(R"({"cmd":"goto","x":3.0,"y":-1.5,"heading_deg":90})");
   ASSERT_EQ(g.kind, ParsedRequest::Kind::kCommand) << g.error;
