@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -64,6 +65,10 @@ std::string_view relocalization_message(Relocalization::State state) {
 }
 
 VisualRelocalizer::VisualRelocalizer(const VisualMapOptions& options) : options_(options) {
+  // As the visual_map.* keys set it (daemon_options.cpp): the patch and its search stay inside
+  // the image (options built by hand keep VisualMapParams' own border).
+  estimation::VisualMapParams& p = options_.params;
+  p.attention.border_px = std::max(p.attention.border_px, p.patch_px / 2 + p.search_px);
   options_.params.validate();
   if (!(options_.sweep_step_rad > 0.0) || !(options_.pan_max_rad > options_.pan_min_rad)) {
     throw std::invalid_argument(
