@@ -29,3 +29,7 @@ add_test(NAME ExploreScenario.BadPolicyIsAUsageErrorNamingTheChoices
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(ExploreScenario.BadPolicyIsAUsageErrorNamingTheChoices
                      PROPERTIES LABELS scenario TIMEOUT 60)
+# Global relocalization in the daemon (issue 10 item 7): teach, map save with the visual map,
+# a fresh daemon relocalizes by a pan sweep.
+scooter_add_gtest(scenario_relocalize_daemon_test SOURCES relocalize_daemon_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 900)
