@@ -49,7 +49,8 @@ ExploreResult run_explore(const World& world, const config::Config& config,
                           const ExploreOptions& o) {
   const app::DaemonOptions daemon_opts = app::daemon_options(config);
   const CameraModel camera = camera_model(daemon_opts.stereo);
-  const estimation::VisualMapFilterParams params = visual_map_filter_params(config, camera);
+  const estimation::VisualMapFilterParams params =
+      app::visual_map_filter_params(config, daemon_opts.stereo);
   const double pan_min = config.get_double("head.pan_min_deg") * kRadPerDeg;
   const double pan_max = config.get_double("head.pan_max_deg") * kRadPerDeg;
   const double wheelbase = config.get_double("robot.wheelbase_m");
