@@ -117,9 +117,10 @@ TEST(TeachScenario, RepeatWithoutAMapAndExploreAreRefusedClearly) {
   options.scenario = Scenario::kExplore;
   try {
     run_lockstep(world, config, options, nullptr);
-    FAIL() << "explore ran";
+    FAIL() << "explore ran in lockstep";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("not available"), std::string::npos) << e.what();
+    // Exploration has its own loop (run_explore): lockstep names it.
+    EXPECT_NE(std::string(e.what()).find("run_explore"), std::string::npos) << e.what();
   }
 }
 
