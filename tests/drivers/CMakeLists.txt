@@ -86,7 +86,7 @@ scooter_add_gtest(drivers_recorder_test
 scooter_add_gtest(drivers_replay_test
   SOURCES replay_test.cpp
   LIBS scooter::drivers nlohmann_json::nlohmann_json opencv_imgcodecs
-  LABELS unit concurrency)
+  LABELS concurrency)  # one label only (see above): the tsan preset runs it (the replay's reader)
 
 # PNG and JPEG without imgcodecs (drivers/image_codec.*), checked against OpenCV's codecs.
 scooter_add_gtest(drivers_image_codec_test
