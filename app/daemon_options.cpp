@@ -16,6 +16,19 @@ int64_t ms_to_ns(double ms) {
   return static_cast<int64_t>(std::llround(ms * 1e6));
 }
 
+// The attention operator and the appearance encoding (001 sections IV-V) are the same for the
+// relocalization map and the interpolated visual map: one set of visual_map.* keys for both.
+void read_visual_encoding(const config::Config& c, estimation::AttentionParams* attention,
+                          int* patch_px, bool* subtract_mean, int* pca_dims) {
+  attention->window_px = static_cast<int>(c.get_int("visual_map.window_px"));
+  attention->suppression_px = static_cast<int>(c.get_int("visual_map.suppression_px"));
+  attention->max_candidates = static_cast<int>(c.get_int("visual_map.max_candidates"));
+  attention->min_density_fraction = c.get_double("visual_map.min_density_fraction");
+  *patch_px = static_cast<int>(c.get_int("visual_map.patch_px"));
+  *subtract_mean = c.get_bool("visual_map.subtract_mean");
+  *pca_dims = static_cast<int>(c.get_int("visual_map.pca_dims"));
+}
+
 }  // namespace
 
 const char* to_string(LocalizationMethod method) {
@@ -329,14 +342,8 @@ LandmarkOptions landmark_options(const config::Config& c) {
 estimation::VisualMapFilterParams visual_map_filter_params(const config::Config& c,
                                                            const estimation::StereoParams& stereo) {
   estimation::VisualMapFilterParams p;
-  p.attention.window_px = static_cast<int>(c.get_int("visual_map.window_px"));
-  p.attention.suppression_px = static_cast<int>(c.get_int("visual_map.suppression_px"));
-  p.attention.max_candidates = static_cast<int>(c.get_int("visual_map.max_candidates"));
-  p.attention.min_density_fraction = c.get_double("visual_map.min_density_fraction");
-  p.patch_px = static_cast<int>(c.get_int("visual_map.patch_px"));
+  read_visual_encoding(c, &p.attention, &p.patch_px, &p.subtract_mean, &p.pca_dims);
   p.attention.border_px = p.patch_px / 2 + 1;
-  p.subtract_mean = c.get_bool("visual_map.subtract_mean");
-  p.pca_dims = static_cast<int>(c.get_int("visual_map.pca_dims"));
   p.match_threshold = c.get_double("visual_map.match_threshold");
   p.search_radius_px = c.get_double("visual_map.filter_search_radius_px");
   p.min_observations = static_cast<int>(c.get_int("visual_map.filter_min_observations"));
@@ -383,13 +390,7 @@ drivers::CameraOptions camera_options(const config::Config& c) {
 
 estimation::VisualMapParams visual_map_params(const config::Config& c) {
   estimation::VisualMapParams p;
-  p.attention.window_px = static_cast<int>(c.get_int("visual_map.window_px"));
-  p.attention.suppression_px = static_cast<int>(c.get_int("visual_map.suppression_px"));
-  p.attention.max_candidates = static_cast<int>(c.get_int("visual_map.max_candidates"));
-  p.attention.min_density_fraction = c.get_double("visual_map.min_density_fraction");
-  p.patch_px = static_cast<int>(c.get_int("visual_map.patch_px"));
-  p.subtract_mean = c.get_bool("visual_map.subtract_mean");
-  p.pca_dims = static_cast<int>(c.get_int("visual_map.pca_dims"));
+  read_visual_encoding(c, &p.attention, &p.patch_px, &p.subtract_mean, &p.pca_dims);
   p.search_px = static_cast<int>(c.get_int("visual_map.search_px"));
   p.attention.border_px = p.patch_px / 2 + p.search_px;
   p.match_threshold = c.get_double("visual_map.match_threshold");

@@ -7,21 +7,9 @@
 set -uo pipefail
 sim=$1 src=$2
 world=$src/sim/worlds/lab.toml
-failures=0
-
-expect() {  # expect STATUS TEXT -- ARGS...
-  local status=$1 text=$2
-  shift 3
-  local err
-  err=$("$sim" "$@" 2>&1 >/dev/null)
-  local got=$?
-  if [[ $got -eq $status && $err == *"$text"* ]]; then
-    echo "ok  : $* -> $got: $err"
-  else
-    echo "FAIL: $* -> $got (expected $status with '$text'): $err"
-    failures=$((failures + 1))
-  fi
-}
+usage_program=$sim
+# shellcheck source=../support/usage_expect.bash
+source "$(dirname "${BASH_SOURCE[0]}")/../support/usage_expect.bash"
 
 expect 2 "--can 'socketcan:can0': expected unix:PATH" -- --serve --world "$world" --can socketcan:can0
 expect 2 "--can 'unix:': expected unix:PATH" -- --serve --world "$world" --can unix:
@@ -33,9 +21,5 @@ expect 2 "--scenario 'repeat' with --serve: expected 'teach'" -- --serve --world
 expect 2 "--can and --camera apply only with --serve" -- --world "$world" --can unix:/tmp/x.sock
 expect 2 "(can.uri from --set can.uri=socketcan:can1" -- --serve --world "$world" --set can.uri=socketcan:can1
 expect 78 "no.such_key" -- --serve --world "$world" --set no.such_key=1
-help=$("$sim" --help)
-for word in --serve --can --camera unix:PATH shm:NAME; do
-  [[ $help == *"$word"* ]] || { echo "FAIL: --help does not mention $word"; failures=$((failures + 1)); }
-done
-[[ $failures -eq 0 ]] && echo PASS || echo FAIL
-exit $((failures != 0))
+expect_help --serve --can --camera unix:PATH shm:NAME
+usage_result

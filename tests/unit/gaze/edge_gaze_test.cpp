@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "estimation/landmarks.hpp"
+#include "tests/unit/gaze/gaze_scene.hpp"
 
 namespace scooter::planning {
 namespace {
@@ -18,15 +19,7 @@ namespace {
 constexpr double kDeg = std::numbers::pi / 180.0;
 
 estimation::StereoParams stereo() {
-  estimation::StereoParams s;
-  s.camera.width = 640;
-  s.camera.height = 480;
-  s.camera.focal_px = 500.0;
-  s.camera.cx_px = 319.5;
-  s.camera.cy_px = 239.5;
-  s.camera.baseline_m = 0.12;
-  s.head_offset_m = {0.3, 0.0};
-  return s;
+  return testing::landmark_head();
 }
 
 estimation::PoseEstimate pose(double x, double y, double theta, double sigma_xy = 0.01,

@@ -33,6 +33,20 @@ inline est::StereoParams stereo_params() {
   return p;
 }
 
+// The head of the landmark gaze and rule tests (Moon et al. sec. 5): f = 500 px, 640 x 480,
+// 0.12 m baseline, the pan axis 0.3 m ahead of the front wheel, the default disparity range.
+inline est::StereoParams landmark_head() {
+  est::StereoParams s;
+  s.camera.width = 640;
+  s.camera.height = 480;
+  s.camera.focal_px = 500.0;
+  s.camera.cx_px = 319.5;
+  s.camera.cy_px = 239.5;
+  s.camera.baseline_m = 0.12;
+  s.head_offset_m = {0.3, 0.0};
+  return s;
+}
+
 inline est::MapPoint map_point(double x, double y, double sigma = 0.02) {
   est::MapPoint p;
   p.position = Eigen::Vector2d(x, y);

@@ -9,24 +9,15 @@
 #include <stdexcept>
 #include <vector>
 
+#include "tests/unit/gaze/gaze_scene.hpp"
+
 namespace scooter::planning {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
 estimation::StereoParams stereo() {
-  estimation::StereoParams s;
-  s.camera.width = 640;
-  s.camera.height = 480;
-  s.camera.focal_px = 500.0;
-  s.camera.cx_px = 319.5;
-  s.camera.cy_px = 239.5;
-  s.camera.baseline_m = 0.12;
-  s.head_offset_m = {0.3, 0.0};
-  s.max_range_m = 6.0;
-  s.min_disparity_px = 1;
-  s.max_disparity_px = 64;
-  return s;
+  return testing::landmark_head();
 }
 
 estimation::RobotState state(double x, double y, double theta, double pan) {
