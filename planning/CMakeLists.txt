@@ -12,6 +12,7 @@ scooter_add_library(planning
     planner_worker.cpp
     follower.cpp
     exploration.cpp
+    exploration_moves.cpp
   DEPS
     scooter::estimation Eigen3::Eigen Threads::Threads)
 

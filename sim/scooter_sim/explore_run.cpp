@@ -12,6 +12,7 @@
 #include "estimation/motion_model.hpp"
 #include "estimation/stereo_pipeline.hpp"
 #include "estimation/visual_map_filter.hpp"
+#include "planning/exploration_moves.hpp"
 #include "rt/clock.hpp"
 #include "sim/geometry.hpp"
 #include "sim/random.hpp"
@@ -66,16 +67,8 @@ ExploreResult run_explore(const World& world, const config::Config& config,
         "the map heading from either side)");
   }
 
-  planning::ExplorationParams ep;
-  ep.step_m = config.get_double("explore.step_m");
-  ep.seed_width_m = config.get_double("explore.seed_width_m");
-  ep.min_ring_points = static_cast<int>(config.get_int("explore.min_ring_points"));
-  ep.random_step_min_m = config.get_double("explore.random_step_min_m");
-  ep.random_step_max_m = config.get_double("explore.random_step_max_m");
-  ep.heading_tolerance_rad = config.get_double("explore.heading_tolerance_deg") * kRadPerDeg;
-  ep.max_heading_offset_rad = std::min(-pan_min, pan_max);
-  ep.map_heading_rad = params.map_heading_rad;
-  ep.wheelbase_m = wheelbase;
+  // The EXPLORE mode's options (app/daemon_options.cpp): the same policy parameters.
+  const planning::ExplorationParams ep = daemon_opts.explore.exploration;
 
   ExploreResult result;
   result.policy = o.policy;
@@ -196,30 +189,21 @@ ExploreResult run_explore(const World& world, const config::Config& config,
       result.min_true_clearance_m = std::min(result.min_true_clearance_m,
                                              true_clearance(surfaces, truth.head<3>(), wheelbase));
     };
-    estimation::PoseEstimate predicted;
+    // A rotation is a K-turn (planning/exploration_moves.hpp): full-lock arcs, forward then
+    // reverse with the opposite lock, each turning the body the same way.
+    planning::ExplorationMoves moves;
+    if (!planning::action_moves(action, wheelbase, max_steer, kturn_arc, moves)) {
+      throw std::invalid_argument("explore: a rotation of " +
+                                  std::to_string(action.rotate_rad / kRadPerDeg) +
+                                  " deg needs more K-turn arcs than a move list holds (raise "
+                                  "explore.kturn_arc_m)");
+    }
+    for (int k = 0; k < moves.count; ++k) drive(moves.moves[k].travel_m, moves.moves[k].steer_rad);
+    const estimation::PoseEstimate predicted =
+        planning::add_action_noise(filter.pose(), action, sigma_t, sigma_r, wheelbase);
     if (rotation) {
-      // A K-turn: full-lock arcs, forward then reverse with the opposite lock, each turning
-      // the body the same way; the rear axle stays about in place.
-      const double sign = action.rotate_rad >= 0.0 ? 1.0 : -1.0;
-      double remaining = std::abs(action.rotate_rad);
-      bool forward = true;
-      while (remaining > 1e-9) {
-        const double a = std::min(kturn_arc, remaining * wheelbase / std::sin(max_steer));
-        drive(forward ? a : -a, (forward ? sign : -sign) * max_steer);
-        remaining -= a * std::sin(max_steer) / wheelbase;
-        forward = !forward;
-      }
-      predicted = filter.pose();
-      const double th = predicted.mean.z();
-      const Eigen::Vector3d j(-wheelbase * std::sin(th), wheelbase * std::cos(th), 1.0);
-      predicted.covariance += std::pow(sigma_r * action.rotate_rad, 2) * j * j.transpose();
       ++result.rotations;
     } else {
-      drive(action.translate_m, 0.0);
-      predicted = filter.pose();
-      const double th = predicted.mean.z();
-      const Eigen::Vector3d j(std::cos(th), std::sin(th), 0.0);
-      predicted.covariance += std::pow(sigma_t * action.translate_m, 2) * j * j.transpose();
       ++result.translations;
     }
     filter.set_pose(predicted);

@@ -7,6 +7,8 @@ scooter_add_gtest(planning_worker_test SOURCES planner_worker_test.cpp LIBS scoo
                   LABELS concurrency)
 scooter_add_gtest(planning_follower_test SOURCES follower_test.cpp LIBS scooter::planning)
 scooter_add_gtest(planning_exploration_test SOURCES exploration_test.cpp LIBS scooter::planning)
+scooter_add_gtest(planning_exploration_moves_test SOURCES exploration_moves_test.cpp
+                  LIBS scooter::planning)
 # Replaces the global operator new to count allocations: not with sanitizers, which own it.
 if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(planning_alloc_test SOURCES alloc_test.cpp
