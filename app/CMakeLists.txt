@@ -13,7 +13,9 @@ scooter_add_library(app
     control_protocol.cpp
     control_server.cpp
     daemon.cpp
+    daemon_explore.cpp
     daemon_options.cpp
+    explore_worker.cpp
     event_log.cpp
     health.cpp
     map_store.cpp

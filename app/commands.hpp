@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <string_view>
 
+#include "planning/exploration.hpp"
+
 namespace scooter::app {
 
 struct DaemonCommand {
@@ -18,6 +20,7 @@ struct DaemonCommand {
     kTeleop,
     kMapHold,     // map save: the loop stops writing its map until Daemon::release_map()
     kRelocalize,  // issue 10 item 7: the pose from the loaded visual map (pan sweep)
+    kExplore,     // issue 10 item 6: build the visual map with an exploration policy
   };
   Kind kind = Kind::kStop;
   uint64_t id = 0;  // echoed in the result
@@ -30,6 +33,10 @@ struct DaemonCommand {
   double speed_m_s = 0.0;
   double steering_rad = 0.0;
   int64_t timeout_ns = 300'000'000;
+  // kExplore: the policy and the limits (0: the explore.max_images / explore.max_steps keys).
+  planning::ExplorationPolicy policy = planning::ExplorationPolicy::kSeedSpreader;
+  int max_images = 0;
+  int max_steps = 0;
 };
 
 struct CommandResult {

@@ -19,14 +19,18 @@ namespace {
 using nlohmann::json;
 using nlohmann::ordered_json;
 
-constexpr std::array<std::string_view, 12> kAllCommands = {
-    "status", "stats",  "watch", "teach", "map",    "record",
-    "goto",   "repeat", "stop",  "reset", "teleop", "relocalize"};
+constexpr std::array<std::string_view, 13> kAllCommands = {
+    "status", "stats", "watch", "teach",  "map",        "record", "goto",
+    "repeat", "stop",  "reset", "teleop", "relocalize", "explore"};
 
 constexpr std::array<std::string_view, 1> kTeachArgs = {"action"};
 constexpr std::array<std::string_view, 2> kMapArgs = {"action", "path"};
 constexpr std::array<std::string_view, 2> kRecordArgs = {"action", "dir"};
 constexpr std::array<std::string_view, 3> kGotoArgs = {"x", "y", "heading_deg"};
+constexpr std::array<std::string_view, 3> kExploreArgs = {"policy", "max_images", "max_steps"};
+// planning::to_string of the six policies (2003 V), in the paper's order.
+constexpr std::array<std::string_view, 6> kExplorePolicies = {
+    "seedspreader", "concentric", "figureeight", "random", "triangle", "star"};
 constexpr std::array<std::string_view, 3> kTeleopArgs = {"speed", "steering_deg", "timeout_ms"};
 
 constexpr size_t kMaxMapPathBytes = 4096;  // PATH_MAX
@@ -44,6 +48,9 @@ CommandSpec spec_of(std::string_view cmd) {
   if (cmd == "map") return {kMapArgs, R"({"cmd":"map","action":"save","path":"lab.map"})"};
   if (cmd == "record") return {kRecordArgs, R"({"cmd":"record","action":"start","dir":"run1"})"};
   if (cmd == "goto") return {kGotoArgs, R"({"cmd":"goto","x":3.0,"y":1.5,"heading_deg":90})"};
+  if (cmd == "explore") {
+    return {kExploreArgs, R"({"cmd":"explore","policy":"concentric","max_images":50})"};
+  }
   if (cmd == "teleop") return {kTeleopArgs, R"({"cmd":"teleop","speed":0.3,"steering_deg":10})"};
   return {{}, {}};
 }
@@ -299,6 +306,24 @@ void parse_command(const json& request, std::string_view cmd, const ProtocolLimi
     out.command.y_m = *y;
     out.command.has_heading = heading.has_value();
     out.command.heading_rad = heading.value_or(0.0) * kRadPerDeg;
+  } else if (cmd == "explore") {
+    const auto policy = check.choice(request, cmd, "policy", kExplorePolicies);
+    const auto images = check.number(request, cmd, "max_images", "images", false, 1.0, 100000.0,
+                                     "explore.max_images");
+    const auto steps = check.number(request, cmd, "max_steps", "actions", false, 1.0, 10000000.0,
+                                    "explore.max_steps");
+    if (check.failed()) return;
+    const auto whole = [&](std::string_view key, const std::optional<double>& value) {
+      if (!value || *value == std::floor(*value)) return true;
+      check.fail(fmt::format("'{}' of 'explore' must be a whole number, got {}", key,
+                             format_number(*value)));
+      return false;
+    };
+    if (!whole("max_images", images) || !whole("max_steps", steps)) return;
+    out.command.kind = Kind::kExplore;
+    out.command.policy = *planning::parse_exploration_policy(*policy);
+    out.command.max_images = images ? static_cast<int>(*images) : 0;
+    out.command.max_steps = steps ? static_cast<int>(*steps) : 0;
   } else if (cmd == "teleop") {
     const double max_timeout_ms = static_cast<double>(limits.teleop_timeout_ns) * 1e-6;
     const auto speed = check.number(request, cmd, "speed", "m/s", true, -limits.max_speed_m_s,
@@ -488,6 +513,26 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns,
     out["relocalization"] = std::move(j);
     out["visual_map_loaded"] = s.visual_map_loaded;
     out["teach_images"] = s.teach_images;
+  }
+  {
+    // Exploration (issue 10 item 6): the one under way, or the last one and why it ended.
+    const ExploreStatus& x = s.explore;
+    ordered_json j;
+    j["active"] = x.active;
+    j["policy"] = x.count > 0 || x.active ? ordered_json(planning::to_string(x.policy))
+                                          : ordered_json(nullptr);
+    j["stop"] =
+        x.stop != ExploreStop::kNone ? ordered_json(to_string(x.stop)) : ordered_json(nullptr);
+    j["message"] = x.stop != ExploreStop::kNone ? ordered_json(explore_stop_message(x.stop))
+                                                : ordered_json(nullptr);
+    j["images"] = x.images;
+    j["steps"] = x.steps;
+    j["max_images"] = x.max_images;
+    j["max_steps"] = x.max_steps;
+    j["stop_clearance_m"] =
+        x.stop == ExploreStop::kUnsafe ? ordered_json(x.stop_clearance_m) : ordered_json(nullptr);
+    j["count"] = x.count;
+    out["explore"] = std::move(j);
   }
   out["line"] = status_line(s);
   return out;

@@ -117,6 +117,10 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
     visual.width_px = options.stereo.camera.width;
     visual.height_px = options.stereo.camera.height;
     relocalizer_ = std::make_unique<VisualRelocalizer>(visual);
+    explorer_ = std::make_unique<ExploreWorker>(options.explore);
+    planning::MoveDriverParams driver = options.explore.driver;
+    driver.speed_m_s = std::min(driver.speed_m_s, options.reloadable.max_speed_m_s);
+    explore_driver_ = planning::MoveDriver(driver);
     add_timed_stage("map", options.budgets.map_ns, false, &Daemon::build_map);
     add_timed_stage("gaze", options.budgets.gaze_ns, false, &Daemon::gaze);
   }
@@ -378,6 +382,8 @@ Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
       sweep_settled_ns_ = -1;
       return {true, {}};
     }
+    case Kind::kExplore:
+      return start_explore(c, arming);
     case Kind::kTeleop:
       if (modes_.mode() != Mode::kIdle) return {false, "teleop only in IDLE"};
       if (!modes_.estop_released_since_stop()) return {false, "e-stop not released"};
@@ -634,6 +640,8 @@ void Daemon::localize(const rt::Deadline& deadline) {
   track_teach_run();
   const estimation::ObjectMap& map = active_map();
   if (!observation_fresh_ || map.size() == 0 || !is_localizing(modes_.mode())) return;
+  // EXPLORE is localized by the visual-map EKF of its worker (daemon_explore.cpp).
+  if (modes_.mode() == Mode::kExplore) return;
   const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
   const estimation::PoseEstimate predicted = robot_.pose();
   // In TEACH the map is built at the estimate itself: its fixes are more correlated.
@@ -914,6 +922,7 @@ void Daemon::control(const rt::Deadline&) {
   }
   head_.target_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   if (modes_.mode() == Mode::kRepeat && have_gaze_) head_.target_pan_rad = gaze_pan_rad_;
+  explore_step(now);
   relocalize_sweep(now);
   head_.max_rate_rad_s = options_.reloadable.head_max_rate_rad_s;
 }
@@ -974,6 +983,7 @@ void Daemon::publish_status(int64_t now_ns) {
   s.relocalization = relocalization_;
   s.teach_images = relocalizer_ ? relocalizer_->teach_kept() : 0;
   s.visual_map_loaded = relocalizer_ && relocalizer_->has_map();
+  s.explore = explore_;
   status_.publish();
 }
 
@@ -1010,6 +1020,8 @@ std::string_view to_string(DaemonCommand::Kind kind) {
       return "map save";
     case Kind::kRelocalize:
       return "relocalize";
+    case Kind::kExplore:
+      return "explore";
   }
   return "unknown";
 }

@@ -12,6 +12,7 @@
 #include "app/black_box.hpp"
 #include "app/commands.hpp"
 #include "app/daemon_options.hpp"
+#include "app/explore_worker.hpp"
 #include "app/health.hpp"
 #include "app/mode_machine.hpp"
 #include "app/repeat_plan.hpp"
@@ -28,6 +29,7 @@
 #include "estimation/range_profile_localizer.hpp"
 #include "estimation/stereo_pipeline.hpp"
 #include "estimation/viewpoint_history.hpp"
+#include "planning/exploration_moves.hpp"
 #include "planning/gaze/edge_gaze.hpp"
 #include "planning/gaze/landmark_rules.hpp"
 #include "rt/clock.hpp"
@@ -46,7 +48,8 @@ struct DaemonEvent {
     kHealthRegained,
     kModeChanged,
     kEventsDropped,
-    kRelocalized,  // a relocalization finished (relocalization says how)
+    kRelocalized,   // a relocalization finished (relocalization says how)
+    kExploreEnded,  // an exploration ended (explore says why)
   };
   Kind kind = Kind::kModeChanged;
   int64_t time_ns = 0;
@@ -55,6 +58,7 @@ struct DaemonEvent {
   Action action = Action::kNone;  // what the policy demands for the flag
   uint64_t count = 0;             // kEventsDropped: how many
   Relocalization relocalization;  // kRelocalized
+  ExploreStatus explore;          // kExploreEnded
 };
 
 // One gaze decision of a repeat run (the report's Table 1-2 comparison).
@@ -111,6 +115,8 @@ struct DaemonStatus {
   Relocalization relocalization;
   int teach_images = 0;
   bool visual_map_loaded = false;
+  // Exploration (issue 10 item 6): the one under way, or the last one and why it ended.
+  ExploreStatus explore;
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
@@ -242,6 +248,14 @@ class Daemon {
   // Work posted to the relocalizer not yet done (lockstep waits for it, as for the planner).
   bool relocalizer_busy() const { return relocalizer_ && relocalizer_->busy(); }
 
+  // EXPLORE (issue 10 item 6; daemon_explore.cpp). The loop's thread: the exploration under
+  // way or the last one; the worker's filter is the worker's (read it only while it is idle,
+  // e.g. between lockstep cycles).
+  const ExploreStatus& explore_status() const { return explore_; }
+  const ExploreWorker* explore_worker() const { return explorer_.get(); }
+  // A job posted to the exploration worker and not answered yet (lockstep waits for it).
+  bool explorer_busy() const { return explorer_ && explorer_->busy(); }
+
   // Any one other thread: the next event for the log.
   bool next_event(DaemonEvent& out) { return events_.try_pop(out); }
 
@@ -269,6 +283,15 @@ class Daemon {
   void take_plan(int64_t now_ns);         // the worker's answer, when there is one
   void note_fix_for_gaze();               // S*, S-bar, alpha of the viewpoint now due
   void relocalize_sweep(int64_t now_ns);  // the pan sweep of a relocalization, its result
+  // EXPLORE (daemon_explore.cpp): the request, the loop's half of Plan-Act-Observe-Update,
+  // its end with a reason.
+  Transition start_explore(const DaemonCommand& command, const ArmingState& arming);
+  void explore_step(int64_t now_ns);
+  void end_explore(ExploreStop stop, int64_t now_ns);
+  bool explore_pair_at(double pan_rad, int64_t now_ns);  // a pair taken with the head there
+  double explore_map_pan() const;  // the pan that turns the camera to the map heading
+  ExploreWorker::Job* explore_job(bool with_points);
+  void take_explore_answer(int64_t now_ns);
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -357,6 +380,26 @@ class Daemon {
   Relocalization relocalization_;
   int sweep_index_ = 0;
   int64_t sweep_settled_ns_ = -1;  // the head has stood at the sweep's pan since
+  // EXPLORE (daemon_explore.cpp).
+  enum class ExplorePhase : uint8_t {
+    kLookAround,
+    kFirstImage,
+    kAwait,
+    kForwardLook,
+    kDrive,
+    kObserve
+  };
+  std::unique_ptr<ExploreWorker> explorer_;
+  planning::MoveDriver explore_driver_;
+  ExploreStatus explore_;
+  ExplorePhase explore_phase_ = ExplorePhase::kLookAround;
+  ExplorePhase explore_after_ = ExplorePhase::kLookAround;  // kAwait: next without a plan
+  int explore_look_ = 0;
+  int64_t explore_settled_ns_ = -1;
+  double explore_pan_rad_ = 0.0;
+  planning::ExplorationAction explore_action_;
+  Eigen::Vector3d explore_odom_before_ = Eigen::Vector3d::Zero();
+  ExploreWorker::Answer explore_answer_;
   drivers::DriveCommand drive_{};
   drivers::HeadCommand head_{};
   double travel_m_ = 0.0;

@@ -255,6 +255,8 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.repeat.reference_planes = o.landmarks.enabled;
   o.repeat.planes = reference_plane_params(c);
   o.visual_map = visual_map_options(c);
+  o.explore = explore_options(c, o.stereo);
+  o.explore.motion = o.motion;
   return o;
 }
 
@@ -355,6 +357,46 @@ estimation::VisualMapFilterParams visual_map_filter_params(const config::Config&
   p.head_offset_m = stereo.head_offset_m;
   p.validate();
   return p;
+}
+
+ExploreOptions explore_options(const config::Config& c, const estimation::StereoParams& stereo) {
+  constexpr double kRad = std::numbers::pi / 180.0;
+  ExploreOptions o;
+  o.filter = visual_map_filter_params(c, stereo);
+  o.width_px = stereo.camera.width;
+  o.height_px = stereo.camera.height;
+  o.pan_min_rad = c.get_double("head.pan_min_deg") * kRad;
+  o.pan_max_rad = c.get_double("head.pan_max_deg") * kRad;
+  planning::ExplorationParams& ep = o.exploration;
+  ep.step_m = c.get_double("explore.step_m");
+  ep.seed_width_m = c.get_double("explore.seed_width_m");
+  ep.min_ring_points = static_cast<int>(c.get_int("explore.min_ring_points"));
+  ep.random_step_min_m = c.get_double("explore.random_step_min_m");
+  ep.random_step_max_m = c.get_double("explore.random_step_max_m");
+  ep.heading_tolerance_rad = c.get_double("explore.heading_tolerance_deg") * kRad;
+  // The camera reaches the map heading with the pan head from either side.
+  ep.max_heading_offset_rad = std::min(-o.pan_min_rad, o.pan_max_rad);
+  ep.map_heading_rad = o.filter.map_heading_rad;
+  ep.wheelbase_m = c.get_double("robot.wheelbase_m");
+  o.bumper_points = static_cast<int>(c.get_int("explore.bumper_points"));
+  o.safety_margin_m = c.get_double("explore.safety_margin_m");
+  o.bumper_support_m = c.get_double("explore.bumper_support_m");
+  o.bumper_baseline_m = c.get_double("explore.bumper_baseline_m");
+  o.bumper_min_range_m = c.get_double("explore.bumper_min_range_m");
+  o.sensor_m = stereo.head_offset_m;
+  o.translation_noise = c.get_double("explore.translation_noise");
+  o.rotation_noise = c.get_double("explore.rotation_noise");
+  o.kturn_arc_m = c.get_double("explore.kturn_arc_m");
+  o.max_steer_rad = c.get_double("robot.max_steer_deg") * kRad;
+  o.max_images = static_cast<int>(c.get_int("explore.max_images"));
+  o.max_steps = static_cast<int>(c.get_int("explore.max_steps"));
+  o.settle_rad = c.get_double("explore.settle_deg") * kRad;
+  planning::MoveDriverParams& d = o.driver;
+  d.speed_m_s = c.get_double("explore.speed_m_s");
+  d.accel_m_s2 = c.get_double("explore.accel_m_s2");
+  d.max_steer_rad = o.max_steer_rad;
+  d.steer_timeout_s = c.get_double("explore.steer_timeout_s");
+  return o;
 }
 
 bool camera_disabled(std::string_view camera_uri) {

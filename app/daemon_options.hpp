@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "app/explore_worker.hpp"
 #include "app/repeat_plan.hpp"
 #include "app/vehicle_link.hpp"
 #include "app/visual_relocalizer.hpp"
@@ -108,9 +109,16 @@ struct DaemonOptions {
   std::size_t black_box_records = 200;
   std::size_t black_box_keep = 5;
   VisualMapOptions visual_map;  // visual_map_options()
+  ExploreOptions explore;       // explore_options()
 };
 
 DaemonOptions daemon_options(const config::Config& config);
+
+// The explore.* keys (and the robot, head and visual-map filter keys they need): the EXPLORE
+// mode's options, shared with scooter-sim's explore scenario. The stereo parameters give the
+// camera; throws std::invalid_argument naming a parameter out of range.
+ExploreOptions explore_options(const config::Config& config,
+                               const estimation::StereoParams& stereo);
 
 // The visual_map.* keys: the visual map's parameters (also scooter-sim's relocalize scenario)
 // and the daemon's teach images and relocalize sweep (issue 10 item 7).

@@ -33,18 +33,27 @@ std::string describe(const DaemonEvent& e) {
           r.pose.mean(2) * 180.0 / 3.141592653589793, r.sigma_m, r.images,
           r.pan_rad * 180.0 / 3.141592653589793, r.inliers);
     }
+    case DaemonEvent::Kind::kExploreEnded: {
+      const ExploreStatus& x = e.explore;
+      return fmt::format("exploration ({}) ended: {} ({}), {} images, {} steps",
+                         planning::to_string(x.policy), to_string(x.stop),
+                         explore_stop_message(x.stop), x.images, x.steps);
+    }
   }
   return "unknown event";
 }
 
 void log_event(const DaemonEvent& e) {
   const std::string text = describe(e);
-  const bool bad = e.kind == DaemonEvent::Kind::kHealthLost ||
-                   (e.kind == DaemonEvent::Kind::kRelocalized &&
-                    e.relocalization.state != Relocalization::State::kTrusted) ||
-                   e.kind == DaemonEvent::Kind::kEventsDropped ||
-                   (e.kind == DaemonEvent::Kind::kModeChanged &&
-                    (e.mode == Mode::kFault || e.mode == Mode::kEstop));
+  const bool bad =
+      e.kind == DaemonEvent::Kind::kHealthLost ||
+      (e.kind == DaemonEvent::Kind::kRelocalized &&
+       e.relocalization.state != Relocalization::State::kTrusted) ||
+      e.kind == DaemonEvent::Kind::kEventsDropped ||
+      (e.kind == DaemonEvent::Kind::kExploreEnded && e.explore.stop != ExploreStop::kImages &&
+       e.explore.stop != ExploreStop::kSteps) ||
+      (e.kind == DaemonEvent::Kind::kModeChanged &&
+       (e.mode == Mode::kFault || e.mode == Mode::kEstop));
   if (bad) {
     spdlog::warn("{}", text);
   } else {

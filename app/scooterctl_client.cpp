@@ -172,6 +172,18 @@ std::string format_status(const json& s) {
     out += fmt::format("relocalize {}{}{}\n", field(*r, "message"), where,
                        s.value("visual_map_loaded", false) ? "" : " (no visual map loaded)");
   }
+  if (const auto x = s.find("explore");
+      x != s.end() && x->is_object() && (x->value("active", false) || x->value("count", 0) > 0)) {
+    if (x->value("active", false)) {
+      out += fmt::format("explore    {} under way: {} of {} images, {} of {} steps\n",
+                         field(*x, "policy"), field(*x, "images"), field(*x, "max_images"),
+                         field(*x, "steps"), field(*x, "max_steps"));
+    } else {
+      out += fmt::format("explore    {} ended: {} ({}), {} images, {} steps\n", field(*x, "policy"),
+                         field(*x, "stop"), field(*x, "message"), field(*x, "images"),
+                         field(*x, "steps"));
+    }
+  }
   out += fmt::format("status     {} ms old\n", field(s, "status_age_ms", 0, "never received"));
   return out;
 }

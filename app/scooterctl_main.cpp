@@ -43,6 +43,9 @@ struct Options {
   std::optional<double> goto_heading_deg;
   int watch_count = 0;
   std::string raw_request;
+  std::string explore_policy;
+  std::optional<int> explore_max_images;
+  std::optional<int> explore_max_steps;
   scooter::app::TeleopSteps teleop;
 };
 
@@ -249,6 +252,26 @@ int main(int argc, char** argv) {
       "Find the pose from the loaded map's visual map (IDLE; sweeps the pan head); the result "
       "shows in status");
 
+  auto* explore = app.add_subcommand(
+      "explore",
+      "Build the visual map on its own (IDLE, armed as for goto): plan, drive, observe and "
+      "update until the map holds --max-images images, the next action is unsafe or "
+      "--max-steps actions are driven; back to IDLE with the reason in status");
+  explore
+      ->add_option("--policy", o.explore_policy,
+                   "Exploration policy (Sim and Dudek 2003): seedspreader, concentric, "
+                   "figureeight, random, triangle or star")
+      ->required();
+  explore
+      ->add_option("--max-images", o.explore_max_images,
+                   "Stop when the visual map holds this many images (default: "
+                   "explore.max_images)")
+      ->check(CLI::Range(1, 100000));
+  explore
+      ->add_option("--max-steps", o.explore_max_steps,
+                   "Stop after this many actions (default: explore.max_steps)")
+      ->check(CLI::Range(1, 10000000));
+
   auto* stats_cmd = app.add_subcommand("stats",
                                        "Per stage budget, p50, p99, max, overruns; "
                                        "deadline misses; CAN counters");
@@ -277,7 +300,7 @@ int main(int argc, char** argv) {
   auto* send = app.add_subcommand("send", "Send one raw JSON request line and print the reply");
   send->add_option("request", o.raw_request, R"(e.g. '{"cmd":"status"}')")->required();
 
-  for (auto* sub : {repeat, stop, reset, teach, map, record, go})
+  for (auto* sub : {repeat, stop, reset, teach, map, record, go, explore})
     sub->add_flag("--json", o.json, "Print the reply as JSON");
 
   try {
@@ -337,6 +360,12 @@ int main(int argc, char** argv) {
     if (stop->parsed()) return command(client, o, {{"cmd", "stop"}}, "stop");
     if (reset->parsed()) return command(client, o, {{"cmd", "reset"}}, "reset");
     if (relocalize->parsed()) return command(client, o, {{"cmd", "relocalize"}}, "relocalize");
+    if (explore->parsed()) {
+      json request = {{"cmd", "explore"}, {"policy", o.explore_policy}};
+      if (o.explore_max_images) request["max_images"] = *o.explore_max_images;
+      if (o.explore_max_steps) request["max_steps"] = *o.explore_max_steps;
+      return command(client, o, request, "explore");
+    }
   } catch (const Unreachable& e) {
     std::fprintf(stderr, "scooterctl: %s\n", e.what());
     return kCtlUnreachable;

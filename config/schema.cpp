@@ -297,6 +297,10 @@ constexpr KeySpec kSchema[] = {
   real("explore.kturn_arc_m", 0.3, 0.01, 5.0, "m", kRestart, "A rotation is a K-turn of full-lock arcs (forward, then reverse with the opposite lock) of at most this much front-wheel travel each"),
   real("explore.translation_noise", 0.01, 0.0, 0.5, "", kRestart, "Simulated odometry error: standard deviation as a fraction of a translation (2003 VI-A: 1 %), one draw per action"),
   real("explore.rotation_noise", 0.02, 0.0, 0.5, "", kRestart, "Simulated odometry error: standard deviation as a fraction of a rotation (2003 VI-A: 2 %), one draw per action"),
+  real("explore.speed_m_s", 0.3, 0.02, 2.0, "m/s", kRestart, "EXPLORE: cruise speed of a move (a translation, a K-turn arc); also limited by robot.max_speed_m_s"),
+  real("explore.accel_m_s2", 0.3, 0.05, 5.0, "m/s^2", kRestart, "EXPLORE: acceleration and deceleration of a move's speed"),
+  real("explore.settle_deg", 0.5, 0.05, 10.0, "deg", kRestart, "EXPLORE: the pan head stands at its target within this before an image is taken"),
+  real("explore.steer_timeout_s", 3.0, 0.1, 30.0, "s", kRestart, "EXPLORE: the steering must reach a move's angle (at standstill) within this, else the exploration ends (reason steering)"),
   real("explore.pixel_noise", 2.0, 0.0, 50.0, "", kRestart, "Simulated camera: standard deviation of the grey-level noise of every image"),
 
   real("safety.odometry_stale_ms", 50.0, 1.0, 10000.0, "ms", kHup, "No valid ODOMETRY for this long is a fault"),
