@@ -117,14 +117,24 @@ MoveDriverOutput MoveDriver::step(const MoveDriverInput& in) {
       }
       return out;
     }
-    case Phase::kStop:
+    case Phase::kStop: {
       out.brake = true;
+      progress_m_ += direction * in.travel_m;  // what braking still travels
       if (std::abs(in.speed_m_s) > params_.standstill_m_s) return out;
-      // Travel while braking still counts toward the line's pose, not the next move.
       if (++index_ >= moves_.count) {
         active_ = false;
         out.done = true;
         return out;
+      }
+      // The travel beyond this move's end turned the body on: the next arc of a K-turn (which
+      // turns it the same way) is that much shorter, so the rotation adds up.
+      ExplorationMove& next = moves_.moves[index_];
+      const double excess = progress_m_ - length;
+      const double sin_next = std::abs(std::sin(next.steer_rad));
+      if (excess > 0.0 && sin_next > 0.0) {
+        const double shorter = excess * std::abs(std::sin(m.steer_rad)) / sin_next;
+        const double left = std::max(0.0, std::abs(next.travel_m) - shorter);
+        next.travel_m = next.travel_m >= 0.0 ? left : -left;
       }
       phase_ = Phase::kSteer;
       steer_wait_s_ = 0.0;
@@ -132,6 +142,7 @@ MoveDriverOutput MoveDriver::step(const MoveDriverInput& in) {
       out.move = index_;
       out.steer_rad = moves_.moves[index_].steer_rad;
       return out;
+    }
   }
   return out;
 }

@@ -237,7 +237,8 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     if (t < daemon.executive().next_release_ns()) return false;
     // The planner's worker runs in real time; lockstep waits for it so a seed gives the
     // same run whatever the machine's speed.
-    while (daemon.planner_busy()) std::this_thread::sleep_for(std::chrono::microseconds(200));
+    while (daemon.planner_busy() || daemon.explorer_busy())
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
     // Likewise the recorder's writer, so that a run faster than real time drops nothing.
     while (recorder && !recorder->has_room(daemon_opts.vehicle.max_frames_per_cycle + 8)) {
       std::this_thread::sleep_for(std::chrono::microseconds(200));

@@ -33,3 +33,7 @@ set_tests_properties(ExploreScenario.BadPolicyIsAUsageErrorNamingTheChoices
 # a fresh daemon relocalizes by a pan sweep.
 scooter_add_gtest(scenario_relocalize_daemon_test SOURCES relocalize_daemon_scenario_test.cpp
                   LIBS scooter::sim_runner LABELS scenario TIMEOUT 900)
+# The EXPLORE mode of the daemon (issue 10 item 6): explore in exploration_room in lockstep,
+# its end with a reason, the refusals.
+scooter_add_gtest(scenario_explore_daemon_test SOURCES explore_daemon_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 900)

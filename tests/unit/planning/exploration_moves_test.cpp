@@ -140,21 +140,41 @@ TEST(MoveDriver, ReversesAStraightMove) {
   EXPECT_NEAR(bike.pose.x, -0.3, 0.03);
 }
 
-TEST(MoveDriver, KTurnRotatesAboutTheRearAxleWithTheLockSetAtStandstill) {
+// The moves driven exactly (steering at its angle, the travel to the millimetre).
+Pose2 ideal(const ExplorationMoves& moves) {
+  Pose2 p;
+  for (int i = 0; i < moves.count; ++i) {
+    const ExplorationMove& m = moves.moves[i];
+    const int n = static_cast<int>(std::ceil(std::abs(m.travel_m) / 1e-3));
+    const double ds = m.travel_m / n;
+    for (int k = 0; k < n; ++k) {
+      p.x += ds * std::cos(p.heading + m.steer_rad);
+      p.y += ds * std::sin(p.heading + m.steer_rad);
+      p.heading += ds * std::sin(m.steer_rad) / kL;
+    }
+  }
+  return p;
+}
+
+TEST(MoveDriver, KTurnRotatesAsPlannedWithTheLockSetAtStandstill) {
   MoveDriver driver{MoveDriverParams{}};
   Tricycle bike;
   ExplorationMoves m;
   const double rot = 90.0 * kDeg;
   ASSERT_TRUE(action_moves(rotation(rot), kL, kMaxSteer, 0.3, m));
-  const Pose2 start = bike.pose;
-  const Eigen::Vector2d pivot0 = pivot_of(Eigen::Vector3d(start.x, start.y, start.heading), kL);
   double steer_error = 0.0;
   ASSERT_GE(drive(driver, bike, m, 0.05, &steer_error), 0);
   EXPECT_LT(steer_error, 3.0 * kDeg);  // the wheel turns only once the lock is set
+  // The braking overshoot of each arc is taken off the next: the rotation adds up.
   EXPECT_NEAR(bike.pose.heading, rot, 3.0 * kDeg);
+  // And the rear axle ends about where the exact K-turn leaves it (near where it started).
+  const Pose2 want = ideal(m);
+  const Eigen::Vector2d pivot0 = pivot_of(Eigen::Vector3d::Zero(), kL);
+  const Eigen::Vector2d pivot_want = pivot_of(Eigen::Vector3d(want.x, want.y, want.heading), kL);
   const Eigen::Vector2d pivot =
       pivot_of(Eigen::Vector3d(bike.pose.x, bike.pose.y, bike.pose.heading), kL);
-  EXPECT_LT((pivot - pivot0).norm(), 0.1);
+  EXPECT_LT((pivot - pivot_want).norm(), 0.08);
+  EXPECT_LT((pivot_want - pivot0).norm(), 0.3);
 }
 
 TEST(MoveDriver, FailsWhenTheSteeringDoesNotFollow) {
