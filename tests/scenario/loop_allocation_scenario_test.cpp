@@ -206,5 +206,70 @@ TEST(LoopAllocation, RepeatCyclesWithLandmarksEdgeGazeAndStopAndGoAllocateNothin
   EXPECT_GT(w.fixes, 10u);
 }
 
+// EXPLORE (issue 10 item 6): the loop's half of Plan-Act-Observe-Update (the head turned for
+// the pictures, the moves driven, the jobs handed to the worker and its answers taken)
+// allocates nothing once the first action is under way; the worker allocates on its own
+// thread, which the guard does not count.
+TEST(LoopAllocation, ExploreCyclesDrivingObservingAndHandingOverAllocateNothing) {
+  const std::string src =
+      std::getenv("SCOOTER_SOURCE_DIR") ? std::getenv("SCOOTER_SOURCE_DIR") : ".";
+  const config::Config config = config::load_config(src + "/config/sim.toml");
+  const World world = load_world(src + "/sim/worlds/exploration_room.toml");
+  const GroundTruth truth(world, Phase::kTeach);
+  Plant plant(plant_options(config, 1), world.start, &truth);
+  app::DaemonOptions options = app::daemon_options(config);
+  drivers::CanLoopbackHub hub(1024);
+  auto& daemon_bus = hub.add_endpoint();
+  auto& ecu_bus = hub.add_endpoint();
+  MockEcu ecu(plant, ecu_bus, MockEcuOptions{});
+  StereoRenderer renderer(world, Phase::kTeach, camera_model(options.stereo));
+  SimStereoCamera camera(renderer, 50'000'000);
+  std::string error;
+  ASSERT_TRUE(camera.start(&error));
+  rt::VirtualClock clock(0);
+  app::Daemon daemon(options, app::DaemonBackends{&daemon_bus, nullptr, &camera, nullptr}, clock);
+  estimation::PoseEstimate start;
+  start.mean = Eigen::Vector3d(world.start.x, world.start.y, world.start.theta);
+  start.covariance = Eigen::Vector3d(1e-6, 1e-6, 1e-6).asDiagonal();
+  daemon.set_pose(start);
+  daemon.request_booted();
+  int64_t t = 0;
+  uint64_t guarded_cycles = 0;
+  const auto run_until = [&](const auto& done, bool guarded) {
+    for (int i = 0; i < 200'000 && !done(); ++i) {
+      clock.set(t);
+      ecu.receive(t);
+      plant.step(0.01);
+      t += 10'000'000;
+      clock.set(t);
+      ecu.publish(t);
+      camera.capture(t, plant.pose(), plant.pan());
+      if (t < daemon.executive().next_release_ns()) continue;
+      while (daemon.explorer_busy()) std::this_thread::sleep_for(std::chrono::microseconds(200));
+      if (guarded) {
+        scooter::test::ExpectNoAllocations guard("an explore cycle");
+        daemon.step();
+        ++guarded_cycles;
+      } else {
+        daemon.step();
+      }
+    }
+  };
+  run_until([&] { return daemon.mode() == app::Mode::kIdle; }, false);
+  app::DaemonCommand c;
+  c.kind = app::DaemonCommand::Kind::kExplore;
+  c.policy = planning::ExplorationPolicy::kConcentric;
+  c.max_images = 50;
+  c.id = 1;
+  ASSERT_TRUE(daemon.submit(c));
+  run_until([&] { return daemon.explore_status().steps >= 1; }, false);  // warm-up
+  ASSERT_EQ(daemon.mode(), app::Mode::kExplore);
+  const int images = daemon.explore_status().images;
+  run_until([&] { return daemon.explore_status().steps >= 5; }, true);
+  EXPECT_GE(daemon.explore_status().steps, 5);
+  EXPECT_GT(daemon.explore_status().images, images);  // observations were handed over
+  EXPECT_GT(guarded_cycles, 50u);
+}
+
 }  // namespace
 }  // namespace scooter::sim
