@@ -80,6 +80,60 @@ TEST(ControlProtocol, StatusShowsTheLastRelocalization) {
   EXPECT_TRUE(status_to_json(s, -1)["relocalization"]["x_m"].is_null());
 }
 
+TEST(ControlProtocol, ExploreCarriesThePolicyAndTheLimits) {
+  const ParsedRequest r =
+      parse(R"({"id":4,"cmd":"explore","policy":"figureeight","max_images":8,"max_steps":40})");
+  ASSERT_EQ(r.kind, ParsedRequest::Kind::kCommand) << r.error;
+  EXPECT_EQ(r.command.kind, Kind::kExplore);
+  EXPECT_EQ(r.name, "explore");
+  EXPECT_EQ(r.command.policy, planning::ExplorationPolicy::kFigureEight);
+  EXPECT_EQ(r.command.max_images, 8);
+  EXPECT_EQ(r.command.max_steps, 40);
+  // Without limits: 0, the explore.* keys decide.
+  const ParsedRequest d = parse(R"({"cmd":"explore","policy":"star"})");
+  ASSERT_EQ(d.kind, ParsedRequest::Kind::kCommand) << d.error;
+  EXPECT_EQ(d.command.policy, planning::ExplorationPolicy::kStar);
+  EXPECT_EQ(d.command.max_images, 0);
+  EXPECT_EQ(d.command.max_steps, 0);
+}
+
+TEST(ControlProtocol, ExploreRefusesAnUnknownPolicyNamingTheChoices) {
+  const std::string unknown = invalid(R"({"cmd":"explore","policy":"spiral"})");
+  EXPECT_THAT(unknown, HasSubstr("'policy' of 'explore' is \"spiral\""));
+  EXPECT_THAT(unknown,
+              HasSubstr(R"(expected "seedspreader", "concentric", "figureeight", "random", )"
+                        R"("triangle" or "star")"));
+  EXPECT_THAT(invalid(R"({"cmd":"explore","policy":"concentrik"})"),
+              HasSubstr("did you mean \"concentric\"?"));
+  EXPECT_THAT(invalid(R"({"cmd":"explore"})"), HasSubstr("policy"));
+  EXPECT_THAT(invalid(R"({"cmd":"explore","policy":"star","max_images":0})"),
+              HasSubstr("'max_images' of 'explore' is 0 images: out of range, expected 1"));
+  EXPECT_THAT(invalid(R"({"cmd":"explore","policy":"star","max_steps":2.5})"),
+              HasSubstr("'max_steps' of 'explore' must be a whole number, got 2.5"));
+  EXPECT_THAT(invalid(R"({"cmd":"explore","policy":"star","images":5})"),
+              HasSubstr("unknown argument 'images' for 'explore': expected policy, max_images, "
+                        "max_steps"));
+}
+
+TEST(ControlProtocol, StatusShowsTheExplorationAndWhyItEnded) {
+  DaemonStatus s;
+  EXPECT_TRUE(status_to_json(s, -1)["explore"]["policy"].is_null());
+  EXPECT_TRUE(status_to_json(s, -1)["explore"]["stop"].is_null());
+  s.explore.policy = planning::ExplorationPolicy::kTriangle;
+  s.explore.stop = ExploreStop::kUnsafe;
+  s.explore.stop_clearance_m = 0.3;
+  s.explore.images = 12;
+  s.explore.steps = 30;
+  s.explore.count = 1;
+  const auto x = status_to_json(s, -1)["explore"];
+  EXPECT_EQ(x["policy"], "triangle");
+  EXPECT_EQ(x["stop"], "unsafe");
+  EXPECT_THAT(x["message"].get<std::string>(), HasSubstr("stereo bumper"));
+  EXPECT_EQ(x["images"], 12);
+  EXPECT_DOUBLE_EQ(x["stop_clearance_m"].get<double>(), 0.3);
+  EXPECT_EQ(x["active"], false);
+}
+
 TEST(ControlProtocol, GotoCarriesTheGoalInSiUnits) {
   const ParsedRequest g = parse(R"({"cmd":"goto","x":3.0,"y":-1.5,"heading_deg":90})");
   ASSERT_EQ(g.kind, ParsedRequest::Kind::kCommand) << g.error;
