@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -54,8 +55,9 @@ World room() {
 // The daemon's core against the simulated scooter on the in-process bus, stepped in lockstep
 // (as sim/scooter_sim/lockstep.cpp), waiting for the daemon's workers between cycles.
 struct Rig {
-  Rig(const World& w, const config::Config& config, uint64_t seed, bool with_camera = true)
-      : world(w),
+  Rig(const World& w, const config::Config& config, uint64_t seed, bool with_camera = true,
+      std::optional<Pose2> start_pose = std::nullopt)
+      : world(with_start(w, start_pose)),
         opts(app::daemon_options(config)),
         truth(world, Phase::kTeach),
         plant(plant_options(config, seed), world.start, &truth),
@@ -76,6 +78,10 @@ struct Rig {
     start.covariance = Eigen::Vector3d(1e-6, 1e-6, 1e-6).asDiagonal();
     daemon->set_pose(start);
     daemon->request_booted();
+  }
+  static World with_start(World w, const std::optional<Pose2>& start) {
+    if (start) w.start = *start;
+    return w;
   }
   MockEcuOptions ecu_options(uint64_t seed) {
     MockEcuOptions o;
@@ -218,6 +224,33 @@ TEST(ExploreDaemon, ConcentricAddsImagesNeverTouchesASurfaceAndEndsInIdleWithThe
   EXPECT_TRUE(idle);
   // No fault along the way.
   EXPECT_EQ(rig.daemon->health().bits(), 0u);
+}
+
+// SeedSpreader from the south-west corner of its square (as explore_run starts it) runs its
+// lanes into the room's wall: the bumper must stop it on an unsafe action, with the true body
+// still clear of every surface.
+TEST(ExploreDaemon, SeedSpreaderStopsOnAnUnsafeActionBeforeTheBodyReachesAWall) {
+  const config::Config config = sim_config();
+  const World w = room();
+  const double h = 0.5 * config.get_double("explore.seed_width_m");
+  Rig rig(w, config, 1, true, Pose2{w.start.x - h, w.start.y - h, w.start.theta});
+  rig.seconds(1.5);
+  ASSERT_EQ(rig.daemon->mode(), app::Mode::kIdle);
+  const app::CommandResult r = rig.explore(planning::ExplorationPolicy::kSeedSpreader, 200);
+  ASSERT_TRUE(r.accepted) << r.reason;
+  ASSERT_TRUE(rig.until_idle(1800.0)) << "still exploring after 1800 s";
+  const app::ExploreStatus& x = rig.daemon->explore_status();
+  std::printf(
+      "explore seedspreader: %d images, %d steps, stop %s (bumper clearance %.2f m), "
+      "min true clearance %.2f m, %.0f s\n",
+      x.images, x.steps, app::to_string(x.stop), x.stop_clearance_m, rig.min_clearance,
+      rig.t * 1e-9);
+  EXPECT_EQ(x.stop, app::ExploreStop::kUnsafe);
+  EXPECT_LT(x.stop_clearance_m, config.get_double("explore.safety_margin_m"));
+  EXPECT_GT(x.images, 3);
+  EXPECT_GT(rig.min_clearance, 0.3);  // half the robot's width: the body never touched
+  EXPECT_EQ(rig.daemon->mode(), app::Mode::kIdle);
+  EXPECT_LT(std::abs(rig.plant.speed()), 1e-3);
 }
 
 TEST(ExploreDaemon, StopEndsItWithReasonStoppedAndASecondRequestIsRefusedWhileExploring) {
