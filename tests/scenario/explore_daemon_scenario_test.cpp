@@ -113,7 +113,7 @@ struct Rig {
     plant.step(0.01);
     t += 10'000'000;
     clock.set(t);
-    ecu.publish(t);
+    if (!ecu_silent) ecu.publish(t);
     camera.capture(t, plant.pose(), plant.pan());
     min_clearance = std::min(min_clearance, clearance());
     if (t < daemon->executive().next_release_ns()) return;
@@ -179,6 +179,7 @@ struct Rig {
   std::unique_ptr<app::Daemon> daemon;
   std::vector<app::DaemonEvent> events;
   double min_clearance = std::numeric_limits<double>::infinity();
+  bool ecu_silent = false;  // the ECU stops publishing (odometry stale)
   int64_t t = 0;
   uint64_t next_id = 0;
 };
@@ -273,6 +274,34 @@ TEST(ExploreDaemon, StopEndsItWithReasonStoppedAndASecondRequestIsRefusedWhileEx
   // Braked: the scooter stands.
   rig.seconds(1.0);
   EXPECT_LT(std::abs(rig.plant.speed()), 1e-3);
+}
+
+// A fault ends the exploration as it ends REPEAT: FAULT latched, brake, and the reason.
+TEST(ExploreDaemon, AFaultLatchesFaultBrakesAndEndsItWithReasonFault) {
+  const config::Config config = sim_config();
+  Rig rig(room(), config, 3);
+  rig.seconds(1.5);
+  ASSERT_TRUE(rig.explore(planning::ExplorationPolicy::kConcentric, 50).accepted);
+  rig.seconds(20.0);
+  ASSERT_EQ(rig.daemon->mode(), app::Mode::kExplore);
+  rig.ecu_silent = true;
+  rig.seconds(1.0);
+  EXPECT_EQ(rig.daemon->mode(), app::Mode::kFault);
+  EXPECT_FALSE(rig.daemon->explore_status().active);
+  EXPECT_EQ(rig.daemon->explore_status().stop, app::ExploreStop::kFault);
+  rig.ecu_silent = false;
+  rig.seconds(2.0);
+  EXPECT_EQ(rig.daemon->mode(), app::Mode::kFault);  // latched until a reset
+  EXPECT_LT(std::abs(rig.plant.speed()), 1e-3);
+  bool ended = false;
+  for (const app::DaemonEvent& e : rig.events) {
+    if (e.kind == app::DaemonEvent::Kind::kExploreEnded) {
+      ended = true;
+      EXPECT_EQ(e.explore.stop, app::ExploreStop::kFault);
+      EXPECT_EQ(e.mode, app::Mode::kFault);
+    }
+  }
+  EXPECT_TRUE(ended);
 }
 
 TEST(ExploreDaemon, RefusedWithoutACamera) {
