@@ -1,6 +1,8 @@
 scooter_add_gtest(app_mode_machine_test SOURCES mode_machine_test.cpp LIBS scooter::app)
 scooter_add_gtest(app_daemon_test SOURCES daemon_test.cpp LIBS scooter::app)
 scooter_add_gtest(app_daemon_options_test SOURCES daemon_options_test.cpp LIBS scooter::app)
+scooter_add_gtest(app_explore_worker_test SOURCES explore_worker_test.cpp LIBS scooter::app
+                  LABELS concurrency)
 scooter_add_gtest(app_repeat_plan_test SOURCES repeat_plan_test.cpp LIBS scooter::app)
 scooter_add_gtest(app_daemon_allocation_test
   SOURCES daemon_allocation_test.cpp
