@@ -13,6 +13,7 @@ namespace {
 using nlohmann::json;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
+using ::testing::Not;
 using K = TeleopKey;
 
 TEST(TeleopKeys, ArrowsLettersAndQuitKeysAreDecoded) {
@@ -85,6 +86,35 @@ TEST(ScooterctlText, StatusShowsModeCauseHealthAndOdometry) {
   EXPECT_THAT(fine, HasSubstr("mode       IDLE\n"));
   EXPECT_THAT(fine, HasSubstr("health     ok"));
   EXPECT_THAT(fine, HasSubstr("odometry   4 ms old"));
+}
+
+TEST(ScooterctlText, StatusShowsTheExplorationUnderWayAndWhyTheLastOneEnded) {
+  const json running = {{"mode", "EXPLORE"},
+                        {"explore",
+                         {{"active", true},
+                          {"policy", "star"},
+                          {"images", 3},
+                          {"max_images", 8},
+                          {"steps", 5},
+                          {"max_steps", 3000},
+                          {"count", 0}}}};
+  EXPECT_THAT(format_status(running),
+              HasSubstr("explore    star under way: 3 of 8 images, 5 of 3000 steps\n"));
+  const json ended = {{"mode", "IDLE"},
+                      {"explore",
+                       {{"active", false},
+                        {"policy", "concentric"},
+                        {"stop", "unsafe"},
+                        {"message", "the next action would come too near an obstacle"},
+                        {"images", 12},
+                        {"steps", 30},
+                        {"count", 1}}}};
+  EXPECT_THAT(format_status(ended),
+              HasSubstr("explore    concentric ended: unsafe (the next action would come too "
+                        "near an obstacle), 12 images, 30 steps\n"));
+  // Never explored: no line.
+  const json never = {{"mode", "IDLE"}, {"explore", {{"active", false}, {"count", 0}}}};
+  EXPECT_THAT(format_status(never), Not(HasSubstr("explore")));
 }
 
 TEST(ScooterctlText, StatsShowsEveryStageAndTheCounters) {
