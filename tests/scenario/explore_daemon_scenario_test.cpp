@@ -276,6 +276,27 @@ TEST(ExploreDaemon, StopEndsItWithReasonStoppedAndASecondRequestIsRefusedWhileEx
   EXPECT_LT(std::abs(rig.plant.speed()), 1e-3);
 }
 
+// max_steps from the request overrides explore.max_steps: the run ends after that many actions.
+TEST(ExploreDaemon, MaxStepsEndsItWithReasonSteps) {
+  const config::Config config = sim_config();
+  Rig rig(room(), config, 4);
+  rig.seconds(1.5);
+  app::DaemonCommand c;
+  c.kind = Kind::kExplore;
+  c.policy = planning::ExplorationPolicy::kTriangle;
+  c.max_images = 100;
+  c.max_steps = 3;
+  ASSERT_TRUE(rig.command(c).accepted);
+  ASSERT_TRUE(rig.until_idle(300.0));
+  const app::ExploreStatus& x = rig.daemon->explore_status();
+  EXPECT_EQ(x.stop, app::ExploreStop::kSteps);
+  EXPECT_EQ(x.steps, 3);
+  EXPECT_EQ(x.max_steps, 3);
+  EXPECT_EQ(x.max_images, 100);
+  EXPECT_GE(x.images, 1);
+  EXPECT_EQ(rig.daemon->mode(), app::Mode::kIdle);
+}
+
 // A fault ends the exploration as it ends REPEAT: FAULT latched, brake, and the reason.
 TEST(ExploreDaemon, AFaultLatchesFaultBrakesAndEndsItWithReasonFault) {
   const config::Config config = sim_config();
