@@ -20,6 +20,7 @@ scooter_add_library(estimation
     object_map.cpp
     viewpoint_history.cpp
     range_profile_localizer.cpp
+    view_change_gate.cpp
     map_file.cpp
     reference_planes.cpp
     landmarks.cpp

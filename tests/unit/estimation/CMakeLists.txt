@@ -74,3 +74,7 @@ if(NOT SCOOTER_SANITIZE)
   scooter_add_gtest(estimation_visual_map_filter_alloc_test SOURCES visual_map_filter_alloc_test.cpp
                     LIBS scooter::estimation scooter_alloc_guard)
 endif()
+
+# Which fixes the EKF fuses: only from a changed view (estimation/view_change_gate.hpp).
+scooter_add_gtest(estimation_view_change_gate_test SOURCES view_change_gate_test.cpp
+                  LIBS scooter::estimation)
