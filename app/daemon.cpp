@@ -75,6 +75,7 @@ Daemon::Daemon(const DaemonOptions& options, const DaemonBackends& backends, rt:
                                        : throw std::invalid_argument("daemon needs a CAN bus"),
                options.vehicle),
       motion_(options.motion),
+      fuse_gate_(options.fuse_gate),
       stop_and_go_(options.landmarks.rules),
       map_(options.map),
       viewpoints_(options.viewpoints),
@@ -279,6 +280,7 @@ void Daemon::sense(const rt::Deadline&) {
   take_offered_plan();
   vehicle_.sense(now);
   travel_m_ += vehicle_.state().travel_since_last_sense_m;
+  fuse_gate_.advance(vehicle_.state().travel_since_last_sense_m);
   if (backends_.camera != nullptr) backends_.camera->service(now);  // watchdog, reopen
 
   if (backends_.gpio != nullptr) {
@@ -597,6 +599,7 @@ void Daemon::note_fix_for_gaze() {
 
 void Daemon::set_pose(const estimation::PoseEstimate& pose) {
   robot_.set_pose(pose);
+  fuse_gate_.reset();  // a new prior: the next fix is due wherever the scooter is
 }
 
 void Daemon::predict(const rt::Deadline&) {
@@ -636,6 +639,14 @@ void Daemon::localize(const rt::Deadline& deadline) {
   if (!observation_fresh_ || map.size() == 0 || !is_localizing(modes_.mode())) return;
   const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
   const estimation::PoseEstimate predicted = robot_.pose();
+  const bool ekf = options_.localization == LocalizationMethod::kEkf;
+  if (ekf && !fuse_gate_.due(observation_.pan_rad, predicted.mean(2))) {
+    // The same view as the last fused fix (standing still): its fix would be the same
+    // measurement again, with the same map bias, and fusing it each cycle collapses the
+    // covariance onto that bias (docs/results.md, teach). No search either.
+    fuse_gate_.held_back();
+    return;
+  }
   // In TEACH the map is built at the estimate itself: its fixes are more correlated.
   localizer_->set_measurement_inflation(modes_.mode() == Mode::kTeach
                                             ? options_.teach_measurement_inflation
@@ -657,6 +668,7 @@ void Daemon::localize(const rt::Deadline& deadline) {
     fix_nis_ = update.nis;
     if (!update.applied) return;
     robot_.set_pose(update.pose);
+    fuse_gate_.fused(observation_.pan_rad, update.pose.mean(2));
     fix_applied_ = true;
     ++fixes_applied_;
   }
@@ -857,7 +869,10 @@ void Daemon::relocalize_sweep(int64_t now_ns) {
     if (!relocalizer_->try_take_result(r)) return;
     relocalization_ = r;
     // Trusted: the range-profile localization and the EKF carry on from it.
-    if (r.state == State::kTrusted) robot_.set_pose(r.pose);
+    if (r.state == State::kTrusted) {
+      robot_.set_pose(r.pose);
+      fuse_gate_.reset();
+    }
     DaemonEvent event;
     event.kind = DaemonEvent::Kind::kRelocalized;
     event.time_ns = now_ns;
@@ -959,8 +974,13 @@ void Daemon::publish_status(int64_t now_ns) {
   s.stereo_pairs = stereo_pairs_;
   s.fixes = fixes_;
   s.fixes_applied = fixes_applied_;
+  s.fixes_held_back = fuse_gate_.held_back_count();
   s.last_alpha = fix_.alpha;
   s.deadline_misses = deadline_misses_;
+  s.arrived = arrived_;
+  s.missed_goal = missed_goal_;
+  s.goal_miss_m = goal_miss_m_;
+  s.goal_tolerance_m = options_.repeat.follower.goal_tolerance_m;
   s.can_state = vehicle_.bus_state();
   s.can_bus = vehicle_.bus_stats();
   s.can_rx = vehicle_.counts();

@@ -27,6 +27,7 @@
 #include "estimation/pose.hpp"
 #include "estimation/range_profile_localizer.hpp"
 #include "estimation/stereo_pipeline.hpp"
+#include "estimation/view_change_gate.hpp"
 #include "estimation/viewpoint_history.hpp"
 #include "planning/gaze/edge_gaze.hpp"
 #include "planning/gaze/landmark_rules.hpp"
@@ -94,8 +95,16 @@ struct DaemonStatus {
   uint64_t stereo_pairs = 0;     // pairs processed
   uint64_t fixes = 0;            // range-profile fixes computed
   uint64_t fixes_applied = 0;    // of those, used to correct the pose
+  uint64_t fixes_held_back = 0;  // EKF: not searched for, the view unchanged since the last
   double last_alpha = 0.0;       // distinctiveness of the newest fix (Kidono Eq. 17)
   uint64_t deadline_misses = 0;
+  // The last REPEAT's end: at the goal, or at the path's end outside planning.goal_tolerance_m
+  // (back in IDLE with a fault text, missed_goal_message()); both false before the first and
+  // while one runs.
+  bool arrived = false;
+  bool missed_goal = false;
+  double goal_miss_m = 0.0;       // missed_goal: how far from the goal, by the estimate
+  double goal_tolerance_m = 0.0;  // planning.goal_tolerance_m
   // The bus as the loop sees it (scooterctl stats): only the loop may ask the bus.
   drivers::BusState can_state = drivers::BusState::kOk;
   drivers::CanStats can_bus;
@@ -159,6 +168,9 @@ class Daemon {
   double fix_nis() const { return fix_nis_; }        // EKF: its normalized innovation squared
   uint64_t fixes() const { return fixes_; }
   uint64_t fixes_applied() const { return fixes_applied_; }
+  // EKF: fixes not searched for because the view had not changed since the last fused one
+  // (standing still: localization.fuse_min_*).
+  uint64_t fixes_held_back() const { return fuse_gate_.held_back_count(); }
   // The loop's thread: the landmarks of this repeat run (nullptr: landmarks.enabled is false),
   // the measurements fused in this cycle, and the landmark runs deferred for lack of time.
   const estimation::LandmarkTracker* landmarks() const { return landmarks_.get(); }
@@ -309,6 +321,7 @@ class Daemon {
   double fix_nis_ = 0.0;
   uint64_t fixes_ = 0;
   uint64_t fixes_applied_ = 0;
+  estimation::ViewChangeGate fuse_gate_;
   // Landmarks (issue 9 items 6-7, Moon et al.).
   std::unique_ptr<estimation::LandmarkTracker> landmarks_;
   int64_t next_landmarks_ns_ = 0;

@@ -169,6 +169,9 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.localizer.sigma_disparity_px = st.sigma_disparity_px;
   o.localization_gate_chi2 = c.get_double("localization.gate_chi2");
   o.teach_measurement_inflation = c.get_double("localization.teach_measurement_inflation");
+  o.fuse_gate.min_travel_m = c.get_double("localization.fuse_min_travel_m");
+  o.fuse_gate.min_pan_rad = c.get_double("localization.fuse_min_pan_deg") * kRad;
+  o.fuse_gate.min_heading_rad = c.get_double("localization.fuse_min_heading_deg") * kRad;
   RepeatOptions& rp = o.repeat;
   rp.grid.resolution_m = c.get_double("planning.grid_resolution_m");
   rp.grid.margin_m = c.get_double("planning.grid_margin_m");

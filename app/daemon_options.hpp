@@ -21,6 +21,7 @@
 #include "estimation/rectification.hpp"
 #include "estimation/stereo_params.hpp"
 #include "estimation/vertical_segments.hpp"
+#include "estimation/view_change_gate.hpp"
 #include "estimation/viewpoint_history.hpp"
 #include "estimation/visual_map_filter.hpp"
 #include "planning/gaze/edge_gaze.hpp"
@@ -95,6 +96,8 @@ struct DaemonOptions {
   double localization_gate_chi2 = 16.27;
   // localizer.measurement_inflation is REPEAT's (and EXPLORE's); TEACH uses this one.
   double teach_measurement_inflation = 20.0;
+  // EKF: only fixes from a view that changed since the last fused one (localization.fuse_min_*).
+  estimation::ViewChangeParams fuse_gate;
   RepeatOptions repeat;
   LandmarkOptions landmarks;
   double cross_track_limit_m = 1.0;  // safety.cross_track_limit_m

@@ -290,8 +290,11 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     teach.ran = true;
     DeadReckoning odometry(daemon_opts.motion, world.start);
     const double route_time_s = person.route_length_m() / std::max(0.05, world.teach_speed_mps);
-    const double cap_s =
-        options.max_duration_s > 0 ? options.max_duration_s : 3.0 * route_time_s + 30.0;
+    const double cap_s = options.max_duration_s > 0
+                             ? options.max_duration_s
+                             : 3.0 * route_time_s + 30.0 + 2.0 * options.teach_standstill_s;
+    const int64_t standstill_ns =
+        static_cast<int64_t>(std::llround(options.teach_standstill_s * 1e9));
     const int64_t end_cap_ns = static_cast<int64_t>(cap_s * 1e9);
     int64_t finished_ns = -1;
     double error_sum = 0.0;
@@ -299,7 +302,11 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     teach.min_clearance_m = std::numeric_limits<double>::infinity();
     Pose2 last_pose = plant.pose();
     while (t < end_cap_ns) {
-      if (advance(true, odometry, teach, last_pose)) {
+      if (t < standstill_ns) {
+        // --standstill: the person is on the scooter (manual bit set, TEACH) but waits.
+        ecu.set_person_command(PersonCommand{}, true);
+      }
+      if (advance(t >= standstill_ns, odometry, teach, last_pose)) {
         const TrajectorySample s = sample(truth, odometry);
         teach.min_clearance_m = std::min(teach.min_clearance_m, s.clearance_m);
         const double e = distance(s.estimate, s.truth);
@@ -311,7 +318,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
       report_progress("teach", teach.distance_m);
       if (person.finished() && std::abs(plant.speed()) < 1e-3) {
         if (finished_ns < 0) finished_ns = t;
-        if (t - finished_ns >= kNsPerS) break;  // one more second at rest
+        if (t - finished_ns >= kNsPerS + standstill_ns) break;  // one more second at rest
       }
     }
     if (!person.finished()) teach.faults.push_back("teach route not completed in time");
@@ -345,6 +352,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
       teach.localization = app::to_string(daemon_opts.localization);
       teach.fixes = daemon.fixes();
       teach.fixes_applied = daemon.fixes_applied();
+      teach.fixes_held_back = daemon.fixes_held_back();
       std::vector<estimation::TaughtPathPose> path;
       for (const TrajectorySample& s : teach.trajectory) {
         if (s.mode != static_cast<int>(app::Mode::kTeach)) continue;
@@ -450,9 +458,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     }
     if (!left_repeat) repeat.faults.push_back("repeat did not finish in time");
     if (daemon.missed_goal()) {
-      repeat.faults.push_back(fmt::format(
-          "repeat missed the goal: the path ended {:.3f} m from it (planning.goal_tolerance_m "
-          "{:.3f})",
+      repeat.faults.push_back(app::missed_goal_message(
           daemon.goal_miss_m(), daemon_opts.repeat.follower.goal_tolerance_m));
     }
     const planning::PlanResult& plan = daemon.last_plan();
@@ -475,6 +481,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
     repeat.localization = app::to_string(daemon_opts.localization);
     repeat.fixes = daemon.fixes();
     repeat.fixes_applied = daemon.fixes_applied();
+    repeat.fixes_held_back = daemon.fixes_held_back();
     if (const estimation::LandmarkTracker* lt = daemon.landmarks()) {
       const estimation::LandmarkTrackerStats& st = lt->stats();
       LandmarkRunResult lm;

@@ -39,6 +39,9 @@ struct LockstepOptions {
   std::string map_file;            // teach: the map is saved here (docs/map-format.md)
   std::vector<FaultEvent> faults;  // injected on this schedule (--fault)
   bool realtime = false;           // pace the virtual clock to the wall clock (--realtime)
+  // Teach: the person stands this long on the scooter (manual bit set, TEACH) before driving
+  // off and again at the end of the route before letting go (--standstill).
+  double teach_standstill_s = 0.0;
   // Teach only: record what the daemon sees (CAN both ways, the stereo pairs it takes) into
   // this directory (--record; docs/recording-format.md). Lockstep waits for the writer, so
   // nothing is dropped. Empty: no recording.
@@ -90,6 +93,7 @@ struct PhaseResult {
   std::string localization;        // ekf | reset | off
   uint64_t fixes = 0;              // range-profile fixes computed
   uint64_t fixes_applied = 0;      // fixes that corrected the pose
+  uint64_t fixes_held_back = 0;    // not searched for: the view had not changed (EKF)
   std::vector<MapPointSample> map;
   // Repeat.
   bool reached_goal = false;       // the daemon arrived (REPEAT -> IDLE at the path's end)

@@ -47,6 +47,7 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   teach["localization"] = t.map_built ? Json(t.localization) : Json(nullptr);
   teach["fixes"] = t.map_built ? Json(t.fixes) : Json(nullptr);
   teach["fixes_applied"] = t.map_built ? Json(t.fixes_applied) : Json(nullptr);
+  teach["fixes_held_back"] = t.map_built ? Json(t.fixes_held_back) : Json(nullptr);
   teach["final_error_m"] = number_or_null(t.ran, t.final_error_m);
   teach["duration_s"] = number_or_null(t.ran, t.duration_s);
   teach["collisions"] = t.ran ? Json(t.collisions) : Json(nullptr);
@@ -70,6 +71,7 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   repeat["plan_status"] = rp.ran ? Json(rp.plan_status) : Json(nullptr);
   repeat["odom_error_final_m"] = number_or_null(rp.ran, rp.odom_error_final_m);
   repeat["fixes"] = rp.ran ? Json(rp.fixes) : Json(nullptr);
+  repeat["fixes_held_back"] = rp.ran ? Json(rp.fixes_held_back) : Json(nullptr);
   repeat["replans"] = rp.ran ? Json(rp.replans) : Json(nullptr);
   repeat["replans_failed"] = rp.ran ? Json(rp.replans_failed) : Json(nullptr);
   repeat["faults"] = rp.faults;

@@ -57,6 +57,7 @@ int main(int argc, char** argv) {
   bool realtime = false;
   std::string timing = "virtual";
   double duration_s = 0.0;
+  double standstill_s = 0.0;
   bool quiet = false;
   bool serve = false;
   std::string can_uri;
@@ -108,6 +109,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--duration", duration_s,
                  "Stop after this much simulated time, s (0: scenario end)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--standstill", standstill_s,
+                 "Teach: the person stands on the scooter this long (s, TEACH) before driving off "
+                 "and again at the end of the route before letting go")
       ->check(CLI::NonNegativeNumber);
   app.add_flag("-q,--quiet", quiet, "Print only warnings and the summary");
   app.add_flag("--serve", serve,
@@ -164,8 +169,9 @@ int main(int argc, char** argv) {
                                       camera_uri, scenario_option->count() > 0 ? scenario : "",
                                       seed,       duration_s,
                                       quiet,      {}};
-    for (const char* name : {"--gaze", "--map", "--report", "--plot", "--trace", "--timing",
-                             "--fault", "--realtime", "--record", "--replay", "--policy"}) {
+    for (const char* name :
+         {"--gaze", "--map", "--report", "--plot", "--trace", "--timing", "--fault", "--realtime",
+          "--record", "--replay", "--policy", "--standstill"}) {
       if (app.count(name) > 0) cl.lockstep_only.emplace_back(name);
     }
     return scooter::sim::serve_main(cl);
@@ -179,7 +185,7 @@ int main(int argc, char** argv) {
                              scooter::rt::LogTarget::kStderr);
   if (!replay_dir.empty()) {
     for (const char* name : {"--record", "--config", "--scenario", "--seed", "--gaze", "--plot",
-                             "--trace", "--fault", "--realtime", "--duration"}) {
+                             "--trace", "--fault", "--realtime", "--duration", "--standstill"}) {
       if (app.count(name) > 0) {
         std::fprintf(stderr, "scooter-sim: %s does not apply to --replay\n", name);
         return kExitUsage;
@@ -274,7 +280,7 @@ int main(int argc, char** argv) {
         return kExitUsage;
       }
       for (const char* name : {"--map", "--plot", "--trace", "--fault", "--realtime", "--record",
-                               "--duration", "--gaze"}) {
+                               "--duration", "--gaze", "--standstill"}) {
         if (app.count(name) > 0) {
           std::fprintf(stderr, "scooter-sim: %s does not apply to --scenario explore\n", name);
           return kExitUsage;
@@ -302,8 +308,8 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (options.scenario == scooter::sim::Scenario::kRelocalize) {
-      for (const char* name :
-           {"--map", "--plot", "--trace", "--fault", "--realtime", "--record", "--duration"}) {
+      for (const char* name : {"--map", "--plot", "--trace", "--fault", "--realtime", "--record",
+                               "--duration", "--standstill"}) {
         if (app.count(name) > 0) {
           std::fprintf(stderr, "scooter-sim: %s does not apply to --scenario relocalize\n", name);
           return kExitUsage;
@@ -360,6 +366,11 @@ int main(int argc, char** argv) {
       }
     }
     options.max_duration_s = duration_s;
+    if (app.count("--standstill") > 0 && options.scenario == scooter::sim::Scenario::kRepeat) {
+      std::fprintf(stderr, "scooter-sim: --standstill applies only to a teach run\n");
+      return kExitUsage;
+    }
+    options.teach_standstill_s = standstill_s;
     options.real_stage_timing = timing == "real";
     const auto progress = [quiet](const scooter::sim::Progress& p) {
       if (quiet) return;

@@ -1,6 +1,9 @@
 # Scenario tests: the daemon's core in lockstep with the simulated scooter.
 scooter_add_gtest(scenario_teach_test SOURCES teach_scenario_test.cpp LIBS scooter::sim_runner
                   LABELS scenario TIMEOUT 600)
+# 30 s standing still in TEACH: the view-change gate keeps the estimate and its uncertainty.
+scooter_add_gtest(scenario_standstill_test SOURCES standstill_scenario_test.cpp
+                  LIBS scooter::sim_runner LABELS scenario TIMEOUT 600)
 scooter_add_gtest(scenario_loop_allocation_test SOURCES loop_allocation_scenario_test.cpp
                   LIBS scooter::sim_runner scooter_alloc_guard LABELS scenario TIMEOUT 600)
 scooter_add_gtest(scenario_repeat_test SOURCES repeat_scenario_test.cpp LIBS scooter::sim_runner
