@@ -456,6 +456,13 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns,
   out["map_points"] = s.map_points;
   out["stereo_pairs"] = s.stereo_pairs;
   out["repeat_ready"] = s.repeat_ready;
+  out["goal"] = {
+      {"arrived", s.arrived},
+      {"missed", s.missed_goal},
+      {"miss_m", s.missed_goal ? ordered_json(s.goal_miss_m) : ordered_json(nullptr)},
+      {"tolerance_m", s.goal_tolerance_m},
+      {"fault", s.missed_goal ? ordered_json(missed_goal_message(s.goal_miss_m, s.goal_tolerance_m))
+                              : ordered_json(nullptr)}};
   out["status_age_ms"] = status_age_ns >= 0
                              ? ordered_json(static_cast<double>(status_age_ns) * 1e-6)
                              : ordered_json(nullptr);

@@ -62,7 +62,15 @@ std::string status_line(const DaemonStatus& s) {
     line += ", no odometry yet";
   }
   line += fmt::format(", travel {:.2f} m", s.travel_m);
+  if (s.missed_goal) line += "; " + missed_goal_message(s.goal_miss_m, s.goal_tolerance_m);
   return line;
+}
+
+std::string missed_goal_message(double miss_m, double tolerance_m) {
+  return fmt::format(
+      "repeat missed the goal: the path ended {:.3f} m from it (planning.goal_tolerance_m "
+      "{:.3f})",
+      miss_m, tolerance_m);
 }
 
 std::string format_stats(const rt::ExecutiveStats& s) {

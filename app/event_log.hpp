@@ -15,6 +15,8 @@ void log_event(const DaemonEvent& event);
 
 // systemd STATUS=: "IDLE, 1234 cycles, odometry 3 ms old" or "FAULT: CAN fault".
 std::string status_line(const DaemonStatus& status);
+// The fault text of a REPEAT that ended outside the goal tolerance (Daemon::missed_goal()).
+std::string missed_goal_message(double miss_m, double tolerance_m);
 
 // One line per stage: budget, p50, p99, max, overruns, skips; then the loop's figures.
 std::string format_stats(const rt::ExecutiveStats& stats);

@@ -156,6 +156,14 @@ std::string format_status(const json& s) {
   out += fmt::format("travel     {} m\n", field(s, "travel_m", 2));
   out += fmt::format("manual     {}\n", field(s, "manual"));
   out += fmt::format("CAN        {}\n", field(s, "can_state"));
+  if (const auto g = s.find("goal"); g != s.end() && g->is_object()) {
+    // The last REPEAT's end: the fault text when it missed the goal (Daemon::missed_goal()).
+    if (const auto f = g->find("fault"); f != g->end() && f->is_string()) {
+      out += fmt::format("repeat     {}\n", f->get<std::string>());
+    } else if (g->value("arrived", false)) {
+      out += "repeat     arrived at the goal\n";
+    }
+  }
   if (const auto r = s.find("recording"); r != s.end() && r->is_object()) {
     out += fmt::format("recording  {} ({} CAN frames, {} pairs, {} dropped)\n", field(*r, "dir"),
                        field(*r, "can_frames"), field(*r, "pairs"), field(*r, "dropped"));

@@ -63,6 +63,35 @@ TEST(ControlProtocol, RelocalizeIsACommandForTheLoopWithNoArguments) {
   EXPECT_THAT(invalid(R"({"cmd":"relocalise"})"), HasSubstr("relocalize"));
 }
 
+TEST(ControlProtocol, StatusSaysWhenTheLastRepeatMissedItsGoal) {
+  DaemonStatus s;
+  s.mode = Mode::kIdle;
+  s.goal_tolerance_m = 0.05;
+  const nlohmann::ordered_json none = status_to_json(s, -1);
+  ASSERT_TRUE(none.contains("goal"));
+  EXPECT_EQ(none["goal"]["arrived"], false);
+  EXPECT_EQ(none["goal"]["missed"], false);
+  EXPECT_TRUE(none["goal"]["miss_m"].is_null());
+  EXPECT_TRUE(none["goal"]["fault"].is_null());
+  EXPECT_THAT(none["line"].get<std::string>(), Not(HasSubstr("missed")));
+  s.missed_goal = true;
+  s.goal_miss_m = 0.153;
+  const nlohmann::ordered_json j = status_to_json(s, -1);
+  EXPECT_EQ(j["mode"], "IDLE");
+  EXPECT_EQ(j["goal"]["missed"], true);
+  EXPECT_DOUBLE_EQ(j["goal"]["miss_m"].get<double>(), 0.153);
+  EXPECT_DOUBLE_EQ(j["goal"]["tolerance_m"].get<double>(), 0.05);
+  const std::string fault = j["goal"]["fault"].get<std::string>();
+  EXPECT_THAT(fault, HasSubstr("repeat missed the goal"));
+  EXPECT_THAT(fault, HasSubstr("0.153 m"));
+  EXPECT_THAT(fault, HasSubstr("planning.goal_tolerance_m 0.050"));
+  EXPECT_THAT(j["line"].get<std::string>(), HasSubstr(fault));
+  s.missed_goal = false;
+  s.arrived = true;
+  EXPECT_EQ(status_to_json(s, -1)["goal"]["arrived"], true);
+  EXPECT_TRUE(status_to_json(s, -1)["goal"]["fault"].is_null());
+}
+
 TEST(ControlProtocol, StatusShowsTheLastRelocalization) {
   DaemonStatus s;
   s.relocalization.state = Relocalization::State::kUncertain;

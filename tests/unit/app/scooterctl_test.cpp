@@ -13,6 +13,7 @@ namespace {
 using nlohmann::json;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
+using ::testing::Not;
 using K = TeleopKey;
 
 TEST(TeleopKeys, ArrowsLettersAndQuitKeysAreDecoded) {
@@ -85,6 +86,33 @@ TEST(ScooterctlText, StatusShowsModeCauseHealthAndOdometry) {
   EXPECT_THAT(fine, HasSubstr("mode       IDLE\n"));
   EXPECT_THAT(fine, HasSubstr("health     ok"));
   EXPECT_THAT(fine, HasSubstr("odometry   4 ms old"));
+}
+
+TEST(ScooterctlText, StatusShowsAMissedGoalAndAnArrival) {
+  const json missed = {{"mode", "IDLE"},
+                       {"cause", nullptr},
+                       {"health", json::array()},
+                       {"goal",
+                        {{"arrived", false},
+                         {"missed", true},
+                         {"miss_m", 0.153},
+                         {"tolerance_m", 0.05},
+                         {"fault",
+                          "repeat missed the goal: the path ended 0.153 m from it "
+                          "(planning.goal_tolerance_m 0.050)"}}}};
+  EXPECT_THAT(format_status(missed),
+              HasSubstr("repeat     repeat missed the goal: the path ended "
+                        "0.153 m from it (planning.goal_tolerance_m 0.050)\n"));
+  const json arrived = {{"mode", "IDLE"},
+                        {"goal",
+                         {{"arrived", true},
+                          {"missed", false},
+                          {"miss_m", nullptr},
+                          {"tolerance_m", 0.05},
+                          {"fault", nullptr}}}};
+  EXPECT_THAT(format_status(arrived), HasSubstr("repeat     arrived at the goal\n"));
+  // No repeat yet (or a daemon without the field): no line.
+  EXPECT_THAT(format_status({{"mode", "IDLE"}}), Not(HasSubstr("repeat ")));
 }
 
 TEST(ScooterctlText, StatsShowsEveryStageAndTheCounters) {
