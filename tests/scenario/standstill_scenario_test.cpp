@@ -1,8 +1,9 @@
 // Standing still in TEACH on the lab world (the person on the scooter before driving off and at
-// the end of the route before letting go; the head sweeps while driving, then looks ahead): the range-profile fixes all come from one view, so fusing them
-// every cycle collapsed the covariance onto that view's bias. With the view-change gate
-// (localization.fuse_min_*, estimation/view_change_gate.hpp) the estimate must hold still and
-// keep its uncertainty for 30 s; with the gate open (the old behaviour) it does not.
+// the end of the route before letting go; the head sweeps while driving, then looks ahead): the
+// range-profile fixes all come from one view, so fusing them every cycle collapsed the covariance
+// onto that view's bias. With the view-change gate (localization.fuse_min_*,
+// estimation/view_change_gate.hpp) the estimate must hold still and keep its uncertainty for 30 s;
+// with the gate open (the old behaviour) it does not.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -69,8 +70,10 @@ TEST(StandstillScenario, ThirtySecondsStillInTeachNeitherDriftNorCollapse) {
   EXPECT_LT(gated.truth_moved_m, 1e-3);  // the scooter really stood
   EXPECT_LT(gated.drift_m, 0.002);
   EXPECT_GT(gated.sigma_end_m, 0.9 * gated.sigma_start_m);
-  EXPECT_GT(gated.held_back, 1000u);     // both standstills, 20 Hz
-  EXPECT_GT(gated.fixes_applied, 200u);  // driving, the fixes are still fused
+  // The end's standstill at 20 Hz (at the start the map has no verified points yet, so there
+  // are no fixes to hold back), and driving the fixes are fused as before.
+  EXPECT_GT(gated.held_back, 500u);
+  EXPECT_GT(gated.fixes_applied, 400u);
 }
 
 TEST(StandstillScenario, WithTheGateOpenTheSameViewCollapsesTheCovariance) {
