@@ -117,6 +117,33 @@ TEST(ScooterctlText, StatusShowsTheExplorationUnderWayAndWhyTheLastOneEnded) {
   EXPECT_THAT(format_status(never), Not(HasSubstr("explore")));
 }
 
+TEST(ScooterctlText, StatusShowsAMissedGoalAndAnArrival) {
+  const json missed = {{"mode", "IDLE"},
+                       {"cause", nullptr},
+                       {"health", json::array()},
+                       {"goal",
+                        {{"arrived", false},
+                         {"missed", true},
+                         {"miss_m", 0.153},
+                         {"tolerance_m", 0.05},
+                         {"fault",
+                          "repeat missed the goal: the path ended 0.153 m from it "
+                          "(planning.goal_tolerance_m 0.050)"}}}};
+  EXPECT_THAT(format_status(missed),
+              HasSubstr("repeat     repeat missed the goal: the path ended "
+                        "0.153 m from it (planning.goal_tolerance_m 0.050)\n"));
+  const json arrived = {{"mode", "IDLE"},
+                        {"goal",
+                         {{"arrived", true},
+                          {"missed", false},
+                          {"miss_m", nullptr},
+                          {"tolerance_m", 0.05},
+                          {"fault", nullptr}}}};
+  EXPECT_THAT(format_status(arrived), HasSubstr("repeat     arrived at the goal\n"));
+  // No repeat yet (or a daemon without the field): no line.
+  EXPECT_THAT(format_status({{"mode", "IDLE"}}), Not(HasSubstr("repeat ")));
+}
+
 TEST(ScooterctlText, StatsShowsEveryStageAndTheCounters) {
   const json st = {{"period_ms", 50.0},
                    {"cycles", 100},
