@@ -18,6 +18,7 @@ scooter_add_library(app
     health.cpp
     map_store.cpp
     mode_machine.cpp
+    pose_trust.cpp
     recording.cpp
     repeat_plan.cpp
     vehicle_link.cpp

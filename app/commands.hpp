@@ -18,10 +18,11 @@ struct DaemonCommand {
     kTeleop,
     kMapHold,     // map save: the loop stops writing its map until Daemon::release_map()
     kRelocalize,  // issue 10 item 7: the pose from the loaded visual map (pan sweep)
+    kSetPose,     // the operator gives the pose (x_m, y_m, heading_rad)
   };
   Kind kind = Kind::kStop;
   uint64_t id = 0;  // echoed in the result
-  // kGoto: the goal; heading is optional.
+  // kGoto: the goal; heading is optional. kSetPose: the pose; heading required.
   double x_m = 0.0;
   double y_m = 0.0;
   double heading_rad = 0.0;

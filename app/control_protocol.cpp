@@ -19,14 +19,15 @@ namespace {
 using nlohmann::json;
 using nlohmann::ordered_json;
 
-constexpr std::array<std::string_view, 12> kAllCommands = {
-    "status", "stats",  "watch", "teach", "map",    "record",
-    "goto",   "repeat", "stop",  "reset", "teleop", "relocalize"};
+constexpr std::array<std::string_view, 13> kAllCommands = {
+    "status", "stats", "watch", "teach",  "map",        "record", "goto",
+    "repeat", "stop",  "reset", "teleop", "relocalize", "pose"};
 
 constexpr std::array<std::string_view, 1> kTeachArgs = {"action"};
 constexpr std::array<std::string_view, 2> kMapArgs = {"action", "path"};
 constexpr std::array<std::string_view, 2> kRecordArgs = {"action", "dir"};
 constexpr std::array<std::string_view, 3> kGotoArgs = {"x", "y", "heading_deg"};
+constexpr std::array<std::string_view, 3> kPoseArgs = {"x", "y", "heading_deg"};
 constexpr std::array<std::string_view, 3> kTeleopArgs = {"speed", "steering_deg", "timeout_ms"};
 
 constexpr size_t kMaxMapPathBytes = 4096;  // PATH_MAX
@@ -44,6 +45,7 @@ CommandSpec spec_of(std::string_view cmd) {
   if (cmd == "map") return {kMapArgs, R"({"cmd":"map","action":"save","path":"lab.map"})"};
   if (cmd == "record") return {kRecordArgs, R"({"cmd":"record","action":"start","dir":"run1"})"};
   if (cmd == "goto") return {kGotoArgs, R"({"cmd":"goto","x":3.0,"y":1.5,"heading_deg":90})"};
+  if (cmd == "pose") return {kPoseArgs, R"({"cmd":"pose","x":3.0,"y":1.8,"heading_deg":0})"};
   if (cmd == "teleop") return {kTeleopArgs, R"({"cmd":"teleop","speed":0.3,"steering_deg":10})"};
   return {{}, {}};
 }
@@ -299,6 +301,18 @@ void parse_command(const json& request, std::string_view cmd, const ProtocolLimi
     out.command.y_m = *y;
     out.command.has_heading = heading.has_value();
     out.command.heading_rad = heading.value_or(0.0) * kRadPerDeg;
+  } else if (cmd == "pose") {
+    // The operator's pose (issue 10 item 7: after an uncertain relocalization); all three.
+    const double bound = limits.max_goal_coordinate_m;
+    const auto x = check.number(request, cmd, "x", "m", true, -bound, bound);
+    const auto y = check.number(request, cmd, "y", "m", true, -bound, bound);
+    const auto heading = check.number(request, cmd, "heading_deg", "deg", true, -360.0, 360.0);
+    if (check.failed()) return;
+    out.command.kind = Kind::kSetPose;
+    out.command.x_m = *x;
+    out.command.y_m = *y;
+    out.command.has_heading = true;
+    out.command.heading_rad = *heading * kRadPerDeg;
   } else if (cmd == "teleop") {
     const double max_timeout_ms = static_cast<double>(limits.teleop_timeout_ns) * 1e-6;
     const auto speed = check.number(request, cmd, "speed", "m/s", true, -limits.max_speed_m_s,
@@ -487,6 +501,10 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns,
     j["landmarks"] = r.inliers;
     out["relocalization"] = std::move(j);
     out["visual_map_loaded"] = s.visual_map_loaded;
+    out["pose_source"] = to_string(s.pose_source);
+    out["pose_trusted"] = is_trusted(s.pose_source);
+    out["drive_refusal"] =
+        s.pose_refusal.empty() ? ordered_json(nullptr) : ordered_json(s.pose_refusal);
     out["teach_images"] = s.teach_images;
   }
   out["line"] = status_line(s);

@@ -332,6 +332,10 @@ Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
     case Kind::kRepeat:
     case Kind::kGoto: {
       if (plan_ == nullptr) return modes_.repeat_start(arming);  // refused: no valid map
+      // Issue 10 item 7: on a map with its visual map, not before the pose is trusted.
+      const std::string_view no_pose =
+          pose_refusal(pose_source_, map_with_visual_map(), relocalization_.state);
+      if (!no_pose.empty() && modes_.mode() == Mode::kIdle) return {false, no_pose};
       if (c.kind == Kind::kGoto) {
         const char* problem = plan_->goal_problem(c.x_m, c.y_m);
         if (problem[0] != '\0') return {false, problem};
@@ -370,14 +374,10 @@ Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
       }
       if (relocalization_.state == State::kSweeping || relocalization_.state == State::kEstimating)
         return {false, "a relocalization is under way"};
-      if (!relocalizer_->start_sweep()) {
-        return {false, "the relocalization worker is still busy (training?): try again"};
-      }
-      relocalization_.state = State::kSweeping;
-      sweep_index_ = 0;
-      sweep_settled_ns_ = -1;
-      return {true, {}};
+      return begin_relocalization();
     }
+    case Kind::kSetPose:
+      return set_given_pose(c);
     case Kind::kTeleop:
       if (modes_.mode() != Mode::kIdle) return {false, "teleop only in IDLE"};
       if (!modes_.estop_released_since_stop()) return {false, "e-stop not released"};
@@ -597,6 +597,7 @@ void Daemon::note_fix_for_gaze() {
 
 void Daemon::set_pose(const estimation::PoseEstimate& pose) {
   robot_.set_pose(pose);
+  pose_source_ = PoseSource::kGiven;
 }
 
 void Daemon::predict(const rt::Deadline&) {
@@ -857,7 +858,10 @@ void Daemon::relocalize_sweep(int64_t now_ns) {
     if (!relocalizer_->try_take_result(r)) return;
     relocalization_ = r;
     // Trusted: the range-profile localization and the EKF carry on from it.
-    if (r.state == State::kTrusted) robot_.set_pose(r.pose);
+    if (r.state == State::kTrusted) {
+      robot_.set_pose(r.pose);
+      pose_source_ = PoseSource::kRelocalized;
+    }
     DaemonEvent event;
     event.kind = DaemonEvent::Kind::kRelocalized;
     event.time_ns = now_ns;
@@ -889,6 +893,60 @@ void Daemon::relocalize_sweep(int64_t now_ns) {
   }
 }
 
+bool Daemon::map_with_visual_map() const {
+  // The visual map installed is the one loaded with the plan the loop has taken.
+  return plan_ != nullptr && relocalizer_ && plan_->visual_map_tag() != 0 &&
+         relocalizer_->installed_tag() == plan_->visual_map_tag();
+}
+
+Transition Daemon::begin_relocalization() {
+  if (!relocalizer_->start_sweep()) {
+    return {false, "the relocalization worker is still busy (training?): try again"};
+  }
+  relocalization_.state = Relocalization::State::kSweeping;
+  sweep_index_ = 0;
+  sweep_settled_ns_ = -1;
+  return {true, {}};
+}
+
+Transition Daemon::set_given_pose(const DaemonCommand& c) {
+  using State = Relocalization::State;
+  if (modes_.mode() != Mode::kIdle) return {false, "pose only in IDLE"};
+  if (relocalization_.state == State::kSweeping || relocalization_.state == State::kEstimating)
+    return {false, "a relocalization is under way: wait for it"};
+  if (!std::isfinite(c.x_m) || !std::isfinite(c.y_m) || !std::isfinite(c.heading_rad) ||
+      !c.has_heading) {
+    return {false, "pose needs finite x, y and heading"};
+  }
+  if (plan_ != nullptr) {
+    const char* problem = plan_->goal_problem(c.x_m, c.y_m);  // outside the map, on an obstacle
+    if (problem[0] != '\0') return {false, problem};
+  }
+  estimation::PoseEstimate pose;
+  pose.mean << c.x_m, c.y_m, estimation::wrap_angle(c.heading_rad);
+  const double s = options_.given_pose_sigma_m, h = options_.given_pose_heading_sigma_rad;
+  pose.covariance = Eigen::Vector3d(s * s, s * s, h * h).asDiagonal();
+  robot_.set_pose(pose);
+  pose_source_ = PoseSource::kGiven;
+  return {true, {}};
+}
+
+void Daemon::start_localization(int64_t) {
+  // Issue 10 item 7: a teach run's poses are the frame of its map.
+  if (modes_.mode() == Mode::kTeach) pose_source_ = PoseSource::kTaught;
+  if (!relocalizer_ || plan_ == nullptr) return;
+  StartRelocalizeInput in;
+  in.enabled = relocalizer_->options().relocalize_at_start;
+  in.mode = modes_.mode();
+  in.pose = pose_source_;
+  in.map_with_visual_map = map_with_visual_map();
+  in.attempted = start_relocalized_tag_ == plan_->visual_map_tag();
+  in.relocalization = relocalization_.state;
+  if (!should_relocalize_at_start(in)) return;
+  // Once per loaded map: an uncertain answer waits for the operator (pose, or relocalize).
+  if (begin_relocalization().accepted) start_relocalized_tag_ = plan_->visual_map_tag();
+}
+
 void Daemon::control(const rt::Deadline&) {
   const int64_t now = clock_.now_ns();
   const Mode before = modes_.mode();
@@ -914,6 +972,7 @@ void Daemon::control(const rt::Deadline&) {
   }
   head_.target_pan_rad = vehicle_.state().have_head ? vehicle_.state().head.pan_rad : 0.0;
   if (modes_.mode() == Mode::kRepeat && have_gaze_) head_.target_pan_rad = gaze_pan_rad_;
+  start_localization(now);
   relocalize_sweep(now);
   head_.max_rate_rad_s = options_.reloadable.head_max_rate_rad_s;
 }
@@ -974,6 +1033,10 @@ void Daemon::publish_status(int64_t now_ns) {
   s.relocalization = relocalization_;
   s.teach_images = relocalizer_ ? relocalizer_->teach_kept() : 0;
   s.visual_map_loaded = relocalizer_ && relocalizer_->has_map();
+  s.pose_source = pose_source_;
+  s.pose_refusal = plan_ != nullptr
+                       ? pose_refusal(pose_source_, map_with_visual_map(), relocalization_.state)
+                       : std::string_view{};
   status_.publish();
 }
 
@@ -1010,6 +1073,8 @@ std::string_view to_string(DaemonCommand::Kind kind) {
       return "map save";
     case Kind::kRelocalize:
       return "relocalize";
+    case Kind::kSetPose:
+      return "pose";
   }
   return "unknown";
 }

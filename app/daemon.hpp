@@ -8,12 +8,14 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <string_view>
 
 #include "app/black_box.hpp"
 #include "app/commands.hpp"
 #include "app/daemon_options.hpp"
 #include "app/health.hpp"
 #include "app/mode_machine.hpp"
+#include "app/pose_trust.hpp"
 #include "app/repeat_plan.hpp"
 #include "app/vehicle_link.hpp"
 #include "app/visual_relocalizer.hpp"
@@ -111,6 +113,10 @@ struct DaemonStatus {
   Relocalization relocalization;
   int teach_images = 0;
   bool visual_map_loaded = false;
+  // Where the pose came from, and why goto/repeat would be refused for lack of a trusted pose
+  // (empty: they would not; static text; pose_trust.hpp).
+  PoseSource pose_source = PoseSource::kUnknown;
+  std::string_view pose_refusal;
 };
 
 // The backends the core drives. The bus is required; GPIO is optional (nullptr: no e-stop
@@ -241,6 +247,10 @@ class Daemon {
   const Relocalization& relocalization() const { return relocalization_; }
   // Work posted to the relocalizer not yet done (lockstep waits for it, as for the planner).
   bool relocalizer_busy() const { return relocalizer_ && relocalizer_->busy(); }
+  // The loop's thread: where the pose came from (pose_trust.hpp), and whether the installed
+  // map came with its visual map (then driving waits for a trusted pose).
+  PoseSource pose_source() const { return pose_source_; }
+  bool map_with_visual_map() const;
 
   // Any one other thread: the next event for the log.
   bool next_event(DaemonEvent& out) { return events_.try_pop(out); }
@@ -269,6 +279,11 @@ class Daemon {
   void take_plan(int64_t now_ns);         // the worker's answer, when there is one
   void note_fix_for_gaze();               // S*, S-bar, alpha of the viewpoint now due
   void relocalize_sweep(int64_t now_ns);  // the pan sweep of a relocalization, its result
+  // Issue 10 item 7: starts a relocalization by itself when the map needs a pose it lacks;
+  // keeps pose_source_ (TEACH: taught).
+  void start_localization(int64_t now_ns);
+  Transition begin_relocalization();  // the sweep of kRelocalize and of start_localization
+  Transition set_given_pose(const DaemonCommand& command);  // kSetPose
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -355,6 +370,8 @@ class Daemon {
   estimation::ViewpointHistory viewpoints_;
   std::unique_ptr<VisualRelocalizer> relocalizer_;
   Relocalization relocalization_;
+  PoseSource pose_source_ = PoseSource::kUnknown;
+  uint64_t start_relocalized_tag_ = 0;  // the visual map start_localization relocalized on
   int sweep_index_ = 0;
   int64_t sweep_settled_ns_ = -1;  // the head has stood at the sweep's pan since
   drivers::DriveCommand drive_{};

@@ -255,6 +255,9 @@ DaemonOptions daemon_options(const config::Config& c) {
   o.repeat.reference_planes = o.landmarks.enabled;
   o.repeat.planes = reference_plane_params(c);
   o.visual_map = visual_map_options(c);
+  o.given_pose_sigma_m = c.get_double("localization.given_pose_sigma_m");
+  o.given_pose_heading_sigma_rad =
+      c.get_double("localization.given_pose_sigma_deg") * std::numbers::pi / 180.0;
   return o;
 }
 
@@ -424,6 +427,7 @@ VisualMapOptions visual_map_options(const config::Config& c) {
   v.head_offset_m = Eigen::Vector2d(c.get_double("stereo.head_offset_x_m"),
                                     c.get_double("stereo.head_offset_y_m"));
   v.trust_sigma_m = c.get_double("visual_map.relocalize_trust_sigma_m");
+  v.relocalize_at_start = c.get_bool("visual_map.relocalize_at_start");
   return v;
 }
 

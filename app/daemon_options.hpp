@@ -108,6 +108,9 @@ struct DaemonOptions {
   std::size_t black_box_records = 200;
   std::size_t black_box_keep = 5;
   VisualMapOptions visual_map;  // visual_map_options()
+  // The covariance of a pose the operator gives (`pose`): localization.given_pose_sigma_*.
+  double given_pose_sigma_m = 0.1;
+  double given_pose_heading_sigma_rad = 5.0 * 0.017453292519943295;
 };
 
 DaemonOptions daemon_options(const config::Config& config);

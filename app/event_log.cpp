@@ -62,6 +62,7 @@ std::string status_line(const DaemonStatus& s) {
     line += ", no odometry yet";
   }
   line += fmt::format(", travel {:.2f} m", s.travel_m);
+  if (!s.pose_refusal.empty()) line += fmt::format(", {}", s.pose_refusal);
   return line;
 }
 

@@ -68,6 +68,10 @@ std::string visual_map_path(const std::string& map_file) {
 MapStore::MapStore(MapStoreOptions options) : options_(std::move(options)) {}
 
 MapSaveResult MapStore::save_held(Daemon& daemon, const std::string& file) const {
+  return write(daemon, snapshot_held(daemon, file), file);
+}
+
+estimation::MapContents MapStore::snapshot_held(Daemon& daemon, const std::string& file) const {
   estimation::MapContents contents;
   try {
     contents = estimation::snapshot(daemon.map(), daemon.viewpoints(), {});
@@ -76,9 +80,18 @@ MapSaveResult MapStore::save_held(Daemon& daemon, const std::string& file) const
     throw Error(Error::Kind::kFailed, fmt::format("map save {}: {}", file, e.what()));
   }
   daemon.release_map();  // the loop may write its map again; the rest works on the copy
-  contents.path.reserve(contents.viewpoints.size());
-  for (const estimation::StoredViewpoint& v : contents.viewpoints) {
-    contents.path.push_back({v.timestamp_ns, v.pose.mean});
+  return contents;
+}
+
+MapSaveResult MapStore::write(Daemon& daemon, estimation::MapContents contents,
+                              const std::string& file) const {
+  try {
+    contents.path.reserve(contents.viewpoints.size());
+    for (const estimation::StoredViewpoint& v : contents.viewpoints) {
+      contents.path.push_back({v.timestamp_ns, v.pose.mean});
+    }
+  } catch (const std::exception& e) {
+    throw Error(Error::Kind::kFailed, fmt::format("map save {}: {}", file, e.what()));
   }
   MapSaveResult result;
   result.file = file;
@@ -167,6 +180,9 @@ MapLoadResult MapStore::load(Daemon& daemon, const std::string& file) const {
     throw Error(Error::Kind::kFailed,
                 fmt::format("map load {}: cannot repeat on it: {}", file, e.what()));
   }
+  VisualRelocalizer* relocalizer = daemon.relocalizer();
+  const uint64_t tag = visual && relocalizer != nullptr ? relocalizer->reserve_tag() : 0;
+  plan->set_visual_map_tag(tag);
   if (!daemon.offer_repeat_plan(std::move(plan))) {
     throw Error(Error::Kind::kBusy,
                 fmt::format("map load {}: the map loaded before has not been taken by the loop "
@@ -175,7 +191,8 @@ MapLoadResult MapStore::load(Daemon& daemon, const std::string& file) const {
   }
   result.visual_map = visual != nullptr;
   result.visual_landmarks = visual ? static_cast<int>(visual->model.landmarks.size()) : 0;
-  if (daemon.relocalizer() != nullptr) daemon.relocalizer()->install(std::move(visual));
+  // The loop relocalizes at start-up only once the installed tag is its plan's (pose_trust.hpp).
+  if (relocalizer != nullptr) relocalizer->install(std::move(visual), tag);
   return result;
 }
 

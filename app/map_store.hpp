@@ -83,6 +83,12 @@ class MapStore {
   // PATH.visual first; without one, a PATH.visual left from an earlier save is removed.
   // Throws MapStoreError (kFailed) naming the file.
   MapSaveResult save_held(Daemon& daemon, const std::string& file) const;
+  // save_held in two steps, so that the control server's thread never waits for a training:
+  // the snapshot (quick, releases the hold) there, the rest (waits for the visual map's
+  // training, encodes, writes) in a thread of its own. Both throw as save_held does.
+  estimation::MapContents snapshot_held(Daemon& daemon, const std::string& file) const;
+  MapSaveResult write(Daemon& daemon, estimation::MapContents contents,
+                      const std::string& file) const;
 
   // Reads and decodes `file`, builds the repeat plan and offers it to the loop, which takes
   // it at its next cycle outside REPEAT/EXPLORE. Throws MapStoreError naming the file and the

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <span>
 #include <string>
@@ -80,6 +81,10 @@ class RepeatPlan {
   // Map points left out of the grid because they lie where the body was during teach
   // (mapping errors: the route was driven through them).
   std::size_t points_in_swept_area() const { return points_in_swept_area_; }
+  // The visual map loaded with this map (VisualRelocalizer::reserve_tag(); 0: none). Set by
+  // the loader before the plan is offered to the loop.
+  uint64_t visual_map_tag() const { return visual_map_tag_; }
+  void set_visual_map_tag(uint64_t tag) { visual_map_tag_ = tag; }
 
  private:
   // `owned`: the contents to free once they are no longer needed (null: the caller's).
@@ -95,6 +100,7 @@ class RepeatPlan {
   std::unique_ptr<planning::PlannerWorker> worker_;
   Eigen::Vector3d default_goal_ = Eigen::Vector3d::Zero();
   std::size_t points_in_swept_area_ = 0;
+  uint64_t visual_map_tag_ = 0;
   std::vector<estimation::ReferencePlane> planes_;
 };
 

@@ -172,6 +172,13 @@ std::string format_status(const json& s) {
     out += fmt::format("relocalize {}{}{}\n", field(*r, "message"), where,
                        s.value("visual_map_loaded", false) ? "" : " (no visual map loaded)");
   }
+  if (s.contains("pose_source")) {
+    const auto refusal = s.find("drive_refusal");
+    out += fmt::format("pose       {}{}\n", field(s, "pose_source"),
+                       refusal != s.end() && refusal->is_string()
+                           ? fmt::format(" (driving not armed: {})", refusal->get<std::string>())
+                           : std::string(s.value("pose_trusted", false) ? " (trusted)" : ""));
+  }
   out += fmt::format("status     {} ms old\n", field(s, "status_age_ms", 0, "never received"));
   return out;
 }

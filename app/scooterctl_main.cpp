@@ -41,6 +41,7 @@ struct Options {
   double goto_x = 0.0;
   double goto_y = 0.0;
   std::optional<double> goto_heading_deg;
+  double pose_x = 0.0, pose_y = 0.0, pose_heading_deg = 0.0;
   int watch_count = 0;
   std::string raw_request;
   scooter::app::TeleopSteps teleop;
@@ -249,6 +250,14 @@ int main(int argc, char** argv) {
       "Find the pose from the loaded map's visual map (IDLE; sweeps the pan head); the result "
       "shows in status");
 
+  auto* pose = app.add_subcommand(
+      "pose",
+      "Give the daemon its pose (IDLE; world frame, m, heading in deg): after an uncertain "
+      "relocalization, or instead of one");
+  pose->add_option("x", o.pose_x, "x, m")->required();
+  pose->add_option("y", o.pose_y, "y, m")->required();
+  pose->add_option("heading_deg", o.pose_heading_deg, "Heading, deg")->required();
+
   auto* stats_cmd = app.add_subcommand("stats",
                                        "Per stage budget, p50, p99, max, overruns; "
                                        "deadline misses; CAN counters");
@@ -337,6 +346,17 @@ int main(int argc, char** argv) {
     if (stop->parsed()) return command(client, o, {{"cmd", "stop"}}, "stop");
     if (reset->parsed()) return command(client, o, {{"cmd", "reset"}}, "reset");
     if (relocalize->parsed()) return command(client, o, {{"cmd", "relocalize"}}, "relocalize");
+    if (pose->parsed()) {
+      if (!std::isfinite(o.pose_x) || !std::isfinite(o.pose_y) ||
+          !std::isfinite(o.pose_heading_deg)) {
+        std::fprintf(stderr, "scooterctl: pose: X, Y and HEADING_DEG must be finite numbers\n");
+        return kCtlUsage;
+      }
+      return command(
+          client, o,
+          {{"cmd", "pose"}, {"x", o.pose_x}, {"y", o.pose_y}, {"heading_deg", o.pose_heading_deg}},
+          "pose");
+    }
   } catch (const Unreachable& e) {
     std::fprintf(stderr, "scooterctl: %s\n", e.what());
     return kCtlUnreachable;

@@ -19,6 +19,7 @@
 #include "app/daemon.hpp"
 #include "app/daemon_options.hpp"
 #include "app/event_log.hpp"
+#include "app/map_store.hpp"
 #include "app/recording.hpp"
 #include "config/config_error.hpp"
 #include "config/loader.hpp"
@@ -225,6 +226,22 @@ int run_daemon(const Arguments& args) {
   backends.camera = recording.camera();
   backends.watchdog = &watchdog;
   scooter::app::Daemon daemon(options, backends, clock);
+
+  // paths.start_map: the map of the last teach run, loaded as `map load` does. The pose is
+  // unknown (a pose from before the shutdown is no evidence: the scooter may have been moved),
+  // so with its visual map the loop relocalizes by itself once IDLE (app/pose_trust.hpp). A
+  // map that cannot be loaded leaves the daemon without one (the operator can load another).
+  if (const std::string start_map = config.get_string("paths.start_map"); !start_map.empty()) {
+    try {
+      const scooter::app::MapStore store(scooter::app::map_store_options(options));
+      const scooter::app::MapLoadResult r =
+          store.load(daemon, scooter::app::resolve_map_path(start_map, store.options().state_dir));
+      spdlog::info("paths.start_map: loaded {} ({} points{})", r.file, r.points,
+                   r.visual_map ? ", with its visual map: relocalizing once idle" : "");
+    } catch (const std::exception& e) {
+      spdlog::error("paths.start_map: {} (running without a map: map load PATH)", e.what());
+    }
+  }
 
   // The control server's and the supervisor's threads start before the real-time set-up, so
   // they keep normal scheduling.

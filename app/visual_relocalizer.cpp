@@ -10,6 +10,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include "app/pose_trust.hpp"
+
 namespace scooter::app {
 namespace {
 
@@ -205,10 +207,12 @@ std::string VisualRelocalizer::training_message() const {
   return training_message_;
 }
 
-void VisualRelocalizer::install(std::shared_ptr<const estimation::StoredVisualMap> map) {
+void VisualRelocalizer::install(std::shared_ptr<const estimation::StoredVisualMap> map,
+                                uint64_t tag) {
   std::lock_guard lock(mutex_);
   installed_ = std::move(map);
   has_map_.store(installed_ != nullptr, std::memory_order_release);
+  installed_tag_.store(installed_ != nullptr ? tag : 0, std::memory_order_release);
 }
 
 void VisualRelocalizer::run() {
@@ -352,8 +356,7 @@ void VisualRelocalizer::decide() {
     r.pan_rad = best_pan_;
     r.consistency = best_m_;
     r.inliers = best_inliers_;
-    r.state = r.sigma_m <= options_.trust_sigma_m ? Relocalization::State::kTrusted
-                                                  : Relocalization::State::kUncertain;
+    r.state = trust_decision(r.sigma_m, options_.trust_sigma_m);
   }
   result_ = r;
   decided_id_.store(worker_sweep_, std::memory_order_release);

@@ -42,6 +42,8 @@ struct VisualMapOptions {
   double pan_min_rad = -1.5707963267948966, pan_max_rad = 1.5707963267948966;
   Eigen::Vector2d head_offset_m = Eigen::Vector2d::Zero();  // pan axis from the front wheel
   double trust_sigma_m = 0.3;  // largest position standard deviation trusted
+  // A map loaded with its visual map while the pose is unknown is relocalized at once.
+  bool relocalize_at_start = true;
 };
 
 // What a relocalization said (status, events). Plain values: it crosses the loop's status.
@@ -113,8 +115,13 @@ class VisualRelocalizer {
   // training under way.
   std::shared_ptr<const estimation::StoredVisualMap> trained_map() const;
   std::string training_message() const;  // why the last training gave no map (or its size)
-  // The visual map of the loaded map (nullptr: the loaded map has none).
-  void install(std::shared_ptr<const estimation::StoredVisualMap> map);
+  // The visual map of the loaded map (nullptr: the loaded map has none). tag: the one the
+  // map's repeat plan carries (reserve_tag()), so the loop can tell that the visual map
+  // installed is the one of the plan it has taken.
+  void install(std::shared_ptr<const estimation::StoredVisualMap> map, uint64_t tag = 0);
+  uint64_t reserve_tag() { return next_tag_.fetch_add(1, std::memory_order_acq_rel) + 1; }
+  // Any thread: the tag of the visual map installed (0: none, or installed without a tag).
+  uint64_t installed_tag() const { return installed_tag_.load(std::memory_order_acquire); }
 
  private:
   struct TeachSlot {
@@ -171,6 +178,8 @@ class VisualRelocalizer {
   std::string training_message_ = "no teach run yet";
   std::shared_ptr<const estimation::StoredVisualMap> installed_;
   std::atomic<bool> has_map_{false};
+  std::atomic<uint64_t> installed_tag_{0};
+  std::atomic<uint64_t> next_tag_{0};
   // Worker wake-up.
   std::atomic<uint64_t> work_{0};
   std::atomic<bool> stop_{false};

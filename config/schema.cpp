@@ -137,6 +137,8 @@ constexpr KeySpec kSchema[] = {
   real("localization.teach_measurement_inflation", 20.0, 0.1, 1000.0, "", kRestart, "EKF: the same factor in TEACH, where the map is built at the estimate itself: consecutive fixes against it are correlated 0.24-0.83 from frame to frame (still 0.25-0.77 ten frames apart) and partly confirm the drift (docs/results.md, teach)"),
   real("localization.min_fix_sigma_m", 0.03, 0.0, 1.0, "m", kRestart, "EKF: added to a fix's position standard deviation, since no fix is better than the map it was matched against"),
   real("localization.min_fix_sigma_deg", 0.5, 0.0, 10.0, "deg", kRestart, "EKF: added to a fix's heading standard deviation"),
+  real("localization.given_pose_sigma_m", 0.1, 0.001, 10.0, "m", kRestart, "Position standard deviation of a pose the operator gives (scooterctl pose X Y HEADING_DEG); the range-profile localization and the EKF carry on from it"),
+  real("localization.given_pose_sigma_deg", 5.0, 0.01, 180.0, "deg", kRestart, "Heading standard deviation of a pose the operator gives"),
   real("localization.max_residual_m", 0.5, 0.01, 10.0, "m", kRestart, "Eq. 11's per-direction difference is capped at this, so directions the map does not know yet do not drown the ones that match"),
   real("localization.max_range_m", 6.0, 0.1, 100.0, "m", kRestart, "Range of the range profiles compared (the paper's 6 m)"),
   text("localization.fix_covariance", "curvature", "spread|curvature", kRestart, "EKF: a fix's uncertainty from the likelihood-weighted spread of the first search level's candidates (a flat similarity surface, as along a corridor, carries no information) or from a quadratic fit of the surface's curvature"),
@@ -267,6 +269,7 @@ constexpr KeySpec kSchema[] = {
   integer("visual_map.min_training_images", 10, 3, 4096, "images", kRestart, "Fewest teach images a visual map is trained from (fewer: the map is saved without one)"),
   real("visual_map.relocalize_sweep_step_deg", 5.0, 0.5, 90.0, "deg", kRestart, "Pan step of the relocalize sweep over head.pan_min_deg..head.pan_max_deg (the heading of least M is recovered to this step; Sim and Dudek 2001 VI-A)"),
   real("visual_map.relocalize_settle_deg", 0.5, 0.01, 10.0, "deg", kRestart, "The head has reached a pan of the sweep when it is this near and not moving"),
+  boolean("visual_map.relocalize_at_start", true, kRestart, "A map loaded with its visual map (PATH.visual) while the pose is unknown (no teach run, pose or trusted relocalization since start-up) is relocalized at once by a pan sweep; either way goto and repeat wait for a trusted pose on such a map (false: the operator relocalizes or gives the pose)"),
   real("visual_map.relocalize_trust_sigma_m", 0.3, 0.001, 100.0, "m", kRestart, "A relocalization whose position standard deviation (largest axis) is within this sets the pose; otherwise the pose is left and the operator asked"),
   // The interpolated visual map and its pose EKF (issue 10 item 5; Sim and Dudek 2003 III-IV).
   real("visual_map.filter_search_radius_px", 60.0, 1.0, 2000.0, "px", kRestart, "The EKF matches a landmark only to candidates this near its predicted image position"),
@@ -307,6 +310,7 @@ constexpr KeySpec kSchema[] = {
 
   text("control.socket", "/run/scooterd/control.sock", "", kRestart, "UNIX socket of the control interface (JSON lines, scooterctl)").checked(&is_socket_path, "a socket path of 1 to 107 bytes"),
   text("paths.state_dir", "/var/lib/scooterd", "", kRestart, "Directory of maps and recordings").checked(&is_not_empty, "a directory path"),
+  text("paths.start_map", "", "", kRestart, "A map in paths.state_dir that the daemon loads at start-up, as `map load PATH` does (empty: none). With its visual map (PATH.visual) the daemon then has a map but no pose, and relocalizes by itself (visual_map.relocalize_at_start)"),
 
   real("blackbox.seconds", 10.0, 0.0, 600.0, "s", kRestart, "Cycles kept in the black-box ring and written out on every entry into FAULT or ESTOP; 0 = no black box"),
   integer("blackbox.keep", 5, 1, 1000, "files", kRestart, "Newest black-box files kept in paths.state_dir; older ones are removed"),

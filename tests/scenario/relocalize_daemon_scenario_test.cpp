@@ -116,6 +116,10 @@ struct Rig {
   app::CommandResult command(app::DaemonCommand::Kind kind) {
     app::DaemonCommand c;
     c.kind = kind;
+    return command(c);
+  }
+  app::CommandResult command(app::DaemonCommand c) {
+    const app::DaemonCommand::Kind kind = c.kind;
     c.id = ++next_id;
     EXPECT_TRUE(daemon->submit(c));
     app::CommandResult r;
@@ -338,6 +342,119 @@ TEST(RelocalizeDaemonFigures, OverSeedsAndPositionsNoAnswerOverridesThePoseAtThe
   EXPECT_EQ(trusted, n) << "at the wide trust every answer is taken";
   std::error_code ignored;
   fs::remove_all(dir, ignored);
+}
+
+// Start-up (issue 10 item 7): a fresh daemon that loads a map with its visual map and has no
+// pose (no teach run, no pose given) relocalizes by itself; goto and repeat wait for it.
+struct StartUp {
+  std::unique_ptr<Rig> rig;
+  app::CommandResult during;  // a repeat asked for while the sweep runs
+  bool swept_by_itself = false;
+  app::DaemonStatus status;  // once the relocalization is over
+};
+
+StartUp fresh_daemon_loads(const config::Config& config, const std::string& file,
+                           const Pose2& truth) {
+  StartUp out;
+  out.rig = std::make_unique<Rig>(lab_forward(), config, truth, 2);
+  Rig& rig = *out.rig;
+  rig.seconds(0.3);
+  EXPECT_EQ(rig.daemon->pose_source(), app::PoseSource::kUnknown);
+  const app::MapStore store(store_options(rig.opts, fs::path(file).parent_path().string()));
+  EXPECT_TRUE(store.load(*rig.daemon, file).visual_map);
+  for (int i = 0; i < 100 && rig.daemon->relocalization().state == State::kNone; ++i) {
+    rig.advance(nullptr);
+  }
+  out.swept_by_itself = rig.daemon->relocalization().state == State::kSweeping;
+  out.during = rig.command(app::DaemonCommand::Kind::kRepeat);
+  for (int i = 0; i < 60 * 100; ++i) {
+    rig.advance(nullptr);
+    const State s = rig.daemon->relocalization().state;
+    if (s != State::kSweeping && s != State::kEstimating) break;
+  }
+  rig.seconds(0.2);
+  while (rig.daemon->read_status(out.status)) {
+  }
+  std::printf("start-up at (%.2f, %.2f, %.0f deg): %s, pose source %s, sigma %.3f m\n", truth.x,
+              truth.y, truth.theta / kDeg,
+              std::string(app::to_string(rig.daemon->relocalization().state)).c_str(),
+              std::string(app::to_string(rig.daemon->pose_source())).c_str(),
+              rig.daemon->relocalization().sigma_m);
+  return out;
+}
+
+TEST_F(RelocalizeDaemon, AFreshDaemonWithAVisualMapAndNoPoseRelocalizesByItselfBeforeItDrives) {
+  ASSERT_TRUE(save_->visual_map) << save_->visual_map_note;
+  const Pose2 truth{3.0, 1.8, 15.0 * kDeg};
+  StartUp s = fresh_daemon_loads(wide_trust(), save_->file, truth);
+  Rig& rig = *s.rig;
+  EXPECT_TRUE(s.swept_by_itself) << "no relocalization started without a request";
+  EXPECT_FALSE(s.during.accepted) << "repeat drove before the pose was known";
+  EXPECT_NE(std::string(s.during.reason).find("relocalizing"), std::string::npos)
+      << s.during.reason;
+  ASSERT_EQ(rig.daemon->relocalization().state, State::kTrusted);
+  EXPECT_EQ(rig.daemon->pose_source(), app::PoseSource::kRelocalized);
+  EXPECT_EQ(s.status.pose_source, app::PoseSource::kRelocalized);
+  EXPECT_TRUE(s.status.pose_refusal.empty()) << s.status.pose_refusal;
+  const estimation::PoseEstimate pose = rig.daemon->robot_state().pose();
+  EXPECT_LT((pose.mean.head<2>() - Eigen::Vector2d(truth.x, truth.y)).norm(), 0.3);
+  EXPECT_LT(std::abs(estimation::wrap_angle(pose.mean(2) - truth.theta)), 6.0 * kDeg);
+  // Handed over: the range-profile localization and the EKF carry on from it, and repeat drives.
+  const uint64_t fixes = rig.daemon->fixes();
+  const app::CommandResult go = rig.command(app::DaemonCommand::Kind::kRepeat);
+  EXPECT_TRUE(go.accepted) << go.reason;
+  rig.seconds(3.0);
+  EXPECT_EQ(rig.daemon->mode(), app::Mode::kRepeat);
+  EXPECT_GT(rig.daemon->fixes(), fixes);
+  EXPECT_GT(rig.plant.speed(), 0.05) << "armed but not driving";
+  // Once per map: no second sweep by itself.
+  EXPECT_EQ(rig.daemon->relocalization().count, 1u);
+}
+
+TEST_F(RelocalizeDaemon,
+       AnUncertainStartUpRelocalizationKeepsTheDaemonIdleUntilTheOperatorGivesAPose) {
+  ASSERT_TRUE(save_->visual_map) << save_->visual_map_note;
+  const Pose2 truth{3.0, 1.8, 0.0};
+  StartUp s = fresh_daemon_loads(sim_config(), save_->file, truth);  // default trust: 0.3 m
+  Rig& rig = *s.rig;
+  EXPECT_TRUE(s.swept_by_itself);
+  ASSERT_EQ(rig.daemon->relocalization().state, State::kUncertain);
+  EXPECT_EQ(rig.daemon->pose_source(), app::PoseSource::kUnknown);
+  EXPECT_NE(std::string(s.status.pose_refusal).find("relocalization uncertain: ask the operator"),
+            std::string::npos)
+      << s.status.pose_refusal;
+  // Not again by itself; repeat and goto are refused and the scooter stands.
+  rig.seconds(2.0);
+  EXPECT_EQ(rig.daemon->relocalization().count, 1u);
+  const app::CommandResult go = rig.command(app::DaemonCommand::Kind::kRepeat);
+  EXPECT_FALSE(go.accepted);
+  EXPECT_NE(std::string(go.reason).find("ask the operator"), std::string::npos) << go.reason;
+  app::DaemonCommand to;
+  to.kind = app::DaemonCommand::Kind::kGoto;
+  to.x_m = 5.0;
+  to.y_m = 1.8;
+  EXPECT_FALSE(rig.command(to).accepted);
+  rig.seconds(1.0);
+  EXPECT_EQ(rig.daemon->mode(), app::Mode::kIdle);
+  EXPECT_LT(std::abs(rig.plant.speed()), 1e-3);
+  // A pose outside the map is refused; the operator's pose arms driving.
+  app::DaemonCommand given;
+  given.kind = app::DaemonCommand::Kind::kSetPose;
+  given.x_m = 500.0;
+  given.y_m = 1.8;
+  given.has_heading = true;
+  EXPECT_FALSE(rig.command(given).accepted);
+  EXPECT_EQ(rig.daemon->pose_source(), app::PoseSource::kUnknown);
+  given.x_m = truth.x;
+  given.heading_rad = truth.theta;
+  const app::CommandResult set = rig.command(given);
+  EXPECT_TRUE(set.accepted) << set.reason;
+  EXPECT_EQ(rig.daemon->pose_source(), app::PoseSource::kGiven);
+  EXPECT_NEAR(rig.daemon->robot_state().pose().mean(0), truth.x, 0.05);
+  const app::CommandResult armed = rig.command(app::DaemonCommand::Kind::kRepeat);
+  EXPECT_TRUE(armed.accepted) << armed.reason;
+  rig.seconds(2.0);
+  EXPECT_EQ(rig.daemon->mode(), app::Mode::kRepeat);
 }
 
 TEST_F(RelocalizeDaemon, AResultLessCertainThanTheTrustSigmaLeavesThePoseAndAsksTheOperator) {

@@ -1,4 +1,5 @@
 scooter_add_gtest(app_mode_machine_test SOURCES mode_machine_test.cpp LIBS scooter::app)
+scooter_add_gtest(app_pose_trust_test SOURCES pose_trust_test.cpp LIBS scooter::app)
 scooter_add_gtest(app_daemon_test SOURCES daemon_test.cpp LIBS scooter::app)
 scooter_add_gtest(app_daemon_options_test SOURCES daemon_options_test.cpp LIBS scooter::app)
 scooter_add_gtest(app_repeat_plan_test SOURCES repeat_plan_test.cpp LIBS scooter::app)

@@ -63,6 +63,43 @@ TEST(ControlProtocol, RelocalizeIsACommandForTheLoopWithNoArguments) {
   EXPECT_THAT(invalid(R"({"cmd":"relocalise"})"), HasSubstr("relocalize"));
 }
 
+TEST(ControlProtocol, PoseGivesTheLoopThePoseAndNeedsAllThreeNumbers) {
+  const ParsedRequest r = parse(R"({"id":4,"cmd":"pose","x":3.0,"y":-1.5,"heading_deg":90})");
+  ASSERT_EQ(r.kind, ParsedRequest::Kind::kCommand) << r.error;
+  EXPECT_EQ(r.command.kind, Kind::kSetPose);
+  EXPECT_EQ(r.name, "pose");
+  EXPECT_DOUBLE_EQ(r.command.x_m, 3.0);
+  EXPECT_DOUBLE_EQ(r.command.y_m, -1.5);
+  EXPECT_TRUE(r.command.has_heading);
+  EXPECT_NEAR(r.command.heading_rad, std::numbers::pi / 2, 1e-12);
+  EXPECT_THAT(invalid(R"({"cmd":"pose","x":3.0,"y":1.0})"),
+              HasSubstr("'pose' needs 'heading_deg' (a number, deg)"));
+  EXPECT_THAT(invalid(R"({"cmd":"pose","y":1.0,"heading_deg":0})"), HasSubstr("needs 'x'"));
+  EXPECT_THAT(invalid(R"({"cmd":"pose","x":"3","y":1.0,"heading_deg":0})"),
+              HasSubstr("'x' of 'pose' must be a number (m), got string \"3\""));
+  EXPECT_THAT(invalid(R"({"cmd":"pose","x":3,"y":1.0,"heading_deg":400})"),
+              HasSubstr("out of range, expected -360 to 360 deg"));
+  EXPECT_THAT(invalid(R"({"cmd":"pose","x":3,"y":1.0,"heading_deg":0,"z":1})"), HasSubstr("'z'"));
+}
+
+TEST(ControlProtocol, StatusSaysWhereThePoseCameFromAndWhyDrivingWaits) {
+  DaemonStatus s;
+  s.pose_source = PoseSource::kUnknown;
+  s.pose_refusal = pose_refusal(PoseSource::kUnknown, true, Relocalization::State::kUncertain);
+  nlohmann::ordered_json j = status_to_json(s, -1);
+  EXPECT_EQ(j["pose_source"], "unknown");
+  EXPECT_EQ(j["pose_trusted"], false);
+  EXPECT_THAT(j["drive_refusal"].get<std::string>(),
+              HasSubstr("relocalization uncertain: ask the operator"));
+  EXPECT_THAT(j["line"].get<std::string>(), HasSubstr("ask the operator"));
+  s.pose_source = PoseSource::kRelocalized;
+  s.pose_refusal = {};
+  j = status_to_json(s, -1);
+  EXPECT_EQ(j["pose_source"], "relocalized");
+  EXPECT_EQ(j["pose_trusted"], true);
+  EXPECT_TRUE(j["drive_refusal"].is_null());
+}
+
 TEST(ControlProtocol, StatusShowsTheLastRelocalization) {
   DaemonStatus s;
   s.relocalization.state = Relocalization::State::kUncertain;
