@@ -242,6 +242,8 @@ class ControlServer::Worker {
   explicit Worker(ControlServer& server) : s_(server), o_(server.options_) {}
 
   ~Worker() {
+    // A save under way is finished (its request was valid); its reply has nobody to go to.
+    if (save_thread_.joinable()) save_thread_.join();
     for (auto& c : clients_) close(c->fd);
   }
 
@@ -259,7 +261,7 @@ class ControlServer::Worker {
       }
       // Wake often while an answer or a watch update is due; otherwise only to keep the
       // snapshots fresh for the supervisor (a request wakes poll at once).
-      const bool busy = !pending_.empty() || watchers() > 0 || closing() > 0;
+      const bool busy = !pending_.empty() || watchers() > 0 || closing() > 0 || save_ != nullptr;
       const int64_t interval_ns = busy ? o_.poll_interval_ns : o_.idle_poll_interval_ns;
       const int timeout_ms = static_cast<int>(std::max<int64_t>(1, interval_ns / 1'000'000));
       const int n = poll(fds.data(), fds.size(), timeout_ms);
@@ -272,6 +274,7 @@ class ControlServer::Worker {
         [[maybe_unused]] const ssize_t r = read(s_.wake_fd_, &value, sizeof(value));
       }
       refresh();
+      finish_save();
       const int64_t now = steady_ns();
       // Clients first (their fds are at index 2..), then new ones, so indices stay valid.
       for (size_t i = 0; i < clients_.size(); ++i) service(*clients_[i], fds[i + 2].revents, now);
@@ -341,12 +344,9 @@ class ControlServer::Worker {
     pending_.erase(it);
     Client* c = find(pending.client);
     if (!pending.map_file.empty() && result.accepted) {
-      // The save is carried out even when its client has left: the request was valid.
-      save_map(c, pending);
-      if (c != nullptr) {
-        c->awaiting = false;
-        process_lines(*c, steady_ns());
-      }
+      // The save is carried out even when its client has left: the request was valid. The
+      // client's later lines wait for its reply; other clients are served meanwhile.
+      start_save(c, pending);
       return;
     }
     if (c == nullptr) return;  // it left before the answer came
@@ -361,27 +361,68 @@ class ControlServer::Worker {
     process_lines(*c, steady_ns());
   }
 
-  // The loop granted the hold of `pending` (a map save): snapshot, release, write, reply.
-  void save_map(Client* c, const Pending& pending) {
+  // The loop granted the hold of `pending` (a map save): snapshot and release here (quick),
+  // then the rest in the save thread: it waits for the visual map's training (issue 10 item 7),
+  // encodes and writes; finish_save() replies once it is done. The server's thread never waits.
+  void start_save(Client* c, const Pending& pending) {
+    estimation::MapContents contents;
     try {
-      const MapSaveResult r = s_.maps_->save_held(s_.daemon_, pending.map_file);
+      contents = s_.maps_->snapshot_held(s_.daemon_, pending.map_file);
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+      if (c != nullptr) {
+        error(*c, pending.id, ErrorKind::kFailed, e.what());
+        c->awaiting = false;
+        process_lines(*c, steady_ns());
+      }
+      return;
+    }
+    save_ = std::make_unique<SaveJob>();
+    save_->pending = pending;
+    save_done_.store(false, std::memory_order_release);
+    save_thread_ = std::thread([this, job = save_.get(), snapshot = std::move(contents)]() mutable {
+      try {
+        job->result = s_.maps_->write(s_.daemon_, std::move(snapshot), job->pending.map_file);
+      } catch (const std::exception& e) {
+        job->error = e.what();
+      }
+      save_done_.store(true, std::memory_order_release);
+      const uint64_t one = 1;
+      [[maybe_unused]] const ssize_t n = ::write(s_.wake_fd_, &one, sizeof(one));
+    });
+  }
+
+  // The save thread is done: its reply goes to its client (if it is still there).
+  void finish_save() {
+    if (!save_ || !save_done_.load(std::memory_order_acquire)) return;
+    save_thread_.join();
+    const std::unique_ptr<SaveJob> job = std::move(save_);
+    const Pending& pending = job->pending;
+    Client* c = find(pending.client);
+    if (job->result) {
+      const MapSaveResult& r = *job->result;
       count(&ControlServerCounters::maps_saved);
       spdlog::info("map save: {} ({} points, {} viewpoints, {} bytes)", r.file, r.points,
                    r.viewpoints, r.bytes);
-      if (c == nullptr) return;
-      nlohmann::ordered_json fields;
-      fields["cmd"] = pending.name;
-      fields["file"] = r.file;
-      fields["points"] = r.points;
-      fields["viewpoints"] = r.viewpoints;
-      fields["bytes"] = r.bytes;
-      fields["visual_map"] = r.visual_map;
-      fields["visual_landmarks"] = r.visual_landmarks;
-      fields["visual_map_note"] = r.visual_map_note;
-      c->out += reply_ok(pending.id, fields);
-    } catch (const std::exception& e) {
-      spdlog::error("{}", e.what());
-      if (c != nullptr) error(*c, pending.id, ErrorKind::kFailed, e.what());
+      if (c != nullptr) {
+        nlohmann::ordered_json fields;
+        fields["cmd"] = pending.name;
+        fields["file"] = r.file;
+        fields["points"] = r.points;
+        fields["viewpoints"] = r.viewpoints;
+        fields["bytes"] = r.bytes;
+        fields["visual_map"] = r.visual_map;
+        fields["visual_landmarks"] = r.visual_landmarks;
+        fields["visual_map_note"] = r.visual_map_note;
+        c->out += reply_ok(pending.id, fields);
+      }
+    } else {
+      spdlog::error("{}", job->error);
+      if (c != nullptr) error(*c, pending.id, ErrorKind::kFailed, job->error);
+    }
+    if (c != nullptr) {
+      c->awaiting = false;
+      process_lines(*c, steady_ns());
     }
   }
 
@@ -401,6 +442,13 @@ class ControlServer::Worker {
       return;
     }
     if (request.map_action == MapAction::kSave) {
+      if (save_) {
+        error(c, request.id, ErrorKind::kBusy,
+              fmt::format("'map save' busy: the save of {} is under way (it may wait for the "
+                          "visual map's training); try again when it has replied",
+                          save_->pending.map_file));
+        return;
+      }
       DaemonCommand command;
       command.kind = DaemonCommand::Kind::kMapHold;
       submit(c, request, command, now, file);
@@ -762,6 +810,16 @@ class ControlServer::Worker {
   std::vector<std::unique_ptr<Client>> clients_;
   std::deque<Pending> pending_;
   std::vector<uint64_t> orphan_holds_;  // map holds whose request timed out
+  // The map save under way (start_save, finish_save): the job is the save thread's until it
+  // sets save_done_.
+  struct SaveJob {
+    Pending pending;
+    std::optional<MapSaveResult> result;
+    std::string error;
+  };
+  std::unique_ptr<SaveJob> save_;
+  std::thread save_thread_;
+  std::atomic<bool> save_done_{false};
   uint64_t next_serial_ = 0;
   uint64_t next_tag_ = 0;
   int64_t status_seen_ns_ = 0;

@@ -115,6 +115,7 @@ class MapStoreTest : public ::testing::Test {
     fs::create_directories(options_.state_dir);
     options_.map.verify_baseline_m = 0.0;  // one camera pose: every point verified at once
     options_.localization = LocalizationMethod::kOff;
+    configure(options_);
     camera_ = std::make_unique<WallCamera>(clock_, options_.stereo.camera.width,
                                            options_.stereo.camera.height, 30);
     DaemonBackends backends;
@@ -135,6 +136,9 @@ class MapStoreTest : public ::testing::Test {
     ASSERT_TRUE(step_until([&] { return server_->status().mode == Mode::kIdle; }));
   }
 
+  // A test's own options before the daemon is built.
+  virtual void configure(DaemonOptions&) {}
+
   void TearDown() override {
     close(fd_);
     server_.reset();
@@ -144,7 +148,7 @@ class MapStoreTest : public ::testing::Test {
   }
 
   void step() {
-    ecu_.write(encoder_(drivers::Odometry{}));
+    ecu_.write(encoder_(drivers::Odometry{.travel_m = travel_m_}));
     ecu_.write(encoder_(drivers::HeadState{}));
     daemon_->step();
     std::this_thread::sleep_for(1ms);
@@ -213,6 +217,7 @@ class MapStoreTest : public ::testing::Test {
   int fd_ = -1;
   std::string buffer_;
   uint64_t id_ = 0;
+  double travel_m_ = 0.0;  // the front wheel's, sent in every ODOMETRY
 };
 
 TEST_F(MapStoreTest, SaveWritesTheTaughtMapAndIsRefusedWithoutAMapOrWhileTeaching) {
@@ -323,6 +328,110 @@ TEST_F(MapStoreTest, LoadBuildsARepeatPlanAndBadFilesLeaveTheDaemonsPlanUnchange
   const json repeat = request({{"cmd", "repeat"}});
   EXPECT_TRUE(repeat.value("ok", false)) << repeat.dump();
   EXPECT_EQ(daemon_->mode(), Mode::kRepeat);
+}
+
+// Issue 10 item 7: map save waits for the visual map's training, and it does so in a thread of
+// its own: the control thread answers other clients meanwhile and the loop keeps its rate.
+class MapSaveWhileTraining : public MapStoreTest {
+ protected:
+  void configure(DaemonOptions& o) override {
+    o.visual_map.teach_spacing_m = 0.02;  // one image per step below
+    o.visual_map.teach_images = 150;
+    o.visual_map.min_training_images = 10;
+  }
+};
+
+TEST_F(MapSaveWhileTraining, AStatusRequestIsAnsweredWhileTheSaveWaitsForTheTraining) {
+  ASSERT_NE(daemon_->relocalizer(), nullptr);
+  ASSERT_TRUE(request({{"cmd", "teach"}, {"action", "start"}}).value("ok", false));
+  for (int i = 0; i < 150; ++i) {
+    travel_m_ += 0.02;  // the wall stays ahead: every step keeps an image
+    step();
+  }
+  ASSERT_GE(daemon_->relocalizer()->teach_kept(), 100);
+  // A second client, the one that asks for the status while the first one's save runs.
+  const int other = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::strncpy(a.sun_path, server_->socket_path().c_str(), sizeof(a.sun_path) - 1);
+  ASSERT_EQ(connect(other, reinterpret_cast<const sockaddr*>(&a), sizeof(a)), 0);
+  ASSERT_TRUE(request({{"cmd", "teach"}, {"action", "stop"}}).value("ok", false));
+  ASSERT_TRUE(step_until([&] { return server_->status().mode == Mode::kIdle; }));
+  ASSERT_TRUE(daemon_->relocalizer_busy()) << "the training is over already";
+  const std::string save =
+      json{{"id", 77}, {"cmd", "map"}, {"action", "save"}, {"path", "t.map"}}.dump() + "\n";
+  ASSERT_EQ(send(fd_, save.data(), save.size(), MSG_NOSIGNAL), static_cast<ssize_t>(save.size()));
+  // Status requests from the other client, answered one by one while the training runs.
+  int answered_while_training = 0;
+  std::string saved_reply;
+  const uint64_t cycles_before = daemon_->executive().last_cycle().index;
+  const auto end = std::chrono::steady_clock::now() + 120s;
+  std::string other_in;
+  while (saved_reply.empty() && std::chrono::steady_clock::now() < end) {
+    const std::string status = json{{"cmd", "status"}}.dump() + "\n";
+    ASSERT_EQ(send(other, status.data(), status.size(), MSG_NOSIGNAL),
+              static_cast<ssize_t>(status.size()));
+    const auto by = std::chrono::steady_clock::now() + 5s;
+    while (other_in.find('\n') == std::string::npos && std::chrono::steady_clock::now() < by) {
+      pollfd p{other, POLLIN, 0};
+      if (poll(&p, 1, 2) > 0) {
+        char chunk[65536];
+        const ssize_t n = recv(other, chunk, sizeof(chunk), MSG_DONTWAIT);
+        if (n > 0) other_in.append(chunk, static_cast<size_t>(n));
+      }
+      step();
+    }
+    const size_t nl = other_in.find('\n');
+    ASSERT_NE(nl, std::string::npos) << "no status within 5 s while a save runs";
+    const json reply = json::parse(other_in.substr(0, nl));
+    other_in.erase(0, nl + 1);
+    EXPECT_TRUE(reply.value("ok", false)) << reply.dump();
+    // Read the first client's side: has its save replied?
+    char chunk[4096];
+    const ssize_t n = recv(fd_, chunk, sizeof(chunk), MSG_DONTWAIT);
+    if (n > 0) buffer_.append(chunk, static_cast<size_t>(n));
+    if (const size_t line = buffer_.find('\n'); line != std::string::npos) {
+      saved_reply = buffer_.substr(0, line);
+      buffer_.erase(0, line + 1);
+    } else if (daemon_->relocalizer_busy() && ++answered_while_training == 1) {
+      // A second save meanwhile is turned away, with the reason.
+      const std::string again =
+          json{{"cmd", "map"}, {"action", "save"}, {"path", "u.map"}}.dump() + "\n";
+      ASSERT_EQ(send(other, again.data(), again.size(), MSG_NOSIGNAL),
+                static_cast<ssize_t>(again.size()));
+      const auto until = std::chrono::steady_clock::now() + 5s;
+      while (other_in.find('\n') == std::string::npos && std::chrono::steady_clock::now() < until) {
+        pollfd p{other, POLLIN, 0};
+        if (poll(&p, 1, 2) > 0) {
+          char more[65536];
+          const ssize_t got = recv(other, more, sizeof(more), MSG_DONTWAIT);
+          if (got > 0) other_in.append(more, static_cast<size_t>(got));
+        }
+        step();
+      }
+      const size_t end_of_line = other_in.find('\n');
+      ASSERT_NE(end_of_line, std::string::npos);
+      const json busy = json::parse(other_in.substr(0, end_of_line));
+      other_in.erase(0, end_of_line + 1);
+      EXPECT_FALSE(busy.value("ok", true));
+      EXPECT_THAT(busy.value("error", ""), HasSubstr("under way")) << busy.dump();
+    }
+  }
+  EXPECT_FALSE(fs::exists(state("u.map")));
+  close(other);
+  ASSERT_FALSE(saved_reply.empty()) << "the save never replied";
+  EXPECT_GE(answered_while_training, 1) << "no status was answered while the training ran";
+  EXPECT_GT(daemon_->executive().last_cycle().index, cycles_before + 10)
+      << "the loop did not run while the save waited";
+  const json saved = json::parse(saved_reply);
+  ASSERT_TRUE(saved.value("ok", false)) << saved.dump();
+  EXPECT_EQ(saved["id"], 77);
+  EXPECT_EQ(saved["file"], state("t.map").string());
+  EXPECT_TRUE(fs::exists(state("t.map")));
+  // It waited for the training: its note is the training's.
+  EXPECT_THAT(saved.value("visual_map_note", ""), HasSubstr("teach images"));
+  EXPECT_FALSE(daemon_->relocalizer_busy());
+  EXPECT_EQ(server_->counters().maps_saved, 1u);
 }
 
 }  // namespace
