@@ -499,8 +499,6 @@ ordered_json status_to_json(const DaemonStatus& s, int64_t status_age_ns,
         pose ? ordered_json(r.heading_sigma_rad * 180.0 / std::numbers::pi) : ordered_json(nullptr);
     j["images"] = r.images;
     j["landmarks"] = r.inliers;
-    j["visual_sigma_m"] = pose ? ordered_json(r.visual_sigma_m) : ordered_json(nullptr);
-    j["verify_fixes"] = r.verify_fixes;
     out["relocalization"] = std::move(j);
     out["visual_map_loaded"] = s.visual_map_loaded;
     out["pose_source"] = to_string(s.pose_source);

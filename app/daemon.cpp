@@ -372,7 +372,8 @@ Transition Daemon::handle(const DaemonCommand& c, int64_t now_ns) {
                 "the loaded map has no visual map (PATH.visual): teach again with the camera "
                 "along one heading, save the map, load it"};
       }
-      if (under_way(relocalization_.state)) return {false, "a relocalization is under way"};
+      if (relocalization_.state == State::kSweeping || relocalization_.state == State::kEstimating)
+        return {false, "a relocalization is under way"};
       return begin_relocalization();
     }
     case Kind::kSetPose:
@@ -633,11 +634,7 @@ void Daemon::localize(const rt::Deadline& deadline) {
   fix_nis_ = 0.0;
   track_teach_run();
   const estimation::ObjectMap& map = active_map();
-  // Also in IDLE while a relocalization hands over to this localization (relocalize_sweep).
-  const bool verifying = relocalization_.state == Relocalization::State::kVerifying;
-  if (!observation_fresh_ || map.size() == 0 || !(is_localizing(modes_.mode()) || verifying)) {
-    return;
-  }
+  if (!observation_fresh_ || map.size() == 0 || !is_localizing(modes_.mode())) return;
   const estimation::SearchDeadline search{deadline.at_ns(), &clock_now, &clock_};
   const estimation::PoseEstimate predicted = robot_.pose();
   // In TEACH the map is built at the estimate itself: its fixes are more correlated.
@@ -842,11 +839,11 @@ void Daemon::relocalize_sweep(int64_t now_ns) {
   // image at each pan of the sweep, taken once the head stands there, to the worker.
   using State = Relocalization::State;
   if (!relocalizer_) return;
-  if (!under_way(relocalization_.state)) return;
+  const bool active =
+      relocalization_.state == State::kSweeping || relocalization_.state == State::kEstimating;
+  if (!active) return;
   if (modes_.mode() != Mode::kIdle) {
     relocalizer_->cancel_sweep();
-    // The hand-over's EKF ran from the visual map's answer: back to the pose from before.
-    if (relocalization_.state == State::kVerifying) robot_.set_pose(verify_before_);
     relocalization_.state = State::kCancelled;
     DaemonEvent event;
     event.kind = DaemonEvent::Kind::kRelocalized;
@@ -860,7 +857,6 @@ void Daemon::relocalize_sweep(int64_t now_ns) {
     Relocalization r;
     if (!relocalizer_->try_take_result(r)) return;
     relocalization_ = r;
-    if (begin_verification(now_ns)) return;
     // Trusted: the range-profile localization and the EKF carry on from it.
     if (r.state == State::kTrusted) {
       robot_.set_pose(r.pose);
@@ -872,10 +868,6 @@ void Daemon::relocalize_sweep(int64_t now_ns) {
     event.mode = modes_.mode();
     event.relocalization = r;
     emit(event);
-    return;
-  }
-  if (relocalization_.state == State::kVerifying) {
-    verify_relocalization(now_ns);
     return;
   }
   const double target = relocalizer_->sweep_pan(sweep_index_);
@@ -901,55 +893,6 @@ void Daemon::relocalize_sweep(int64_t now_ns) {
   }
 }
 
-bool Daemon::begin_verification(int64_t now_ns) {
-  // Issue 10 item 7, the hand-over: a visual map taught along a path knows the position
-  // along it, not across it (Sim and Dudek's model learns only where its training poses
-  // spread). The range-profile localization against the object map (Kidono et al. 2.5) knows
-  // both: the EKF starts from the visual map's answer and its covariance, and what it makes
-  // of the next fixes decides the trust.
-  using State = Relocalization::State;
-  const Relocalization& r = relocalization_;
-  if (relocalizer_->options().verify_ns <= 0 || !localizer_ || plan_ == nullptr) return false;
-  if (r.state != State::kTrusted && r.state != State::kUncertain) return false;
-  verify_before_ = robot_.pose();
-  robot_.set_pose(r.pose);
-  relocalization_.state = State::kVerifying;
-  verify_until_ns_ = now_ns + relocalizer_->options().verify_ns;
-  verify_fixes_from_ = fixes_applied_;
-  return true;
-}
-
-void Daemon::verify_relocalization(int64_t now_ns) {
-  using State = Relocalization::State;
-  Relocalization& r = relocalization_;
-  // The camera looks where the image of least M looked: along the teach run's gaze.
-  head_.target_pan_rad = r.pan_rad;
-  const VisualMapOptions& o = relocalizer_->options();
-  r.verify_fixes = static_cast<int>(fixes_applied_ - verify_fixes_from_);
-  if (r.verify_fixes < o.verify_fixes && now_ns < verify_until_ns_) return;
-  r.pose = robot_.pose();
-  const Eigen::Matrix2d c = r.pose.covariance.topLeftCorner<2, 2>();
-  // Largest axis of the 2x2 covariance, in closed form (no solver in the loop).
-  const double mean = 0.5 * (c(0, 0) + c(1, 1));
-  const double half = 0.5 * (c(0, 0) - c(1, 1));
-  r.sigma_m = std::sqrt(std::max(0.0, mean + std::sqrt(half * half + c(0, 1) * c(0, 1))));
-  r.heading_sigma_rad = std::sqrt(std::max(0.0, r.pose.covariance(2, 2)));
-  // Without enough fixes the range profile neither confirmed nor resolved the answer.
-  r.state = r.verify_fixes >= o.verify_fixes ? trust_decision(r.sigma_m, o.trust_sigma_m)
-                                             : State::kUncertain;
-  if (r.state == State::kTrusted) {
-    pose_source_ = PoseSource::kRelocalized;
-  } else {
-    robot_.set_pose(verify_before_);  // the pose is left as it was
-  }
-  DaemonEvent event;
-  event.kind = DaemonEvent::Kind::kRelocalized;
-  event.time_ns = now_ns;
-  event.mode = modes_.mode();
-  event.relocalization = r;
-  emit(event);
-}
-
 bool Daemon::map_with_visual_map() const {
   // The visual map installed is the one loaded with the plan the loop has taken.
   return plan_ != nullptr && relocalizer_ && plan_->visual_map_tag() != 0 &&
@@ -969,7 +912,7 @@ Transition Daemon::begin_relocalization() {
 Transition Daemon::set_given_pose(const DaemonCommand& c) {
   using State = Relocalization::State;
   if (modes_.mode() != Mode::kIdle) return {false, "pose only in IDLE"};
-  if (under_way(relocalization_.state))
+  if (relocalization_.state == State::kSweeping || relocalization_.state == State::kEstimating)
     return {false, "a relocalization is under way: wait for it"};
   if (!std::isfinite(c.x_m) || !std::isfinite(c.y_m) || !std::isfinite(c.heading_rad) ||
       !c.has_heading) {

@@ -284,8 +284,6 @@ class Daemon {
   void start_localization(int64_t now_ns);
   Transition begin_relocalization();  // the sweep of kRelocalize and of start_localization
   Transition set_given_pose(const DaemonCommand& command);  // kSetPose
-  bool begin_verification(int64_t now_ns);                  // the hand-over to the EKF
-  void verify_relocalization(int64_t now_ns);               // its end: the trust decision
   void control(const rt::Deadline& deadline);
   void actuate(const rt::Deadline& deadline);
   void update_health(int64_t now_ns);
@@ -340,10 +338,7 @@ class Daemon {
   double edge_target_pan_rad_ = std::numeric_limits<double>::quiet_NaN();  // edge rule's pan
   estimation::ObjectMap map_;
   const estimation::ObjectMap& active_map() const {
-    return plan_ != nullptr && (is_autonomous(modes_.mode()) ||
-                                relocalization_.state == Relocalization::State::kVerifying)
-               ? plan_->map()
-               : map_;
+    return plan_ != nullptr && is_autonomous(modes_.mode()) ? plan_->map() : map_;
   }
   // Repeat (Kidono et al. section 3).
   std::atomic<RepeatPlan*> offered_plan_{nullptr};
@@ -376,10 +371,7 @@ class Daemon {
   std::unique_ptr<VisualRelocalizer> relocalizer_;
   Relocalization relocalization_;
   PoseSource pose_source_ = PoseSource::kUnknown;
-  uint64_t start_relocalized_tag_ = 0;      // the visual map start_localization relocalized on
-  estimation::PoseEstimate verify_before_;  // the pose before the hand-over (restored)
-  int64_t verify_until_ns_ = 0;
-  uint64_t verify_fixes_from_ = 0;
+  uint64_t start_relocalized_tag_ = 0;  // the visual map start_localization relocalized on
   int sweep_index_ = 0;
   int64_t sweep_settled_ns_ = -1;  // the head has stood at the sweep's pan since
   drivers::DriveCommand drive_{};

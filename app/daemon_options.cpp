@@ -428,8 +428,6 @@ VisualMapOptions visual_map_options(const config::Config& c) {
                                     c.get_double("stereo.head_offset_y_m"));
   v.trust_sigma_m = c.get_double("visual_map.relocalize_trust_sigma_m");
   v.relocalize_at_start = c.get_bool("visual_map.relocalize_at_start");
-  v.verify_ns = static_cast<int64_t>(c.get_double("visual_map.relocalize_verify_s") * 1e9);
-  v.verify_fixes = static_cast<int>(c.get_int("visual_map.relocalize_verify_fixes"));
   return v;
 }
 

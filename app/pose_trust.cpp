@@ -31,7 +31,7 @@ bool should_relocalize_at_start(const StartRelocalizeInput& in) {
   using State = Relocalization::State;
   if (!in.enabled || in.mode != Mode::kIdle || is_trusted(in.pose)) return false;
   if (!in.map_with_visual_map || in.attempted) return false;
-  return !under_way(in.relocalization);
+  return in.relocalization != State::kSweeping && in.relocalization != State::kEstimating;
 }
 
 std::string_view pose_refusal(PoseSource pose, bool map_with_visual_map,
@@ -41,7 +41,6 @@ std::string_view pose_refusal(PoseSource pose, bool map_with_visual_map,
   switch (relocalization) {
     case State::kSweeping:
     case State::kEstimating:
-    case State::kVerifying:
       return "no trusted pose yet: relocalizing from the visual map; wait for it (status shows "
              "the result)";
     case State::kUncertain:

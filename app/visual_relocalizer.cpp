@@ -32,8 +32,6 @@ std::string_view to_string(Relocalization::State state) {
       return "sweeping";
     case S::kEstimating:
       return "estimating";
-    case S::kVerifying:
-      return "verifying";
     case S::kTrusted:
       return "trusted";
     case S::kUncertain:
@@ -55,8 +53,6 @@ std::string_view relocalization_message(Relocalization::State state) {
       return "relocalizing: sweeping the pan head";
     case S::kEstimating:
       return "relocalizing: estimating the pose";
-    case S::kVerifying:
-      return "relocalizing: the range-profile localization checks the visual map's answer";
     case S::kTrusted:
       return "relocalized: pose set from the visual map";
     case S::kUncertain:
@@ -360,7 +356,6 @@ void VisualRelocalizer::decide() {
     r.pan_rad = best_pan_;
     r.consistency = best_m_;
     r.inliers = best_inliers_;
-    r.visual_sigma_m = r.sigma_m;
     r.state = trust_decision(r.sigma_m, options_.trust_sigma_m);
   }
   result_ = r;

@@ -44,11 +44,6 @@ struct VisualMapOptions {
   double trust_sigma_m = 0.3;  // largest position standard deviation trusted
   // A map loaded with its visual map while the pose is unknown is relocalized at once.
   bool relocalize_at_start = true;
-  // The hand-over: the range-profile localization and EKF start from the visual map's answer
-  // and run this long at most (0: off, the visual map's covariance decides alone), until this
-  // many of their fixes were applied; then their covariance decides.
-  int64_t verify_ns = 3'000'000'000;
-  int verify_fixes = 3;
 };
 
 // What a relocalization said (status, events). Plain values: it crosses the loop's status.
@@ -57,7 +52,6 @@ struct Relocalization {
     kNone,
     kSweeping,
     kEstimating,
-    kVerifying,  // the range-profile localization and EKF check the visual map's answer
     kTrusted,
     kUncertain,
     kFailed,
@@ -72,14 +66,7 @@ struct Relocalization {
   double consistency = 0.0;  // its M (Eq. 7-8)
   int images = 0;            // of the sweep
   int inliers = 0;
-  double visual_sigma_m = 0.0;  // the visual map's own sigma_m (before the hand-over)
-  int verify_fixes = 0;         // range-profile fixes applied in the hand-over
 };
-// A relocalization is under way (the loop sweeps, the worker estimates, or the EKF verifies).
-constexpr bool under_way(Relocalization::State state) {
-  return state == Relocalization::State::kSweeping || state == Relocalization::State::kEstimating ||
-         state == Relocalization::State::kVerifying;
-}
 std::string_view to_string(Relocalization::State state);
 // The operator's message for a state: "relocalization uncertain: ask the operator", ...
 std::string_view relocalization_message(Relocalization::State state);

@@ -212,7 +212,7 @@ Trial relocalize_at(const config::Config& config, const std::string& file, const
   for (int i = 0; i < 60 * 100; ++i) {  // at most 60 s of simulated time
     rig.advance(nullptr);
     const State s = rig.daemon->relocalization().state;
-    if (!app::under_way(s)) break;
+    if (s != State::kSweeping && s != State::kEstimating) break;
   }
   trial.result = rig.daemon->relocalization();
   trial.state = trial.result.state;
@@ -226,13 +226,12 @@ Trial relocalize_at(const config::Config& config, const std::string& file, const
   EXPECT_FALSE(rig.events.empty()) << "no relocalization event";
   std::printf(
       "seed %llu truth (%.2f, %.2f, %.0f deg): %s, estimate (%.3f, %.3f, %.1f deg), error %.3f m, "
-      "heading error %.1f deg, sigma %.3f m (visual map %.3f m, %d fixes), d2 %.2f, %d images, "
-      "%d landmarks\n",
+      "heading error %.1f deg, sigma %.3f m, d2 %.2f, %d images, %d landmarks\n",
       static_cast<unsigned long long>(seed), truth.x, truth.y, truth.theta / kDeg,
       std::string(app::to_string(trial.state)).c_str(), trial.result.pose.mean(0),
       trial.result.pose.mean(1), trial.result.pose.mean(2) / kDeg, trial.error_m,
-      trial.heading_error_deg, trial.result.sigma_m, trial.result.visual_sigma_m,
-      trial.result.verify_fixes, trial.mahalanobis2, trial.result.images, trial.result.inliers);
+      trial.heading_error_deg, trial.result.sigma_m, trial.mahalanobis2, trial.result.images,
+      trial.result.inliers);
   return trial;
 }
 
@@ -284,89 +283,30 @@ TEST_F(RelocalizeDaemon, OnTheTaughtPathTheSweepFindsThePoseAndHeadingAndSetsIt)
     EXPECT_LT(t.heading_error_deg, 6.0);
     EXPECT_LT(t.mahalanobis2, 13.8) << "the error is outside the reported 3-sigma ellipse";
     EXPECT_TRUE(t.result.pose.covariance.allFinite());
-    // Across the one trained line the visual map knows nothing: its covariance says so (the
-    // hand-over's EKF then resolves it).
-    EXPECT_GT(t.result.visual_sigma_m, 0.5);
+    // Across the one trained line the map knows nothing: its covariance says so.
+    EXPECT_GT(t.result.sigma_m, 0.5);
     // Trusted: the daemon's pose is the relocalization's (the EKF carries on from it).
     EXPECT_LT((t.pose_after.mean.head<2>() - t.result.pose.mean.head<2>()).norm(), 0.05);
   }
 }
 
-config::Config without_hand_over() {
-  return config::load_config(source_dir() + "/config/sim.toml",
-                             {"visual_map.relocalize_verify_s=0"});
-}
-
-TEST_F(RelocalizeDaemon, WithoutTheHandOverAMapTaughtAlongOneLineAsksTheOperator) {
+TEST_F(RelocalizeDaemon, WithTheDefaultTrustAMapTaughtAlongOneLineAsksTheOperator) {
   ASSERT_TRUE(save_->visual_map) << save_->visual_map_note;
-  const Trial t = relocalize_at(without_hand_over(), save_->file, {3.0, 1.8, 0.0}, 2);
+  const Trial t = relocalize_at(sim_config(), save_->file, {3.0, 1.8, 0.0}, 2);
   EXPECT_EQ(t.state, State::kUncertain);
   EXPECT_LT(t.error_m, 0.3);
   EXPECT_NEAR(t.pose_after.mean(0), 0.5, 0.05) << "the pose must stay where it was";
 }
 
-// The hand-over (default): the EKF starts from the visual map's answer and the range-profile
-// fixes against the object map resolve what the visual map cannot (across the taught path).
-TEST_F(RelocalizeDaemon, TheHandOverToTheRangeProfileLocalizationResolvesThePositionAcrossIt) {
-  ASSERT_TRUE(save_->visual_map) << save_->visual_map_note;
-  const Trial t = relocalize_at(sim_config(), save_->file, {3.0, 1.8, 0.0}, 2);
-  EXPECT_GT(t.result.visual_sigma_m, 0.5) << "the visual map alone knew the position across";
-  EXPECT_GE(t.result.verify_fixes, 3);
-  EXPECT_EQ(t.state, State::kTrusted) << app::relocalization_message(t.state);
-  EXPECT_LT(t.result.sigma_m, 0.3);
-  EXPECT_LT(t.error_m, 0.3);
-  EXPECT_LT(t.mahalanobis2, 13.8) << "the error is outside the reported 3-sigma ellipse";
-  EXPECT_LT((t.pose_after.mean.head<2>() - t.result.pose.mean.head<2>()).norm(), 0.05);
-}
-
-// Figures: seeds 1-3, five positions each on the trained straight with random headings; the
-// visual map alone (trust widened to 1.5 m so that every answer is taken, as before the
-// hand-over) and with the hand-over to the range-profile localization and EKF at the default
-// trust.
-struct Figures {
-  double sum = 0.0, heading_sum = 0.0, sigma_sum = 0.0, worst = 0.0, min_sigma = 1e9;
-  int n = 0, inside = 0, trusted = 0;
-  double trusted_sum = 0.0, trusted_worst = 0.0;
-  std::vector<double> errors;
-  void add(const Trial& t) {
-    ++n;
-    sum += t.error_m;
-    worst = std::max(worst, t.error_m);
-    heading_sum += t.heading_error_deg;
-    sigma_sum += t.result.sigma_m;
-    min_sigma = std::min(min_sigma, t.result.sigma_m);
-    errors.push_back(t.error_m);
-    inside += t.mahalanobis2 < 13.8 ? 1 : 0;
-    if (t.state == State::kTrusted) {
-      ++trusted;
-      trusted_sum += t.error_m;
-      trusted_worst = std::max(trusted_worst, t.error_m);
-    }
-  }
-  double median() {
-    std::sort(errors.begin(), errors.end());
-    return errors[errors.size() / 2];
-  }
-  void print(const char* what) {
-    std::printf(
-        "relocalize in the daemon, lab, seeds 1-3 x 5 positions, %s: position error mean %.3f m, "
-        "median %.3f m, max %.3f m; heading error mean %.2f deg; sigma mean %.3f m (min %.3f); "
-        "%d of %d within 3 sigma (99.9 %%); trusted %d of %d (their error mean %.3f m, max "
-        "%.3f m)\n",
-        what, sum / n, median(), worst, heading_sum / n, sigma_sum / n, min_sigma, inside, n,
-        trusted, n, trusted > 0 ? trusted_sum / trusted : 0.0, trusted_worst);
-  }
-};
-
-TEST(RelocalizeDaemonFigures, OverSeedsAndPositionsTheVisualMapAloneAndWithTheHandOver) {
+// Figures: seeds 1-3, five positions each on the trained straight with random headings.
+TEST(RelocalizeDaemonFigures, OverSeedsAndPositionsNoAnswerOverridesThePoseAtTheDefaultTrust) {
   const std::string dir =
       (fs::temp_directory_path() / ("scooter-reloc-fig-" + std::to_string(::getpid()))).string();
   fs::create_directories(dir);
-  const config::Config alone = config::load_config(
-      source_dir() + "/config/sim.toml",
-      {"visual_map.relocalize_trust_sigma_m=1.5", "visual_map.relocalize_verify_s=0"});
-  const config::Config hand_over = sim_config();
-  Figures visual, handed;
+  const config::Config config = wide_trust();
+  double sum = 0.0, heading_sum = 0.0, sigma_sum = 0.0, worst = 0.0, min_sigma = 1e9;
+  int n = 0, inside = 0, trusted = 0;
+  std::vector<double> errors;
   for (uint64_t seed = 1; seed <= 3; ++seed) {
     const app::MapSaveResult saved = teach_and_save(sim_config(), seed, dir, "fig.map");
     ASSERT_TRUE(saved.visual_map) << saved.visual_map_note;
@@ -374,20 +314,32 @@ TEST(RelocalizeDaemonFigures, OverSeedsAndPositionsTheVisualMapAloneAndWithTheHa
     for (int i = 0; i < 5; ++i) {
       const Pose2 truth{rng.uniform(2.5, 6.5), rng.uniform(1.75, 1.85),
                         rng.uniform(-60.0, 60.0) * kDeg};
-      visual.add(relocalize_at(alone, saved.file, truth, seed * 10 + i));
-      handed.add(relocalize_at(hand_over, saved.file, truth, seed * 10 + i));
+      const Trial t = relocalize_at(config, saved.file, truth, seed * 10 + i);
+      ++n;
+      sum += t.error_m;
+      worst = std::max(worst, t.error_m);
+      heading_sum += t.heading_error_deg;
+      sigma_sum += t.result.sigma_m;
+      min_sigma = std::min(min_sigma, t.result.sigma_m);
+      errors.push_back(t.error_m);
+      inside += t.mahalanobis2 < 13.8 ? 1 : 0;
+      trusted += t.state == State::kTrusted ? 1 : 0;
     }
   }
-  visual.print("visual map alone, trust 1.5 m");
-  handed.print("with the hand-over, default trust");
-  // The visual map alone: the median within 0.6 m, and the map taught along one line never
-  // claims to know the position across it (no answer of it passes the default trust).
-  EXPECT_LT(visual.median(), 0.6);
-  EXPECT_GT(visual.min_sigma, hand_over.get_double("visual_map.relocalize_trust_sigma_m"));
-  EXPECT_EQ(visual.trusted, visual.n) << "at the wide trust every answer is taken";
-  // With the hand-over: what is trusted is within the trust's reach of the truth.
-  EXPECT_GT(handed.trusted, 0) << "the hand-over never resolved the position across the path";
-  EXPECT_LT(handed.trusted_worst, 1.0);
+  std::sort(errors.begin(), errors.end());
+  const double median = errors[errors.size() / 2];
+  std::printf(
+      "relocalize in the daemon, lab, seeds 1-3 x 5 positions: position error mean %.3f m, "
+      "median %.3f m, max %.3f m; heading error mean %.2f deg; sigma mean %.3f m (min %.3f); %d "
+      "of %d within 3 sigma (99.9 %%)\n",
+      sum / n, median, worst, heading_sum / n, sigma_sum / n, min_sigma, inside, n);
+  // Measured, not the bar (that is the grid scenario's): the median within 0.6 m, and
+  // the map taught along one line never claims to know the position across it, so with the
+  // default trust (0.3 m) no answer of it overrides the pose.
+  EXPECT_LT(median, 0.6);
+  EXPECT_GT(min_sigma, config::load_config(source_dir() + "/config/sim.toml")
+                           .get_double("visual_map.relocalize_trust_sigma_m"));
+  EXPECT_EQ(trusted, n) << "at the wide trust every answer is taken";
   std::error_code ignored;
   fs::remove_all(dir, ignored);
 }
@@ -418,7 +370,7 @@ StartUp fresh_daemon_loads(const config::Config& config, const std::string& file
   for (int i = 0; i < 60 * 100; ++i) {
     rig.advance(nullptr);
     const State s = rig.daemon->relocalization().state;
-    if (!app::under_way(s)) break;
+    if (s != State::kSweeping && s != State::kEstimating) break;
   }
   rig.seconds(0.2);
   while (rig.daemon->read_status(out.status)) {
@@ -452,10 +404,7 @@ TEST_F(RelocalizeDaemon, AFreshDaemonWithAVisualMapAndNoPoseRelocalizesByItselfB
   const app::CommandResult go = rig.command(app::DaemonCommand::Kind::kRepeat);
   EXPECT_TRUE(go.accepted) << go.reason;
   rig.seconds(3.0);
-  app::DaemonStatus after;
-  while (rig.daemon->read_status(after)) {
-  }
-  EXPECT_EQ(rig.daemon->mode(), app::Mode::kRepeat) << app::to_string(after.cause);
+  EXPECT_EQ(rig.daemon->mode(), app::Mode::kRepeat);
   EXPECT_GT(rig.daemon->fixes(), fixes);
   EXPECT_GT(rig.plant.speed(), 0.05) << "armed but not driving";
   // Once per map: no second sweep by itself.
@@ -466,7 +415,7 @@ TEST_F(RelocalizeDaemon,
        AnUncertainStartUpRelocalizationKeepsTheDaemonIdleUntilTheOperatorGivesAPose) {
   ASSERT_TRUE(save_->visual_map) << save_->visual_map_note;
   const Pose2 truth{3.0, 1.8, 0.0};
-  StartUp s = fresh_daemon_loads(without_hand_over(), save_->file, truth);
+  StartUp s = fresh_daemon_loads(sim_config(), save_->file, truth);  // default trust: 0.3 m
   Rig& rig = *s.rig;
   EXPECT_TRUE(s.swept_by_itself);
   ASSERT_EQ(rig.daemon->relocalization().state, State::kUncertain);
