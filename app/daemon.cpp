@@ -919,8 +919,14 @@ Transition Daemon::set_given_pose(const DaemonCommand& c) {
     return {false, "pose needs finite x, y and heading"};
   }
   if (plan_ != nullptr) {
-    const char* problem = plan_->goal_problem(c.x_m, c.y_m);  // outside the map, on an obstacle
-    if (problem[0] != '\0') return {false, problem};
+    // The goal check's reasons, said of a pose.
+    if (!plan_->grid().contains(Eigen::Vector2d(c.x_m, c.y_m))) {
+      return {false, "pose is outside the loaded map"};
+    }
+    if (plan_->goal_problem(c.x_m, c.y_m)[0] != '\0') {
+      return {false,
+              "pose is on an obstacle of the loaded map or where its teach run saw no free floor"};
+    }
   }
   estimation::PoseEstimate pose;
   pose.mean << c.x_m, c.y_m, estimation::wrap_angle(c.heading_rad);

@@ -446,8 +446,14 @@ TEST_F(RelocalizeDaemon,
   given.x_m = 500.0;
   given.y_m = 1.8;
   given.has_heading = true;
+  const app::CommandResult outside = rig.command(given);
+  EXPECT_FALSE(outside.accepted);
+  EXPECT_EQ(std::string(outside.reason), "pose is outside the loaded map");
+  given.x_m = 3.0;
+  given.y_m = -5.0;  // beyond the lab's wall
   EXPECT_FALSE(rig.command(given).accepted);
   EXPECT_EQ(rig.daemon->pose_source(), app::PoseSource::kUnknown);
+  given.y_m = truth.y;
   given.x_m = truth.x;
   given.heading_rad = truth.theta;
   const app::CommandResult set = rig.command(given);
