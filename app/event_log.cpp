@@ -72,6 +72,7 @@ std::string status_line(const DaemonStatus& s) {
   }
   line += fmt::format(", travel {:.2f} m", s.travel_m);
   if (s.missed_goal) line += "; " + missed_goal_message(s.goal_miss_m, s.goal_tolerance_m);
+  if (!s.pose_refusal.empty()) line += fmt::format(", {}", s.pose_refusal);
   return line;
 }
 

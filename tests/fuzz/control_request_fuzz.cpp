@@ -16,6 +16,7 @@
 #include "app/control_protocol.hpp"
 #include "app/map_store.hpp"
 #include "app/recording.hpp"
+#include "planning/exploration.hpp"
 #include "tests/fuzz/fuzz_check.hpp"
 
 namespace {
@@ -87,6 +88,18 @@ json request_of(const ParsedRequest& r) {
       j["steering_deg"] = c.steering_rad * kDegPerRad;
       j["timeout_ms"] = static_cast<double>(c.timeout_ns) * 1e-6;
       break;
+    case Kind::kExplore:
+      j["cmd"] = "explore";
+      j["policy"] = scooter::planning::to_string(c.policy);
+      if (c.max_images > 0) j["max_images"] = c.max_images;
+      if (c.max_steps > 0) j["max_steps"] = c.max_steps;
+      break;
+    case Kind::kSetPose:
+      j["cmd"] = "pose";
+      j["x"] = c.x_m;
+      j["y"] = c.y_m;
+      j["heading_deg"] = c.heading_rad * kDegPerRad;
+      break;
     case Kind::kMapHold:
       FUZZ_CHECK(false, "the parser never makes a map hold (the server does)");
   }
@@ -97,7 +110,7 @@ void check_command(const ParsedRequest& r, const scooter::app::ProtocolLimits& l
   const DaemonCommand& c = r.command;
   FUZZ_CHECK(!r.name.empty(), "a command has a name for messages");
   FUZZ_CHECK(c.id == 0, "the command id is the server's to assign");
-  if (c.kind == Kind::kGoto) {
+  if (c.kind == Kind::kGoto || c.kind == Kind::kSetPose) {
     FUZZ_CHECK(std::isfinite(c.x_m) && std::isfinite(c.y_m), "a goal is finite");
     FUZZ_CHECK(std::abs(c.x_m) <= limits.max_goal_coordinate_m &&
                    std::abs(c.y_m) <= limits.max_goal_coordinate_m,
