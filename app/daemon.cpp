@@ -677,37 +677,62 @@ void Daemon::fuse_landmarks(const rt::Deadline& deadline) {
   const std::span<const estimation::ReferencePlane> planes = plan_->reference_planes();
   const int64_t now = clock_.now_ns();
   update_landmark_rules(now);
+  const estimation::SearchDeadline budget{deadline.at_ns(), &clock_now, &clock_};
+  // The work of a pair runs in pieces up to the stage's deadline (LandmarkTracker): what is
+  // left of an earlier pair goes on first, before a new one begins, and whatever does not fit
+  // waits for a later cycle, so the stages after this one and the critical actuate stage keep
+  // their time.
+  if (landmarks_->pending()) {
+    if (deadline.remaining_ns() < options_.landmarks.min_remaining_ns) {
+      ++landmark_deferrals_;
+      return;
+    }
+    if (landmarks_->resume(planes, robot_, budget) == estimation::LandmarkProgress::kDeferred) {
+      ++landmark_deferrals_;
+      return;
+    }
+    finish_landmark_pair();
+    return;
+  }
   if (!observation_fresh_ || planes.empty() || now < next_landmarks_ns_) return;
-  // The dense disparity cannot stop half-way: the work starts only when what is left of the
-  // deadline covers its recent cost, else it waits for a later pair (the stages after this
-  // one, and the critical actuate stage, keep their time).
-  if (deadline.remaining_ns() < std::max(options_.landmarks.min_remaining_ns, landmark_cost_ns_)) {
+  if (deadline.remaining_ns() < options_.landmarks.min_remaining_ns) {
     ++landmark_deferrals_;
     return;
   }
   // A new set when a rule fired and the head is on the edge to attend to; stopped for one, on
   // the first pair taken at standstill (whatever the rules say by then); else the landmarks in
   // use are only re-observed.
-  const bool stop_pair = stop_and_go_.extraction_due(observation_.timestamp_ns);
-  const bool extract = stop_and_go_.holding() ? stop_pair
-                                              : trigger_ != planning::ExtractionTrigger::kNone &&
-                                                    head_on_edge(observation_.pan_rad);
-  const int preferred = extract ? gaze_edge_.plane : in_use_edge_.plane;
-  landmarks_used_ =
-      landmarks_->update(pipeline_->left_grey(), pipeline_->right_grey(), observation_.pan_rad,
-                         observation_.timestamp_ns, planes, robot_, extract, preferred);
-  if (extract && landmarks_->last_extracted() > 0) {
-    // The new set's attentive boundary edge: the one its landmarks were placed through.
-    const planning::AttentiveEdge edge = planning::attentive_edge(
-        planes, landmarks_->last_plane(), landmarks_->last_attentive_edge());
-    if (edge.valid) in_use_edge_ = edge;
-  }
-  if (stop_pair) stop_and_go_.extraction_ran(travel_m_);
-  const int64_t took = clock_.now_ns() - now;
-  // A slow run counts at once, fast ones bring the estimate down gradually.
-  landmark_cost_ns_ = took >= landmark_cost_ns_ ? took : (7 * landmark_cost_ns_ + took) / 8;
+  landmark_stop_pair_ = stop_and_go_.extraction_due(observation_.timestamp_ns);
+  landmark_extract_ = stop_and_go_.holding() ? landmark_stop_pair_
+                                             : trigger_ != planning::ExtractionTrigger::kNone &&
+                                                   head_on_edge(observation_.pan_rad);
+  const int preferred = landmark_extract_ ? gaze_edge_.plane : in_use_edge_.plane;
   next_landmarks_ns_ =
       now + static_cast<int64_t>(std::llround(options_.landmarks.update_interval_s * 1e9));
+  const estimation::LandmarkProgress progress = landmarks_->update(
+      pipeline_->left_grey(), pipeline_->right_grey(), observation_.pan_rad,
+      observation_.timestamp_ns, planes, robot_, landmark_extract_, preferred, budget);
+  if (progress == estimation::LandmarkProgress::kDeferred) {
+    ++landmark_deferrals_;
+    return;
+  }
+  if (progress == estimation::LandmarkProgress::kDone) {
+    finish_landmark_pair();
+    return;
+  }
+  if (landmark_stop_pair_) stop_and_go_.extraction_ran(travel_m_);  // no plane in view
+}
+
+void Daemon::finish_landmark_pair() {
+  landmarks_used_ = landmarks_->last_used();
+  if (landmark_extract_ && landmarks_->last_extracted() > 0) {
+    // The new set's attentive boundary edge: the one its landmarks were placed through.
+    const planning::AttentiveEdge edge = planning::attentive_edge(
+        plan_->reference_planes(), landmarks_->last_plane(), landmarks_->last_attentive_edge());
+    if (edge.valid) in_use_edge_ = edge;
+  }
+  // Stopped for a new set: the scooter drives on once the stop's pair is done.
+  if (landmark_stop_pair_) stop_and_go_.extraction_ran(travel_m_);
 }
 
 bool Daemon::landmark_centroid(int plane, Eigen::Vector2d& out) const {

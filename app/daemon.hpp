@@ -163,6 +163,7 @@ class Daemon {
   // the measurements fused in this cycle, and the landmark runs deferred for lack of time.
   const estimation::LandmarkTracker* landmarks() const { return landmarks_.get(); }
   int landmarks_used() const { return landmarks_used_; }
+  // Cycles whose landmark work stopped at (or did not start for) the stage's deadline.
   uint64_t landmark_deferrals() const { return landmark_deferrals_; }
   // Sec. 5 (issue 9 item 7): the boundary edge the landmarks in use were placed through, the
   // edge the head attends to (that one, or the next set's), the rule that asks for new
@@ -252,6 +253,7 @@ class Daemon {
   void localize(const rt::Deadline& deadline);
   void localize_stage(const rt::Deadline& deadline);  // localize, then fuse_landmarks
   void fuse_landmarks(const rt::Deadline& deadline);
+  void finish_landmark_pair();                 // the tracker finished a pair: its edge, stop-and-go
   void update_landmark_rules(int64_t now_ns);  // sec. 5: the trigger, the edges, the stop
   planning::EdgeGaze view_of(const planning::AttentiveEdge& edge) const;  // from the estimate
   planning::EdgeGaze view_of(const planning::AttentiveEdge& edge,
@@ -312,8 +314,9 @@ class Daemon {
   // Landmarks (issue 9 items 6-7, Moon et al.).
   std::unique_ptr<estimation::LandmarkTracker> landmarks_;
   int64_t next_landmarks_ns_ = 0;
-  int64_t landmark_cost_ns_ = 0;  // what the last runs took (the deferral test)
   uint64_t landmark_deferrals_ = 0;
+  bool landmark_extract_ = false;    // the pair in the tracker extracts a new set
+  bool landmark_stop_pair_ = false;  // and is the one stop-and-go stopped for
   int landmarks_used_ = 0;
   planning::StopAndGo stop_and_go_;
   planning::AttentiveEdge in_use_edge_;

@@ -17,6 +17,7 @@
 #include "estimation/dense_disparity.hpp"
 #include "estimation/landmarks.hpp"
 #include "estimation/motion_model.hpp"
+#include "estimation/range_profile_localizer.hpp"
 #include "estimation/reference_planes.hpp"
 #include "estimation/stereo_params.hpp"
 #include "estimation/vertical_segments.hpp"
@@ -87,6 +88,31 @@ struct LandmarkTrackerStats {
   uint64_t extractions = 0;   // pairs whose new landmarks were added to the store (sec. 5)
   double nis_sum = 0.0;       // over the used measurements
   uint64_t dense_pixels = 0;  // dense disparity pixels matched (all pairs)
+  // Anytime updates (a deadline): the times a pair's work stopped at the deadline with pieces
+  // left, resumed in a later call; the re-observed landmarks of such a pair, stored but not
+  // fused (their pose has moved on since the pair); pairs dropped unfinished (reset, or a new
+  // pair begun over a pending one).
+  uint64_t deferred = 0;
+  uint64_t stale = 0;
+  uint64_t abandoned = 0;
+};
+
+// The pieces of one pair's work, in the order they run (LandmarkTracker::update with a
+// deadline): each starts only when the time left covers what that kind of piece has cost.
+enum class LandmarkPiece : uint8_t {
+  kSegments,  // vertical segments of both images and their matching
+  kFit,       // one tried plane: its line fit (Eq. 10) with the dense disparity it reads
+  kEdges,     // that plane's boundary edges (sec. 3.2) in their windows' disparity
+  kExtract,   // stable landmarks on the detected plane (sec. 3.3-4.2), the segments' disparity
+  kFuse,      // association, the EKF measurements, the store
+};
+inline constexpr int kLandmarkPieces = 5;
+const char* to_string(LandmarkPiece piece);
+
+enum class LandmarkProgress : uint8_t {
+  kIdle,      // nothing to do (no plane in view, or no pending pair to resume)
+  kDone,      // the pair's work is finished: last_used() and the last_* accessors are its result
+  kDeferred,  // the deadline came first: the rest waits for resume() (pending())
 };
 
 class LandmarkTracker final : private DisparityRegions {
@@ -107,6 +133,38 @@ class LandmarkTracker final : private DisparityRegions {
   int update(const cv::Mat& left, const cv::Mat& right, double pan_rad, int64_t timestamp_ns,
              std::span<const ReferencePlane> planes, RobotState& state, bool extract_new = true,
              int preferred_plane = -1);
+  // The same work in pieces (LandmarkPiece), up to `deadline` (the localize stage's, on the
+  // loop's clock): a piece starts only when the time left covers the recent cost of its kind,
+  // so the stage ends in time; what is left waits for resume() on a copy of the pair, with the
+  // state of the pair for detection (Eq. 4-9). The re-observation comes first (the plane of the
+  // landmarks in use, preferred_plane, is tried first and its landmarks fused before any other
+  // plane is tried); a pair that finishes in a later call stores its landmarks (placed in the
+  // world through the boundary edge, Eq. 14, without the pose) but fuses none into `state`,
+  // which has moved on since (counted as stale). A pending pair is dropped (abandoned) by a new
+  // update. Without a clock in the deadline it runs to the end: the result of update() above.
+  // Never throws; no allocation.
+  LandmarkProgress update(const cv::Mat& left, const cv::Mat& right, double pan_rad,
+                          int64_t timestamp_ns, std::span<const ReferencePlane> planes,
+                          RobotState& state, bool extract_new, int preferred_plane,
+                          const SearchDeadline& deadline);
+  // Goes on with the pending pair (the same planes as its update), up to `deadline`.
+  LandmarkProgress resume(std::span<const ReferencePlane> planes, RobotState& state,
+                          const SearchDeadline& deadline);
+  bool pending() const { return job_.active; }
+  // The state corrections of the last finished pair.
+  int last_used() const { return last_used_; }
+  // What each kind of piece has cost recently (ns on the deadline's clock; a slow piece counts
+  // at once, faster ones bring it down by an eighth of the difference, and a piece refused for
+  // lack of time lowers it by an eighth, so one slow outlier does not keep it out for long).
+  int64_t piece_cost_ns(LandmarkPiece piece) const {
+    return piece_cost_ns_[static_cast<size_t>(piece)];
+  }
+  // What each kind of piece took in the last call (update or resume), summed; 0 without a clock.
+  int64_t last_piece_ns(LandmarkPiece piece) const {
+    return last_piece_ns_[static_cast<size_t>(piece)];
+  }
+  // Of those, the time spent computing the dense disparity (all pieces).
+  int64_t last_dense_ns() const { return last_dense_ns_; }
 
   const LandmarkTrackerStats& stats() const { return stats_; }
   const LandmarkMap& store() const { return store_; }
@@ -120,7 +178,31 @@ class LandmarkTracker final : private DisparityRegions {
 
  private:
   // DisparityRegions: computes what is not yet computed of the regions on this pair.
-  void need(std::span<const DisparityRoi> regions) override;
+  bool need(std::span<const DisparityRoi> regions) override;
+  void need_at_once(std::span<const DisparityRoi> regions);
+  void need_in_bands(std::span<const DisparityRoi> regions);
+  bool dense_band(const DisparityRoi& q);
+  // Runs the pending pair's pieces while the deadline lets them.
+  LandmarkProgress run(std::span<const ReferencePlane> planes, RobotState& state,
+                       const SearchDeadline& deadline);
+  void fuse(RobotState& state);
+
+  // One pair's work in progress.
+  struct Job {
+    bool active = false;
+    bool held = false;      // the pair was copied (it outlives the caller's images)
+    bool deferred = false;  // stopped at a deadline at least once
+    double pan_rad = 0.0;
+    int64_t timestamp_ns = 0;
+    bool extract_new = true;
+    RobotState state;  // at the pair: what detection predicts from (Eq. 4-9)
+    int order[8] = {};
+    int tried = 0;
+    int next = 0;  // the next plane of order to fit
+    LandmarkPiece step = LandmarkPiece::kSegments;
+    int detected = -1;  // the plane detected (index into planes)
+    int extracted = 0;
+  };
 
   StereoParams stereo_;
   LandmarkTrackerParams params_;
@@ -133,6 +215,22 @@ class LandmarkTracker final : private DisparityRegions {
   LandmarkTrackerStats stats_;
   int last_plane_ = -1;
   int last_extracted_ = 0;
+  int last_used_ = 0;
+  Job job_;
+  cv::Mat held_left_, held_right_;  // the pending pair's images (allocated in the constructor)
+  int64_t piece_cost_ns_[kLandmarkPieces] = {};
+  int64_t last_piece_ns_[kLandmarkPieces] = {};
+  int64_t last_dense_ns_ = 0;
+  const SearchDeadline* timer_ = nullptr;  // the running call's clock (need() times itself)
+  bool aborted_ = false;          // need() stopped at the deadline: the piece is done again later
+  double dense_ns_per_px_ = 0.0;  // the dense disparity's recent cost (dense_band)
+  int64_t reserve_ns_ = 0;        // what the running piece needs besides its dense disparity
+  struct LatticeDone {
+    DisparityRoi roi;
+    int next_row = 0;  // the first lattice row not yet computed
+  };
+  LatticeDone lattices_[4];  // of this pair
+  size_t lattice_next_ = 0;
   // [u]: the rows computed of column u on this pair (one interval; empty: lo > hi).
   std::vector<int> computed_lo_, computed_hi_;
 };

@@ -297,6 +297,8 @@ const char* to_string(PlaneStatus status) {
       return "reference plane line fit degenerate";
     case PlaneStatus::kNoBoundaryEdge:
       return "no boundary edge found in its search window";
+    case PlaneStatus::kInterrupted:
+      return "stopped at the deadline before the detection was done";
   }
   return "unknown";
 }
@@ -636,6 +638,14 @@ const PlaneDetection& LandmarkExtractor::detect_plane(const cv::Mat& disparity,
 const PlaneDetection& LandmarkExtractor::detect(const cv::Mat& disparity, const RobotState& state,
                                                 const ReferencePlane& plane, int plane_index,
                                                 DisparityRegions* regions) {
+  if (fit_plane(disparity, state, plane, plane_index, regions))
+    find_edges(disparity, state, plane, regions);
+  return detection_;
+}
+
+bool LandmarkExtractor::fit_plane(const cv::Mat& disparity, const RobotState& state,
+                                  const ReferencePlane& plane, int plane_index,
+                                  DisparityRegions* regions) {
   detection_ = PlaneDetection{};
   detection_.plane_index = plane_index;
   stats_.edge_rows_ambiguous = 0;
@@ -644,15 +654,15 @@ const PlaneDetection& LandmarkExtractor::detect(const cv::Mat& disparity, const 
   if (disparity.empty() || disparity.type() != CV_16SC1 || disparity.cols != cam.width ||
       disparity.rows != cam.height || !state.mean.allFinite() || !state.covariance.allFinite()) {
     detection_.status = PlaneStatus::kBadInput;
-    return detection_;
+    return false;
   }
   if (!plane_valid(plane)) {
     detection_.status = PlaneStatus::kBadPlane;
-    return detection_;
+    return false;
   }
   if (!predict_columns(state, plane)) {
     detection_.status = PlaneStatus::kNotInView;
-    return detection_;
+    return false;
   }
   int top = 0, bottom = -1;
   if (regions != nullptr && mask_rows(detection_.column_lo, detection_.column_hi, top, bottom)) {
@@ -661,18 +671,30 @@ const PlaneDetection& LandmarkExtractor::detect(const cv::Mat& disparity, const 
     const int step = params_.sample_step;
     const DisparityRoi roi{std::max(0, detection_.column_lo), (top + step - 1) / step * step,
                            std::min(cam.width - 1, detection_.column_hi), bottom, step};
-    regions->need(std::span(&roi, 1));
+    if (!regions->need(std::span(&roi, 1))) {
+      detection_.status = PlaneStatus::kInterrupted;
+      return false;
+    }
   }
   build_mask(disparity);
   if (!fit_line(disparity, 0)) {
     detection_.status = detection_.pixels < params_.min_plane_pixels ? PlaneStatus::kTooFewPixels
                                                                      : PlaneStatus::kFitFailed;
-    return detection_;
+    return false;
   }
   if (!fit_line(disparity, 1)) {
     detection_.status = PlaneStatus::kFitFailed;
-    return detection_;
+    return false;
   }
+  return true;
+}
+
+const PlaneDetection& LandmarkExtractor::find_edges(const cv::Mat& disparity,
+                                                    const RobotState& state,
+                                                    const ReferencePlane& plane,
+                                                    DisparityRegions* regions) {
+  const CameraModel& cam = stereo_.camera;
+  int top = 0, bottom = -1;
   // The plane's valid disparities again from the fitted line, over the predicted columns and
   // the edges' windows: what the boundary edges are found in.
   for (const EdgeDetection& e : detection_.edge) {
@@ -710,7 +732,10 @@ const PlaneDetection& LandmarkExtractor::detect(const cv::Mat& disparity, const 
       const int hi = static_cast<int>(std::floor(e.window_hi_px)) + params_.edge_run_px;
       rois[n++] = DisparityRoi{std::max(0, lo), top, std::min(cam.width - 1, hi), bottom};
     }
-    regions->need(std::span(rois, n));
+    if (!regions->need(std::span(rois, n))) {
+      detection_.status = PlaneStatus::kInterrupted;
+      return detection_;
+    }
   }
   build_mask(disparity);
   detect_edge(0, disparity, plane, state);
@@ -785,7 +810,7 @@ int LandmarkExtractor::extract_candidates(const cv::Mat& disparity,
         segment_rois_[joined++] = q;
       }
     }
-    regions->need(std::span(segment_rois_).first(joined));
+    if (!regions->need(std::span(segment_rois_).first(joined))) return 0;
     // The mask of detect_plane along them, now from their disparities.
     for (size_t q = 0; q < joined; ++q)
       build_mask_columns(disparity, segment_rois_[q].x0, segment_rois_[q].x1);

@@ -148,6 +148,7 @@ enum class PlaneStatus : uint8_t {
   kTooFewPixels,    // fewer valid disparities than min_plane_pixels
   kFitFailed,       // the line fit is degenerate or not finite
   kNoBoundaryEdge,  // neither boundary edge found in its search window
+  kInterrupted,     // DisparityRegions::need said stop (a deadline): nothing detected
 };
 const char* to_string(PlaneStatus status);
 
@@ -225,8 +226,10 @@ struct LandmarkStats {
 // interest): the extractor asks for every region before it reads the disparity there.
 class DisparityRegions {
  public:
-  // Left-image pixels the extractor is about to read (inside the image, non-empty).
-  virtual void need(std::span<const DisparityRoi> regions) = 0;
+  // Left-image pixels the extractor is about to read (inside the image, non-empty). false: the
+  // work is to stop here (an anytime caller's deadline): the detection or extraction returns
+  // at once with status kInterrupted, or no landmarks.
+  virtual bool need(std::span<const DisparityRoi> regions) = 0;
 
  protected:
   ~DisparityRegions() = default;
@@ -251,6 +254,15 @@ class LandmarkExtractor {
   const PlaneDetection& detect_plane(const cv::Mat& dense_disparity, const RobotState& state,
                                      const ReferencePlane& plane, int plane_index,
                                      DisparityRegions& regions);
+
+  // detect_plane in its two pieces, for a caller that may stop between them (the anytime
+  // LandmarkTracker): the columns predicted and the line fit (Eq. 4-10; false, with the status,
+  // when that fails), then on the same plane and state the boundary edges (sec. 3.2), which
+  // give the status. regions may be nullptr (the whole image's disparity).
+  bool fit_plane(const cv::Mat& dense_disparity, const RobotState& state,
+                 const ReferencePlane& plane, int plane_index, DisparityRegions* regions);
+  const PlaneDetection& find_edges(const cv::Mat& dense_disparity, const RobotState& state,
+                                   const ReferencePlane& plane, DisparityRegions* regions);
 
   // Sec. 3.3-4.2 on the last detected plane: the stable landmarks among the segment matches.
   // Returns how many. Nothing when the last detection was not kOk. Does not allocate.

@@ -95,9 +95,9 @@ TEST(LandmarkScenario, StopAndGoOnThePartitionStopsToExtractAndReachesTheGoal) {
   EXPECT_EQ(report.at("gaze_policy"), "landmarks");
 }
 
-// The dense disparity cannot stop half-way, so landmark work starts only when the localize
-// stage's deadline leaves room for it: asked for more than the stage's whole budget, it is
-// deferred on every pair, and the run goes on without it (the other stages keep their time).
+// Landmark work starts only when the localize stage's deadline leaves landmarks.min_remaining_ms:
+// asked for more than the stage's whole budget, it is deferred on every pair, and the run goes
+// on without it (the other stages keep their time).
 TEST(LandmarkScenario, LandmarkWorkIsDeferredWhenTheStageHasNoTimeLeft) {
   config::ConfigSources sources;
   sources.file = source_dir() + "/config/sim.toml";

@@ -250,5 +250,135 @@ TEST(LandmarkTracker, ReExtractedLandmarksFuseIntoTheirStoredOnesOneToOne) {
   }
 }
 
+// A fake clock for the anytime update: every reading moves it on by `tick`, so the tracker's
+// own look at the time is what makes its work "take" time, the same on every run.
+struct TickingClock {
+  int64_t now_ns = 0;
+  int64_t tick_ns = 100'000;
+};
+int64_t tick(const void* context) {
+  auto* clock = const_cast<TickingClock*>(static_cast<const TickingClock*>(context));
+  clock->now_ns += clock->tick_ns;
+  return clock->now_ns;
+}
+
+void expect_same_store(const LandmarkMap& a, const LandmarkMap& b) {
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_EQ(a.slots().size(), b.slots().size());
+  for (size_t i = 0; i < a.slots().size(); ++i) {
+    EXPECT_EQ(a.slots()[i].id, b.slots()[i].id) << i;
+    EXPECT_EQ(a.slots()[i].world, b.slots()[i].world) << i;
+    EXPECT_EQ(a.slots()[i].world_covariance, b.slots()[i].world_covariance) << i;
+    EXPECT_EQ(a.slots()[i].observations, b.slots()[i].observations) << i;
+  }
+}
+
+// The anytime update (issue 9, Performance): with the localize stage's deadline the pair's work
+// stops at it, is resumed call after call (one a cycle) on the tracker's copy of the pair, and
+// ends with the very landmarks and store of the update without a deadline.
+TEST(LandmarkTrackerDeadline, StopsAtTheDeadlineAndFinishesOverTheNextCallsWithTheSameResult) {
+  const TrackerScene& t = tracker_scene();
+  LandmarkTracker reference(t.stereo, VerticalSegmentParams{}, tracker_params(true));
+  LandmarkTracker anytime(t.stereo, VerticalSegmentParams{}, tracker_params(true));
+  RobotState state;
+  state.covariance = Eigen::Vector4d(4e-3, 4e-3, 1e-5, 1e-6).asDiagonal();
+  RobotState a = state, b = state;
+  reference.update(t.pair.left, t.pair.right, 0.0, 1, t.planes, a);
+  ASSERT_GT(reference.last_extracted(), 0);
+
+  TickingClock clock;
+  constexpr int64_t kBudgetNs = 1'500'000;  // 15 readings of the clock per call
+  const auto deadline = [&] { return SearchDeadline{clock.now_ns + kBudgetNs, &tick, &clock}; };
+  // The caller's images change before the next call (the next pair): the tracker kept its own.
+  cv::Mat left = t.pair.left.clone(), right = t.pair.right.clone();
+  LandmarkProgress p = anytime.update(left, right, 0.0, 1, t.planes, b, true, -1, deadline());
+  EXPECT_EQ(p, LandmarkProgress::kDeferred);
+  left.setTo(0);
+  right.setTo(255);
+  int calls = 1;
+  int64_t worst_overrun_ns = 0;
+  while (p == LandmarkProgress::kDeferred && calls < 500) {
+    EXPECT_TRUE(anytime.pending());
+    EXPECT_EQ(anytime.last_extracted(), 0);  // no result before the last piece
+    const SearchDeadline d = deadline();
+    p = anytime.resume(t.planes, b, d);
+    worst_overrun_ns = std::max(worst_overrun_ns, clock.now_ns - d.at_ns);
+    ++calls;
+  }
+  ASSERT_EQ(p, LandmarkProgress::kDone);
+  EXPECT_FALSE(anytime.pending());
+  EXPECT_GT(calls, 3);
+  EXPECT_EQ(anytime.stats().deferred, static_cast<uint64_t>(calls - 1));
+  // Pieces stop before the deadline, not some time after it: no call ran far past it.
+  EXPECT_LT(worst_overrun_ns, kBudgetNs);
+  EXPECT_EQ(anytime.last_plane(), reference.last_plane());
+  EXPECT_EQ(anytime.last_attentive_edge(), reference.last_attentive_edge());
+  ASSERT_EQ(anytime.extractor().landmarks().size(), reference.extractor().landmarks().size());
+  for (size_t i = 0; i < reference.extractor().landmarks().size(); ++i) {
+    EXPECT_EQ(anytime.extractor().landmarks()[i].world, reference.extractor().landmarks()[i].world);
+    EXPECT_EQ(anytime.extractor().landmarks()[i].world_covariance,
+              reference.extractor().landmarks()[i].world_covariance);
+  }
+  EXPECT_EQ(anytime.stats().extracted, reference.stats().extracted);
+  EXPECT_EQ(anytime.stats().dense_pixels, reference.stats().dense_pixels);
+  expect_same_store(anytime.store(), reference.store());
+  EXPECT_EQ(b.mean, a.mean);  // nothing to re-observe in the first pair
+
+  // A second pair with the estimate off to the side. Finished within one call it fuses as the
+  // update without a deadline does; finished calls later, its landmarks are stored alike but
+  // fuse nothing into a state that has moved on (stale).
+  LandmarkTracker in_time(t.stereo, VerticalSegmentParams{}, tracker_params(true));
+  RobotState c = state;
+  in_time.update(t.pair.left, t.pair.right, 0.0, 1, t.planes, c);
+  a.mean = b.mean = c.mean = MotionState(0.0, 0.05, 0.0, 0.0);
+  a.covariance = b.covariance = c.covariance = state.covariance;
+  const int used = reference.update(t.pair.left, t.pair.right, 0.0, 2, t.planes, a);
+  ASSERT_GT(used, 0);
+  TickingClock roomy;
+  EXPECT_EQ(in_time.update(t.pair.left, t.pair.right, 0.0, 2, t.planes, c, true, -1,
+                           SearchDeadline{1'000'000'000, &tick, &roomy}),
+            LandmarkProgress::kDone);
+  EXPECT_EQ(in_time.last_used(), used);
+  EXPECT_EQ(c.mean, a.mean);
+  EXPECT_EQ(c.covariance, a.covariance);
+  EXPECT_EQ(in_time.stats().deferred, 0u);
+
+  const RobotState before = b;
+  p = anytime.update(t.pair.left, t.pair.right, 0.0, 2, t.planes, b, true, -1, deadline());
+  for (int n = 0; p == LandmarkProgress::kDeferred && n < 500; ++n)
+    p = anytime.resume(t.planes, b, deadline());
+  ASSERT_EQ(p, LandmarkProgress::kDone);
+  EXPECT_EQ(anytime.last_used(), 0);
+  EXPECT_EQ(b.mean, before.mean);
+  EXPECT_EQ(b.covariance, before.covariance);
+  EXPECT_EQ(anytime.stats().stale, static_cast<uint64_t>(used));
+  EXPECT_EQ(anytime.stats().used, 0u);
+  expect_same_store(anytime.store(), reference.store());
+}
+
+TEST(LandmarkTrackerDeadline, ADeadlineAlreadyPastDefersEverythingAndANewPairDropsThePending) {
+  const TrackerScene& t = tracker_scene();
+  LandmarkTracker tracker(t.stereo, VerticalSegmentParams{}, tracker_params(true));
+  RobotState state;
+  state.covariance = Eigen::Vector4d(4e-3, 4e-3, 1e-5, 1e-6).asDiagonal();
+  TickingClock clock;
+  clock.now_ns = 10'000'000;
+  const SearchDeadline past{5'000'000, &tick, &clock};
+  EXPECT_EQ(tracker.update(t.pair.left, t.pair.right, 0.0, 1, t.planes, state, true, -1, past),
+            LandmarkProgress::kDeferred);
+  EXPECT_TRUE(tracker.pending());
+  EXPECT_EQ(tracker.last_piece_ns(LandmarkPiece::kSegments), 0);  // not even the segments ran
+  EXPECT_EQ(tracker.resume(t.planes, state, past), LandmarkProgress::kDeferred);
+  EXPECT_EQ(tracker.stats().deferred, 2u);
+  EXPECT_EQ(tracker.stats().pairs, 1u);
+  // A new pair over the pending one: that one is dropped (counted), the new one runs.
+  EXPECT_EQ(tracker.update(t.pair.left, t.pair.right, 0.0, 2, t.planes, state, true, -1,
+                           SearchDeadline{}),
+            LandmarkProgress::kDone);
+  EXPECT_EQ(tracker.stats().abandoned, 1u);
+  EXPECT_GT(tracker.last_extracted(), 0);
+  EXPECT_EQ(tracker.resume(t.planes, state, past), LandmarkProgress::kIdle);
+}
+
 }  // namespace
 }  // namespace scooter::estimation
