@@ -121,5 +121,39 @@ TEST(LandmarkTracker, ReObservingOnlyAddsNoLandmarksAndAllocatesNothing) {
   EXPECT_GE(tracker.update(pair.left, pair.right, 0.0, 9, planes, state, false, 7), 0);
 }
 
+// The anytime update (a deadline): stopping, keeping its own copy of the pair and resuming
+// call after call allocate nothing either.
+int64_t ticking_now(const void* context) {
+  auto* now = const_cast<int64_t*>(static_cast<const int64_t*>(context));
+  return *now += 100'000;
+}
+
+TEST(LandmarkTracker, DeferringAndResumingAPairAllocatesNothing) {
+  const testing::RenderedPartition scene = testing::render_partition();
+  const std::vector<ReferencePlane> planes{scene.plane};
+  LandmarkTrackerParams params;
+  params.landmarks = testing::partition_landmark_params();
+  params.dense = testing::partition_dense_params();
+  LandmarkTracker tracker(scene.stereo, VerticalSegmentParams{}, params);
+  RobotState state;
+  state.covariance = Eigen::Vector4d(1e-4, 1e-4, 1e-5, 1e-6).asDiagonal();
+  tracker.update(scene.pair.left, scene.pair.right, 0.0, 1, planes, state);  // warm-up
+  int64_t now = 0;
+  int calls = 0;
+  {
+    const scooter::test::AllocationScope scope;
+    LandmarkProgress p =
+        tracker.update(scene.pair.left, scene.pair.right, 0.0, 2, planes, state, true, -1,
+                       SearchDeadline{now + 1'000'000, &ticking_now, &now});
+    for (calls = 1; p == LandmarkProgress::kDeferred && calls < 500; ++calls)
+      p = tracker.resume(planes, state, SearchDeadline{now + 1'000'000, &ticking_now, &now});
+    EXPECT_EQ(p, LandmarkProgress::kDone);
+    EXPECT_EQ(scope.count(), 0u) << "allocations in a deferred and resumed pair";
+  }
+  EXPECT_GT(calls, 2);
+  EXPECT_GT(tracker.stats().deferred, 0u);
+  EXPECT_GT(tracker.last_extracted(), 0);
+}
+
 }  // namespace
 }  // namespace scooter::estimation
