@@ -41,6 +41,22 @@ double distance(const Pose2& a, const Pose2& b) {
 }
 
 // Dead reckoning from the ECU's odometry alone: the baseline the estimate is compared with.
+// The daemon's view of the virtual clock; with a read tick (LockstepOptions::clock_read_tick_ns)
+// every reading moves the time on first, so work that looks at the clock takes simulated time.
+class TickingClock final : public rt::Clock {
+ public:
+  TickingClock(rt::VirtualClock& clock, int64_t tick_ns) : clock_(clock), tick_ns_(tick_ns) {}
+  int64_t now_ns() const override {
+    if (tick_ns_ > 0) clock_.advance(tick_ns_);
+    return clock_.now_ns();
+  }
+  void sleep_until_ns(int64_t deadline_ns) override { clock_.sleep_until_ns(deadline_ns); }
+
+ private:
+  rt::VirtualClock& clock_;
+  int64_t tick_ns_;
+};
+
 class DeadReckoning {
  public:
   DeadReckoning(const estimation::MotionParams& params, const Pose2& start)
@@ -199,8 +215,9 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
   }
 
   rt::VirtualClock clock(0);
+  TickingClock daemon_clock(clock, options.clock_read_tick_ns);
   app::DaemonBackends backends{bus, nullptr, daemon_camera, nullptr};
-  app::Daemon daemon(daemon_opts, backends, clock);
+  app::Daemon daemon(daemon_opts, backends, daemon_clock);
   // The run starts at its origin: the map is built (and repeated) in the frame of the start.
   estimation::PoseEstimate start;
   start.mean = Eigen::Vector3d(world.start.x, world.start.y, world.start.theta);

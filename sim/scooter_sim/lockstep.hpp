@@ -39,6 +39,10 @@ struct LockstepOptions {
   std::string map_file;            // teach: the map is saved here (docs/map-format.md)
   std::vector<FaultEvent> faults;  // injected on this schedule (--fault)
   bool realtime = false;           // pace the virtual clock to the wall clock (--realtime)
+  // Tests: every reading of the virtual clock moves it on by this much, so the stages' work
+  // takes simulated time and deadlines are reached (deterministically). 0: time moves only
+  // between cycles, as in every run of scooter-sim.
+  int64_t clock_read_tick_ns = 0;
   // Teach only: record what the daemon sees (CAN both ways, the stereo pairs it takes) into
   // this directory (--record; docs/recording-format.md). Lockstep waits for the writer, so
   // nothing is dropped. Empty: no recording.

@@ -4,8 +4,10 @@
 // (sec. 5); and the report's landmarks section, null where a run used none.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <string>
 
+#include "app/daemon.hpp"
 #include "config/loader.hpp"
 #include "sim/scooter_sim/lockstep.hpp"
 #include "sim/scooter_sim/report.hpp"
@@ -115,6 +117,53 @@ TEST(LandmarkScenario, LandmarkWorkIsDeferredWhenTheStageHasNoTimeLeft) {
   EXPECT_EQ(r.landmarks->pairs, 0u);
   EXPECT_EQ(r.landmarks->used, 0u);
   EXPECT_GT(r.repeat.fixes, 50u);  // the range-profile fixes went on
+}
+
+// The landmark work with the localize stage's deadline in the daemon: on a clock that moves with
+// every look at it, the work reaches the deadline, stops there and goes on in later cycles; the
+// stage keeps its budget and the critical actuate stage runs in every cycle.
+TEST(LandmarkScenario, LandmarkWorkStopsAtTheDeadlineAndTheActuateStageRunsEveryCycle) {
+  config::ConfigSources sources;
+  sources.file = source_dir() + "/config/sim.toml";
+  sources.overrides = {"landmarks.enabled=true"};
+  const config::Config config = config::load_config(sources);
+  const World world = load_world(source_dir() + "/sim/worlds/partition.toml");
+  LockstepOptions options;
+  options.scenario = Scenario::kTeachRepeat;
+  options.clock_read_tick_ns = 100'000;  // 100 us a reading: 50 readings fill the 5 ms budget
+  rt::ExecutiveStats stats;
+  uint64_t deferred_cycles = 0, previous = 0;
+  options.repeat_disturbance = [&](double, Plant&, app::Daemon& daemon) {
+    stats = daemon.executive().stats();
+    if (daemon.landmark_deferrals() > previous) ++deferred_cycles;
+    previous = daemon.landmark_deferrals();
+  };
+  const LockstepResult r = run_lockstep(world, config, options, nullptr);
+  ASSERT_TRUE(r.repeat.ran);
+  ASSERT_TRUE(r.landmarks.has_value());
+  EXPECT_GT(r.landmarks->deferred, 0u);
+  EXPECT_GT(deferred_cycles, 0u);
+  EXPECT_GT(r.landmarks->extracted, 0u);  // pairs still finish, over several cycles
+  const rt::StageStats* actuate = stats.find("actuate");
+  const rt::StageStats* localize = stats.find("localize");
+  ASSERT_NE(actuate, nullptr);
+  ASSERT_NE(localize, nullptr);
+  EXPECT_EQ(actuate->runs, stats.cycles);
+  EXPECT_EQ(actuate->skips, 0u);
+  EXPECT_EQ(stats.deadline_misses, 0u);
+  EXPECT_GT(localize->runs, 0u);
+  // The stage ends at its deadline: past it by a few readings at most, never by a piece's work.
+  EXPECT_LE(localize->duration.max_ns, localize->budget_ns + 10 * options.clock_read_tick_ns);
+  std::printf(
+      "repeat: %llu cycles, landmark deferrals %llu in %llu cycles, extracted %llu, "
+      "localize max %.2f ms (budget %.1f), overruns %llu; actuate runs %llu\n",
+      static_cast<unsigned long long>(stats.cycles),
+      static_cast<unsigned long long>(r.landmarks->deferred),
+      static_cast<unsigned long long>(deferred_cycles),
+      static_cast<unsigned long long>(r.landmarks->extracted),
+      rt::ns_to_ms(localize->duration.max_ns), rt::ns_to_ms(localize->budget_ns),
+      static_cast<unsigned long long>(localize->overruns),
+      static_cast<unsigned long long>(actuate->runs));
 }
 
 TEST(LandmarkScenario, ARunWithoutLandmarksReportsTheirKeysAsNull) {
