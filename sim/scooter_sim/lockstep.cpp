@@ -503,6 +503,7 @@ LockstepResult run_lockstep(const World& world, const config::Config& config,
       lm.gated = st.gated;
       lm.fixes = st.fixes;
       lm.deferred = daemon.landmark_deferrals();
+      lm.stale = st.stale;
       lm.stored = static_cast<uint64_t>(lt->store().size());
       lm.nis_mean = st.used > 0 ? st.nis_sum / static_cast<double>(st.used) : 0.0;
       lm.extractions = st.extractions;

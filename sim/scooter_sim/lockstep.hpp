@@ -135,7 +135,8 @@ struct LandmarkRunResult {
   uint64_t used = 0;        // measurements that corrected the pose
   uint64_t gated = 0;       // beyond the NIS gate
   uint64_t fixes = 0;       // pairs with at least one landmark measurement used
-  uint64_t deferred = 0;    // landmark runs deferred for lack of time
+  uint64_t deferred = 0;    // cycles whose landmark work stopped at the deadline (or did not start)
+  uint64_t stale = 0;       // re-observed landmarks not fused: their pair finished cycles later
   uint64_t stored = 0;      // landmarks in the store at the end
   double nis_mean = 0.0;    // of the used measurements
   // Sec. 5 (issue 9 item 7): pairs whose new landmarks were stored (the others only

@@ -172,6 +172,7 @@ Json make_report(const World& world, const LockstepOptions& options, const Locks
   landmarks["gated"] = count(lm != nullptr ? lm->gated : 0);
   landmarks["fixes"] = count(lm != nullptr ? lm->fixes : 0);
   landmarks["deferred"] = count(lm != nullptr ? lm->deferred : 0);
+  landmarks["stale"] = count(lm != nullptr ? lm->stale : 0);
   landmarks["stored"] = count(lm != nullptr ? lm->stored : 0);
   landmarks["nis_mean"] = number_or_null(lm != nullptr && lm->used > 0, lm ? lm->nis_mean : 0.0);
   report["landmarks"] = landmarks;

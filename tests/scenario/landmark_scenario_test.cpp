@@ -172,7 +172,7 @@ TEST(LandmarkScenario, ARunWithoutLandmarksReportsTheirKeysAsNull) {
   const auto& section = report.at("landmarks");
   EXPECT_EQ(section.at("enabled"), false);
   for (const char* key : {"extracted", "used_per_fix_mean", "stops", "used", "fixes", "stop_and_go",
-                          "stop_timeouts", "extractions"}) {
+                          "stop_timeouts", "extractions", "deferred", "stale"}) {
     ASSERT_TRUE(section.contains(key)) << key;
     EXPECT_TRUE(section.at(key).is_null()) << key;
   }
