@@ -42,6 +42,10 @@ struct LockstepOptions {
   // Teach: the person stands this long on the scooter (manual bit set, TEACH) before driving
   // off and again at the end of the route before letting go (--standstill).
   double teach_standstill_s = 0.0;
+  // Tests: every reading of the virtual clock moves it on by this much, so the stages' work
+  // takes simulated time and deadlines are reached (deterministically). 0: time moves only
+  // between cycles, as in every run of scooter-sim.
+  int64_t clock_read_tick_ns = 0;
   // Teach only: record what the daemon sees (CAN both ways, the stereo pairs it takes) into
   // this directory (--record; docs/recording-format.md). Lockstep waits for the writer, so
   // nothing is dropped. Empty: no recording.
@@ -135,7 +139,8 @@ struct LandmarkRunResult {
   uint64_t used = 0;        // measurements that corrected the pose
   uint64_t gated = 0;       // beyond the NIS gate
   uint64_t fixes = 0;       // pairs with at least one landmark measurement used
-  uint64_t deferred = 0;    // landmark runs deferred for lack of time
+  uint64_t deferred = 0;    // cycles whose landmark work stopped at the deadline (or did not start)
+  uint64_t stale = 0;       // re-observed landmarks not fused: their pair finished cycles later
   uint64_t stored = 0;      // landmarks in the store at the end
   double nis_mean = 0.0;    // of the used measurements
   // Sec. 5 (issue 9 item 7): pairs whose new landmarks were stored (the others only
