@@ -453,6 +453,9 @@ estimation::VisualMapParams visual_map_params(const config::Config& c) {
   p.min_sigma_m = c.get_double("visual_map.min_sigma_m");
   p.min_spread_m = c.get_double("visual_map.min_spread_m");
   p.unresolved_sigma_m = c.get_double("visual_map.unresolved_sigma_m");
+  p.refine_radius_m = c.get_double("visual_map.refine_radius_m");
+  p.refine_min_sigma_px = c.get_double("visual_map.refine_min_sigma_px");
+  p.refine_gate_sigma = c.get_double("visual_map.refine_gate_sigma");
   return p;
 }
 

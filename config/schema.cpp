@@ -267,6 +267,9 @@ constexpr KeySpec kSchema[] = {
   // Global relocalization in the daemon (issue 10 item 7): a visual map trained from a teach run, the relocalize request.
   real("visual_map.min_spread_m", 0.05, 0.0, 10.0, "m", kRestart, "A direction in which a landmark's (or the map's) training positions spread less than this (standard deviation) is unresolved: a teach run's positions lie along a path (0: off)"),
   real("visual_map.unresolved_sigma_m", 1.0, 0.001, 100.0, "m", kRestart, "Standard deviation added to an error model along each unresolved direction of its training positions"),
+  real("visual_map.refine_radius_m", 0.3, 0.0, 100.0, "m", kRestart, "After the merge the position is refined from the matched landmarks' image positions, each modelled as a plane over its training observations within this radius of the estimate (the paper's local linearity, taken locally; 0: the merge stands, as the paper)"),
+  real("visual_map.refine_min_sigma_px", 1.0, 0.01, 100.0, "px", kRestart, "Floor of the standard deviation of a landmark's image position about its local plane (per axis)"),
+  real("visual_map.refine_gate_sigma", 3.0, 0.1, 100.0, "sigma", kRestart, "The refinement uses the matched landmarks whose image position is within this many sigmas of their plane at the refined position (a moved object's landmarks are not)"),
   real("visual_map.teach_spacing_m", 0.15, 0.01, 10.0, "m", kRestart, "During TEACH the daemon keeps one left image per this much travel for the visual map"),
   integer("visual_map.teach_images", 64, 0, 4096, "images", kRestart, "Preallocated slots for the teach run's images (0: no visual map from a teach run); each holds one camera image"),
   real("visual_map.teach_heading_tolerance_deg", 3.0, 0.1, 45.0, "deg", kRestart, "A teach image is kept only while the camera's world heading (robot heading + pan) is within this of the run's first kept image: the map is trained at one heading"),

@@ -131,6 +131,78 @@ cv::Size checked_size(const std::vector<TrainingImage>& images) {
   return size;
 }
 
+
+// A landmark's image position near a camera position c: the least-squares plane
+// uv = uv0 + G (c' - c) through its training observations within radius of c (at least its
+// nearest kMinNeighbours, so that an estimate off the training grid still has a plane to
+// descend), and the covariance of the plane's residuals (with a floor). nullopt when too few
+// observations or when they do not spread in both directions (no plane).
+struct LocalPlane {
+  Eigen::Vector2d uv = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d gradient = Eigen::Matrix2d::Zero();  // px per m
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Identity();
+};
+
+std::optional<LocalPlane> local_plane(const TrackedLandmark& t, const Eigen::Vector2d& c,
+                                      double radius_m, double min_sigma_px,
+                                      std::vector<std::pair<double, int>>& by_distance) {
+  // Five observations leave two degrees of freedom for the residuals of a plane (three); nine
+  // are a 3 x 3 patch of a grid.
+  constexpr int kMinObservations = 5;
+  constexpr size_t kMinNeighbours = 9;
+  // The positions' standard deviation across their weakest direction, as a fraction of the
+  // radius: below it the plane's slope in that direction is mostly noise.
+  constexpr double kMinSpread = 0.2;
+  by_distance.clear();
+  for (size_t i = 0; i < t.observations.size(); ++i) {
+    by_distance.emplace_back((t.observations[i].position - c).squaredNorm(), static_cast<int>(i));
+  }
+  std::sort(by_distance.begin(), by_distance.end());
+  size_t n = 0;
+  while (n < by_distance.size() &&
+         (by_distance[n].first <= radius_m * radius_m || n < kMinNeighbours)) {
+    ++n;
+  }
+  if (n < static_cast<size_t>(kMinObservations)) return std::nullopt;
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Matrix<double, 3, 2> atb = Eigen::Matrix<double, 3, 2>::Zero();
+  for (size_t k = 0; k < n; ++k) {
+    const TrackedObservation& o = t.observations[static_cast<size_t>(by_distance[k].second)];
+    const Eigen::Vector2d d = o.position - c;
+    const Eigen::Vector3d row(d.x(), d.y(), 1.0);
+    ata += row * row.transpose();
+    atb += row * o.image_px.transpose();
+  }
+  const double count = static_cast<double>(n);
+  const Eigen::Vector2d mean = ata.block<2, 1>(0, 2) / count;
+  const Eigen::Matrix2d spread = ata.topLeftCorner<2, 2>() / count - mean * mean.transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(spread);
+  if (std::sqrt(std::max(0.0, eig.eigenvalues()[0])) < kMinSpread * radius_m) return std::nullopt;
+  const Eigen::Matrix<double, 3, 2> x = ata.ldlt().solve(atb);
+  LocalPlane p;
+  p.gradient = x.topRows<2>().transpose();
+  p.uv = x.row(2).transpose();
+  Eigen::Matrix2d second = Eigen::Matrix2d::Zero();
+  for (size_t k = 0; k < n; ++k) {
+    const TrackedObservation& o = t.observations[static_cast<size_t>(by_distance[k].second)];
+    const Eigen::Vector2d e = o.image_px - p.uv - p.gradient * (o.position - c);
+    second += e * e.transpose();
+  }
+  p.covariance =
+      second / (count - 3.0) + min_sigma_px * min_sigma_px * Eigen::Matrix2d::Identity();
+  return p;
+}
+
+// The image position a camera at the training heading would see for one turned left by yaw
+// that saw uv (a rotation about the vertical axis through the optical centre, exact): a ray
+// at alpha to the right of the turned camera's axis is at alpha - yaw from the training one.
+Eigen::Vector2d derotate(const Eigen::Vector2d& uv, double yaw, const CameraYaw& cam) {
+  const double alpha = std::atan((uv.x() - cam.cx_px) / cam.focal_px);
+  const double a = alpha - yaw;
+  return {cam.cx_px + cam.focal_px * std::tan(a),
+          cam.cy_px + (uv.y() - cam.cy_px) * std::cos(alpha) / std::cos(a)};
+}
+
 }  // namespace
 
 void VisualMapParams::validate() const {
@@ -162,6 +234,12 @@ void VisualMapParams::validate() const {
           "0 (off) or a positive number of metres");
   require(unresolved_sigma_m > 0.0 && std::isfinite(unresolved_sigma_m), "unresolved_sigma_m",
           unresolved_sigma_m, "a positive number of metres");
+  require(refine_radius_m >= 0.0 && std::isfinite(refine_radius_m), "refine_radius_m",
+          refine_radius_m, "0 (off) or a positive number of metres");
+  require(refine_min_sigma_px > 0.0 && std::isfinite(refine_min_sigma_px), "refine_min_sigma_px",
+          refine_min_sigma_px, "a positive number of pixels");
+  require(refine_gate_sigma > 0.0 && std::isfinite(refine_gate_sigma), "refine_gate_sigma",
+          refine_gate_sigma, "a positive number of sigmas");
   require(attention.border_px >= patch_px / 2 + search_px, "attention.border_px",
           attention.border_px, "at least patch_px / 2 + search_px (the patch stays inside)");
 }
@@ -348,6 +426,24 @@ int most_consistent(const std::vector<double>& consistency) {
     }
   }
   return best;
+}
+
+int most_agreeing(const std::vector<int>& agreeing, const std::vector<double>& consistency) {
+  if (agreeing.size() != consistency.size()) {
+    throw std::invalid_argument("visual_map: " + std::to_string(agreeing.size()) +
+                                " agreement counts with " + std::to_string(consistency.size()) +
+                                " consistency measures");
+  }
+  int best = -1;
+  for (size_t i = 0; i < agreeing.size(); ++i) {
+    if (agreeing[i] <= 0) continue;
+    const size_t b = static_cast<size_t>(best);
+    if (best < 0 || agreeing[i] > agreeing[b] ||
+        (agreeing[i] == agreeing[b] && consistency[i] < consistency[b])) {
+      best = static_cast<int>(i);
+    }
+  }
+  return best >= 0 ? best : most_consistent(consistency);
 }
 
 VisualMap::VisualMap(const std::vector<TrainingImage>& images, const VisualMapParams& params)
@@ -796,7 +892,100 @@ void VisualMap::build_error_model(TrackedLandmark& t) const {
   t.covariance += unresolved_covariance(spread, params_.min_spread_m, params_.unresolved_sigma_m);
 }
 
-Localization VisualMap::localize(const cv::Mat& grey) {
+void VisualMap::refine(Localization& out, const std::optional<CameraYaw>& camera) const {
+  if (!(params_.refine_radius_m > 0.0) || !out.estimate) return;
+  // Positions along a path leave no plane across it: the merge stands.
+  if (!unresolved_covariance(training_spread_, params_.min_spread_m, params_.unresolved_sigma_m)
+           .isZero(0.0)) {
+    return;
+  }
+  // Gauss-Newton on the camera position c (and the yaw), each landmark's residual its image
+  // position (turned back to the training heading) less its local plane at c, weighted by the
+  // plane's residual covariance; each round re-fits the planes at the new c. The first rounds
+  // take the paper's inliers; then every match within the gate of the solution, until the set
+  // stands.
+  constexpr int kRounds = 4;
+  constexpr int kIterations = 10;
+  constexpr double kStepM = 1e-4, kStepRad = 1e-5;
+  constexpr double kMaxYawRad = 0.2;  // beyond this the planes (and the yaw's linearization)
+                                      // are no model of the image
+  constexpr int kMinLandmarks = 3;
+  const bool yaw = camera.has_value();
+  const size_t m = out.matches.size();
+  std::vector<std::pair<double, int>> by_distance;
+  std::vector<bool> use(m);
+  for (size_t i = 0; i < m; ++i) use[i] = out.matches[i].inlier;
+  Eigen::Vector2d c = out.estimate->position;
+  double e = 0.0;
+  const double gate2 = params_.refine_gate_sigma * params_.refine_gate_sigma;
+  const auto residual = [&](size_t i, double yaw_rad, const LocalPlane& p) {
+    const Eigen::Vector2d q =
+        yaw ? derotate(out.matches[i].image_px, yaw_rad, *camera) : out.matches[i].image_px;
+    return Eigen::Vector2d(q - p.uv);
+  };
+  int used = 0;
+  for (int round = 0; round < kRounds; ++round) {
+    for (int it = 0; it < kIterations; ++it) {
+      Eigen::Matrix3d hh = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d hr = Eigen::Vector3d::Zero();
+      used = 0;
+      for (size_t i = 0; i < m; ++i) {
+        if (!use[i]) continue;
+        const auto p = local_plane(landmarks_[static_cast<size_t>(out.matches[i].landmark)], c,
+                                   params_.refine_radius_m, params_.refine_min_sigma_px, by_distance);
+        if (!p) continue;
+        const Eigen::Vector2d r = residual(i, e, *p);
+        // r(c + dc, e + de) = r - G dc + (dq / de) de.
+        Eigen::Matrix<double, 2, 3> h = Eigen::Matrix<double, 2, 3>::Zero();
+        h.leftCols<2>() = -p->gradient;
+        if (yaw) {
+          constexpr double kDelta = 1e-6;
+          h.col(2) = (residual(i, e + kDelta, *p) - residual(i, e - kDelta, *p)) /
+                     (2.0 * kDelta);
+        }
+        const Eigen::Matrix2d w = p->covariance.inverse();
+        hh += h.transpose() * w * h;
+        hr += h.transpose() * w * r;
+        ++used;
+      }
+      if (used < kMinLandmarks) return;
+      Eigen::Vector3d step = Eigen::Vector3d::Zero();
+      if (yaw) {
+        const Eigen::LDLT<Eigen::Matrix3d> ldlt(hh);
+        if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return;
+        step = -ldlt.solve(hr);
+      } else {
+        const Eigen::LDLT<Eigen::Matrix2d> ldlt(hh.topLeftCorner<2, 2>());
+        if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return;
+        step.head<2>() = -ldlt.solve(hr.head<2>());
+      }
+      if (!step.allFinite()) return;
+      c += step.head<2>();
+      e += step.z();
+      if (std::abs(e) > kMaxYawRad) return;
+      if (step.head<2>().norm() < kStepM && std::abs(step.z()) < kStepRad) break;
+    }
+    // Every match within the gate of the solution; a landmark moved since training, or matched
+    // wrongly, sits far from its plane.
+    std::vector<bool> next(m, false);
+    for (size_t i = 0; i < m; ++i) {
+      const auto p = local_plane(landmarks_[static_cast<size_t>(out.matches[i].landmark)], c,
+                                 params_.refine_radius_m, params_.refine_min_sigma_px, by_distance);
+      if (!p) continue;
+      const Eigen::Vector2d r = residual(i, e, *p);
+      next[i] = r.dot(p->covariance.inverse() * r) <= gate2;
+    }
+    if (next == use) break;
+    use = std::move(next);
+  }
+  if (used < kMinLandmarks) return;
+  out.refined = true;
+  out.refined_landmarks = used;
+  out.yaw_rad = e;
+  out.estimate->position = c;
+}
+
+Localization VisualMap::localize(const cv::Mat& grey, const std::optional<CameraYaw>& camera) {
   if (grey.type() != CV_8UC1 || grey.cols != width_ || grey.rows != height_) {
     throw std::invalid_argument("visual_map: localization image of " + std::to_string(grey.cols) +
                                 "x" + std::to_string(grey.rows) + " type " +
@@ -880,6 +1069,8 @@ Localization VisualMap::localize(const cv::Mat& grey) {
     out.estimate->covariance +=
         unresolved_covariance(training_spread_, params_.min_spread_m, params_.unresolved_sigma_m);
   }
+  out.merged = out.estimate;
+  refine(out, camera);
 
   // Eq. (7-8): M = C / (G P R), C the spread of the independent estimates.
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();

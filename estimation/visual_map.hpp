@@ -42,6 +42,15 @@ struct VisualMapParams {
   // spread (standard deviation) is below min_spread_m (0: off).
   double min_spread_m = 0.05;
   double unresolved_sigma_m = 1.0;
+  // After the merge, the position refined from the matched landmarks' image positions: each
+  // landmark's image position modelled as a plane over its training observations within
+  // refine_radius_m of the estimate (the paper's local linearity, taken locally instead of over
+  // every training position), solved by Gauss-Newton, the landmarks whose image position is
+  // further than refine_gate_sigma from their plane left out (0: the merge stands, as the
+  // paper).
+  double refine_radius_m = 0.3;
+  double refine_min_sigma_px = 1.0;  // floor of a plane's residual standard deviation per axis
+  double refine_gate_sigma = 3.0;
 
   // Throws std::invalid_argument naming the field, its value and what was expected.
   void validate() const;
@@ -137,8 +146,23 @@ struct LandmarkMatch {
   bool inlier = false;
 };
 
+// The pinhole of the map's camera, for an image whose camera may be turned about the vertical
+// axis from the training heading (an unknown heading): the refinement then estimates that yaw.
+struct CameraYaw {
+  double focal_px = 420.0;
+  double cx_px = 319.5;
+  double cy_px = 239.5;
+};
+
 struct Localization {
-  std::optional<PositionEstimate> estimate;  // nullopt: no landmark survived
+  // nullopt: no landmark survived. The refined position when the refinement succeeded (its
+  // covariance is the merge's: the landmarks' image errors share the interpolation's error, so
+  // the refinement's own covariance would be optimistic), else the merge.
+  std::optional<PositionEstimate> estimate;
+  std::optional<PositionEstimate> merged;  // the paper's merge of the kept estimates
+  bool refined = false;
+  int refined_landmarks = 0;  // landmarks within the gate of the refined position
+  double yaw_rad = 0.0;       // camera yaw left of the training heading (CameraYaw given)
   std::vector<LandmarkMatch> matches;
   int candidates = 0;
   int inliers = 0;
@@ -158,6 +182,13 @@ struct VisualMapStats {
 // 001 VI-A: of the images taken over a sweep of orientations, the one of least M (the first of
 // equals); -1 when none has a finite M.
 int most_consistent(const std::vector<double>& consistency);
+
+// The same choice when the images were localized with the refinement: the image whose refined
+// position has the most landmarks within the gate of their planes (a consensus, sharper than M:
+// a view away from the training heading matches few landmarks that agree to a pixel), the
+// least M among equals; with no refined image, most_consistent(consistency). agreeing[i] is 0
+// for an image that was not refined.
+int most_agreeing(const std::vector<int>& agreeing, const std::vector<double>& consistency);
 
 // Everything a trained visual map is (to save and load it; estimation/visual_map_file.hpp).
 struct VisualMapModel {
@@ -185,8 +216,9 @@ class VisualMap {
   explicit VisualMap(VisualMapModel model);
   VisualMapModel model() const;
 
-  // Position of the camera that took the image (the map's training heading assumed).
-  Localization localize(const cv::Mat& grey);
+  // Position of the camera that took the image: at the map's training heading, or turned
+  // about the vertical axis by a small unknown yaw when camera is given (estimated).
+  Localization localize(const cv::Mat& grey, const std::optional<CameraYaw>& camera = {});
 
   const std::vector<TrackedLandmark>& landmarks() const { return landmarks_; }
   const VisualMapStats& stats() const { return stats_; }
@@ -209,6 +241,8 @@ class VisualMap {
   Eigen::VectorXd feature(const Eigen::VectorXd& k, const Eigen::Vector2d& p,
                           const Eigen::Vector2d& c) const;
   void build_error_model(TrackedLandmark& landmark) const;
+  // The refinement of out.estimate (see VisualMapParams::refine_radius_m).
+  void refine(Localization& out, const std::optional<CameraYaw>& camera) const;
   // Subspaces and error-model-independent scratch from landmarks_ (both constructors).
   void finish();
 

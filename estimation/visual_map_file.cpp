@@ -131,9 +131,12 @@ void put_params(Writer& w, const VisualMapParams& p) {
   w.f64(p.min_sigma_m);
   w.f64(p.min_spread_m);
   w.f64(p.unresolved_sigma_m);
+  w.f64(p.refine_radius_m);
+  w.f64(p.refine_min_sigma_px);
+  w.f64(p.refine_gate_sigma);
 }
 
-VisualMapParams get_params(Reader& r) {
+VisualMapParams get_params(Reader& r, uint32_t version) {
   VisualMapParams p;
   p.attention.window_px = r.i32("attention window");
   p.attention.suppression_px = r.i32("attention suppression");
@@ -159,6 +162,13 @@ VisualMapParams get_params(Reader& r) {
   p.min_sigma_m = r.f64("min_sigma_m");
   p.min_spread_m = r.f64("min_spread_m");
   p.unresolved_sigma_m = r.f64("unresolved_sigma_m");
+  if (version >= 2) {
+    p.refine_radius_m = r.f64("refine_radius_m");
+    p.refine_min_sigma_px = r.f64("refine_min_sigma_px");
+    p.refine_gate_sigma = r.f64("refine_gate_sigma");
+  } else {
+    p.refine_radius_m = 0.0;  // version 1 localized with the merge alone
+  }
   try {
     p.validate();
   } catch (const std::invalid_argument& e) {
@@ -239,8 +249,8 @@ StoredVisualMap decode_visual_map(std::span<const uint8_t> bytes, const std::str
     throw fail(28, "header checksum does not match: the header is corrupt");
   }
   const uint32_t version = load_u32(bytes, 8);
-  if (version != kVisualMapFormatVersion) {
-    throw fail(8, "version " + std::to_string(version) + ", expected " +
+  if (version < 1 || version > kVisualMapFormatVersion) {
+    throw fail(8, "version " + std::to_string(version) + ", expected 1.." +
                       std::to_string(kVisualMapFormatVersion) + " (written by another scooterd?)");
   }
   uint64_t size = 0;
@@ -260,7 +270,7 @@ StoredVisualMap decode_visual_map(std::span<const uint8_t> bytes, const std::str
   out.heading_rad = r.f64("heading");
   out.map_crc = r.get<uint32_t>("map checksum");
   VisualMapModel& m = out.model;
-  m.params = get_params(r);
+  m.params = get_params(r, version);
   m.width = r.i32("image width");
   m.height = r.i32("image height");
   if (m.width < 16 || m.height < 16 || m.width > 16384 || m.height > 16384) {

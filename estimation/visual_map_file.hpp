@@ -15,7 +15,7 @@
 
 namespace scooter::estimation {
 
-inline constexpr uint32_t kVisualMapFormatVersion = 1;
+inline constexpr uint32_t kVisualMapFormatVersion = 2;
 inline constexpr std::size_t kVisualMapHeaderBytes = 32;
 
 // A trained map and the world heading of the camera in all its training images (the heading

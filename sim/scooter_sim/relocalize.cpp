@@ -118,8 +118,9 @@ Eigen::Vector2d rotate(double a, const Eigen::Vector2d& v) {
 }
 
 // Sim and Dudek 001 VI-A with the pan head instead of turning on the spot: an image at every
-// pan of a coarse sweep, then finer about the best; the pan of least M turns the camera to the
-// training heading h, so the body heading is h - pan. The map's position is that of a training
+// pan of a coarse sweep, then finer about the best; the best pan (the most landmarks within the
+// refinement's gate, then the least M; see estimation::most_agreeing) turns the camera to the
+// training heading h less the refined yaw e, so the body heading is h - pan + e. The map's position is that of a training
 // robot whose camera stands where ours does; the front wheel follows from the head offset.
 RelocalizeSet run_heading_set(estimation::VisualMap& map, StereoRenderer& renderer,
                               const std::vector<Pose2>& poses, const RelocalizeResult& r,
@@ -136,15 +137,19 @@ RelocalizeSet run_heading_set(estimation::VisualMap& map, StereoRenderer& render
       estimation::Localization loc;
     };
     std::vector<Look> looks;
+    const estimation::CameraYaw yaw{cam.focal_px, cam.cx_px, cam.cy_px};
     const auto look = [&](double pan) {
       renderer.render(pose, pan, left, right);
-      looks.push_back({pan, map.localize(left)});
+      looks.push_back({pan, map.localize(left, yaw)});
     };
     const auto best = [&]() {
       std::vector<double> m;
-      for (const Look& l : looks)
+      std::vector<int> agreeing;
+      for (const Look& l : looks) {
         m.push_back(l.loc.estimate ? l.loc.consistency : std::numeric_limits<double>::infinity());
-      return estimation::most_consistent(m);
+        agreeing.push_back(l.loc.refined ? l.loc.refined_landmarks : 0);
+      }
+      return estimation::most_agreeing(agreeing, m);
     };
     for (double pan = r.pan_min_rad; pan <= r.pan_max_rad + 1e-9;
          pan += o.sweep_coarse_deg * kRad) {
@@ -169,7 +174,9 @@ RelocalizeSet run_heading_set(estimation::VisualMap& map, StereoRenderer& render
       t.inliers = l.loc.inliers;
       t.estimated = true;
       t.pan_rad = l.pan;
-      t.heading_estimate_rad = wrap_angle(r.heading_rad - l.pan);
+      // The camera's world heading is theta + pan, turned left of the training heading by
+      // the refined yaw (0 when the refinement did not succeed).
+      t.heading_estimate_rad = wrap_angle(r.heading_rad - l.pan + l.loc.yaw_rad);
       t.estimate = l.loc.estimate->position + rotate(r.heading_rad, offset) -
                    rotate(t.heading_estimate_rad, offset);
       t.error_m = (t.estimate - Eigen::Vector2d(pose.x, pose.y)).norm();

@@ -105,7 +105,8 @@ TEST(VisualMapFile, ANewerVersionIsRefusedByName) {
   std::memcpy(b.data() + 8, &version, 4);
   const uint32_t crc = rt::crc32(std::span<const uint8_t>(b.data(), 28));
   std::memcpy(b.data() + 28, &crc, 4);
-  EXPECT_THAT(refusal(b), HasSubstr("version 2, expected 1"));
+  EXPECT_THAT(refusal(b), HasSubstr("version " + std::to_string(version) + ", expected 1.." +
+                                    std::to_string(kVisualMapFormatVersion)));
 }
 
 }  // namespace

@@ -343,6 +343,54 @@ TEST(VisualMap, LocalizesWithoutAPriorWhereTheImageShiftsWithPosition) {
   EXPECT_LT(sum / static_cast<double>(tests.size()), 0.1);
 }
 
+// The refinement (VisualMapParams::refine_radius_m): each matched landmark's image position as
+// a plane over its training observations near the merge, the position solved by least squares.
+// The image shift is linear here, so the planes are exact but for the views' pixel rounding
+// (1/60 m in x, 1/40 m in y): the refined position is within that, where the paper's merge of
+// one linear model per landmark over the whole grid is not. A block of the panorama moved by
+// 40 px in the test views (an object moved since training) is left out by the plane gate.
+TEST(VisualMap, RefinementBeatsTheMergeAndLeavesOutAMovedBlock) {
+  const cv::Mat pano = textured_panorama();
+  std::vector<TrainingImage> training;
+  for (int i = 0; i <= 6; ++i) {
+    for (int j = 0; j <= 6; ++j) {
+      const Eigen::Vector2d c(-0.6 + 0.2 * i, -0.6 + 0.2 * j);
+      training.push_back({view_from(pano, c), c});
+    }
+  }
+  VisualMapParams off = small_params();
+  off.refine_radius_m = 0.0;
+  VisualMap paper(training, off);
+  VisualMap map(training, small_params());
+  cv::Mat moved_pano = pano.clone();
+  const cv::Rect block(330, 250, 140, 100);  // in view from every test position below
+  pano(block).copyTo(moved_pano(block + cv::Point(40, 0)));
+  const std::vector<Eigen::Vector2d> tests = {
+      {0.13, -0.27}, {-0.41, 0.35}, {0.5, 0.05}, {-0.05, 0.48}, {0.31, 0.31}, {-0.22, -0.13}};
+  double merged = 0.0, refined = 0.0, moved = 0.0;
+  int left_out = 0;
+  for (const Eigen::Vector2d& t : tests) {
+    const Localization a = paper.localize(view_from(pano, t));
+    const Localization b = map.localize(view_from(pano, t));
+    ASSERT_TRUE(a.estimate && b.estimate && b.merged) << t.transpose();
+    EXPECT_FALSE(a.refined);
+    EXPECT_TRUE(b.refined) << t.transpose();
+    EXPECT_EQ(a.estimate->position, b.merged->position);
+    EXPECT_EQ(b.estimate->covariance, b.merged->covariance);
+    merged += (a.estimate->position - t).norm();
+    refined += (b.estimate->position - t).norm();
+    const Localization m = map.localize(view_from(moved_pano, t));
+    ASSERT_TRUE(m.estimate && m.refined) << t.transpose();
+    moved += (m.estimate->position - t).norm();
+    left_out += static_cast<int>(m.matches.size()) - m.refined_landmarks;
+  }
+  const double n = static_cast<double>(tests.size());
+  EXPECT_LT(refined / n, 0.02);
+  EXPECT_LT(refined, 0.5 * merged);
+  EXPECT_LT(moved / n, 0.02);
+  EXPECT_GT(left_out, static_cast<int>(tests.size()));  // the moved block's landmarks
+}
+
 // The localization's encoding (correlations of the search region with U, in single precision)
 // is the training's (U^T of each unit-length patch): the bootstrap image localized finds the
 // landmarks it founded at their own pixels, at a distance of rounding only.
