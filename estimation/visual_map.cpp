@@ -131,7 +131,6 @@ cv::Size checked_size(const std::vector<TrainingImage>& images) {
   return size;
 }
 
-
 // A landmark's image position near a camera position c: the least-squares plane
 // uv = uv0 + G (c' - c) through its training observations within radius of c (at least its
 // nearest kMinNeighbours, so that an estimate off the training grid still has a plane to
@@ -188,8 +187,7 @@ std::optional<LocalPlane> local_plane(const TrackedLandmark& t, const Eigen::Vec
     const Eigen::Vector2d e = o.image_px - p.uv - p.gradient * (o.position - c);
     second += e * e.transpose();
   }
-  p.covariance =
-      second / (count - 3.0) + min_sigma_px * min_sigma_px * Eigen::Matrix2d::Identity();
+  p.covariance = second / (count - 3.0) + min_sigma_px * min_sigma_px * Eigen::Matrix2d::Identity();
   return p;
 }
 
@@ -426,24 +424,6 @@ int most_consistent(const std::vector<double>& consistency) {
     }
   }
   return best;
-}
-
-int most_agreeing(const std::vector<int>& agreeing, const std::vector<double>& consistency) {
-  if (agreeing.size() != consistency.size()) {
-    throw std::invalid_argument("visual_map: " + std::to_string(agreeing.size()) +
-                                " agreement counts with " + std::to_string(consistency.size()) +
-                                " consistency measures");
-  }
-  int best = -1;
-  for (size_t i = 0; i < agreeing.size(); ++i) {
-    if (agreeing[i] <= 0) continue;
-    const size_t b = static_cast<size_t>(best);
-    if (best < 0 || agreeing[i] > agreeing[b] ||
-        (agreeing[i] == agreeing[b] && consistency[i] < consistency[b])) {
-      best = static_cast<int>(i);
-    }
-  }
-  return best >= 0 ? best : most_consistent(consistency);
 }
 
 VisualMap::VisualMap(const std::vector<TrainingImage>& images, const VisualMapParams& params)
@@ -931,8 +911,9 @@ void VisualMap::refine(Localization& out, const std::optional<CameraYaw>& camera
       used = 0;
       for (size_t i = 0; i < m; ++i) {
         if (!use[i]) continue;
-        const auto p = local_plane(landmarks_[static_cast<size_t>(out.matches[i].landmark)], c,
-                                   params_.refine_radius_m, params_.refine_min_sigma_px, by_distance);
+        const auto p =
+            local_plane(landmarks_[static_cast<size_t>(out.matches[i].landmark)], c,
+                        params_.refine_radius_m, params_.refine_min_sigma_px, by_distance);
         if (!p) continue;
         const Eigen::Vector2d r = residual(i, e, *p);
         // r(c + dc, e + de) = r - G dc + (dq / de) de.
@@ -940,8 +921,7 @@ void VisualMap::refine(Localization& out, const std::optional<CameraYaw>& camera
         h.leftCols<2>() = -p->gradient;
         if (yaw) {
           constexpr double kDelta = 1e-6;
-          h.col(2) = (residual(i, e + kDelta, *p) - residual(i, e - kDelta, *p)) /
-                     (2.0 * kDelta);
+          h.col(2) = (residual(i, e + kDelta, *p) - residual(i, e - kDelta, *p)) / (2.0 * kDelta);
         }
         const Eigen::Matrix2d w = p->covariance.inverse();
         hh += h.transpose() * w * h;

@@ -183,13 +183,6 @@ struct VisualMapStats {
 // equals); -1 when none has a finite M.
 int most_consistent(const std::vector<double>& consistency);
 
-// The same choice when the images were localized with the refinement: the image whose refined
-// position has the most landmarks within the gate of their planes (a consensus, sharper than M:
-// a view away from the training heading matches few landmarks that agree to a pixel), the
-// least M among equals; with no refined image, most_consistent(consistency). agreeing[i] is 0
-// for an image that was not refined.
-int most_agreeing(const std::vector<int>& agreeing, const std::vector<double>& consistency);
-
 // Everything a trained visual map is (to save and load it; estimation/visual_map_file.hpp).
 struct VisualMapModel {
   VisualMapParams params;

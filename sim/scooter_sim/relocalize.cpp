@@ -118,10 +118,10 @@ Eigen::Vector2d rotate(double a, const Eigen::Vector2d& v) {
 }
 
 // Sim and Dudek 001 VI-A with the pan head instead of turning on the spot: an image at every
-// pan of a coarse sweep, then finer about the best; the best pan (the most landmarks within the
-// refinement's gate, then the least M; see estimation::most_agreeing) turns the camera to the
-// training heading h less the refined yaw e, so the body heading is h - pan + e. The map's position is that of a training
-// robot whose camera stands where ours does; the front wheel follows from the head offset.
+// pan of a coarse sweep, then finer about the best; the pan of least M turns the camera to the
+// training heading h less the refined yaw e, so the body heading is h - pan + e. The map's position
+// is that of a training robot whose camera stands where ours does; the front wheel follows from the
+// head offset.
 RelocalizeSet run_heading_set(estimation::VisualMap& map, StereoRenderer& renderer,
                               const std::vector<Pose2>& poses, const RelocalizeResult& r,
                               const RelocalizeOptions& o) {
@@ -144,12 +144,9 @@ RelocalizeSet run_heading_set(estimation::VisualMap& map, StereoRenderer& render
     };
     const auto best = [&]() {
       std::vector<double> m;
-      std::vector<int> agreeing;
-      for (const Look& l : looks) {
+      for (const Look& l : looks)
         m.push_back(l.loc.estimate ? l.loc.consistency : std::numeric_limits<double>::infinity());
-        agreeing.push_back(l.loc.refined ? l.loc.refined_landmarks : 0);
-      }
-      return estimation::most_agreeing(agreeing, m);
+      return estimation::most_consistent(m);
     };
     for (double pan = r.pan_min_rad; pan <= r.pan_max_rad + 1e-9;
          pan += o.sweep_coarse_deg * kRad) {

@@ -365,8 +365,8 @@ TEST(VisualMap, RefinementBeatsTheMergeAndLeavesOutAMovedBlock) {
   cv::Mat moved_pano = pano.clone();
   const cv::Rect block(330, 250, 140, 100);  // in view from every test position below
   pano(block).copyTo(moved_pano(block + cv::Point(40, 0)));
-  const std::vector<Eigen::Vector2d> tests = {
-      {0.13, -0.27}, {-0.41, 0.35}, {0.5, 0.05}, {-0.05, 0.48}, {0.31, 0.31}, {-0.22, -0.13}};
+  const std::vector<Eigen::Vector2d> tests = {{0.13, -0.27}, {-0.41, 0.35}, {0.5, 0.05},
+                                              {-0.05, 0.48}, {0.31, 0.31},  {-0.22, -0.13}};
   double merged = 0.0, refined = 0.0, moved = 0.0;
   int left_out = 0;
   for (const Eigen::Vector2d& t : tests) {
