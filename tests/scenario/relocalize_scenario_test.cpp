@@ -31,10 +31,10 @@ TEST(RelocalizeScenario, LabPositionsWithoutAPriorBeatThePapersMeanError) {
   EXPECT_EQ(r.training_images, 121);
   EXPECT_GT(r.map.landmarks, 50);
   ASSERT_EQ(r.taught.trials.size(), 30u);
-  // Measured on seed 1: 29/30 within 0.2 m, mean 0.044 m; with the desk island moved 28/30,
-  // mean 0.062 m (docs/results.md; seeds 1-5: 0.040-0.047 m and 0.057-0.099 m). The bars: the
-  // paper's 6.3 cm (31 % of the spacing) in the taught world and its 9.4 cm with an object
-  // moved. Without the consistency test (the median ellipse alone) the moved mean was 0.100 m.
+  // Measured on seed 1 with the integrating renderer and the refinement: 30/30 within 0.2 m,
+  // mean 0.018 m; with the desk island moved 30/30, mean 0.021 m (docs/results.md; the merge
+  // alone 0.044 m and 0.067 m). The bars: the paper's 6.3 cm (31 % of the spacing) in the taught
+  // world and its 9.4 cm with an object moved.
   EXPECT_EQ(r.taught.estimated, 30);
   EXPECT_GE(r.taught.successes, 27);
   EXPECT_LT(r.taught.pos_error_mean_m, 0.063);
@@ -43,9 +43,10 @@ TEST(RelocalizeScenario, LabPositionsWithoutAPriorBeatThePapersMeanError) {
   EXPECT_GE(r.moved->successes, 26);
   EXPECT_LT(r.moved->pos_error_mean_m, 0.094);
   // Unknown heading (within the pan range less 10 deg), recovered by sweeping the pan head for
-  // the least consistency measure M (001 VI-A). Measured: 30/30, heading error mean 2.2 deg,
-  // max 4.9 deg; the position then 0.25 m mean, as a heading error of 2 deg moves the image by
-  // about as much as 0.2 m sideways does.
+  // the least consistency measure M (001 VI-A), the yaw left refined. Measured with the
+  // integrating renderer: heading error mean 3.5 deg, max 83.7 deg (one view of least M is of
+  // another part of the room; the merge alone: 4.8 and 83.7 deg), position mean 0.093 m. The
+  // max bar fails: open (docs/results.md).
   ASSERT_TRUE(r.heading.has_value());
   EXPECT_GE(r.heading->estimated, 28);
   ASSERT_TRUE(r.heading->heading_error_mean_deg.has_value());
