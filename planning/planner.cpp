@@ -232,11 +232,11 @@ bool Planner::path_free(const Path& path, double s0, double s1) const {
   s1 = std::clamp(s1, s0, path.length());
   const double step = params_.collision_step_m;
   const double end = path.length();
-  const bool end_relaxed =
-      footprint_excess(body_pose(path.pose_at(end), path.curvature_at(end))) <= 0.0;
   for (double s = s0;; s = std::min(s1, s + step)) {
     const Pose2 p = path.pose_at(s);
-    const bool escape = end_relaxed && s > end - params_.goal_escape_m;
+    // plan() waives the margin near a goal that is free, or can be reached, only without
+    // it; a path is not told which, so its last goal_escape_m are held to the body alone.
+    const bool escape = params_.goal_escape_m > 0.0 && s > end - params_.goal_escape_m;
     if (footprint_excess(body_pose(p, path.curvature_at(s)), escape) <= 0.0) return false;
     if (s >= s1) break;
   }
@@ -687,25 +687,23 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
   if (!grid_.contains(goal_xy)) return done(PlanStatus::kGoalOutsideMap);
   goal_xy_ = goal_xy;
   goal_relaxed_ = false;
-  {
-    // With the margin a first; else the body alone (goal_escape_m in the params).
-    // The headings at which the body fits on the goal (the analytic expansion's candidates).
-    auto goal_free = [&](bool escape) {
-      if (goal.heading) return footprint_excess({goal.x, goal.y, *goal.heading}, escape) > 0.0;
-      goal_headings_.clear();
-      for (int k = 0; k < kGoalHeadings; ++k) {
-        const double h = k * kTwoPi / kGoalHeadings;
-        if (footprint_excess({goal.x, goal.y, h}, escape) > 0.0) goal_headings_.push_back(h);
-      }
-      return !goal_headings_.empty();
-    };
-    if (!goal_free(false)) {
-      if (params_.goal_escape_m <= 0.0 || !goal_free(true)) {
-        return done(PlanStatus::kGoalInObstacle);
-      }
-      goal_relaxed_ = true;
-      result.stats.goal_relaxed = true;
+  // With the margin a first; else the body alone (goal_escape_m in the params).
+  // The headings at which the body fits on the goal (the analytic expansion's candidates).
+  auto goal_free = [&](bool escape) {
+    if (goal.heading) return footprint_excess({goal.x, goal.y, *goal.heading}, escape) > 0.0;
+    goal_headings_.clear();
+    for (int k = 0; k < kGoalHeadings; ++k) {
+      const double h = k * kTwoPi / kGoalHeadings;
+      if (footprint_excess({goal.x, goal.y, h}, escape) > 0.0) goal_headings_.push_back(h);
     }
+    return !goal_headings_.empty();
+  };
+  if (!goal_free(false)) {
+    if (params_.goal_escape_m <= 0.0 || !goal_free(true)) {
+      return done(PlanStatus::kGoalInObstacle);
+    }
+    goal_relaxed_ = true;
+    result.stats.goal_relaxed = true;
   }
 
   std::vector<Piece> pieces;
@@ -713,9 +711,22 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
   start_xy_ = start.position();
   start_pose_ = start;
   t0_ = t0;
-  const PlanStatus searched = params_.search_from_goal
-                                  ? search_backward(start, goal, result.stats, &pieces)
-                                  : search_forward(start, goal, result.stats, &pieces);
+  auto search = [&] {
+    return params_.search_from_goal ? search_backward(start, goal, result.stats, &pieces)
+                                    : search_forward(start, goal, result.stats, &pieces);
+  };
+  PlanStatus searched = search();
+  if (searched == PlanStatus::kNoPath && !goal_relaxed_ && params_.goal_escape_m > 0.0 &&
+      goal_free(true)) {
+    // Some headings keep the margin at the goal, but none of them can be reached with it
+    // (a pocket the teach run ended in, or a stray map point beside its last pose): the goal
+    // is then as good as one where no heading keeps it, and is approached the same way,
+    // without the margin over its last goal_escape_m. The search space was exhausted, so the
+    // second search is bounded by what is left of the expansion and time limits.
+    goal_relaxed_ = true;
+    result.stats.goal_relaxed = true;
+    searched = search();
+  }
   result.stats.search_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   if (searched != PlanStatus::kOk) {
     start_disc_ = false;

@@ -51,7 +51,9 @@ struct PlannerParams {
   double start_escape_m = 1.0;  // the first metres may leave an enlarged region the start is in
   // A goal where no heading keeps the margin a (the teach run may have stopped closer than a
   // to something) is accepted when the body itself is free there; then poses within this
-  // distance of the goal are checked without the margin, as the start's escape is.
+  // distance of the goal are checked without the margin, as the start's escape is. The same
+  // holds for a goal whose headings that keep the margin cannot be reached with it (the
+  // search with the margin ends with no_path): it is searched again without it near the goal.
   double goal_escape_m = 1.0;
   double heuristic_weight = 1.5;  // f = g + weight * h (1 = admissible; shortening recovers)
   // Search backwards from the goal (its free headings are the roots) and connect to the start
@@ -90,7 +92,7 @@ struct PlanStats {
   std::size_t analytic_attempts = 0;
   std::size_t shortcuts = 0;
   double search_length_m = 0.0;  // before shortening
-  bool goal_relaxed = false;     // the goal is free only without the margin a (goal_escape_m)
+  bool goal_relaxed = false;     // the goal is free, or reached, only without the margin a
   double search_ms = 0.0;        // of time_ms, the lattice search (the rest: checks, shortening)
   double time_ms = 0.0;
 };
@@ -121,8 +123,8 @@ class Planner {
   // cost (length weighted by the clearance penalty) is added to *cost when given.
   bool segment_free(const Segment& segment, double* cost = nullptr, double escape_until = -1.0,
                     double s_offset = 0.0) const;
-  // The part [s0, s1] of a path is free. When the path's end pose is free only without the
-  // margin a, its last goal_escape_m are checked without it (as plan() did).
+  // The part [s0, s1] of a path is free: with the margin a, except over the path's last
+  // goal_escape_m, which are checked without it (plan() may have waived it there).
   bool path_free(const Path& path, double s0, double s1) const;
 
   const PlannerParams& params() const { return params_; }

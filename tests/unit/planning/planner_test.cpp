@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 
 #include "test_worlds.hpp"
@@ -194,6 +195,57 @@ TEST(Planner, NamesEveryFailure) {
   Planner p3(grid, tight);
   EXPECT_EQ(p3.plan({2.0, 5.0, 0.0}, {12.0, 5.0, std::nullopt}).status, PlanStatus::kLimitReached);
   EXPECT_STREQ(plan_status_name(PlanStatus::kGoalInObstacle), "goal_in_obstacle");
+}
+
+// Regression (lab world, seed 1, the integrating renderer): the teach run ended 0.56 m short of
+// a desk with a stray map point 0.37 m to its left. A few headings keep the margin a at the
+// goal, so it was not relaxed, but none of them can be reached with the margin: the search
+// ended at once with no_path. Such a goal is approached without the margin, as one where no
+// heading keeps it.
+TEST(Planner, AGoalWhoseFreeHeadingsCannotBeReachedIsApproachedWithoutTheMargin) {
+  estimation::ObjectMap map = room(14, 10);
+  test::add_box(map, {11.06, 4.4}, {11.8, 6.0});  // the desk ahead of the goal
+  // South of the approach (in the lab: a desk and space the teach run never saw): the
+  // headings that keep the margin at the goal (70-90 deg) need room there to turn into.
+  test::add_wall(map, {8.0, 3.6}, {11.06, 3.6});
+  estimation::MapPoint stray;
+  stray.position = {10.6, 5.63};
+  stray.covariance = Eigen::Matrix2d::Identity() * 0.006 * 0.006;
+  map.insert(stray);
+  const GridMap grid = test::build_grid(map);
+  const Pose2 start{2.0, 5.26, 0.0};
+  const Goal goal{10.5, 5.26, std::nullopt};
+  Planner planner(grid, params());
+  // Some heading keeps the margin at the goal, the taught one (0) does not.
+  double best = -std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 72; ++k) {
+    best = std::max(best, planner.footprint_excess({goal.x, goal.y, k * 2.0 * kPi / 72}));
+  }
+  ASSERT_GT(best, 0.0);
+  ASSERT_LE(planner.footprint_excess({goal.x, goal.y, 0.0}), 0.0);
+  ASSERT_GT(planner.footprint_excess({goal.x, goal.y, 0.0}, true), 0.0);
+  // With the margin everywhere there is no way to the goal.
+  PlannerParams strict = params();
+  strict.goal_escape_m = 0.0;
+  Planner refusing(grid, strict);
+  EXPECT_EQ(refusing.plan(start, goal).status, PlanStatus::kNoPath);
+  // Without it near the goal there is, and it keeps the margin farther out.
+  const PlanResult r = planner.plan(start, goal);
+  ASSERT_TRUE(r.ok()) << plan_status_name(r.status);
+  EXPECT_TRUE(r.stats.goal_relaxed);
+  const PlannerParams& pp = planner.params();
+  for (double s = 0.0; s <= r.path.length(); s += 0.01) {
+    const Pose2 p = r.path.pose_at(s);
+    const bool near_goal = std::hypot(p.x - goal.x, p.y - goal.y) < pp.goal_escape_m;
+    ASSERT_GT(planner.footprint_excess(planner.body_pose(p, r.path.curvature_at(s)), near_goal),
+              0.0)
+        << "at s = " << s;
+  }
+  EXPECT_TRUE(planner.path_free(r.path, 0.0, r.path.length()));
+  // A goal reached with the margin is not relaxed (the strict search comes first).
+  const PlanResult open = planner.plan(start, {8.0, 5.26, std::nullopt});
+  ASSERT_TRUE(open.ok());
+  EXPECT_FALSE(open.stats.goal_relaxed);
 }
 
 TEST(Planner, StartCloserThanTheMarginMayDriveOut) {
