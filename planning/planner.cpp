@@ -462,6 +462,53 @@ void Planner::shorten(std::vector<Piece>& pieces, PlanStats& stats) const {
   }
 }
 
+void Planner::free_final_heading(std::vector<Piece>& pieces, const Goal& goal,
+                                 PlanStats& stats) const {
+  // The search from the goal starts at every free heading there and ends where a Dubins path
+  // from the start reaches one of its nodes, often a few primitives from the root: the path
+  // then ends in steps of one heading bin that turn one way and back (a lateral offset
+  // corrected by min-radius arcs 0.15 m long), which a tricycle with a limited steering rate
+  // cannot follow, and nothing is left after them to steer out the error. Shortening keeps
+  // the root's heading. The goal has none: from each waypoint in order, the shortest Dubins
+  // paths to the goal at the turn-then-straight headings and at the free lattice headings
+  // are checked, and the first waypoint with one cheaper than the rest of the chain ends it.
+  if (goal.heading || pieces.empty()) return;
+  const double r = params_.turning_radius_m;
+  constexpr int kTries = 3;
+  std::vector<double> suffix(pieces.size() + 1, 0.0);
+  for (std::size_t k = pieces.size(); k-- > 0;) suffix[k] = suffix[k + 1] + pieces[k].cost;
+  Piece cand;
+  std::vector<std::pair<double, double>> order;  // (Dubins length, final heading)
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    const Pose2& from = pieces[i].from;
+    order.clear();
+    for (double sigma : {1.0, -1.0}) {
+      const Eigen::Vector2d c =
+          from.position() +
+          sigma * r * Eigen::Vector2d(-std::sin(from.heading), std::cos(from.heading));
+      const Eigen::Vector2d v = Eigen::Vector2d(goal.x, goal.y) - c;
+      const double dist = v.norm();
+      if (dist <= r) continue;
+      const double h =
+          std::atan2(v.y(), v.x()) + sigma * std::atan2(r, std::sqrt(dist * dist - r * r));
+      if (footprint_excess({goal.x, goal.y, h}, goal_relaxed_) > 0.0) order.emplace_back(0.0, h);
+    }
+    for (double h : goal_headings_) order.emplace_back(0.0, h);
+    for (auto& o : order) o.first = dubins_shortest(from, {goal.x, goal.y, o.second}, r).length();
+    std::sort(order.begin(), order.end());
+    const double escape = i == 0 ? params_.start_escape_m : -1.0;
+    for (int t = 0; t < kTries && t < static_cast<int>(order.size()); ++t) {
+      if (!(order[t].first < suffix[i])) break;  // cost >= length: cannot be cheaper
+      if (!dubins_piece(from, {goal.x, goal.y, order[t].second}, escape, &cand)) continue;
+      if (!(cand.cost < suffix[i] - 1e-6)) continue;
+      pieces.resize(i);
+      pieces.push_back(std::move(cand));
+      ++stats.shortcuts;
+      return;
+    }
+  }
+}
+
 bool Planner::time_out(std::size_t expansions) const {
   return (expansions & 255) == 0 && params_.time_limit_ms > 0.0 &&
          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0_).count() >
@@ -736,6 +783,7 @@ PlanResult Planner::plan(const Pose2& start_in, const Goal& goal) {
     for (const Segment& s : p.segments) result.stats.search_length_m += s.length;
   }
   shorten(pieces, result.stats);
+  free_final_heading(pieces, goal, result.stats);
   start_disc_ = false;
 
   std::vector<Segment> merged;

@@ -167,6 +167,10 @@ class Planner {
   bool dubins_piece(const Pose2& from, const Pose2& to, double escape_until, Piece* out) const;
   Piece primitive_piece(const Pose2& from, const Pose2& to, double cost) const;
   void shorten(std::vector<Piece>& pieces, PlanStats& stats) const;
+  // A goal of any heading: the chain's end from the earliest waypoint on is replaced by the
+  // cheapest free Dubins path to the goal at any heading it may end in (the search fixed the
+  // final heading to the root it happened to reach; see the definition).
+  void free_final_heading(std::vector<Piece>& pieces, const Goal& goal, PlanStats& stats) const;
   double pen(double excess) const;
 
   const GridMap& grid_;

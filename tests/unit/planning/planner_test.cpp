@@ -248,6 +248,27 @@ TEST(Planner, AGoalWhoseFreeHeadingsCannotBeReachedIsApproachedWithoutTheMargin)
   EXPECT_FALSE(open.stats.goal_relaxed);
 }
 
+// A goal of any heading (a repeat's usual one) is reached by a turn and a straight line in free
+// space, the shortest path to a point: not by the last primitives of the search from the goal,
+// which turned one way and back in 0.15 m steps (replan scenario: a tricycle cannot steer that
+// fast, and the path ended 0.11 m to the side of the goal).
+TEST(Planner, AGoalOfAnyHeadingIsReachedByTheShortestPathToAPoint) {
+  const estimation::ObjectMap map = room(14, 10);
+  const GridMap grid = test::build_grid(map);
+  Planner planner(grid, params());
+  const double r = planner.params().turning_radius_m;
+  for (const Pose2& start : {Pose2{2.0, 2.5, 0.0}, Pose2{3.0, 6.0, -0.4}, Pose2{6.0, 3.0, 1.2}}) {
+    for (const Eigen::Vector2d& goal :
+         {Eigen::Vector2d(11.0, 7.0), Eigen::Vector2d(10.0, 3.0), Eigen::Vector2d(9.0, 4.2)}) {
+      const PlanResult res = planner.plan(start, {goal.x(), goal.y(), std::nullopt});
+      ASSERT_TRUE(res.ok()) << plan_status_name(res.status);
+      EXPECT_LE(res.path.length(), dubins_to_point(start, goal, r) + 0.01)
+          << "from (" << start.x << ", " << start.y << ") to (" << goal.x() << ", " << goal.y()
+          << ")";
+    }
+  }
+}
+
 TEST(Planner, StartCloserThanTheMarginMayDriveOut) {
   // Parked with the rear bumper 0.15 m from a wall: inside the margin a, clear of the wall
   // itself. The planner drives out of it; a start through the wall is refused.
