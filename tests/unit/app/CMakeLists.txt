@@ -12,7 +12,7 @@ scooter_add_gtest(app_control_protocol_test SOURCES control_protocol_test.cpp LI
 scooter_add_gtest(app_control_server_test SOURCES control_server_test.cpp LIBS scooter::app
                   TIMEOUT 240)
 scooter_add_gtest(app_scooterctl_test SOURCES scooterctl_test.cpp LIBS scooter::ctl)
-scooter_add_gtest(app_map_store_test SOURCES map_store_test.cpp LIBS scooter::app TIMEOUT 240)
+scooter_add_gtest(app_map_store_test SOURCES map_store_test.cpp LIBS scooter::app TIMEOUT 900)
 scooter_add_gtest(app_black_box_test SOURCES black_box_test.cpp LIBS scooter::app)
 scooter_add_gtest(app_recording_test
   SOURCES recording_test.cpp

@@ -11,6 +11,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -365,9 +366,13 @@ TEST_F(MapSaveWhileTraining, AStatusRequestIsAnsweredWhileTheSaveWaitsForTheTrai
   int answered_while_training = 0;
   std::string saved_reply;
   const uint64_t cycles_before = daemon_->executive().last_cycle().index;
-  const auto end = std::chrono::steady_clock::now() + 120s;
+  // The reply is due once the training is over (it takes 20 s in dev and over 2 min under ASan
+  // on a busy machine): wait while it runs, up to a hard cap, then 30 s more for the write.
+  const auto cap = std::chrono::steady_clock::now() + 600s;
+  auto end = std::chrono::steady_clock::now() + 30s;
   std::string other_in;
   while (saved_reply.empty() && std::chrono::steady_clock::now() < end) {
+    if (daemon_->relocalizer_busy()) end = std::min(cap, std::chrono::steady_clock::now() + 30s);
     const std::string status = json{{"cmd", "status"}}.dump() + "\n";
     ASSERT_EQ(send(other, status.data(), status.size(), MSG_NOSIGNAL),
               static_cast<ssize_t>(status.size()));
