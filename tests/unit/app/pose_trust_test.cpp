@@ -71,11 +71,13 @@ TEST(PoseTrust, NoStartRelocalizationWithoutAVisualMapOutsideIdleTwiceOrWhenOff)
 }
 
 TEST(PoseTrust, DrivingOnAVisualMapWaitsForATrustedPoseAndSaysWhatToDo) {
-  EXPECT_EQ(pose_refusal(PoseSource::kGiven, true, State::kNone), "");
-  EXPECT_EQ(pose_refusal(PoseSource::kRelocalized, true, State::kTrusted), "");
-  EXPECT_EQ(pose_refusal(PoseSource::kTaught, true, State::kUncertain), "");
+  // No refusal (an empty reason) once the pose is given, relocalized or taught, whatever the
+  // last relocalization said.
+  EXPECT_TRUE(pose_refusal(PoseSource::kGiven, true, State::kNone).empty());
+  EXPECT_TRUE(pose_refusal(PoseSource::kRelocalized, true, State::kTrusted).empty());
+  EXPECT_TRUE(pose_refusal(PoseSource::kTaught, true, State::kUncertain).empty());
   // Without a visual map: teach and repeat's assumption (the scooter starts at the teach start).
-  EXPECT_EQ(pose_refusal(PoseSource::kUnknown, false, State::kNone), "");
+  EXPECT_TRUE(pose_refusal(PoseSource::kUnknown, false, State::kNone).empty());
   const std::string sweeping(pose_refusal(PoseSource::kUnknown, true, State::kSweeping));
   EXPECT_THAT(sweeping, HasSubstr("relocalizing"));
   EXPECT_THAT(sweeping, HasSubstr("wait"));
